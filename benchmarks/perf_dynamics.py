@@ -1,0 +1,92 @@
+"""Dynamics speed and size: ``python -m benchmarks.perf_dynamics``.
+
+Prints, for the reference arm: the expression size (``n_instructions``) of M, C, G and the
+inverse dynamics; the per-sample time of inverse dynamics batched over N samples, for the
+CasADi interpreter and the compiled C library; the per-sample time of a Python loop over
+MuJoCo's ``mj_inverse`` on the same arm (the C++ engine baseline); and the ratio. All times
+are measured in this run (best of several repeats), so the ratio compares like with like.
+Target (DESIGN.md): compiled batched >= 10x faster per sample than the MuJoCo loop.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+import mixopt
+from mixopt.interop.mujoco_engine import inverse_dynamics_loop, mujoco_model
+
+
+def best_time(fn, repeats: int) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=10_000, help="batch size N (default 10000)")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--json", help="also write the figures to this JSON file")
+    args = ap.parse_args(argv)
+    if args.samples < 1 or args.repeats < 1:
+        print("perf_dynamics: --samples and --repeats must be >= 1", file=sys.stderr)
+        return 2
+
+    arm = mixopt.reference_arm()
+    n, N = arm.n_joints, args.samples
+    rng = np.random.default_rng(0)
+    lim = arm.joint_limits_rad
+    q = rng.uniform(lim[:, :1], lim[:, 1:], size=(n, N))
+    qd = rng.uniform(-1.5, 1.5, size=(n, N))
+    qdd = rng.uniform(-3.0, 3.0, size=(n, N))
+
+    compiled = arm.dynamics(compiled=True)
+    interp = arm.dynamics(compiled=False)
+    sizes = {k: v for k, v in compiled.n_instructions().items()
+             if k in ("mass_matrix", "coriolis_matrix", "gravity", "inverse_dynamics", "inverse_dynamics_lagrange")}
+    model, data = mujoco_model(arm)
+
+    tau_c = compiled.inverse_dynamics(q, qd, qdd)
+    tau_m = inverse_dynamics_loop(model, data, q, qd, qdd)
+    agree = float(np.abs(tau_c - tau_m).max() / np.abs(tau_m).max())
+
+    t_comp = best_time(lambda: compiled.inverse_dynamics(q, qd, qdd), args.repeats) / N
+    t_int = best_time(lambda: interp.inverse_dynamics(q, qd, qdd), max(1, args.repeats // 2)) / N
+    t_muj = best_time(lambda: inverse_dynamics_loop(model, data, q, qd, qdd), max(1, args.repeats // 2)) / N
+
+    res = {
+        "arm": arm.name, "n_joints": n, "samples": N,
+        "n_instructions": sizes,
+        "us_per_sample": {"casadi_interpreted_batched": t_int * 1e6, "casadi_compiled_batched": t_comp * 1e6,
+                          "mujoco_python_loop": t_muj * 1e6},
+        "speedup_compiled_vs_mujoco_loop": t_muj / t_comp,
+        "speedup_interpreted_vs_mujoco_loop": t_muj / t_int,
+        "max_relative_torque_difference_vs_mujoco": agree,
+    }
+    print(f"reference arm: {n} joints, batch of {N} samples")
+    print("expression size (n_instructions):")
+    for k, v in sizes.items():
+        print(f"  {k:28s} {v:8d}")
+    print("inverse dynamics, microseconds per sample:")
+    for k, v in res["us_per_sample"].items():
+        print(f"  {k:28s} {v:8.3f}")
+    print(f"speed-up, compiled batched vs MuJoCo Python loop: {res['speedup_compiled_vs_mujoco_loop']:.1f}x "
+          f"(target >= 10x)")
+    print(f"speed-up, interpreted batched vs MuJoCo Python loop: {res['speedup_interpreted_vs_mujoco_loop']:.2f}x")
+    print(f"max relative torque difference vs MuJoCo: {agree:.2e}")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(res, fh, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

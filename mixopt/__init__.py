@@ -1,0 +1,15 @@
+"""mixopt: structural design of concrete-mixing manipulators (and other serial machines).
+
+Public API (see README)::
+
+    arm = mixopt.reference_arm()          # ArmSpec of the baseline mixing arm
+    arm = mixopt.load_arm("arm.toml")     # any serial D-H arm
+    dyn = arm.dynamics()                  # compiled, cached
+    dyn.M(q); dyn.C(q, qd); dyn.G(q); dyn.inverse_dynamics(q, qd, qdd, f_ext=None)
+    dyn.forward_kinematics(q); arm.to_urdf("arm.urdf")
+"""
+
+from .spec import ArmSpec, SpecError, load_arm, reference_arm, reference_mixing_arm
+
+__version__ = "0.1.0"
+__all__ = ["ArmSpec", "SpecError", "__version__", "load_arm", "reference_arm", "reference_mixing_arm"]

@@ -1,0 +1,1 @@
+"""Bridges to independent engines (MuJoCo), used by validation, tests and benchmarks."""

@@ -1,0 +1,181 @@
+"""Numeric front end of the symbolic dynamics: numpy in, numpy out, batched.
+
+:class:`TopologyFunctions` holds the compiled (or interpreted) functions of one topology
+(number of joints); :class:`ArmDynamics` binds them to one arm's parameter vector. Shapes:
+a single state is ``(n,)``; a batch of ``N`` samples is ``(n, N)`` (one column a sample).
+Batches go through ``Function.map`` in a single call, so Python costs one call per batch.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from ..spec._checks import SpecError
+from . import compiled as _compiled
+from . import symbolic
+
+FUNCTION_NAMES = ("forward_kinematics", "jacobian", "kinetic_energy", "potential_energy", "mass_matrix",
+                  "mass_matrix_dot", "coriolis_matrix", "gravity", "inverse_dynamics",
+                  "inverse_dynamics_lagrange", "forward_dynamics")
+_SOURCES = (Path(symbolic.__file__), Path(_compiled.__file__), Path(symbolic.__file__).parents[1] / "spec" / "arm.py")
+
+
+class TopologyFunctions:
+    """The named functions of an ``n``-joint revolute arm, built once per process.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    compiled : bool
+        True: C code generated, compiled and cached on disk (see :mod:`mixopt.model.compiled`).
+        False: CasADi's SX virtual machine (no compiler needed, slower).
+
+    ``self[name]`` is a batched callable (see :class:`mixopt.model.compiled.BatchedFunction`);
+    :func:`symbolic_functions` gives the ``casadi.Function``s for use in other graphs.
+    """
+
+    def __init__(self, n: int, compiled: bool):
+        self.n, self.compiled = n, compiled
+        if compiled:
+            lib = _compiled.load_or_build("mixopt_dyn", (n,), _SOURCES, lambda: symbolic_functions(n))
+            self._fns = {name: lib[name] for name in FUNCTION_NAMES}
+        else:
+            self._fns = {name: _compiled.InterpretedFunction(f) for name, f in symbolic_functions(n).items()}
+
+    def __reduce__(self):  # workers reload the cached library instead of pickling functions
+        return topology_functions, (self.n, self.compiled)
+
+    def __getitem__(self, name: str):
+        return self._fns[name]
+
+
+@cache
+def symbolic_functions(n: int) -> dict[str, ca.Function]:
+    """The SX ``casadi.Function``s of an ``n``-joint arm (derived once per process)."""
+    return symbolic.build_functions(n)
+
+
+@cache
+def topology_functions(n: int, compiled: bool) -> TopologyFunctions:
+    return TopologyFunctions(n, compiled)
+
+
+class ArmDynamics:
+    """Dynamics of one arm: ``M(q)``, ``C(q, qd)``, ``G(q)``, inverse and forward dynamics, kinematics.
+
+    All angles in rad, lengths in m, torques in N m. Single samples are ``(n,)`` arrays;
+    batches are ``(n, N)`` arrays whose columns are samples.
+    """
+
+    def __init__(self, arm, *, compiled: bool | None = None):
+        if compiled is None:
+            compiled = _compiled.c_compiler() is not None
+        self.arm = arm
+        self.n = arm.n_joints
+        self.p = arm.parameters()
+        self.topology = topology_functions(self.n, bool(compiled))
+
+    # -- input handling -------------------------------------------------------------------
+    def _state(self, name: str, x, rows: int | None = None) -> np.ndarray:
+        rows = self.n if rows is None else rows
+        a = np.asarray(x, dtype=float)
+        if a.ndim not in (1, 2) or a.shape[0] != rows:
+            raise SpecError(f"{name} must have shape ({rows},) or ({rows}, N), got shape {np.shape(x)}")
+        if not np.all(np.isfinite(a)):
+            bad = np.argwhere(~np.isfinite(a))[0]
+            raise SpecError(f"{name} must be finite, got {a[tuple(bad)]!r} at index {tuple(int(i) for i in bad)}")
+        return a
+
+    def _wrench(self, f_ext, N: int | None) -> np.ndarray:
+        if f_ext is None:
+            return np.zeros(6) if N is None else np.zeros((6, N))
+        a = np.asarray(f_ext, dtype=float)
+        if a.shape[:1] == (3,):
+            a = np.concatenate([a, np.zeros_like(a)], axis=0)
+        a = self._state("f_ext", a, rows=6)
+        if N is not None and a.ndim == 1:
+            a = np.repeat(a[:, None], N, axis=1)
+        if N is None and a.ndim == 2:
+            raise SpecError(f"f_ext must have shape (3,) or (6,) for a single state, got shape {np.shape(f_ext)}")
+        return a
+
+    def _call(self, name: str, *args: np.ndarray) -> np.ndarray:
+        """Evaluate ``name``; ``(size,)`` out for single samples, ``(size, N)`` for batches."""
+        N = args[0].shape[1] if args[0].ndim == 2 else None
+        for a in args[1:]:
+            if (a.shape[1] if a.ndim == 2 else None) != N:
+                raise SpecError(f"{name}: all inputs must hold the same number of samples, got shapes "
+                                f"{[x.shape for x in args]}")
+        (out,) = self.topology[name](*args, self.p)
+        return out[:, 0] if N is None else out
+
+    def _matrix(self, name: str, rows: int, *args: np.ndarray) -> np.ndarray:
+        """A matrix output (column-major in CasADi): ``(rows, cols)`` or ``(N, rows, cols)``."""
+        out = self._call(name, *args)
+        if out.ndim == 1:
+            return out.reshape(rows, -1, order="F")
+        return out.T.reshape(out.shape[1], -1, rows).transpose(0, 2, 1)
+
+    # -- public quantities ----------------------------------------------------------------
+    def M(self, q) -> np.ndarray:
+        """Joint-space mass matrix, ``(n, n)`` (``(N, n, n)`` for a batch)."""
+        return self._matrix("mass_matrix", self.n, self._state("q", q))
+
+    def C(self, q, qd) -> np.ndarray:
+        """Coriolis/centrifugal matrix from the Christoffel symbols of M, ``(n, n)``."""
+        return self._matrix("coriolis_matrix", self.n, self._state("q", q), self._state("qd", qd))
+
+    def M_dot(self, q, qd) -> np.ndarray:
+        """Time derivative of M along ``qd``, ``(n, n)``."""
+        return self._matrix("mass_matrix_dot", self.n, self._state("q", q), self._state("qd", qd))
+
+    def G(self, q) -> np.ndarray:
+        """Gravity torques ``dV/dq``, ``(n,)`` (``(n, N)`` for a batch)."""
+        return self._call("gravity", self._state("q", q))
+
+    def inverse_dynamics(self, q, qd, qdd, f_ext=None) -> np.ndarray:
+        """``tau = M qdd + C qd + G - J^T f_ext`` (recursive Newton-Euler).
+
+        ``f_ext``: force (3,) or wrench [force; moment] (6,) in the base frame, exerted by
+        the environment on the tool point; ``(3, N)``/``(6, N)`` per sample for a batch.
+        """
+        q, qd, qdd = self._state("q", q), self._state("qd", qd), self._state("qdd", qdd)
+        w = self._wrench(f_ext, q.shape[1] if q.ndim == 2 else None)
+        return self._call("inverse_dynamics", q, qd, qdd, w)
+
+    def inverse_dynamics_lagrange(self, q, qd, qdd, f_ext=None) -> np.ndarray:
+        """The same torques from the explicit ``M qdd + C qd + G - J^T f_ext`` (slower; for checks)."""
+        q, qd, qdd = self._state("q", q), self._state("qd", qd), self._state("qdd", qdd)
+        w = self._wrench(f_ext, q.shape[1] if q.ndim == 2 else None)
+        return self._call("inverse_dynamics_lagrange", q, qd, qdd, w)
+
+    def forward_dynamics(self, q, qd, tau, f_ext=None) -> np.ndarray:
+        """``qdd = M^{-1} (tau + J^T f_ext - C qd - G)``."""
+        q, qd, tau = self._state("q", q), self._state("qd", qd), self._state("tau", tau)
+        w = self._wrench(f_ext, q.shape[1] if q.ndim == 2 else None)
+        return self._call("forward_dynamics", q, qd, tau, w)
+
+    def forward_kinematics(self, q) -> np.ndarray:
+        """4x4 homogeneous base-to-tool transform (paper Eq. 8); ``(N, 4, 4)`` for a batch."""
+        return self._matrix("forward_kinematics", 4, self._state("q", q))
+
+    def jacobian(self, q) -> np.ndarray:
+        """6 x n geometric Jacobian of the tool point (linear rows first), base frame."""
+        return self._matrix("jacobian", 6, self._state("q", q))
+
+    def kinetic_energy(self, q, qd) -> np.ndarray | float:
+        out = self._call("kinetic_energy", self._state("q", q), self._state("qd", qd))
+        return float(out[0]) if out.ndim == 1 else out.ravel()
+
+    def potential_energy(self, q) -> np.ndarray | float:
+        out = self._call("potential_energy", self._state("q", q))
+        return float(out[0]) if out.ndim == 1 else out.ravel()
+
+    def n_instructions(self) -> dict[str, int]:
+        """Expression size of each symbolic function (instructions of the SX graph)."""
+        return {k: v.n_instructions() for k, v in symbolic_functions(self.n).items()}

@@ -1,0 +1,231 @@
+"""Layer 2: symbolic derivation of a serial revolute arm's dynamics in CasADi.
+
+Everything here is parametric in the arm: the D-H rows, inertial data, gravity and tool
+offset enter as one parameter vector ``p`` (layout :data:`mixopt.spec.arm.GLOBAL_PARAMS`
+then :data:`mixopt.spec.arm.LINK_PARAMS` per link), so the functions depend only on the
+number of joints (the *topology*) and one compiled library serves every design.
+
+Quantities and the textbook route to each:
+
+* forward kinematics, paper Eq. 7-8: ``T = prod_i A_i``;
+* geometric Jacobian of the tool point, columns ``[z_{j-1} x (p - o_{j-1}); z_{j-1}]``;
+* kinetic energy ``T = sum_i 1/2 m_i |v_ci|^2 + 1/2 w_i^T I_i w_i`` and potential
+  ``V = -sum_i m_i g . p_ci`` (paper Eq. 2-3);
+* ``M = d^2 T / dqd^2`` (Hessian), ``G = dV/dq`` and ``C_ij = sum_k c_ijk qd_k`` with the
+  Christoffel symbols ``c_ijk = 1/2 (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i)`` (paper Eq. 1, 4);
+* inverse dynamics by the recursive Newton-Euler algorithm in link frames (Luh, Walker and
+  Paul 1980; Craig, *Introduction to Robotics*, sec. 6.5, standard-D-H form as in Corke's
+  ``rne_dh``): the same torques as ``M qdd + C qd + G`` with a far smaller graph, which the
+  tests check; an external tool wrench ``w = [f; m]`` (base frame, exerted *on* the tool)
+  enters as ``- J^T w``;
+* forward dynamics ``qdd = M^{-1} (tau + J^T w - C qd - G)`` by a symbolic linear solve.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from ..spec.arm import GLOBAL_PARAMS, LINK_PARAMS, n_params
+
+Z0 = ca.SX([0, 0, 1])
+
+
+@dataclass(frozen=True)
+class LinkSymbols:
+    a: ca.SX
+    alpha: ca.SX
+    d: ca.SX
+    offset: ca.SX
+    mass: ca.SX
+    com: ca.SX  # 3x1, link frame
+    inertia: ca.SX  # 3x3 about the COM, link axes
+
+
+def unpack(p: ca.SX, n: int) -> tuple[ca.SX, ca.SX, list[LinkSymbols]]:
+    """Split a parameter vector into gravity (3,), tool offset (3,) and per-link symbols."""
+    g, tool = p[0:3], p[3:6]
+    links = []
+    k = len(GLOBAL_PARAMS)
+    for _ in range(n):
+        v = p[k:k + len(LINK_PARAMS)]
+        k += len(LINK_PARAMS)
+        ixx, iyy, izz, ixy, ixz, iyz = (v[8 + j] for j in range(6))
+        inertia = ca.vertcat(ca.horzcat(ixx, ixy, ixz), ca.horzcat(ixy, iyy, iyz), ca.horzcat(ixz, iyz, izz))
+        links.append(LinkSymbols(v[0], v[1], v[2], v[3], v[4], v[5:8], inertia))
+    return g, tool, links
+
+
+def dh_rotation(theta, alpha) -> ca.SX:
+    """Rotation part of paper Eq. 7 (frame i-1 to frame i)."""
+    ct, st, c_a, s_a = ca.cos(theta), ca.sin(theta), ca.cos(alpha), ca.sin(alpha)
+    return ca.vertcat(ca.horzcat(ct, -st * c_a, st * s_a),
+                      ca.horzcat(st, ct * c_a, -ct * s_a),
+                      ca.horzcat(0, s_a, c_a))
+
+
+def dh_transform(theta, d, a, alpha) -> ca.SX:
+    """Paper Eq. 7: ``A = Rz(theta) Tz(d) Tx(a) Rx(alpha)`` as a 4x4 homogeneous matrix."""
+    r = dh_rotation(theta, alpha)
+    pos = ca.vertcat(a * ca.cos(theta), a * ca.sin(theta), d)
+    return ca.vertcat(ca.horzcat(r, pos), ca.horzcat(ca.SX.zeros(1, 3), 1))
+
+
+@dataclass
+class Chain:
+    """Base-frame rotations ``R[i]`` and origins ``o[i]`` of frames 0..n, plus link data."""
+
+    R: list
+    o: list
+    rel_R: list  # R_{i-1,i}, i = 1..n (index i-1)
+    links: list
+    gravity: ca.SX
+    tool: ca.SX
+
+    @property
+    def tool_point(self) -> ca.SX:
+        return self.o[-1] + ca.mtimes(self.R[-1], self.tool)
+
+
+def chain(q: ca.SX, p: ca.SX, n: int) -> Chain:
+    """Forward kinematics (paper Eq. 8), frame by frame."""
+    g, tool, links = unpack(p, n)
+    R, o, rel = [ca.SX.eye(3)], [ca.SX.zeros(3)], []
+    for i, L in enumerate(links):
+        theta = q[i] + L.offset
+        r = dh_rotation(theta, L.alpha)
+        pos = ca.vertcat(L.a * ca.cos(theta), L.a * ca.sin(theta), L.d)
+        o.append(o[-1] + ca.mtimes(R[-1], pos))
+        R.append(ca.mtimes(R[-1], r))
+        rel.append(r)
+    return Chain(R, o, rel, links, g, tool)
+
+
+def forward_kinematics(ch: Chain) -> ca.SX:
+    """4x4 base-to-tool transform."""
+    return ca.vertcat(ca.horzcat(ch.R[-1], ch.tool_point), ca.horzcat(ca.SX.zeros(1, 3), 1))
+
+
+def geometric_jacobian(ch: Chain) -> ca.SX:
+    """6 x n Jacobian of the tool point: linear rows first, angular rows last (base frame)."""
+    pt = ch.tool_point
+    cols = []
+    for j in range(len(ch.links)):
+        z = ch.R[j][:, 2]
+        cols.append(ca.vertcat(ca.cross(z, pt - ch.o[j]), z))
+    return ca.horzcat(*cols)
+
+
+def energies(ch: Chain, qd: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """Kinetic and potential energy (paper Eq. 2-3)."""
+    T, V = 0, 0
+    omega = ca.SX.zeros(3)
+    for i, L in enumerate(ch.links):
+        omega = omega + ch.R[i][:, 2] * qd[i]  # base frame
+        pc = ch.o[i + 1] + ca.mtimes(ch.R[i + 1], L.com)
+        # v_c = sum_j z_{j-1} x (p_c - o_{j-1}) qd_j: the geometric form gives a graph
+        # about 3x smaller than differentiating p_c (and so a smaller M and C)
+        vc = sum((ca.cross(ch.R[j][:, 2], pc - ch.o[j]) * qd[j] for j in range(i + 1)), ca.SX.zeros(3))
+        w_local = ca.mtimes(ch.R[i + 1].T, omega)
+        T += 0.5 * L.mass * ca.dot(vc, vc) + 0.5 * ca.dot(w_local, ca.mtimes(L.inertia, w_local))
+        V += -L.mass * ca.dot(ch.gravity, pc)
+    return T, V
+
+
+def lagrangian_terms(ch: Chain, q: ca.SX, qd: ca.SX) -> dict[str, ca.SX]:
+    """M (Hessian of T), G (gradient of V), C (Christoffel symbols of M), Mdot."""
+    n = q.numel()
+    T, V = energies(ch, qd)
+    M = ca.hessian(T, qd)[0]
+    G = ca.gradient(V, q)
+    dM = [ca.jacobian(M[:, i], q) for i in range(n)]  # dM[i][j, k] = d M_{j i} / d q_k
+    C = ca.SX.zeros(n, n)
+    for i in range(n):
+        for j in range(n):
+            C[i, j] = sum(0.5 * (dM[j][i, k] + dM[k][i, j] - dM[j][k, i]) * qd[k] for k in range(n))
+    Mdot = ca.reshape(ca.jtimes(ca.vec(M), q, qd), n, n)
+    return {"T": T, "V": V, "M": M, "G": G, "C": C, "Mdot": Mdot}
+
+
+def rnea(ch: Chain, qd: ca.SX, qdd: ca.SX) -> ca.SX:
+    """Recursive Newton-Euler inverse dynamics (gravity included), link-frame form."""
+    n = len(ch.links)
+    w = ca.SX.zeros(3)
+    wd = ca.SX.zeros(3)
+    vd = -ch.gravity  # base acceleration that stands in for gravity
+    F, N, pstar = [], [], []
+    for i, L in enumerate(ch.links):
+        Rt = ch.rel_R[i].T
+        ps = ca.vertcat(L.a, L.d * ca.sin(L.alpha), L.d * ca.cos(L.alpha))  # o_{i-1} -> o_i in frame i
+        w_prev = w
+        w = ca.mtimes(Rt, w_prev + Z0 * qd[i])
+        wd = ca.mtimes(Rt, wd + Z0 * qdd[i] + ca.cross(w_prev, Z0 * qd[i]))
+        vd = ca.cross(wd, ps) + ca.cross(w, ca.cross(w, ps)) + ca.mtimes(Rt, vd)
+        vcd = ca.cross(wd, L.com) + ca.cross(w, ca.cross(w, L.com)) + vd
+        F.append(L.mass * vcd)
+        N.append(ca.mtimes(L.inertia, wd) + ca.cross(w, ca.mtimes(L.inertia, w)))
+        pstar.append(ps)
+    f = ca.SX.zeros(3)
+    m = ca.SX.zeros(3)
+    tau = [None] * n
+    for i in reversed(range(n)):
+        L = ch.links[i]
+        if i + 1 < n:
+            R_next = ch.rel_R[i + 1]
+            f_next, m_next = ca.mtimes(R_next, f), ca.mtimes(R_next, m)
+        else:
+            f_next, m_next = f, m
+        m = m_next + ca.cross(pstar[i], f_next) + ca.cross(pstar[i] + L.com, F[i]) + N[i]
+        f = f_next + F[i]
+        axis = ch.rel_R[i][2, :].T  # z_{i-1} in frame i
+        tau[i] = ca.dot(m, axis)
+    return ca.vertcat(*tau)
+
+
+@dataclass(frozen=True)
+class Symbols:
+    q: ca.SX
+    qd: ca.SX
+    qdd: ca.SX
+    tau: ca.SX
+    w: ca.SX
+    p: ca.SX
+
+
+def symbols(n: int) -> Symbols:
+    return Symbols(ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n), ca.SX.sym("tau", n),
+                   ca.SX.sym("w", 6), ca.SX.sym("p", n_params(n)))
+
+
+def build_functions(n: int) -> dict[str, ca.Function]:
+    """All named ``casadi.Function``s of an ``n``-joint revolute arm (SX, common subexpressions merged)."""
+    s = symbols(n)
+    ch = chain(s.q, s.p, n)
+    lag = lagrangian_terms(ch, s.q, s.qd)
+    J = geometric_jacobian(ch)
+    Jtw = ca.mtimes(J.T, s.w)
+    tau_rnea = rnea(ch, s.qd, s.qdd) - Jtw
+    tau_lagr = ca.mtimes(lag["M"], s.qdd) + ca.mtimes(lag["C"], s.qd) + lag["G"] - Jtw
+    bias = rnea(ch, s.qd, ca.SX.zeros(n))  # C qd + G
+    qdd = ca.solve(lag["M"], s.tau + Jtw - bias)
+    opts = {"cse": True}
+    q, qd, qdd_s, tau, w, p = s.q, s.qd, s.qdd, s.tau, s.w, s.p
+    def f(name, ins, outs, names_in, names_out, options):
+        return ca.Function(name, ins, [ca.densify(o) for o in outs], names_in, names_out, options)
+
+    funcs = [
+        f("forward_kinematics", [q, p], [forward_kinematics(ch)], ["q", "p"], ["T"], opts),
+        f("jacobian", [q, p], [J], ["q", "p"], ["J"], opts),
+        f("kinetic_energy", [q, qd, p], [lag["T"]], ["q", "qd", "p"], ["T"], opts),
+        f("potential_energy", [q, p], [lag["V"]], ["q", "p"], ["V"], opts),
+        f("mass_matrix", [q, p], [lag["M"]], ["q", "p"], ["M"], opts),
+        f("mass_matrix_dot", [q, qd, p], [lag["Mdot"]], ["q", "qd", "p"], ["Mdot"], opts),
+        f("coriolis_matrix", [q, qd, p], [lag["C"]], ["q", "qd", "p"], ["C"], opts),
+        f("gravity", [q, p], [lag["G"]], ["q", "p"], ["G"], opts),
+        f("inverse_dynamics", [q, qd, qdd_s, w, p], [tau_rnea], ["q", "qd", "qdd", "w", "p"], ["tau"], opts),
+        f("inverse_dynamics_lagrange", [q, qd, qdd_s, w, p], [tau_lagr], ["q", "qd", "qdd", "w", "p"], ["tau"],
+          opts),
+        f("forward_dynamics", [q, qd, tau, w, p], [qdd], ["q", "qd", "tau", "w", "p"], ["qdd"], opts),
+    ]
+    return {fn.name(): fn for fn in funcs}

@@ -1,0 +1,12 @@
+"""Layer 1: immutable, validated descriptions (materials, arms, tubes). Knows nothing of optimisation."""
+
+from ._checks import SpecError
+from .arm import GLOBAL_PARAMS, LINK_PARAMS, ArmSpec, Inertial, Link, dh_link, n_params
+from .config import arm_from_dict, load_arm, mixing_arm_from_dict, reference_arm, reference_mixing_arm
+from .materials import Catalogue, Material, default_catalogue, load_catalogue
+from .mixing_arm import ArmJoint, MixingArmSpec, Tube, TubeSection
+
+__all__ = ["GLOBAL_PARAMS", "LINK_PARAMS", "ArmJoint", "ArmSpec", "Catalogue", "Inertial", "Link", "Material",
+           "MixingArmSpec", "SpecError", "Tube", "TubeSection", "arm_from_dict", "default_catalogue", "dh_link",
+           "load_arm", "load_catalogue", "mixing_arm_from_dict", "n_params", "reference_arm",
+           "reference_mixing_arm"]

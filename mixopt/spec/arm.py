@@ -1,0 +1,161 @@
+"""Serial revolute arms in standard Denavit-Hartenberg form, with per-link inertial data.
+
+Conventions (standard D-H, paper Eq. 7): joint ``i`` rotates about ``z_{i-1}``; the link
+transform is ``A_i = Rz(q_i + theta_offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``; link ``i`` is
+rigidly attached to frame ``i`` (at its distal end), so its centre of mass and inertia are
+given in frame ``i``. Frame 0 is the fixed base.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from ._checks import SpecError, finite, inertia_tensor, positive, vector
+
+# Layout of the parameter vector every compiled dynamics function takes (see mixopt.model).
+GLOBAL_PARAMS = ("gravity_x", "gravity_y", "gravity_z", "tool_x", "tool_y", "tool_z")
+LINK_PARAMS = ("a", "alpha", "d", "theta_offset", "mass", "com_x", "com_y", "com_z",
+               "ixx", "iyy", "izz", "ixy", "ixz", "iyz")
+
+
+def n_params(n_joints: int) -> int:
+    """Length of the parameter vector for an arm of ``n_joints`` revolute joints."""
+    return len(GLOBAL_PARAMS) + len(LINK_PARAMS) * n_joints
+
+
+@dataclass(frozen=True, slots=True)
+class Inertial:
+    """Mass, centre of mass (m, link frame) and 3x3 inertia about the COM (kg m^2, link axes)."""
+
+    mass_kg: float
+    com_m: tuple[float, float, float]
+    inertia_kg_m2: tuple[tuple[float, float, float], ...]
+    label: str = "link"
+
+    def __post_init__(self):
+        object.__setattr__(self, "mass_kg", positive(f"{self.label}.mass_kg", self.mass_kg))
+        object.__setattr__(self, "com_m", vector(f"{self.label}.com_m", self.com_m, 3))
+        object.__setattr__(self, "inertia_kg_m2", inertia_tensor(f"{self.label}.inertia_kg_m2", self.inertia_kg_m2))
+
+    @staticmethod
+    def combine(parts: list[tuple[float, np.ndarray, np.ndarray]], label: str = "link") -> "Inertial":
+        """Lump rigid parts ``(mass, com, inertia_about_own_com)`` by the parallel-axis theorem."""
+        m = sum(p[0] for p in parts)
+        c = sum(p[0] * np.asarray(p[1], float) for p in parts) / m
+        inertia = np.zeros((3, 3))
+        for mi, ci, ii in parts:
+            r = np.asarray(ci, float) - c
+            inertia += np.asarray(ii, float) + mi * (r @ r * np.eye(3) - np.outer(r, r))
+        return Inertial(m, tuple(c), tuple(map(tuple, inertia)), label)
+
+    def as_vector(self) -> np.ndarray:
+        i = np.array(self.inertia_kg_m2)
+        return np.array([self.mass_kg, *self.com_m, i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]])
+
+
+@dataclass(frozen=True, slots=True)
+class Link:
+    """One revolute joint and the rigid link it drives (standard D-H row plus inertia)."""
+
+    name: str
+    a_m: float
+    alpha_rad: float
+    d_m: float
+    theta_offset_rad: float
+    q_min_rad: float
+    q_max_rad: float
+    inertial: Inertial
+
+    def __post_init__(self):
+        for f in ("a_m", "alpha_rad", "d_m", "theta_offset_rad", "q_min_rad", "q_max_rad"):
+            object.__setattr__(self, f, finite(f"{self.name}.{f}", getattr(self, f)))
+        if self.q_min_rad >= self.q_max_rad:
+            raise SpecError(
+                f"{self.name}.q_min_rad must be < q_max_rad (did you swap the limits?), "
+                f"got {self.q_min_rad!r} >= {self.q_max_rad!r}"
+            )
+
+    def dh_vector(self) -> np.ndarray:
+        return np.array([self.a_m, self.alpha_rad, self.d_m, self.theta_offset_rad])
+
+
+@dataclass(frozen=True, slots=True)
+class ArmSpec:
+    """An immutable serial revolute arm.
+
+    Parameters
+    ----------
+    name : str
+    links : tuple of Link, length n (number of joints)
+    gravity_m_per_s2 : (3,) gravity in the base frame
+    tool_offset_m : (3,) tool point in the last link's frame
+    structure : optional description the arm was built from (e.g. a
+        :class:`mixopt.spec.mixing_arm.MixingArmSpec`), for structural metrics.
+    """
+
+    name: str
+    links: tuple[Link, ...]
+    gravity_m_per_s2: tuple[float, float, float] = (0.0, 0.0, -9.81)
+    tool_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    structure: object = field(default=None, compare=False)
+
+    def __post_init__(self):
+        links = tuple(self.links)
+        if not links:
+            raise SpecError("arm.links must hold at least one link, got []")
+        if not all(isinstance(l, Link) for l in links):
+            raise SpecError(f"arm.links must be Link objects, got {[type(l).__name__ for l in links]!r}")
+        names = [l.name for l in links]
+        if len(set(names)) != len(names):
+            raise SpecError(f"arm.links names must be unique, got {names!r}")
+        object.__setattr__(self, "links", links)
+        object.__setattr__(self, "gravity_m_per_s2", vector("arm.gravity_m_per_s2", self.gravity_m_per_s2, 3))
+        object.__setattr__(self, "tool_offset_m", vector("arm.tool_offset_m", self.tool_offset_m, 3))
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.links)
+
+    @property
+    def joint_limits_rad(self) -> np.ndarray:
+        """(n, 2) array of [q_min, q_max]."""
+        return np.array([[l.q_min_rad, l.q_max_rad] for l in self.links])
+
+    @property
+    def total_mass_kg(self) -> float:
+        """Mass of the moving links (what the dynamics sees)."""
+        return float(sum(l.inertial.mass_kg for l in self.links))
+
+    def parameters(self) -> np.ndarray:
+        """The parameter vector of the compiled dynamics (layout: GLOBAL_PARAMS, LINK_PARAMS per link)."""
+        rows = [np.asarray(self.gravity_m_per_s2), np.asarray(self.tool_offset_m)]
+        rows += [np.concatenate([l.dh_vector(), l.inertial.as_vector()]) for l in self.links]
+        return np.concatenate(rows)
+
+    def dynamics(self, *, compiled: bool | None = None):
+        """Compiled dynamics bound to this arm (see :class:`mixopt.model.ArmDynamics`)."""
+        from ..model import ArmDynamics
+
+        return ArmDynamics(self, compiled=compiled)
+
+    def to_urdf(self, path: str | Path | None = None) -> str:
+        """Write (and return) a URDF of this arm; see :func:`mixopt.spec.urdf.arm_to_urdf`."""
+        from .urdf import arm_to_urdf
+
+        return arm_to_urdf(self, path)
+
+    def replace(self, **changes) -> "ArmSpec":
+        return replace(self, **changes)
+
+
+def dh_link(name: str, *, a_m=0.0, alpha_deg=0.0, d_m=0.0, theta_offset_deg=0.0,
+            q_min_deg=-180.0, q_max_deg=180.0, inertial: Inertial) -> Link:
+    """Build a :class:`Link` from degrees (the unit configs use)."""
+    rad = math.radians
+    return Link(name, a_m, rad(finite(f"{name}.alpha_deg", alpha_deg)), d_m,
+                rad(finite(f"{name}.theta_offset_deg", theta_offset_deg)),
+                rad(finite(f"{name}.q_min_deg", q_min_deg)), rad(finite(f"{name}.q_max_deg", q_max_deg)), inertial)
