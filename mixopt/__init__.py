@@ -7,9 +7,20 @@ Public API (see README)::
     dyn = arm.dynamics()                  # compiled, cached
     dyn.M(q); dyn.C(q, qd); dyn.G(q); dyn.inverse_dynamics(q, qd, qdd, f_ext=None)
     dyn.forward_kinematics(q); arm.to_urdf("arm.urdf")
+    problem = mixopt.MixingArmProblem()   # the default design problem
+    problem.evaluate(X)                   # X: (n_pop, n_var) -> objectives, constraints, fitness
 """
 
 from .spec import ArmSpec, SpecError, load_arm, reference_arm, reference_mixing_arm
 
 __version__ = "0.1.0"
-__all__ = ["ArmSpec", "SpecError", "__version__", "load_arm", "reference_arm", "reference_mixing_arm"]
+__all__ = ["ArmSpec", "MixingArmProblem", "SpecError", "__version__", "load_arm", "reference_arm",
+           "reference_mixing_arm"]
+
+
+def __getattr__(name):  # lazy: importing mixopt should not build the evaluation model
+    if name == "MixingArmProblem":
+        from .problem import MixingArmProblem
+
+        return MixingArmProblem
+    raise AttributeError(f"module 'mixopt' has no attribute {name!r}")

@@ -13,7 +13,6 @@ import math
 from functools import cache
 
 import numpy as np
-import pytest
 
 from mixopt.spec import ArmSpec, Inertial, dh_link
 
@@ -115,10 +114,3 @@ def assert_rel_close(actual, expected, rtol: float, floor: float = 1e-12, what: 
     """Relative closeness of whole vectors/matrices, with a tiny absolute floor for zeros."""
     err = rel_err(actual, expected, floor)
     assert err <= rtol, f"{what}: relative error {err:.3e} > {rtol:.1e}\nactual=\n{actual}\nexpected=\n{expected}"
-
-
-@pytest.fixture
-def rng(request):
-    """A per-test generator seeded from the test's node id (stable across runs)."""
-    seed = [ord(c) for c in request.node.nodeid]
-    return np.random.default_rng(seed)

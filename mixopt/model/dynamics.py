@@ -86,6 +86,8 @@ class ArmDynamics:
         a = np.asarray(x, dtype=float)
         if a.ndim not in (1, 2) or a.shape[0] != rows:
             raise SpecError(f"{name} must have shape ({rows},) or ({rows}, N), got shape {np.shape(x)}")
+        if a.ndim == 2 and a.shape[1] == 0:
+            raise SpecError(f"{name} must hold at least one sample (column), got shape {a.shape}")
         if not np.all(np.isfinite(a)):
             bad = np.argwhere(~np.isfinite(a))[0]
             raise SpecError(f"{name} must be finite, got {a[tuple(bad)]!r} at index {tuple(int(i) for i in bad)}")

@@ -148,38 +148,58 @@ def lagrangian_terms(ch: Chain, q: ca.SX, qd: ca.SX) -> dict[str, ca.SX]:
     return {"T": T, "V": V, "M": M, "G": G, "C": C, "Mdot": Mdot}
 
 
-def rnea(ch: Chain, qd: ca.SX, qdd: ca.SX) -> ca.SX:
-    """Recursive Newton-Euler inverse dynamics (gravity included), link-frame form."""
-    n = len(ch.links)
+@dataclass
+class LinkMotion:
+    """Link-frame velocity and accelerations of one link (RNEA forward pass)."""
+
+    w: ca.SX  # angular velocity, frame i
+    wd: ca.SX  # angular acceleration, frame i
+    vd: ca.SX  # linear acceleration of origin i, frame i (gravity included as -g)
+    pstar: ca.SX  # o_{i-1} -> o_i in frame i
+    axis: ca.SX  # z_{i-1} in frame i (the joint axis)
+
+
+def rnea_forward(ch: Chain, qd: ca.SX, qdd: ca.SX) -> list[LinkMotion]:
+    """Forward (outward) pass of Newton-Euler: depends on kinematics only, not on inertias."""
     w = ca.SX.zeros(3)
     wd = ca.SX.zeros(3)
     vd = -ch.gravity  # base acceleration that stands in for gravity
-    F, N, pstar = [], [], []
+    out = []
     for i, L in enumerate(ch.links):
         Rt = ch.rel_R[i].T
-        ps = ca.vertcat(L.a, L.d * ca.sin(L.alpha), L.d * ca.cos(L.alpha))  # o_{i-1} -> o_i in frame i
+        ps = ca.vertcat(L.a, L.d * ca.sin(L.alpha), L.d * ca.cos(L.alpha))
         w_prev = w
         w = ca.mtimes(Rt, w_prev + Z0 * qd[i])
         wd = ca.mtimes(Rt, wd + Z0 * qdd[i] + ca.cross(w_prev, Z0 * qd[i]))
         vd = ca.cross(wd, ps) + ca.cross(w, ca.cross(w, ps)) + ca.mtimes(Rt, vd)
-        vcd = ca.cross(wd, L.com) + ca.cross(w, ca.cross(w, L.com)) + vd
-        F.append(L.mass * vcd)
-        N.append(ca.mtimes(L.inertia, wd) + ca.cross(w, ca.mtimes(L.inertia, w)))
-        pstar.append(ps)
-    f = ca.SX.zeros(3)
-    m = ca.SX.zeros(3)
+        out.append(LinkMotion(w, wd, vd, ps, ch.rel_R[i][2, :].T))
+    return out
+
+
+def rnea_backward_step(mo: LinkMotion, mass, com, inertia, f_next, m_next):
+    """One inward step: the wrench ``(f_i, m_i)`` link i-1 exerts on link i at ``o_{i-1}``
+    (frame i), given ``(f_next, m_next)`` that link i exerts on link i+1 at ``o_i``, already
+    rotated into frame i. Returns ``(f_i, m_i, tau_i)``."""
+    vcd = ca.cross(mo.wd, com) + ca.cross(mo.w, ca.cross(mo.w, com)) + mo.vd
+    F = mass * vcd
+    N = ca.mtimes(inertia, mo.wd) + ca.cross(mo.w, ca.mtimes(inertia, mo.w))
+    m = m_next + ca.cross(mo.pstar, f_next) + ca.cross(mo.pstar + com, F) + N
+    f = f_next + F
+    return f, m, ca.dot(m, mo.axis)
+
+
+def rnea(ch: Chain, qd: ca.SX, qdd: ca.SX) -> ca.SX:
+    """Recursive Newton-Euler inverse dynamics (gravity included), link-frame form."""
+    motion = rnea_forward(ch, qd, qdd)
+    n = len(ch.links)
+    f, m = ca.SX.zeros(3), ca.SX.zeros(3)
     tau = [None] * n
     for i in reversed(range(n)):
-        L = ch.links[i]
         if i + 1 < n:
             R_next = ch.rel_R[i + 1]
-            f_next, m_next = ca.mtimes(R_next, f), ca.mtimes(R_next, m)
-        else:
-            f_next, m_next = f, m
-        m = m_next + ca.cross(pstar[i], f_next) + ca.cross(pstar[i] + L.com, F[i]) + N[i]
-        f = f_next + F[i]
-        axis = ch.rel_R[i][2, :].T  # z_{i-1} in frame i
-        tau[i] = ca.dot(m, axis)
+            f, m = ca.mtimes(R_next, f), ca.mtimes(R_next, m)
+        L = ch.links[i]
+        f, m, tau[i] = rnea_backward_step(motion[i], L.mass, L.com, L.inertia, f, m)
     return ca.vertcat(*tau)
 
 

@@ -156,6 +156,10 @@ def dh_link(name: str, *, a_m=0.0, alpha_deg=0.0, d_m=0.0, theta_offset_deg=0.0,
             q_min_deg=-180.0, q_max_deg=180.0, inertial: Inertial) -> Link:
     """Build a :class:`Link` from degrees (the unit configs use)."""
     rad = math.radians
+    lo, hi = finite(f"{name}.q_min_deg", q_min_deg), finite(f"{name}.q_max_deg", q_max_deg)
+    if lo >= hi:
+        raise SpecError(f"{name}.q_min_deg must be < q_max_deg (did you swap the limits?), got {q_min_deg!r} >= "
+                        f"{q_max_deg!r}")
     return Link(name, a_m, rad(finite(f"{name}.alpha_deg", alpha_deg)), d_m,
                 rad(finite(f"{name}.theta_offset_deg", theta_offset_deg)),
                 rad(finite(f"{name}.q_min_deg", q_min_deg)), rad(finite(f"{name}.q_max_deg", q_max_deg)), inertial)

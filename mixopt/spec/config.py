@@ -31,7 +31,7 @@ from functools import cache
 from importlib import resources
 from pathlib import Path
 
-from ._checks import SpecError, one_of, positive
+from ._checks import SpecError, finite, one_of, positive
 from .arm import ArmSpec, Inertial, dh_link
 from .materials import Catalogue, default_catalogue, load_catalogue
 from .mixing_arm import ArmJoint, MixingArmSpec, tube_from_mm
@@ -85,7 +85,7 @@ def _dh_arm(data: dict, source: str) -> ArmSpec:
 
 def mixing_arm_from_dict(data: dict, *, source: str = "<dict>", base: Path | None = None) -> MixingArmSpec:
     _check_keys(source, data, {"kind", "name", "gravity_m_per_s2", "materials", "turret", "head", "joint",
-                               "segment"}, {"turret", "head", "joint", "segment"})
+                               "segment", "working_range_deg"}, {"turret", "head", "joint", "segment"})
     catalogue: Catalogue = default_catalogue()
     if "materials" in data:  # a path to another catalogue, relative to the arm file
         catalogue = load_catalogue((base or Path(".")) / data["materials"])
@@ -107,13 +107,18 @@ def mixing_arm_from_dict(data: dict, *, source: str = "<dict>", base: Path | Non
         label = row.get("name", f"joint[{i}]")
         _check_keys(f"{source}: {label}", row, {"name", "q_min_deg", "q_max_deg", "theta_offset_deg",
                                                  "actuator_mass_kg"}, {"q_min_deg", "q_max_deg", "actuator_mass_kg"})
+        lo, hi = finite(f"{label}.q_min_deg", row["q_min_deg"]), finite(f"{label}.q_max_deg", row["q_max_deg"])
+        if lo >= hi:
+            raise SpecError(f"{label}.q_min_deg must be < q_max_deg (did you swap the limits?), got "
+                            f"{row['q_min_deg']!r} >= {row['q_max_deg']!r}")
         joints.append(ArmJoint(label, math.radians(row["q_min_deg"]), math.radians(row["q_max_deg"]),
                                row["actuator_mass_kg"], math.radians(row.get("theta_offset_deg", 0.0))))
     head = data["head"]
     _check_keys(f"{source}: head", head, {"mass_kg", "radius_mm"}, {"mass_kg", "radius_mm"})
     return MixingArmSpec(data.get("name", "mixing arm"), turret_tube, tuple(segments), tuple(joints),
                          head["mass_kg"], positive("head.radius_mm", head["radius_mm"]) / 1e3,
-                         tuple(data.get("gravity_m_per_s2", (0.0, 0.0, -9.81))), catalogue)
+                         tuple(data.get("gravity_m_per_s2", (0.0, 0.0, -9.81))), catalogue,
+                         math.radians(positive("working_range_deg", data.get("working_range_deg", 100.0))))
 
 
 @cache

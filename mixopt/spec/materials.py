@@ -98,8 +98,12 @@ def load_catalogue(path: str | Path | None = None) -> Catalogue:
     """Load a catalogue from TOML (``[[material]]`` tables); the shipped Table 1 by default."""
     if path is None:
         return default_catalogue()
-    with open(path, "rb") as fh:
-        return _from_dict(tomllib.load(fh), str(path))
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as e:
+        raise SpecError(f"{path}: not valid TOML: {e}") from None
+    return _from_dict(data, str(path))
 
 
 @cache

@@ -138,6 +138,8 @@ class MixingArmSpec:
     head_radius_m: float
     gravity_m_per_s2: tuple[float, float, float] = (0.0, 0.0, -9.81)
     catalogue: Catalogue = default_catalogue()
+    #: angular range the slew sweeps in the mixing cycle (the paper's "joint angle" gene)
+    working_range_rad: float = math.radians(100.0)
 
     def __post_init__(self):
         object.__setattr__(self, "segments", tuple(self.segments))
@@ -151,6 +153,7 @@ class MixingArmSpec:
             )
         object.__setattr__(self, "head_mass_kg", positive("head.mass_kg", self.head_mass_kg))
         object.__setattr__(self, "head_radius_m", positive("head.radius", self.head_radius_m))
+        object.__setattr__(self, "working_range_rad", positive("working_range", self.working_range_rad))
 
     @property
     def tubes(self) -> tuple[Tube, ...]:

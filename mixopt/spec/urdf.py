@@ -21,8 +21,9 @@ import numpy as np
 
 def _rpy(R: np.ndarray) -> tuple[float, float, float]:
     """URDF roll-pitch-yaw (R = Rz(yaw) Ry(pitch) Rx(roll))."""
-    pitch = math.asin(-max(-1.0, min(1.0, R[2, 0])))
-    if abs(math.cos(pitch)) > 1e-12:
+    h = math.hypot(R[0, 0], R[1, 0])  # = |cos(pitch)|; atan2 stays accurate near +-90 deg
+    pitch = math.atan2(-R[2, 0], h)
+    if h > 1e-12:
         roll = math.atan2(R[2, 1], R[2, 2])
         yaw = math.atan2(R[1, 0], R[0, 0])
     else:  # gimbal lock: put everything in yaw
@@ -56,15 +57,15 @@ def arm_to_urdf(arm, path: str | Path | None = None, *, continuous: bool = False
     """
     name = "".join(c if c.isalnum() or c in "_-" else "_" for c in arm.name) or "arm"
     out = ['<?xml version="1.0"?>', f"<robot name={quoteattr(name)}>", '  <link name="base"/>']
-    parent, prev_rest = "base", np.eye(4)
+    parent, prev_rest = '"base"', np.eye(4)
     for i, link in enumerate(arm.links):
-        lname = f"link{i + 1}_{link.name}"
+        lname = quoteattr(f"link{i + 1}_{link.name}")
         origin = prev_rest @ _rz(link.theta_offset_rad)
         jtype = "continuous" if continuous else "revolute"
         limit = "" if continuous else (
             f'\n    <limit lower="{link.q_min_rad:.17g}" upper="{link.q_max_rad:.17g}" effort="1e9" velocity="1e9"/>')
-        out.append(f'  <joint name="joint{i + 1}_{link.name}" type="{jtype}">\n    <parent link="{parent}"/>'
-                   f'\n    <child link="{lname}"/>\n    {_origin(origin)}\n    <axis xyz="0 0 1"/>{limit}\n  </joint>')
+        out.append(f'  <joint name={quoteattr(f"joint{i + 1}_{link.name}")} type="{jtype}">\n    <parent link={parent}/>'
+                   f'\n    <child link={lname}/>\n    {_origin(origin)}\n    <axis xyz="0 0 1"/>{limit}\n  </joint>')
         rest = _rest_of_row(link)
         com = rest[:3, :3] @ np.array(link.inertial.com_m) + rest[:3, 3]
         T_in = np.eye(4)
@@ -72,12 +73,12 @@ def arm_to_urdf(arm, path: str | Path | None = None, *, continuous: bool = False
         I = np.array(link.inertial.inertia_kg_m2)
         inertia = (f'<inertia ixx="{I[0, 0]:.17g}" ixy="{I[0, 1]:.17g}" ixz="{I[0, 2]:.17g}" '
                    f'iyy="{I[1, 1]:.17g}" iyz="{I[1, 2]:.17g}" izz="{I[2, 2]:.17g}"/>')
-        out.append(f'  <link name="{lname}">\n    <inertial>\n      {_origin(T_in)}\n'
+        out.append(f'  <link name={lname}>\n    <inertial>\n      {_origin(T_in)}\n'
                    f'      <mass value="{link.inertial.mass_kg:.17g}"/>\n      {inertia}\n    </inertial>\n  </link>')
         parent, prev_rest = lname, rest
     tool = prev_rest.copy()
     tool[:3, 3] = prev_rest[:3, :3] @ np.array(arm.tool_offset_m) + prev_rest[:3, 3]
-    out.append(f'  <joint name="tool_joint" type="fixed">\n    <parent link="{parent}"/>\n    <child link="tool"/>'
+    out.append(f'  <joint name="tool_joint" type="fixed">\n    <parent link={parent}/>\n    <child link="tool"/>'
                f'\n    {_origin(tool)}\n  </joint>\n  <link name="tool"/>')
     out.append("</robot>\n")
     text = "\n".join(out)

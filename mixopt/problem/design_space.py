@@ -1,0 +1,149 @@
+"""The hybrid design space (paper Table 3): continuous geometry genes plus material genes.
+
+Gene layout for an arm of ``S`` segments (the reference arm has 3)::
+
+    length_mm_s, outer_diameter_mm_s, wall_thickness_mm_s   for s = 0..S-1   (continuous)
+    joint_range_deg                                         (continuous)
+    material_s                                              for s = 0..S-1   (categorical)
+
+Bounds: lengths 820-1460 mm and diameters 110-245 mm as in Table 3, for every segment;
+wall thickness 4-20 mm (the paper gives none: the usual range of hot-finished structural
+tube walls for these diameters, EN 10210-2, and it always stays below the smallest outer
+radius of 55 mm); joint range 25-170 deg (Table 3). Table 3's fourth gene, "material
+strength 340-815 MPa", is a material choice in disguise: it becomes one categorical gene per
+segment over the Table 1 catalogue (index into ``Catalogue.materials``).
+
+The joint range is the angle the slew sweeps in one mixing stroke (see
+:mod:`mixopt.evaluation.cycle`): a wider range does more mixing work per stroke (efficiency)
+but raises speeds and inertial loads (actuator mass, torque, stress).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..evaluation.evaluator import material_row
+from ..spec._checks import SpecError
+from ..spec.materials import Catalogue
+from ..spec.mixing_arm import MixingArmSpec
+
+LENGTH_MM = (820.0, 1460.0)
+DIAMETER_MM = (110.0, 245.0)
+WALL_MM = (4.0, 20.0)
+JOINT_RANGE_DEG = (25.0, 170.0)
+
+
+@dataclass(frozen=True)
+class DesignSpace:
+    """Bounds, kinds and the mapping between gene vectors and arm specs."""
+
+    base: MixingArmSpec
+
+    @property
+    def n_seg(self) -> int:
+        return len(self.base.segments)
+
+    @property
+    def catalogue(self) -> Catalogue:
+        return self.base.catalogue
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        geo = [f"{k}_{s}" for s in range(self.n_seg) for k in ("length_mm", "outer_diameter_mm", "wall_thickness_mm")]
+        return tuple(geo + ["joint_range_deg"] + [f"material_{s}" for s in range(self.n_seg)])
+
+    @property
+    def n_var(self) -> int:
+        return 4 * self.n_seg + 1
+
+    @property
+    def n_continuous(self) -> int:
+        return 3 * self.n_seg + 1
+
+    @property
+    def integrality(self) -> np.ndarray:
+        """True for categorical (integer-valued) genes."""
+        return np.arange(self.n_var) >= self.n_continuous
+
+    @property
+    def kinds(self) -> tuple[str, ...]:
+        return tuple("categorical" if i else "continuous" for i in self.integrality)
+
+    @property
+    def xl(self) -> np.ndarray:
+        geo = [LENGTH_MM[0], DIAMETER_MM[0], WALL_MM[0]] * self.n_seg
+        return np.array(geo + [JOINT_RANGE_DEG[0]] + [0.0] * self.n_seg)
+
+    @property
+    def xu(self) -> np.ndarray:
+        geo = [LENGTH_MM[1], DIAMETER_MM[1], WALL_MM[1]] * self.n_seg
+        return np.array(geo + [JOINT_RANGE_DEG[1]] + [float(len(self.catalogue) - 1)] * self.n_seg)
+
+    # -- checks --------------------------------------------------------------------------
+    def check(self, X) -> np.ndarray:
+        """Validate a population ``(n_pop, n_var)``; raise naming the gene, row and value."""
+        X = np.asarray(X, dtype=float)
+        if X.ndim != 2 or X.shape[1] != self.n_var:
+            raise SpecError(f"population must have shape (n_pop, {self.n_var}) with genes {list(self.names)}, "
+                            f"got shape {np.shape(X)}")
+        bad = ~np.isfinite(X)
+        if bad.any():
+            r, c = np.argwhere(bad)[0]
+            raise SpecError(f"gene {self.names[c]!r} (column {c}) of design {r} must be finite, got {X[r, c]!r}")
+        tol = 1e-9 * np.maximum(1.0, np.abs(self.xu))
+        for mask, word, bound in ((X < self.xl - tol, "below its lower", self.xl), (X > self.xu + tol, "above its upper", self.xu)):
+            if mask.any():
+                r, c = np.argwhere(mask)[0]
+                raise SpecError(f"gene {self.names[c]!r} (column {c}) of design {r} is {word} bound "
+                                f"{bound[c]!r}: got {X[r, c]!r}")
+        mats = X[:, self.integrality]
+        frac = np.abs(mats - np.round(mats)) > 1e-9
+        if frac.any():
+            r, c = np.argwhere(frac)[0]
+            c += self.n_continuous
+            raise SpecError(f"gene {self.names[c]!r} (column {c}) of design {r} must be an integer material index "
+                            f"in [0, {len(self.catalogue) - 1}] ({list(self.catalogue.keys)}), got {X[r, c]!r}")
+        return X
+
+    # -- mapping -------------------------------------------------------------------------
+    def to_evaluation(self, X: np.ndarray) -> np.ndarray:
+        """Gene rows -> evaluation-layer design rows (SI units, material properties)."""
+        X = self.check(X)
+        S = self.n_seg
+        geo = X[:, :3 * S] / 1e3
+        rng = np.radians(X[:, 3 * S:3 * S + 1])
+        table = np.array([material_row(m) for m in self.catalogue])
+        idx = np.round(X[:, 3 * S + 1:]).astype(int)
+        mats = table[idx].reshape(len(X), -1)
+        return np.hstack([geo, rng, mats])
+
+    def encode(self, arm: MixingArmSpec) -> np.ndarray:
+        """An arm's gene vector (its materials must be in this space's catalogue)."""
+        geo = [v for t in arm.segments for v in (t.length_m * 1e3, t.section.outer_diameter_m * 1e3,
+                                                 t.section.wall_thickness_m * 1e3)]
+        mats = [float(self.catalogue.index(t.material.key)) for t in arm.segments]
+        return np.array(geo + [math.degrees(arm.working_range_rad)] + mats)
+
+    def decode(self, x) -> MixingArmSpec:
+        """A gene vector's arm (turret, joints, head from the base arm)."""
+        x = self.check(np.asarray(x, dtype=float)[None, :])[0]
+        arm = self.base
+        S = self.n_seg
+        for s in range(S):
+            arm = arm.replace_segment(s, length_m=x[3 * s] / 1e3, outer_diameter_m=x[3 * s + 1] / 1e3,
+                                      wall_thickness_m=x[3 * s + 2] / 1e3,
+                                      material=self.catalogue.by_index(int(round(x[3 * S + 1 + s]))))
+        return replace(arm, working_range_rad=math.radians(x[3 * S]))
+
+    def latin_hypercube(self, n: int, seed: int) -> np.ndarray:
+        """A Latin hypercube sample (scipy ``qmc``) of the space; material genes by floor."""
+        from scipy.stats import qmc
+
+        u = qmc.LatinHypercube(d=self.n_var, rng=np.random.default_rng(seed)).random(n)
+        X = self.xl + u * (self.xu - self.xl)
+        k = len(self.catalogue)
+        X[:, self.integrality] = np.minimum(np.floor(u[:, self.integrality] * k), k - 1)
+        return X
