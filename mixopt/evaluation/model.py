@@ -92,25 +92,27 @@ def constraint_names(n_seg: int) -> tuple[str, ...]:
 
 @dataclass(frozen=True)
 class Ops:
-    """Peak, absolute value and positive part: exact, or smooth (``rho`` > 0) for gradients."""
+    """Peak, absolute value and positive part: exact, or smooth (``rho`` > 0) for gradients.
+
+    Smooth peaks are Kreisselmeier-Steinhauser aggregates on a fixed reference ``scale`` of
+    the quantity, ``KS = s + scale / rho * log(sum exp(rho (x_i - s) / scale))``; the shift
+    ``s`` (the exact max) cancels analytically and only prevents overflow. KS exceeds the true
+    max by at most ``scale * log(N) / rho``, and by much less when one sample dominates.
+    """
 
     rho: float | None = None
 
-    def max(self, xs):
+    def max(self, xs, scale=1.0):
         xs = list(xs)
-        if self.rho is None:
-            out = xs[0]
-            for x in xs[1:]:
-                out = ca.fmax(out, x)
-            return out
         shift = xs[0]
         for x in xs[1:]:
             shift = ca.fmax(shift, x)
-        # KS aggregate; the shift cancels analytically, it only avoids overflow
-        return shift + ca.log(sum(ca.exp(self.rho * (x - shift)) for x in xs)) / self.rho
+        if self.rho is None:
+            return shift
+        return shift + scale / self.rho * ca.log(sum(ca.exp(self.rho * (x - shift) / scale) for x in xs))
 
-    def min(self, xs):
-        return -self.max([-x for x in xs])
+    def min(self, xs, scale=1.0):
+        return -self.max([-x for x in xs], scale)
 
     def abs(self, x, scale=1.0):
         return ca.fabs(x) if self.rho is None else ca.sqrt(x**2 + (1e-3 * scale) ** 2)
@@ -123,8 +125,13 @@ class Ops:
         return s * ca.log1p(ca.exp(-ca.fabs(x) / s)) + ca.fmax(x, 0)
 
 
-def build_evaluation(n_seg: int, samples: int, *, smooth: float | None = None) -> ca.Function:
-    """The evaluation ``casadi.Function`` ``(design, condition, constants) -> (metrics, constraints)``."""
+def build_evaluation(n_seg: int, samples: int, *, smooth: float | None = None,
+                     dynamics_only: bool = False) -> ca.Function:
+    """The evaluation ``casadi.Function`` ``(design, condition, constants) -> (metrics, constraints)``.
+
+    ``dynamics_only`` stops after the sized Newton-Euler pass and returns the peak torques
+    (for the cost split of ``benchmarks/perf_eval``).
+    """
     ops = Ops(smooth)
     n = n_seg + 1
     x = ca.SX.sym("design", len(design_names(n_seg)))
@@ -187,7 +194,7 @@ def build_evaluation(n_seg: int, samples: int, *, smooth: float | None = None) -
     act_rho = K["actuator_density_kg_per_m3"]
 
     def size_actuator(j):
-        peak[j] = ops.max([ops.abs(tau[j][k], 100.0) for k in range(samples)])
+        peak[j] = ops.max([ops.abs(tau[j][k], 100.0) for k in range(samples)], 1000.0)
         rated[j] = K["sizing_margin"] * peak[j]
         act_mass[j] = K["actuator_mass_base_kg"] + K["actuator_mass_coefficient"] * rated[j] ** K[
             "actuator_mass_exponent"]
@@ -214,20 +221,23 @@ def build_evaluation(n_seg: int, samples: int, *, smooth: float | None = None) -
                                                                       f_next, m_next)
             root_f[i][k], root_m[i][k] = f_in[k], m_in[k]
         size_actuator(i)
+    if dynamics_only:
+        return ca.Function(f"dynamics_{n_seg}seg_{samples}s", [x, cond, c], [ca.vertcat(*peak)],
+                           ["design", "condition", "constants"], ["peak_torque"], {"cse": True})
 
     # -- strength --------------------------------------------------------------------------
     peak_stress, margins, sfs = [], [], []
     for i, tb in enumerate(tubes):
         axis = ca.vertcat(0, 1, 0) if tb["axis"] == 1 else ca.vertcat(1, 0, 0)
         s_max = ops.max([st.von_mises_root(root_f[i][k], root_m[i][k], axis, tb["A"], tb["I"], tb["J"], tb["ro"])
-                         for k in range(samples)])
+                         for k in range(samples)], 1e7)
         peak_stress.append(s_max)
         margins.append((tb["yld"] - s_max) / 1e6)
         sfs.append(tb["yld"] / s_max)
     # the strength objective covers the designed segments; the fixed turret (always Q345)
     # is checked by the safety-factor constraint with the rest
-    strength_margin = ops.min(margins[1:])
-    min_sf = ops.min(sfs)
+    strength_margin = ops.min(margins[1:], 100.0)
+    min_sf = ops.min(sfs, 1.0)
 
     # -- stiffness ----------------------------------------------------------------------------
     # Static stiffness along the static load (gravity: the concrete's weight, and the vertical
@@ -252,8 +262,8 @@ def build_evaluation(n_seg: int, samples: int, *, smooth: float | None = None) -
         radial = ca.vertcat(ca.cos(cyc.q[k][0]), ca.sin(cyc.q[k][0]), 0)
         tangential = ca.vertcat(-ca.sin(cyc.q[k][0]), ca.cos(cyc.q[k][0]), 0)
         comp_dirs += [Cm[2, 2], ca.mtimes([radial.T, Cm, radial]), ca.mtimes([tangential.T, Cm, tangential])]
-    stiffness = 1e-3 / ops.max(comp_vertical)  # N/mm
-    worst_compliance = ops.max(comp_dirs)  # m/N
+    stiffness = 1e-3 / ops.max(comp_vertical, 1e-6)  # N/mm
+    worst_compliance = ops.max(comp_dirs, 1e-6)  # m/N
     worst_direction_stiffness = 1e-3 / worst_compliance
     deflection_mm = K["max_tool_load_n"] * worst_compliance * 1e3
 
@@ -292,7 +302,7 @@ def build_evaluation(n_seg: int, samples: int, *, smooth: float | None = None) -
         Jv = v_tool[k][3][:3, :]
         A = ca.mtimes(Jv, ca.solve(M, Jv.T))  # inverse of the tool-point inertia
         inv_w2.append(ca.trace(ca.solve(A, compliances[k])))
-    f1 = 1 / (2 * math.pi * ca.sqrt(ops.max(inv_w2)))
+    f1 = 1 / (2 * math.pi * ca.sqrt(ops.max(inv_w2, 1e-3)))
 
     # -- totals and constraints -------------------------------------------------------------
     tube_mass = sum(tb["m"] for tb in tubes)
@@ -300,7 +310,7 @@ def build_evaluation(n_seg: int, samples: int, *, smooth: float | None = None) -
     mass = tube_mass + actuator_mass + K["head_mass_kg"]
     cost = sum(tb["m"] * tb["cost"] for tb in tubes)
     speeds = [ops.abs(cyc.qd[k][j], 0.1) for k in range(samples) for j in range(n)]
-    max_speed = ops.max(speeds)
+    max_speed = ops.max(speeds, 1.0)
     f_op = 3 / K["period_s"]
     metrics = [mass, tube_mass, actuator_mass, stiffness, min_sf, strength_margin, energy, useful, efficiency, f1,
                deflection_mm, cost, max_speed, worst_direction_stiffness, reach, tip_height, *peak, *rated, *act_mass,

@@ -92,20 +92,20 @@ class DesignSpace:
         bad = ~np.isfinite(X)
         if bad.any():
             r, c = np.argwhere(bad)[0]
-            raise SpecError(f"gene {self.names[c]!r} (column {c}) of design {r} must be finite, got {X[r, c]!r}")
+            raise SpecError(f"gene {self.names[c]!r} (column {c}) of design {r} must be finite, got {X[r, c]:g}")
         tol = 1e-9 * np.maximum(1.0, np.abs(self.xu))
         for mask, word, bound in ((X < self.xl - tol, "below its lower", self.xl), (X > self.xu + tol, "above its upper", self.xu)):
             if mask.any():
                 r, c = np.argwhere(mask)[0]
                 raise SpecError(f"gene {self.names[c]!r} (column {c}) of design {r} is {word} bound "
-                                f"{bound[c]!r}: got {X[r, c]!r}")
+                                f"{bound[c]:g}: got {X[r, c]:g}")
         mats = X[:, self.integrality]
         frac = np.abs(mats - np.round(mats)) > 1e-9
         if frac.any():
             r, c = np.argwhere(frac)[0]
             c += self.n_continuous
             raise SpecError(f"gene {self.names[c]!r} (column {c}) of design {r} must be an integer material index "
-                            f"in [0, {len(self.catalogue) - 1}] ({list(self.catalogue.keys)}), got {X[r, c]!r}")
+                            f"in [0, {len(self.catalogue) - 1}] ({list(self.catalogue.keys)}), got {X[r, c]:g}")
         return X
 
     # -- mapping -------------------------------------------------------------------------

@@ -146,7 +146,7 @@ class MixingArmProblem:
         return Evaluation(X, objectives, constraints, pen, raw, feas, viol, metrics, names, self.constraint_names)
 
     # -- the same model as a CasADi graph -------------------------------------------------------
-    def casadi_model(self, materials, *, smooth: float | None = 50.0, condition=None):
+    def casadi_model(self, materials, *, smooth: float | None = 100.0, condition=None):
         """The model over the continuous genes with materials fixed, as CasADi expressions.
 
         Returns ``(x, F, g)``: ``x`` an ``SX`` symbol of the ``n_continuous`` genes (units of

@@ -1,0 +1,110 @@
+"""The paper's optimiser comparison: ``python -m benchmarks.compare``.
+
+Runs GA, PSO, DE and SQP (20 runs each by default, the paper's GA settings: population 100
+x 150 generations, the same evaluation budget for PSO and DE; SQP from the baseline and 19
+random starts) on the default design problem, and writes ``compare.json``, ``compare.csv``,
+``compare.md`` and figures to the output folder. Finished runs are kept in
+``<out>/runs/<study key>/`` and skipped on a rerun with the same settings and code version.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+QUICK = {"runs": 3, "budget": 1000}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit status 2, no usage dump
+        print(f"compare: error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+
+def parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="python -m benchmarks.compare", description=__doc__.splitlines()[0])
+    p.add_argument("--runs", type=int, default=None, help="runs per method (default 20; --quick: 3)")
+    p.add_argument("--budget", type=int, default=None,
+                   help="evaluations per stochastic run (default 15000 = 100 x 150; --quick: 1000)")
+    p.add_argument("--methods", default="ga,pso,de,sqp", help="comma-separated methods (default ga,pso,de,sqp)")
+    p.add_argument("--seed", type=int, default=2024, help="study seed; per-run seeds derive from it (default 2024)")
+    p.add_argument("--out", default=None, help="output folder (default: results/)")
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                   help="worker processes (default: all cores)")
+    p.add_argument("--scheduler", default=None, help="address of a running Dask scheduler to run on instead")
+    p.add_argument("--quick", action="store_true", help="a small study (3 runs, 1000 evaluations) for a smoke test")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    from benchmarks._io import RESULTS
+
+    runs = args.runs if args.runs is not None else (QUICK["runs"] if args.quick else 20)
+    budget = args.budget if args.budget is not None else (QUICK["budget"] if args.quick else 15_000)
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    err = None
+    if runs < 1:
+        err = f"--runs must be >= 1, got {runs}"
+    elif budget < 100:
+        err = f"--budget must be >= 100 evaluations, got {budget}"
+    elif args.jobs < 1:
+        err = f"--jobs must be >= 1, got {args.jobs}"
+    elif not methods:
+        err = "--methods is empty"
+    if err is None:
+        from mixopt.optimisers import methods as available
+
+        unknown = [m for m in methods if m not in available()]
+        if unknown:
+            err = f"unknown method(s) {unknown}; available: {list(available())}"
+    if err is None and args.scheduler:
+        err = _check_scheduler(args.scheduler)
+    if err:
+        print(f"compare: error: {err}", file=sys.stderr)
+        return 2
+
+    from mixopt.studies.compare import analyse, build_study, write_outputs
+
+    out = args.out or str(RESULTS)
+    study = build_study(os.path.join(out, "runs"), methods=methods, runs=runs, budget=budget, seed=args.seed)
+    t0 = time.perf_counter()
+    try:
+        records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
+    except KeyboardInterrupt:
+        done = len(study.tasks) - len(study.pending())
+        print(f"\ncompare: interrupted; {done} of {len(study.tasks)} runs are saved in {study.folder}; "
+              "rerun the same command to finish", file=sys.stderr)
+        return 130
+    wall = time.perf_counter() - t0
+    analysis = analyse(records, study.settings)
+    paths = write_outputs(out, analysis, records, {"study_key": study.key, "study_wall_time_s": wall,
+                                                  "jobs": args.jobs, "scheduler": args.scheduler})
+    print(f"{len(records)} runs ({len(study.tasks)} in the study) in {wall:.1f} s; wrote:")
+    for p in paths:
+        print(f"  {p}")
+    for i, r in enumerate(analysis["ranking"], 1):
+        print(f"  {i}. {r['method']}: median fitness {r['median']:.4f}" +
+              (f", beats {', '.join(r['beats'])}" if r["beats"] else ""))
+    for cid, c in analysis["paper"].items():
+        print(f"  {cid}: {c['verdict']}")
+    return 0
+
+
+def _check_scheduler(address: str) -> str | None:
+    try:
+        from distributed import Client
+    except ImportError:
+        return "--scheduler needs dask.distributed (pip install 'dask[distributed]')"
+    try:
+        Client(address, timeout="5s").close()
+    except Exception as e:  # unreachable, refused, bad address
+        return f"cannot reach Dask scheduler {address!r}: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
+    return None
+
+
+if __name__ == "__main__":
+    sys.exit(main())

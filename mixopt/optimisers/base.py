@@ -1,0 +1,327 @@
+"""Layer 6 contract: the problem protocol every optimiser sees, one run record, one entry point.
+
+An optimiser knows only the *problem protocol* (never the arm):
+
+* ``n_var``, ``xl``, ``xu`` (arrays), ``integrality`` (bool array: categorical genes),
+  ``var_names``;
+* ``evaluate(X)`` for ``X`` of shape ``(n_pop, n_var)``, returning an object with arrays
+  ``fitness`` (penalised, to be **maximised**; feasible designs always above infeasible ones),
+  ``fitness_raw``, ``feasible``, ``violation``, ``objectives`` and ``constraints``
+  (``<= 0`` feasible);
+* for gradient solvers, ``casadi_model(materials, smooth=...) -> (x, F, g)`` over the
+  continuous genes, and ``baseline_x``.
+
+Every run returns a :class:`RunRecord` whose field names follow ``scipy.optimize`` where one
+exists (``x``, ``fun``, ``success``, ``status``, ``message``, ``nfev``, ``njev``, ``nit``).
+"""
+
+from __future__ import annotations
+
+import json
+import random
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+#: Default budget of every stochastic optimiser: population 100 x 150 generations (paper).
+DEFAULT_BUDGET = 15_000
+
+STATUS_SUCCESS = 0  # finished its budget or converged
+STATUS_MAX_ITER = 1  # a solver's iteration limit was hit before convergence
+STATUS_FAILED = 2  # solver reported failure (e.g. infeasible, restoration failed)
+STATUS_ERROR = 3  # an exception was raised; ``message`` holds it
+STATUS_STOPPED = 4  # the callback asked to stop
+
+
+@dataclass
+class History:
+    """Per-generation (or per-iteration) history, one entry per generation."""
+
+    gen: list[int] = field(default_factory=list)
+    nfev: list[int] = field(default_factory=list)  # evaluations used so far
+    best: list[float] = field(default_factory=list)  # best-so-far penalised fitness
+    mean: list[float] = field(default_factory=list)  # mean penalised fitness of the population
+    extra: dict[str, list[float]] = field(default_factory=dict)  # method-specific columns
+
+    def record(self, gen: int, nfev: int, best: float, mean: float, **extra: float) -> None:
+        self.gen.append(int(gen))
+        self.nfev.append(int(nfev))
+        self.best.append(float(best))
+        self.mean.append(float(mean))
+        for k, v in extra.items():
+            self.extra.setdefault(k, []).append(float(v))
+
+
+@dataclass
+class RunRecord:
+    """The result of one optimiser run (scipy-like names, JSON-serialisable)."""
+
+    method: str
+    seed: int | None
+    x: list[float]  # best gene vector
+    fitness: float  # penalised fitness of x (maximised)
+    fitness_raw: float  # weighted-sum fitness of x
+    feasible: bool
+    violation: float
+    objectives: dict[str, float]
+    constraints: dict[str, float]
+    design: dict  # decoded design (human-readable), when the problem can decode
+    history: History
+    nfev: int  # function (population-member) evaluations
+    njev: int  # gradient evaluations (0 for derivative-free methods)
+    nit: int  # generations / iterations
+    wall_time_s: float
+    status: int
+    success: bool
+    message: str
+    options: dict
+    extra: dict = field(default_factory=dict)  # method-specific results (e.g. a Pareto front)
+
+    @property
+    def fun(self) -> float:
+        """scipy convention: the minimised value (= -fitness)."""
+        return -self.fitness
+
+    def to_json(self) -> dict:
+        d = asdict(self)
+        return json.loads(json.dumps(d, default=_jsonable))
+
+    @classmethod
+    def from_json(cls, d: dict) -> "RunRecord":
+        d = dict(d)
+        d["history"] = History(**d["history"])
+        return cls(**d)
+
+
+def _jsonable(v):
+    if isinstance(v, (np.floating, np.integer)):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, np.bool_):
+        return bool(v)
+    raise TypeError(f"not JSON-serialisable: {type(v).__name__}")
+
+
+def generators(rng: int | np.random.Generator | None) -> tuple[np.random.Generator, random.Random]:
+    """A numpy Generator and a ``random.Random`` drawn from it (for libraries that need one)."""
+    gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    return gen, random.Random(int(gen.integers(2**63 - 1)))
+
+
+def best_record(problem, method: str, seed, x_best: np.ndarray, history: History, *, nfev: int, njev: int,
+                nit: int, wall: float, status: int, message: str, options: dict, extra: dict | None = None) -> RunRecord:
+    """Evaluate ``x_best`` once more (not counted) and fill a :class:`RunRecord`."""
+    ev = problem.evaluate(np.asarray(x_best, float)[None, :])
+    obj_names = getattr(problem, "objective_names", tuple(f"f{i}" for i in range(ev.objectives.shape[1])))
+    con_names = getattr(problem, "constraint_names", tuple(f"g{i}" for i in range(ev.constraints.shape[1])))
+    design = {}
+    if hasattr(problem, "decode"):
+        try:
+            design = describe(problem.decode(x_best))
+        except Exception:  # a textbook problem has nothing to decode
+            design = {}
+    return RunRecord(method, None if seed is None else int(seed), [float(v) for v in x_best],
+                     float(ev.fitness[0]), float(ev.fitness_raw[0]), bool(ev.feasible[0]), float(ev.violation[0]),
+                     {k: float(v) for k, v in zip(obj_names, ev.objectives[0])},
+                     {k: float(v) for k, v in zip(con_names, ev.constraints[0])}, design, history, int(nfev),
+                     int(njev), int(nit), float(wall), int(status), status in (STATUS_SUCCESS,), message, options,
+                     dict(extra or {}))
+
+
+def describe(arm) -> dict:
+    """A JSON-friendly description of a decoded mixing arm."""
+    return {"segments": [{"name": t.label, "length_mm": t.length_m * 1e3,
+                          "outer_diameter_mm": t.section.outer_diameter_m * 1e3,
+                          "wall_thickness_mm": t.section.wall_thickness_m * 1e3, "material": t.material.key}
+                         for t in arm.segments],
+            "joint_range_deg": float(np.degrees(arm.working_range_rad))}
+
+
+# -- helpers shared by the adapters -------------------------------------------------------------
+def seed_of(rng) -> int | None:
+    """The seed to put in a run record: the int given, or None for a Generator / None."""
+    if rng is None or isinstance(rng, np.random.Generator):
+        return None
+    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
+        return int(rng)
+    raise TypeError(f"rng must be an int seed, a numpy.random.Generator or None, got {type(rng).__name__}")
+
+
+def resolve_options(method: str, defaults: dict, given: dict) -> dict:
+    """``defaults`` updated with ``given``; an unknown option raises TypeError naming it."""
+    unknown = sorted(set(given) - set(defaults))
+    if unknown:
+        raise TypeError(f"{method}: unknown option(s) {unknown}; valid options: {sorted(defaults)}")
+    return {**defaults, **given}
+
+
+def check_positive_int(method: str, name: str, value, minimum: int = 1) -> int:
+    if isinstance(value, bool) or int(value) != value or value < minimum:
+        raise ValueError(f"{method}: option {name!r} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def check_probability(method: str, name: str, value) -> float:
+    if not 0.0 <= float(value) <= 1.0:
+        raise ValueError(f"{method}: option {name!r} must be a probability in [0, 1], got {value!r}")
+    return float(value)
+
+
+def jsonable_options(opts: dict) -> dict:
+    """Options as recorded in a run record: callables (a ``map``) by name, arrays as lists."""
+    out = {}
+    for k, v in opts.items():
+        if callable(v):
+            v = f"{getattr(v, '__module__', '')}.{getattr(v, '__qualname__', type(v).__name__)}".lstrip(".")
+        elif isinstance(v, np.ndarray):
+            v = v.tolist()
+        elif isinstance(v, tuple):
+            v = list(v)
+        out[k] = v
+    return out
+
+
+def bounds(problem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(xl, xu, integrality)`` as float, float and bool arrays, checked."""
+    xl, xu = np.asarray(problem.xl, float), np.asarray(problem.xu, float)
+    integ = np.asarray(getattr(problem, "integrality", np.zeros(len(xl), bool)), bool)
+    if xl.shape != xu.shape or xl.shape != integ.shape or np.any(xl > xu):
+        raise ValueError(f"problem bounds must be two arrays of the same length with xl <= xu "
+                         f"(did you swap the lower and upper bounds?), got xl={xl!r}, xu={xu!r}")
+    return xl, xu, integ
+
+
+def repair(problem, X) -> np.ndarray:
+    """Clip a population to the bounds and round the integer (categorical) genes.
+
+    ``problem.evaluate`` raises on out-of-bound or non-integral material genes, so every
+    adapter passes candidates through here first.
+    """
+    xl, xu, integ = bounds(problem)
+    X = np.clip(np.asarray(X, float), xl, xu)
+    if integ.any():
+        X[..., integ] = np.clip(np.rint(X[..., integ]), xl[integ], xu[integ])
+    return X
+
+
+def uniform_population(problem, n: int, gen: np.random.Generator) -> np.ndarray:
+    """``n`` designs drawn uniformly: continuous genes in ``[xl, xu]``, integer genes uniform
+    over their values."""
+    xl, xu, integ = bounds(problem)
+    X = xl + gen.random((n, len(xl))) * (xu - xl)
+    if integ.any():
+        X[:, integ] = gen.integers(xl[integ].astype(int), xu[integ].astype(int) + 1, size=(n, int(integ.sum())))
+    return X
+
+
+@dataclass(frozen=True)
+class Batch:
+    """The arrays of an evaluation that the adapters use, for ``n_pop`` designs."""
+
+    fitness: np.ndarray  # (n_pop,) penalised, maximised
+    fitness_raw: np.ndarray
+    feasible: np.ndarray
+    violation: np.ndarray
+    objectives: np.ndarray  # (n_pop, n_obj)
+    constraints: np.ndarray  # (n_pop, n_constr)
+
+    @classmethod
+    def of(cls, ev) -> "Batch":
+        return cls(*(np.asarray(getattr(ev, k)) for k in ("fitness", "fitness_raw", "feasible", "violation",
+                                                          "objectives", "constraints")))
+
+    @classmethod
+    def concat(cls, parts) -> "Batch":
+        parts = list(parts)
+        return cls(*(np.concatenate([getattr(p, k) for p in parts]) for k in cls.__dataclass_fields__))
+
+
+def evaluate_population(problem, X: np.ndarray, map_fn=None, chunks: int = 1) -> Batch:
+    """Evaluate a population. Default: one ``problem.evaluate`` call for all of ``X``.
+
+    ``map_fn`` (``map``, ``multiprocessing.Pool.map``, a Dask client's map...) is the hook for
+    parallel evaluation: ``X`` is split into ``chunks`` blocks and ``map_fn(problem.evaluate,
+    blocks)`` evaluates them. The evaluation is a pure function of the genes, so results are
+    identical, bit for bit, serial or parallel.
+    """
+    X = np.asarray(X, float)
+    if map_fn is None or chunks <= 1 or len(X) <= 1:
+        return Batch.of(problem.evaluate(X))
+    blocks = [b for b in np.array_split(X, min(int(chunks), len(X))) if len(b)]
+    return Batch.concat(Batch.of(ev) for ev in map_fn(problem.evaluate, blocks))
+
+
+def with_random(fn: Callable, rnd: random.Random) -> Callable:
+    """A copy of a library function (a DEAP operator) that draws from ``rnd``.
+
+    DEAP's operators call the module-level ``random`` functions. Rather than seeding that
+    global stream, the copy gets its own globals in which ``random`` is the run's
+    ``random.Random``: the library's code runs unchanged, nothing global is touched, and two
+    runs with the same seed (in threads or processes) draw the same numbers.
+    """
+    import types
+
+    g = dict(fn.__globals__)
+    g["random"] = rnd
+    out = types.FunctionType(fn.__code__, g, fn.__name__, fn.__defaults__, fn.__closure__)
+    out.__kwdefaults__ = fn.__kwdefaults__
+    out.__doc__ = fn.__doc__
+    return out
+
+
+class Stopwatch:
+    """Wall time of a run (``time.perf_counter``)."""
+
+    def __init__(self):
+        import time
+
+        self._clock = time.perf_counter
+        self.t0 = self._clock()
+
+    @property
+    def elapsed(self) -> float:
+        return self._clock() - self.t0
+
+
+_METHODS: dict[str, Callable] = {}
+
+
+def register(name: str):
+    def deco(fn):
+        _METHODS[name] = fn
+        return fn
+    return deco
+
+
+#: modules that register the built-in methods (imported on first use, so that importing
+#: mixopt does not import DEAP or build solver graphs)
+BUILTIN_MODULES = ("ga", "pso", "de", "sqp", "nsga2")
+
+
+def methods() -> tuple[str, ...]:
+    import importlib
+
+    for mod in BUILTIN_MODULES:
+        try:
+            importlib.import_module(f"{__package__}.{mod}")
+        except ModuleNotFoundError as e:
+            if e.name != f"{__package__}.{mod}":
+                raise
+    return tuple(sorted(_METHODS))
+
+
+def run(problem, method: str, *, budget: int = DEFAULT_BUDGET, rng=None, callback=None, **options) -> RunRecord:
+    """Run ``method`` on ``problem`` with an evaluation ``budget`` and randomness from ``rng``.
+
+    ``rng``: an int seed or a ``numpy.random.Generator`` (no global seeding anywhere).
+    ``callback(history) -> bool``: called once per generation; returning True stops the run.
+    ``options``: method settings (see each method's docstring); unknown ones raise.
+    """
+    names = methods()
+    if method not in _METHODS:
+        raise ValueError(f"unknown method {method!r}; available: {list(names)}")
+    if int(budget) != budget or budget < 1:
+        raise ValueError(f"budget must be a positive integer, got {budget!r}")
+    return _METHODS[method](problem, budget=int(budget), rng=rng, callback=callback, **options)

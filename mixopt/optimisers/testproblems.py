@@ -1,0 +1,270 @@
+"""Textbook problems with known optima, behind the same protocol as ``MixingArmProblem``.
+
+Each problem declares ``n_var, xl, xu, integrality, var_names, objective_names,
+objective_senses, constraint_names, baseline_x`` and evaluates a whole population at once
+(``evaluate(X)`` for ``X`` of shape ``(n_pop, n_var)``); ``casadi_model(materials,
+smooth=None)`` gives the same formulas as CasADi expressions over the continuous genes with
+the integer genes fixed, so the gradient adapter runs on them too. Integer genes always
+come last, as in the mixing-arm design space.
+
+Fitness follows the mixing-arm convention: ``fitness_raw`` is the mean of the objectives
+turned to "larger is better" (``-f`` for one minimised objective), and the penalised
+``fitness`` of an infeasible point is ``floor - violation`` with ``floor`` below every
+feasible value over the box (Deb's feasibility rule in scalar form, as in
+:mod:`mixopt.fitness.fitness`).
+
+==================  ===  =================================================  ==================
+problem             n    optimum                                            source
+==================  ===  =================================================  ==================
+``sphere``          5    f* = 0 at x = 0                                    De Jong (1975)
+``rastrigin``       5    f* = 0 at x = 0                                    Rastrigin (1974); Muehlenbein et al. (1991)
+``g04``             5    f* = -30665.53867178332 at x* below, 6 constraints  Himmelblau (1972), problem 11; CEC 2006 G04 (Liang et al. 2006)
+``mixed_integer``   5    f* = 0 at x = (0.5, 0.5, 0.5, 2, -1)               a sphere with 2 integer genes
+``infeasible``      2    none: no point satisfies the constraint            for failure paths
+``zdt1``            5    Pareto front f2 = 1 - sqrt(f1); HV(1.1, 1.1) = 0.8766...  Zitzler, Deb & Thiele (2000)
+==================  ===  =================================================  ==================
+
+G04's optimum: x* = (78, 33, 29.9952560256815985, 45, 36.7758129057882073), two of its
+constraints active (Liang et al., "Problem definitions and evaluation criteria for the CEC
+2006 special session on constrained real-parameter optimization", 2006).
+
+``baseline_x`` is a documented start for the local (gradient) method: for Rastrigin it lies
+in the global optimum's basin of attraction, since a local method cannot be asked to find a
+global optimum among 11^5 local ones.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+
+@dataclass(frozen=True)
+class TestEvaluation:
+    """What ``evaluate`` returns: the protocol's arrays for ``n_pop`` points."""
+
+    X: np.ndarray
+    objectives: np.ndarray  # (n_pop, n_obj) raw objective values
+    constraints: np.ndarray  # (n_pop, n_constr), <= 0 feasible
+    fitness: np.ndarray  # (n_pop,) penalised, maximised
+    fitness_raw: np.ndarray
+    feasible: np.ndarray
+    violation: np.ndarray
+
+
+class TextbookProblem:
+    """A problem given by its formulas; subclasses set the declaration and :meth:`formulas`.
+
+    ``formulas(cols, lib)`` returns ``(objectives, constraints)`` as lists of expressions
+    built from the gene columns ``cols`` with ``lib`` (``numpy`` for evaluation, ``casadi``
+    for the symbolic model), so the two can never disagree.
+    """
+
+    name = "textbook"
+    objective_names: tuple[str, ...] = ("f",)
+    objective_senses: tuple[int, ...] = (-1,)  # -1: minimised
+    constraint_names: tuple[str, ...] = ()
+    #: below every feasible ``fitness_raw`` over the box
+    fitness_floor: float = -1.0
+    #: known optimum (None if there is none) and its fitness_raw
+    optimum_x: np.ndarray | None = None
+    optimum_fitness: float | None = None
+    #: reference point for the hypervolume of the minimised objectives (multi-objective only)
+    hv_reference: tuple[float, ...] | None = None
+    hv_optimum: float | None = None
+
+    def __init__(self, xl, xu, n_int: int = 0, baseline_x=None):
+        self.xl = np.asarray(xl, float)
+        self.xu = np.asarray(xu, float)
+        if self.xl.shape != self.xu.shape or np.any(self.xl > self.xu):
+            raise ValueError(f"{self.name}: xl and xu must have one shape with xl <= xu, got {xl!r}, {xu!r}")
+        self.integrality = np.arange(len(self.xl)) >= len(self.xl) - n_int
+        self.baseline_x = np.asarray(baseline_x if baseline_x is not None else (self.xl + self.xu) / 2, float)
+
+    # -- declaration ----------------------------------------------------------------------------
+    @property
+    def n_var(self) -> int:
+        return len(self.xl)
+
+    @property
+    def n_obj(self) -> int:
+        return len(self.objective_names)
+
+    @property
+    def var_names(self) -> tuple[str, ...]:
+        return tuple(f"{'z' if i else 'x'}{k}" for k, i in enumerate(self.integrality))
+
+    def formulas(self, cols, lib):
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(n_var={self.n_var})"
+
+    # -- evaluation -----------------------------------------------------------------------------
+    def check(self, X) -> np.ndarray:
+        X = np.asarray(X, float)
+        if X.ndim != 2 or X.shape[1] != self.n_var:
+            raise ValueError(f"{self.name}: population must have shape (n_pop, {self.n_var}), got {X.shape}")
+        if not np.all(np.isfinite(X)):
+            raise ValueError(f"{self.name}: genes must be finite")
+        tol = 1e-9 * np.maximum(1.0, np.abs(self.xu))
+        if np.any(X < self.xl - tol) or np.any(X > self.xu + tol):
+            raise ValueError(f"{self.name}: a design is outside the bounds [{self.xl}, {self.xu}]")
+        if np.any(np.abs(X[:, self.integrality] - np.rint(X[:, self.integrality])) > 1e-9):
+            raise ValueError(f"{self.name}: integer genes must hold integers")
+        return X
+
+    def scalar(self, objectives):
+        """``fitness_raw``: the mean of the objectives oriented to 'larger is better'."""
+        return sum(s * o for s, o in zip(self.objective_senses, objectives)) / len(objectives)
+
+    def evaluate(self, X) -> TestEvaluation:
+        X = self.check(X)
+        objs, cons = self.formulas([X[:, i] for i in range(self.n_var)], np)
+        O = np.column_stack(objs)
+        G = np.column_stack(cons) if cons else np.zeros((len(X), 0))
+        raw = self.scalar([O[:, k] for k in range(O.shape[1])])
+        viol = np.maximum(G, 0.0).sum(axis=1)
+        feas = viol == 0
+        return TestEvaluation(X, O, G, np.where(feas, raw, self.fitness_floor - viol), raw, feas, viol)
+
+    def casadi_model(self, materials, smooth=None):
+        """``(x, F, g)`` over the continuous genes with the integer genes set to ``materials``."""
+        n_int = int(self.integrality.sum())
+        materials = [float(m) for m in np.atleast_1d(materials)] if n_int else []
+        if len(materials) != n_int:
+            raise ValueError(f"{self.name}: materials must hold {n_int} integer values, got {materials!r}")
+        x = ca.SX.sym("x", self.n_var - n_int)
+        cols = [x[i] for i in range(self.n_var - n_int)] + materials
+        objs, cons = self.formulas(cols, ca)
+        g = ca.vertcat(*cons) if cons else ca.SX(0, 1)
+        return x, self.scalar(objs), g
+
+
+class Sphere(TextbookProblem):
+    name = "sphere"
+    optimum_fitness = 0.0
+
+    def __init__(self, d: int = 5):
+        super().__init__([-5.12] * d, [5.12] * d, baseline_x=[3.0] * d)
+        self.optimum_x = np.zeros(d)
+        self.fitness_floor = -d * 5.12**2 - 1.0
+
+    def formulas(self, cols, lib):
+        return [sum(c**2 for c in cols)], []
+
+
+class Rastrigin(TextbookProblem):
+    name = "rastrigin"
+    optimum_fitness = 0.0
+
+    def __init__(self, d: int = 5):
+        super().__init__([-5.12] * d, [5.12] * d, baseline_x=[0.3] * d)
+        self.optimum_x = np.zeros(d)
+        self.fitness_floor = -d * (10.0 + 5.12**2 + 10.0) - 1.0
+
+    def formulas(self, cols, lib):
+        return [10.0 * len(cols) + sum(c**2 - 10.0 * lib.cos(2 * np.pi * c) for c in cols)], []
+
+
+class G04(TextbookProblem):
+    """Himmelblau's nonlinear constrained problem (CEC 2006 G04): 5 genes, 6 constraints."""
+
+    name = "g04"
+    constraint_names = ("u_max", "u_min", "v_max", "v_min", "w_max", "w_min")
+    optimum_x = np.array([78.0, 33.0, 29.9952560256815985, 45.0, 36.7758129057882073])
+    optimum_fitness = 30665.53867178332  # -f*
+    # -f >= -f(102, ., 45, ., 45) = 22302.8 over the box (f increases in x1, x3, x5)
+    fitness_floor = 22300.0
+
+    def __init__(self):
+        super().__init__([78.0, 33.0, 27.0, 27.0, 27.0], [102.0, 45.0, 45.0, 45.0, 45.0],
+                         baseline_x=[90.0, 39.0, 36.0, 36.0, 36.0])
+
+    def formulas(self, c, lib):
+        x1, x2, x3, x4, x5 = c
+        f = 5.3578547 * x3**2 + 0.8356891 * x1 * x5 + 37.293239 * x1 - 40792.141
+        u = 85.334407 + 0.0056858 * x2 * x5 + 0.0006262 * x1 * x4 - 0.0022053 * x3 * x5
+        v = 80.51249 + 0.0071317 * x2 * x5 + 0.0029955 * x1 * x2 + 0.0021813 * x3**2
+        w = 9.300961 + 0.0047026 * x3 * x5 + 0.0012547 * x1 * x3 + 0.0019085 * x3 * x4
+        return [f], [u - 92.0, -u, v - 110.0, 90.0 - v, w - 25.0, 20.0 - w]
+
+
+class MixedInteger(TextbookProblem):
+    """A sphere over 3 continuous genes (optimum 0.5) and 2 integer genes (optimum 2, -1)."""
+
+    name = "mixed_integer"
+    optimum_x = np.array([0.5, 0.5, 0.5, 2.0, -1.0])
+    optimum_fitness = 0.0
+    fitness_floor = -(3 * 5.5**2 + 5.0**2 + 4.0**2) - 1.0
+
+    def __init__(self):
+        super().__init__([-5.0, -5.0, -5.0, -3.0, -3.0], [5.0, 5.0, 5.0, 3.0, 3.0], n_int=2,
+                         baseline_x=[3.0, 3.0, 3.0, 0.0, 0.0])
+
+    def formulas(self, c, lib):
+        return [sum((v - o) ** 2 for v, o in zip(c, self.optimum_x))], []
+
+
+class Infeasible(TextbookProblem):
+    """No feasible point: ``x1^2 + x2^2 >= 2.5`` on the box ``[-1, 1]^2`` (at most 2)."""
+
+    name = "infeasible"
+    constraint_names = ("outside_disc",)
+    fitness_floor = -3.0
+
+    def __init__(self):
+        super().__init__([-1.0, -1.0], [1.0, 1.0], baseline_x=[0.5, 0.5])
+
+    def formulas(self, c, lib):
+        x1, x2 = c
+        return [x1**2 + x2**2], [2.5 - x1**2 - x2**2]
+
+
+class ZDT1(TextbookProblem):
+    """Bi-objective ZDT1; front at x2 = ... = xd = 0, hypervolume to (1.1, 1.1) = 0.1 + 2/3 + 0.11."""
+
+    name = "zdt1"
+    objective_names = ("f1", "f2")
+    objective_senses = (-1, -1)
+    hv_reference = (1.1, 1.1)
+    hv_optimum = 0.1 + 2.0 / 3.0 + 0.11
+
+    def __init__(self, d: int = 5):
+        super().__init__([0.0] * d, [1.0] * d, baseline_x=[0.5] * d)
+        self.fitness_floor = -(1.0 + 10.0) / 2 - 1.0
+
+    def formulas(self, c, lib):
+        f1 = c[0]
+        h = 1.0 + 9.0 * sum(c[1:]) / (len(c) - 1)
+        return [f1, h * (1.0 - lib.sqrt(f1 / h))], []
+
+
+def sphere(d: int = 5) -> Sphere:
+    return Sphere(d)
+
+
+def rastrigin(d: int = 5) -> Rastrigin:
+    return Rastrigin(d)
+
+
+def g04() -> G04:
+    return G04()
+
+
+def mixed_integer() -> MixedInteger:
+    return MixedInteger()
+
+
+def infeasible() -> Infeasible:
+    return Infeasible()
+
+
+def zdt1(d: int = 5) -> ZDT1:
+    return ZDT1(d)
+
+
+#: the single-objective problems with a known optimum (name -> factory)
+KNOWN_OPTIMA = {"sphere": sphere, "rastrigin": rastrigin, "g04": g04, "mixed_integer": mixed_integer}

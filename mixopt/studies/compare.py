@@ -1,0 +1,369 @@
+"""The GA / PSO / DE / SQP comparison of the paper (section 2.3.5), measured on our model.
+
+``build_study`` makes the tasks (per-run seeds from one study seed; SQP: run 0 from the
+baseline, the others from random starts); ``analyse`` turns the run records into the
+statistics of :mod:`mixopt.studies.statistics`, the paper's relative differences and a
+verdict per claim (C9-C11 of PAPER_FACTS.md); ``write_outputs`` writes JSON, CSV, Markdown
+and figures.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import platform
+from pathlib import Path
+
+import numpy as np
+
+from ..fitness.fitness import OBJECTIVES
+from ..optimisers.base import DEFAULT_BUDGET, STATUS_ERROR
+from ..problem import MixingArmProblem
+from . import statistics as S
+from .io import atomic_write, markdown_table
+from .runner import Study, Task, code_version, task_seed
+
+DEFAULT_METHODS = ("ga", "pso", "de", "sqp")
+ALPHA_REPORT = 0.05
+ALPHA_RANKING = 0.01
+
+
+def method_options(method: str, run: int) -> dict:
+    """Per-run options: the paper's settings are the methods' defaults; SQP starts from the
+    baseline in run 0 and from a random point (drawn from the run's seed) otherwise."""
+    if method == "sqp":
+        return {"start": "baseline" if run == 0 else "random"}
+    return {}
+
+
+def build_study(root: str | Path, *, methods=DEFAULT_METHODS, runs: int = 20, budget: int = DEFAULT_BUDGET,
+                seed: int = 2024, options: dict | None = None) -> Study:
+    options = options or {}
+    settings = {"study": "compare", "methods": list(methods), "runs": runs, "budget": budget, "seed": seed,
+                "options": options}
+    tasks = [Task(m, r, task_seed(seed, m, r), budget, {**method_options(m, r), **options.get(m, {})})
+             for m in methods for r in range(runs)]
+    return Study(root, settings, tasks, MixingArmProblem)
+
+
+# -- analysis -------------------------------------------------------------------------------
+def _ok(rec: dict) -> bool:
+    return rec.get("status") != STATUS_ERROR and "fitness" in rec
+
+
+def analyse(records: list[dict], settings: dict) -> dict:
+    methods = settings["methods"]
+    budget = settings["budget"]
+    grid = np.linspace(0, budget, 151)
+    per_method, finals, curves = {}, {}, {}
+    for m in methods:
+        recs = [r for r in records if r["method"] == m and _ok(r)]
+        failed = [r for r in records if r["method"] == m and not _ok(r)]
+        fit = np.array([r["fitness"] for r in recs])
+        finals[m] = fit
+        obj = {k: np.array([r["objectives"][k] for r in recs]) for k in OBJECTIVES}
+        conv = [S.convergence_generation(r["history"]["best"], r["fitness"]) for r in recs]
+        conv = np.array([c for c in conv if c is not None], float)
+        fluct = np.array([S.fluctuation_pct(r["history"]["best"], r["history"]["mean"]) for r in recs])
+        initial = np.array([r["history"]["best"][0] for r in recs if r["history"]["best"]])
+        c = np.array([S.step_curve(r["history"]["nfev"], r["history"]["best"], grid) for r in recs]) if recs else \
+            np.zeros((0, len(grid)))
+        curves[m] = c
+        per_method[m] = {
+            "runs": len(recs), "failed": len(failed), "failures": [r.get("message", "") for r in failed],
+            "fitness": _summary(fit), "fitness_raw": _summary(np.array([r["fitness_raw"] for r in recs])),
+            "objectives": {k: _summary(v) for k, v in obj.items()},
+            "feasible_rate": float(np.mean([r["feasible"] for r in recs])) if recs else float("nan"),
+            "success_rate": float(np.mean([r["success"] for r in recs])) if recs else float("nan"),
+            "nfev": _summary(np.array([r["nfev"] for r in recs], float)),
+            "njev": _summary(np.array([r["njev"] for r in recs], float)),
+            "wall_time_s": _summary(np.array([r["wall_time_s"] for r in recs], float)),
+            "initial_fitness": _summary(initial),
+            "convergence_generation": _summary(conv),
+            "fluctuation_pct": _summary(fluct[np.isfinite(fluct)]),
+            "anytime": {"nfev": grid.tolist(),
+                        "median": _nanq(c, 50), "q25": _nanq(c, 25), "q75": _nanq(c, 75)},
+        }
+    rows = S.pairwise(finals)
+    rank = S.ranking(finals, rows, ALPHA_RANKING)
+    targets = _targets(finals)
+    ecdf = {m: S.ecdf_of_targets(curves[m], targets).tolist() if len(curves[m]) else [] for m in methods}
+    out = {"settings": settings, "per_method": per_method, "pairwise": rows, "ranking": rank,
+           "ecdf": {"nfev": grid.tolist(), "targets": targets.tolist(), "fraction": ecdf}}
+    out["paper"] = paper_comparison(out, records)
+    return out
+
+
+def _summary(v: np.ndarray) -> dict:
+    v = np.asarray(v, float)
+    v = v[np.isfinite(v)]
+    if len(v) == 0:
+        return {"n": 0}
+    return {"n": int(len(v)), "mean": float(v.mean()), "std": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
+            "median": float(np.median(v)), "best": float(v.max()), "worst": float(v.min()),
+            "min": float(v.min()), "max": float(v.max())}
+
+
+def _nanq(c: np.ndarray, q: float) -> list:
+    if len(c) == 0:
+        return []
+    with np.errstate(all="ignore"):
+        out = np.full(c.shape[1], np.nan)
+        ok = np.isfinite(c).any(0)
+        out[ok] = np.nanpercentile(c[:, ok], q, axis=0)
+    return [None if not np.isfinite(v) else float(v) for v in out]
+
+
+def _targets(finals: dict[str, np.ndarray]) -> np.ndarray:
+    """Fitness targets for the ECDF: 10 levels from the worst to the best final fitness seen."""
+    pooled = np.concatenate([v for v in finals.values() if len(v)]) if finals else np.zeros(0)
+    if len(pooled) == 0:
+        return np.zeros(0)
+    return np.linspace(np.percentile(pooled, 5), pooled.max(), 10)
+
+
+def _mean(out, m, key, sub=None):
+    pm = out["per_method"].get(m)
+    if not pm or pm["runs"] == 0:
+        return None
+    s = pm[key] if sub is None else pm[key][sub]
+    return s.get("mean")
+
+
+def _pct(a, b):
+    return None if a is None or b is None or b == 0 else 100 * (a - b) / abs(b)
+
+
+def paper_comparison(out: dict, records: list[dict]) -> dict:
+    """The paper's relative differences, computed on our runs, and a verdict per claim."""
+    res = {}
+    methods = out["settings"]["methods"]
+    pair = {(r["a"], r["b"]): r for r in out["pairwise"]}
+
+    def test(a, b):
+        r = pair.get((a, b)) or pair.get((b, a))
+        if r is None:
+            return None
+        # orient A12 as P(a beats b)
+        return {**r, "A12_a_over_b": r["A12"] if r["a"] == a else 1 - r["A12"]}
+
+    if {"ga", "pso"} <= set(methods):
+        d = _pct(_mean(out, "ga", "fitness"), _mean(out, "pso", "fitness"))
+        t = test("ga", "pso")
+        early = _early(out, "ga", "pso")
+        verdict = _verdict_direction(d, t, paper=5.2)
+        res["C9"] = {"claim": "GA mean final fitness 5.2 % higher than PSO over 20 runs; PSO faster early",
+                     "ga_vs_pso_mean_fitness_pct": d, "test": t, "early": early,
+                     "verdict": verdict,
+                     "early_verdict": None if early is None else (
+                         "reproduced" if early["pso_ahead_at_10pct_budget"] else "not reproduced")}
+    if {"ga", "sqp"} <= set(methods):
+        ga_s, sqp_s = _mean(out, "ga", "objectives", "stiffness_n_per_mm"), _mean(out, "sqp", "objectives",
+                                                                                      "stiffness_n_per_mm")
+        ga_m, sqp_m = _mean(out, "ga", "objectives", "mass_kg"), _mean(out, "sqp", "objectives", "mass_kg")
+        d_f = _pct(_mean(out, "ga", "fitness"), _mean(out, "sqp", "fitness"))
+        d_s, d_m = _pct(ga_s, sqp_s), _pct(ga_m, sqp_m)
+        best = {m: max((r for r in records if r["method"] == m and _ok(r)), key=lambda r: r["fitness"], default=None)
+                for m in ("ga", "sqp")}
+        bb = None
+        if best["ga"] and best["sqp"]:
+            bb = {"fitness_pct": _pct(best["ga"]["fitness"], best["sqp"]["fitness"]),
+                  "stiffness_pct": _pct(best["ga"]["objectives"]["stiffness_n_per_mm"],
+                                        best["sqp"]["objectives"]["stiffness_n_per_mm"]),
+                  "mass_pct": _pct(best["ga"]["objectives"]["mass_kg"], best["sqp"]["objectives"]["mass_kg"])}
+        t = test("ga", "sqp")
+        parts = [_verdict_direction(d_s, None, paper=6.3), _verdict_direction(d_f, t, paper=4.1),
+                 "reproduced" if d_m is not None and abs(d_m) < 5 else "not reproduced"]
+        verdict = ("reproduced" if all(p == "reproduced" for p in parts) else
+                   "not reproduced" if all(p == "not reproduced" for p in parts) else "partly")
+        res["C10"] = {"claim": "GA vs SQP: similar mass, GA +6.3 % stiffness, +4.1 % comprehensive fitness",
+                      "mean_fitness_pct": d_f, "mean_stiffness_pct": d_s, "mean_mass_pct": d_m, "test": t,
+                      "best_vs_best": bb, "verdicts": {"stiffness": parts[0], "fitness": parts[1], "mass": parts[2]},
+                      "verdict": verdict}
+    if "ga" in methods and out["per_method"]["ga"]["runs"]:
+        pm = out["per_method"]["ga"]
+        paper = {"initial_fitness": (0.41, 0.63, 0.52), "fitness": (0.78, 0.91, 0.84),
+                 "convergence_generation": (48, 117, 82), "fluctuation_pct": (9, 27, 16)}
+        rows = {}
+        for k, (lo, hi, mean) in paper.items():
+            s = pm[k]
+            ours = s.get("mean")
+            rows[k] = {"ours": s, "paper_range": [lo, hi], "paper_mean": mean,
+                       "verdict": None if ours is None else ("reproduced" if lo <= ours <= hi else "not reproduced")}
+        vs = [r["verdict"] for r in rows.values()]
+        res["C11"] = {"claim": "GA: initial fitness 0.41-0.63 (0.52), final 0.78-0.91 (0.84), convergence "
+                               "generation 48-117 (82), fluctuation 9-27 %", "rows": rows,
+                      "verdict": "reproduced" if all(v == "reproduced" for v in vs) else
+                      "not reproduced" if all(v == "not reproduced" for v in vs) else "partly"}
+    return res
+
+
+def _verdict_direction(d, t, paper: float) -> str:
+    """reproduced: same sign as the paper, within a factor 2 of its size, and (when a test is
+    given) significant at 5 % after Holm; partly: right sign but not the size or not
+    significant; not reproduced: a tie or the opposite sign."""
+    if d is None:
+        return "not measured"
+    significant = t is None or t["p_holm"] < ALPHA_REPORT
+    if d * paper <= 0 or (t is not None and not significant and abs(d) < 0.5):
+        return "not reproduced"
+    if significant and paper / 2 <= d <= paper * 2:
+        return "reproduced"
+    return "partly"
+
+
+def _early(out, a, b, frac=0.1):
+    ca, cb = out["per_method"][a]["anytime"], out["per_method"][b]["anytime"]
+    grid = np.array(ca["nfev"])
+    i = int(np.argmin(np.abs(grid - frac * grid[-1])))
+    va, vb = ca["median"][i] if ca["median"] else None, cb["median"][i] if cb["median"] else None
+    if va is None or vb is None:
+        return None
+    return {"nfev": float(grid[i]), f"{a}_median_best": va, f"{b}_median_best": vb,
+            "pso_ahead_at_10pct_budget": bool(vb > va) if b == "pso" else None}
+
+
+# -- outputs -------------------------------------------------------------------------------
+def machine() -> dict:
+    import os
+
+    return {"python": platform.python_version(), "platform": platform.platform(), "cpus": os.cpu_count(),
+            "processor": platform.processor()}
+
+
+def write_outputs(out_dir: str | Path, analysis: dict, records: list[dict], extra: dict) -> list[Path]:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    doc = {"code_version": code_version(), "machine": machine(), **extra, **analysis,
+           "runs": sorted(records, key=lambda r: (r["method"], r["task"]["run"]))}
+    paths = [atomic_write(out_dir / "compare.json", json.dumps(doc, indent=1, default=_json) + "\n")]
+    paths.append(atomic_write(out_dir / "compare.csv", _csv(doc["runs"])))
+    paths.append(atomic_write(out_dir / "compare.md", report(doc)))
+    from .figures import compare_figures
+
+    paths += compare_figures(doc, out_dir)
+    return paths
+
+
+def _json(v):
+    if isinstance(v, (np.floating, np.integer)):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    raise TypeError(type(v).__name__)
+
+
+def _csv(runs: list[dict]) -> str:
+    buf = io.StringIO()
+    cols = ["method", "run", "seed", "status", "success", "feasible", "fitness", "fitness_raw", *OBJECTIVES,
+            "nfev", "njev", "nit", "wall_time_s", "message"]
+    w = csv.writer(buf)
+    w.writerow(cols)
+    for r in runs:
+        obj = r.get("objectives", {})
+        w.writerow([r["method"], r["task"]["run"], r["task"]["seed"], r.get("status"), r.get("success"),
+                    r.get("feasible"), r.get("fitness"), r.get("fitness_raw"), *[obj.get(k) for k in OBJECTIVES],
+                    r.get("nfev"), r.get("njev"), r.get("nit"), r.get("wall_time_s"), r.get("message", "")])
+    return buf.getvalue()
+
+
+def _f(v, nd=4):
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.{nd}g}"
+    return str(v)
+
+
+def report(doc: dict) -> str:
+    st = doc["settings"]
+    L = [f"# Optimiser comparison: {', '.join(m.upper() for m in st['methods'])}", "",
+         f"{st['runs']} runs per method, budget {st['budget']} evaluations per stochastic run (GA population "
+         f"100 x {st['budget'] // 100} generations), study seed {st['seed']}; SQP: run 0 from the baseline, the "
+         f"others from random starts, materials fixed to the baseline's. Code version `{doc['code_version']}`; "
+         f"wall time of the study {_f(doc.get('study_wall_time_s'))} s on {doc['machine']['cpus']} CPUs.", "",
+         "Fitness is the penalised AHP-weighted sum F (feasible designs score F; infeasible ones "
+         "-1 - violation). Our model is not the paper's: the normalisation comes from our own Latin "
+         "hypercube sample, so absolute fitness values are on our scale, not the paper's.", "",
+         "## Final fitness per method", ""]
+    hdr = ["method", "runs", "failed", "mean", "std", "median", "best", "worst", "feasible", "nfev (mean)",
+           "njev (mean)", "wall s (mean)"]
+    rows = []
+    for m in st["methods"]:
+        p = doc["per_method"][m]
+        f = p["fitness"]
+        rows.append([m, p["runs"], p["failed"], _f(f.get("mean")), _f(f.get("std")), _f(f.get("median")),
+                     _f(f.get("best")), _f(f.get("worst")), _f(p["feasible_rate"]), _f(p["nfev"].get("mean")),
+                     _f(p["njev"].get("mean")), _f(p["wall_time_s"].get("mean"))])
+    L += [markdown_table(hdr, rows), "", "## Objectives of the final designs (mean +- std)", ""]
+    hdr = ["method", *OBJECTIVES]
+    rows = [[m, *[f"{_f(doc['per_method'][m]['objectives'][k].get('mean'))} +- "
+                  f"{_f(doc['per_method'][m]['objectives'][k].get('std'), 3)}" for k in OBJECTIVES]]
+            for m in st["methods"]]
+    L += [markdown_table(hdr, rows), "", "## Convergence (paper Table 5 form)", ""]
+    hdr = ["method", "initial fitness mean", "convergence generation mean", "std", "min", "max",
+           "fluctuation % (median gap best-mean)"]
+    rows = []
+    for m in st["methods"]:
+        p = doc["per_method"][m]
+        c = p["convergence_generation"]
+        rows.append([m, _f(p["initial_fitness"].get("mean")), _f(c.get("mean")), _f(c.get("std")), _f(c.get("min")),
+                     _f(c.get("max")), _f(p["fluctuation_pct"].get("mean"))])
+    L += [markdown_table(hdr, rows), "",
+          "Convergence generation: the first generation (iteration for SQP) whose best-so-far fitness is within "
+          "1 % of the run's final fitness.", "", "## Pairwise tests (final fitness)", ""]
+    hdr = ["a", "b", "U", "p", "p (Holm)", "A12 (a over b)", "effect", "better"]
+    rows = [[r["a"], r["b"], _f(r["U"]), _f(r["p"], 3), _f(r["p_holm"], 3), _f(r["A12"], 3), r["magnitude"],
+             r["better"] or "tie"] for r in doc["pairwise"]]
+    L += [markdown_table(hdr, rows), "", "Ranking (by median final fitness; 'beats' = significantly better at "
+          f"p < {ALPHA_RANKING} after Holm):", ""]
+    for i, r in enumerate(doc["ranking"], 1):
+        L.append(f"{i}. **{r['method']}** (median {_f(r['median'])})" +
+                 (f", beats {', '.join(r['beats'])}" if r["beats"] else ""))
+    L += ["", "## The paper's claims, measured", ""]
+    L += _claims_md(doc["paper"])
+    L += ["", "## Figures", "", "- `compare_convergence.png`: median best-so-far fitness with interquartile band "
+          "against evaluations.", "- `compare_boxplots.png`: final fitness and each objective per method.",
+          "- `compare_ecdf.png`: fraction of (run, target) pairs reached against evaluations (COCO style).", ""]
+    return "\n".join(L)
+
+
+def _claims_md(paper: dict) -> list[str]:
+    L = []
+    if "C9" in paper:
+        c = paper["C9"]
+        t = c["test"] or {}
+        L += [f"- **C9** ({c['claim']}): GA vs PSO mean final fitness {_f(c['ga_vs_pso_mean_fitness_pct'], 3)} % "
+              f"(paper +5.2 %), Mann-Whitney p = {_f(t.get('p'), 3)} (Holm {_f(t.get('p_holm'), 3)}), "
+              f"A12(GA over PSO) = {_f(t.get('A12_a_over_b'), 3)}: **{c['verdict']}**."]
+        if c["early"]:
+            e = c["early"]
+            L.append(f"  Early phase: at {e['nfev']:.0f} evaluations the median best-so-far is GA "
+                     f"{_f(e['ga_median_best'])} vs PSO {_f(e['pso_median_best'])}; 'PSO faster early': "
+                     f"**{c['early_verdict']}**.")
+    if "C10" in paper:
+        c = paper["C10"]
+        t = c["test"] or {}
+        L.append(f"- **C10** ({c['claim']}): means over runs: GA vs SQP mass {_f(c['mean_mass_pct'], 3)} %, "
+                 f"stiffness {_f(c['mean_stiffness_pct'], 3)} % (paper +6.3 %), fitness {_f(c['mean_fitness_pct'], 3)} % "
+                 f"(paper +4.1 %; p = {_f(t.get('p'), 3)}, Holm {_f(t.get('p_holm'), 3)}); verdicts: "
+                 f"mass {c['verdicts']['mass']}, stiffness {c['verdicts']['stiffness']}, fitness "
+                 f"{c['verdicts']['fitness']}: **{c['verdict']}**.")
+        if c["best_vs_best"]:
+            b = c["best_vs_best"]
+            L.append(f"  Best GA design vs best SQP design: fitness {_f(b['fitness_pct'], 3)} %, stiffness "
+                     f"{_f(b['stiffness_pct'], 3)} %, mass {_f(b['mass_pct'], 3)} %.")
+    if "C11" in paper:
+        c = paper["C11"]
+        L.append(f"- **C11** ({c['claim']}): **{c['verdict']}**.")
+        for k, r in c["rows"].items():
+            o = r["ours"]
+            L.append(f"  - {k}: ours mean {_f(o.get('mean'))} (range {_f(o.get('min'))}-{_f(o.get('max'))}, std "
+                     f"{_f(o.get('std'))}); paper {r['paper_range'][0]}-{r['paper_range'][1]} (mean "
+                     f"{r['paper_mean']}): {r['verdict']}.")
+    L += ["", "Verdict rule: *reproduced* = same direction as the paper, within a factor of two of its size and "
+          "significant (p < 0.05 after Holm) where a test applies; *partly* = right direction only; *not "
+          "reproduced* = a tie or the opposite. For C11 a row is reproduced when our mean falls inside the paper's "
+          "range."]
+    return L
