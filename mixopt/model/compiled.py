@@ -55,7 +55,7 @@ CASADI_SYMBOL_EXPORT int {name}_batch(const casadi_real** arg0, const casadi_int
 
 
 def cache_dir() -> Path:
-    d = Path(os.environ.get("MIXOPT_CACHE_DIR", Path.home() / ".cache" / "mixopt"))
+    d = Path(os.environ.get("MIXOPT_CACHE_DIR") or Path.home() / ".cache" / "mixopt")
     d.mkdir(parents=True, exist_ok=True)
     return d
 

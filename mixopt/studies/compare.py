@@ -117,7 +117,8 @@ def _nanq(c: np.ndarray, q: float) -> list:
 
 def _targets(finals: dict[str, np.ndarray]) -> np.ndarray:
     """Fitness targets for the ECDF: 10 levels from the worst to the best final fitness seen."""
-    pooled = np.concatenate([v for v in finals.values() if len(v)]) if finals else np.zeros(0)
+    arrays = [v for v in finals.values() if len(v)]
+    pooled = np.concatenate(arrays) if arrays else np.zeros(0)
     if len(pooled) == 0:
         return np.zeros(0)
     return np.linspace(np.percentile(pooled, 5), pooled.max(), 10)
@@ -129,6 +130,11 @@ def _mean(out, m, key, sub=None):
         return None
     s = pm[key] if sub is None else pm[key][sub]
     return s.get("mean")
+
+
+def _median(out, m, key):
+    pm = out["per_method"].get(m)
+    return pm[key].get("median") if pm and pm["runs"] else None
 
 
 def _pct(a, b):
@@ -173,13 +179,21 @@ def paper_comparison(out: dict, records: list[dict]) -> dict:
                                         best["sqp"]["objectives"]["stiffness_n_per_mm"]),
                   "mass_pct": _pct(best["ga"]["objectives"]["mass_kg"], best["sqp"]["objectives"]["mass_kg"])}
         t = test("ga", "sqp")
-        parts = [_verdict_direction(d_s, None, paper=6.3), _verdict_direction(d_f, t, paper=4.1),
-                 "reproduced" if d_m is not None and abs(d_m) < 5 else "not reproduced"]
+        # The paper compares "the optimized results" of each method: one design each. The
+        # verdict uses the best design of each method; run means are reported beside it (a
+        # mean over SQP runs mixes in infeasible local solutions, whose penalised fitness is
+        # on another scale, so percentages of means can be meaningless).
+        ref = bb or {}
+        parts = [_verdict_direction(ref.get("stiffness_pct"), None, paper=6.3),
+                 _verdict_direction(ref.get("fitness_pct"), t, paper=4.1),
+                 "reproduced" if ref.get("mass_pct") is not None and abs(ref["mass_pct"]) < 5 else "not reproduced"]
         verdict = ("reproduced" if all(p == "reproduced" for p in parts) else
                    "not reproduced" if all(p == "not reproduced" for p in parts) else "partly")
         res["C10"] = {"claim": "GA vs SQP: similar mass, GA +6.3 % stiffness, +4.1 % comprehensive fitness",
-                      "mean_fitness_pct": d_f, "mean_stiffness_pct": d_s, "mean_mass_pct": d_m, "test": t,
-                      "best_vs_best": bb, "verdicts": {"stiffness": parts[0], "fitness": parts[1], "mass": parts[2]},
+                      "mean_fitness_pct": d_f, "mean_stiffness_pct": d_s, "mean_mass_pct": d_m,
+                      "median_fitness_pct": _pct(_median(out, "ga", "fitness"), _median(out, "sqp", "fitness")),
+                      "test": t, "best_vs_best": bb,
+                      "verdicts": {"stiffness": parts[0], "fitness": parts[1], "mass": parts[2]},
                       "verdict": verdict}
     if "ga" in methods and out["per_method"]["ga"]["runs"]:
         pm = out["per_method"]["ga"]
@@ -345,15 +359,14 @@ def _claims_md(paper: dict) -> list[str]:
     if "C10" in paper:
         c = paper["C10"]
         t = c["test"] or {}
-        L.append(f"- **C10** ({c['claim']}): means over runs: GA vs SQP mass {_f(c['mean_mass_pct'], 3)} %, "
-                 f"stiffness {_f(c['mean_stiffness_pct'], 3)} % (paper +6.3 %), fitness {_f(c['mean_fitness_pct'], 3)} % "
-                 f"(paper +4.1 %; p = {_f(t.get('p'), 3)}, Holm {_f(t.get('p_holm'), 3)}); verdicts: "
-                 f"mass {c['verdicts']['mass']}, stiffness {c['verdicts']['stiffness']}, fitness "
-                 f"{c['verdicts']['fitness']}: **{c['verdict']}**.")
-        if c["best_vs_best"]:
-            b = c["best_vs_best"]
-            L.append(f"  Best GA design vs best SQP design: fitness {_f(b['fitness_pct'], 3)} %, stiffness "
-                     f"{_f(b['stiffness_pct'], 3)} %, mass {_f(b['mass_pct'], 3)} %.")
+        b = c["best_vs_best"] or {}
+        L.append(f"- **C10** ({c['claim']}): best GA design vs best SQP design: mass {_f(b.get('mass_pct'), 3)} %, "
+                 f"stiffness {_f(b.get('stiffness_pct'), 3)} % (paper +6.3 %), fitness {_f(b.get('fitness_pct'), 3)} % "
+                 f"(paper +4.1 %); over all runs: median fitness {_f(c['median_fitness_pct'], 3)} %, "
+                 f"Mann-Whitney p = {_f(t.get('p'), 3)} (Holm {_f(t.get('p_holm'), 3)}); mean mass "
+                 f"{_f(c['mean_mass_pct'], 3)} %, mean stiffness {_f(c['mean_stiffness_pct'], 3)} %. Verdicts: mass "
+                 f"{c['verdicts']['mass']}, stiffness {c['verdicts']['stiffness']}, fitness {c['verdicts']['fitness']}: "
+                 f"**{c['verdict']}**.")
     if "C11" in paper:
         c = paper["C11"]
         L.append(f"- **C11** ({c['claim']}): **{c['verdict']}**.")

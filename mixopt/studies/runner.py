@@ -124,7 +124,10 @@ class Study:
     def run(self, *, jobs: int = 1, scheduler: str | None = None, progress: bool = True) -> list[dict]:
         """Execute the pending tasks and return every result (finished before or now)."""
         self.folder.mkdir(parents=True, exist_ok=True)
-        write_atomic(self.folder / "settings.json", {"settings": self.settings, "code": code_version()})
+        if not (self.folder / "settings.json").exists():
+            write_atomic(self.folder / "settings.json", {"settings": self.settings, "code": code_version()})
+        for stale in self.folder.glob(".*.tmp"):  # half-written files of runs that were in flight
+            stale.unlink(missing_ok=True)
         todo = self.pending()
         bar = _progress(len(self.tasks), len(self.tasks) - len(todo), progress)
         try:
