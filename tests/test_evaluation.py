@@ -13,8 +13,6 @@ from mixopt.evaluation.cycle import cycle_samples
 from mixopt.problem import MixingArmProblem
 from mixopt.spec.mixing_arm import ArmJoint
 
-from dataclasses import replace
-
 
 @pytest.fixture(scope="module")
 def problem():
@@ -92,36 +90,19 @@ def test_cycle_respects_the_validity_limits():
     assert np.abs(q[:, 0] - q[:, 0]).max() == 0 and q.shape == (4, 64)
 
 
-def _sized_arm(problem, x):
-    """The rigid-body ArmSpec with the actuator masses the evaluation sized."""
-    e = problem.evaluate(x[None])
-    arm = problem.decode(x)
-    joints = tuple(replace(j, actuator_mass_kg=e.metric(f"actuator_mass_kg_{i}")[0]) for i, j in enumerate(arm.joints))
-    return replace(arm, joints=joints), e
-
-
 @pytest.mark.parametrize("seed", [0, 1])
 def test_sized_newton_euler_matches_the_rigid_body_dynamics(problem, seed):
     """The evaluation's inward recursion (sizing on the way) against ArmDynamics of the sized arm."""
-    x = problem.baseline_x if seed == 0 else problem.space.latin_hypercube(1, seed)[0]
-    arm, e = _sized_arm(problem, x)
-    ev = problem.evaluator
-    dyn = arm.to_arm().dynamics()
-    K = dict(zip(evmodel.constant_names(ev.n_seg), ev.constants))
-    cond = ev.default_condition()
-    import casadi as ca
+    from mixopt.studies.validation import DEFAULT_CYCLES, grid_samples, resolve_cycle, sized_design, tool_force, tool_velocity
 
-    cyc = cycle_samples(ev.config.samples, 4, arm.working_range_rad, cond[2], K)
-    q, qd, qdd = (np.hstack([np.array(ca.evalf(v)) for v in s]) for s in (cyc.q, cyc.qd, cyc.qdd))
-    J = dyn.jacobian(q)
-    v = np.einsum("kij,jk->ik", J[:, :3, :], qd)
-    speed = np.sqrt((v**2).sum(0) + ev.config.drag_regularisation_m_per_s**2)
-    drag = cond[0] * (1 + ev.config.mixing_resistance_variation * np.array(cyc.load_shape))
-    f = -drag * v / speed + np.array([[0], [0], [-cond[1]]])
-    tau = dyn.inverse_dynamics(q, qd, qdd, f)
-    peaks = np.abs(tau).max(axis=1)
-    got = [e.metric(f"peak_torque_nm_{j}")[0] for j in range(4)]
-    assert got == pytest.approx(peaks, rel=1e-9)
+    x = problem.baseline_x if seed == 0 else problem.space.latin_hypercube(1, seed)[0]
+    design = sized_design(problem, x)
+    cond = resolve_cycle(problem, design, DEFAULT_CYCLES[0])
+    q, qd, qdd, shape = grid_samples(problem, cond, problem.evaluator.config.samples)
+    f = tool_force(cond, tool_velocity(design.dynamics, q, qd), shape)
+    tau = design.dynamics.inverse_dynamics(q, qd, qdd, f)
+    got = [design.metrics[f"peak_torque_nm_{j}"] for j in range(4)]
+    assert got == pytest.approx(np.abs(tau).max(axis=1), rel=1e-9)
 
 
 def test_compiled_and_interpreted_agree(problem):

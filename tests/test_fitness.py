@@ -63,11 +63,22 @@ def test_feasible_always_ranks_above_infeasible_and_never_nan():
     obj = np.array([[1e9, -1e9, -1e9, -1e9],   # awful but feasible
                     [500.0, 1500.0, 800.0, 60.0],  # excellent but slightly infeasible
                     [np.nan, np.nan, np.nan, np.nan]])
-    g = np.array([[-1.0, -1.0], [1e-9, -1.0], [np.nan, 0.0]])
+    g = np.array([[-1.0, -1.0], [1e-6, -1.0], [np.nan, 0.0]])
     raw, pen, feas, viol = fitness(obj, g, n, w)
     assert feas.tolist() == [True, False, False]
     assert pen[0] > pen[1] > pen[2]
     assert np.all(np.isfinite(pen)) and np.all(np.isfinite(raw))
+
+
+def test_round_off_on_an_active_constraint_is_feasible():
+    from mixopt.fitness.fitness import FEASIBILITY_TOL
+
+    n = _norm()
+    obj = np.array([[700.0, 900.0, 500.0, 40.0]] * 3)
+    g = np.array([[2.8e-12, 0.0], [0.0, 0.0], [10 * FEASIBILITY_TOL, 0.0]])
+    raw, pen, feas, viol = fitness(obj, g, n, np.full(4, 0.25))
+    assert feas.tolist() == [True, True, False]
+    assert pen[0] == raw[0] and pen[2] < -1
 
 
 def test_stored_normalisation_belongs_to_this_model():

@@ -34,6 +34,8 @@ OBJECTIVES = ("mass_kg", "stiffness_n_per_mm", "strength_margin_mpa", "efficienc
 SENSES = (-1, 1, 1, 1)
 SCORE_CLIP = (-1.0, 2.0)
 NAN_VIOLATION = 1e6
+#: constraint values (relative: most are ratios to their limit minus one) up to this count as met
+FEASIBILITY_TOL = 1e-9
 NORMALISATION_FILE = "normalisation.json"
 
 
@@ -114,9 +116,11 @@ def load_normalisation(path: str | Path | None = None) -> Normalisation:
 
 
 def violation(constraints: np.ndarray) -> np.ndarray:
-    """Sum of positive constraint values (``g <= 0`` feasible); NaN counts as a large violation."""
+    """Sum of the constraint values above ``FEASIBILITY_TOL`` (``g <= 0`` feasible); NaN counts
+    as a large violation. The tolerance keeps a design on an active constraint (a solver's
+    optimum, ``g = 1e-12`` from round-off) feasible instead of dropping it off a cliff."""
     g = np.asarray(constraints, float)
-    return np.sum(np.where(np.isnan(g), NAN_VIOLATION, np.maximum(g, 0.0)), axis=1)
+    return np.sum(np.where(np.isnan(g), NAN_VIOLATION, np.maximum(g - FEASIBILITY_TOL, 0.0)), axis=1)
 
 
 def fitness(objectives: np.ndarray, constraints: np.ndarray, norm: Normalisation, weights: np.ndarray):

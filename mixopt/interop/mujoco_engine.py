@@ -21,7 +21,8 @@ def mujoco_model(arm, *, armature=None, damping=None, frictionloss=None):
     """``(model, data)`` of ``arm`` in MuJoCo, ideal by default.
 
     ``armature``, ``damping`` and ``frictionloss`` (per joint, SI units) add the effects our
-    design model leaves out, for the higher-fidelity validation runs.
+    design model leaves out, for the higher-fidelity validation runs. MuJoCo's dry friction is
+    a constraint, so ``frictionloss`` switches constraints back on (joint limits stay off).
     """
     import mujoco
 
@@ -32,6 +33,9 @@ def mujoco_model(arm, *, armature=None, damping=None, frictionloss=None):
     m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT) | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     for name, value in (("dof_armature", armature), ("dof_damping", damping), ("dof_frictionloss", frictionloss)):
         getattr(m, name)[:] = 0.0 if value is None else np.broadcast_to(value, (m.nv,))
+    if frictionloss is not None:  # dry friction is a constraint in MuJoCo: enable them, without joint limits
+        m.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+        m.jnt_limited[:] = 0
     return m, mujoco.MjData(m)
 
 

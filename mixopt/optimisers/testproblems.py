@@ -13,16 +13,17 @@ turned to "larger is better" (``-f`` for one minimised objective), and the penal
 feasible value over the box (Deb's feasibility rule in scalar form, as in
 :mod:`mixopt.fitness.fitness`).
 
-==================  ===  =================================================  ==================
-problem             n    optimum                                            source
-==================  ===  =================================================  ==================
-``sphere``          5    f* = 0 at x = 0                                    De Jong (1975)
-``rastrigin``       5    f* = 0 at x = 0                                    Rastrigin (1974); Muehlenbein et al. (1991)
-``g04``             5    f* = -30665.53867178332 at x* below, 6 constraints  Himmelblau (1972), problem 11; CEC 2006 G04 (Liang et al. 2006)
-``mixed_integer``   5    f* = 0 at x = (0.5, 0.5, 0.5, 2, -1)               a sphere with 2 integer genes
-``infeasible``      2    none: no point satisfies the constraint            for failure paths
-``zdt1``            5    Pareto front f2 = 1 - sqrt(f1); HV(1.1, 1.1) = 0.8766...  Zitzler, Deb & Thiele (2000)
-==================  ===  =================================================  ==================
+==================  ===  ==========================================  =====================================
+problem             n    optimum                                     source
+==================  ===  ==========================================  =====================================
+``sphere``          5    f* = 0 at x = 0                             De Jong (1975)
+``rastrigin``       5    f* = 0 at x = 0                             Rastrigin (1974); Muehlenbein (1991)
+``g04``             5    f* = -30665.53867178332, 6 constraints      Himmelblau (1972); CEC 2006 G04
+``mixed_integer``   5    f* = 0 at x = (0.5, 0.5, 0.5, 2, -1)        a sphere with 2 integer genes
+``infeasible``      2    none: no point satisfies the constraint     for the failure paths
+``zdt1``            5    front f2 = 1 - sqrt(f1), HV(1.1, 1.1)       Zitzler, Deb & Thiele (2000)
+                         = 0.1 + 2/3 + 0.11 = 0.8767
+==================  ===  ==========================================  =====================================
 
 G04's optimum: x* = (78, 33, 29.9952560256815985, 45, 36.7758129057882073), two of its
 constraints active (Liang et al., "Problem definitions and evaluation criteria for the CEC
@@ -161,7 +162,7 @@ class Rastrigin(TextbookProblem):
     optimum_fitness = 0.0
 
     def __init__(self, d: int = 5):
-        super().__init__([-5.12] * d, [5.12] * d, baseline_x=[0.3] * d)
+        super().__init__([-5.12] * d, [5.12] * d, baseline_x=[0.1] * d)
         self.optimum_x = np.zeros(d)
         self.fitness_floor = -d * (10.0 + 5.12**2 + 10.0) - 1.0
 

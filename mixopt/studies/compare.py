@@ -65,7 +65,10 @@ def analyse(records: list[dict], settings: dict) -> dict:
         obj = {k: np.array([r["objectives"][k] for r in recs]) for k in OBJECTIVES}
         conv = [S.convergence_generation(r["history"]["best"], r["fitness"]) for r in recs]
         conv = np.array([c for c in conv if c is not None], float)
-        fluct = np.array([S.fluctuation_pct(r["history"]["best"], r["history"]["mean"]) for r in recs])
+        # population mean among feasible members where the method records it (the GA):
+        # the penalty of infeasible members would otherwise swamp the measure
+        fluct = np.array([S.fluctuation_pct(r["history"]["best"], r["history"].get("extra", {}).get(
+            "mean_feasible", r["history"]["mean"])) for r in recs])
         initial = np.array([r["history"]["best"][0] for r in recs if r["history"]["best"]])
         c = np.array([S.step_curve(r["history"]["nfev"], r["history"]["best"], grid) for r in recs]) if recs else \
             np.zeros((0, len(grid)))

@@ -97,7 +97,7 @@ def convergence_generation(best: list[float], final: float, tol: float = 0.01) -
 
 
 def fluctuation_pct(best: list[float], mean: list[float]) -> float:
-    """Median over generations of the gap between best and mean fitness, % of the best.
+    """Median over generations of the gap between the best and the mean fitness, % of the best.
 
     The paper's Table 5 "fitness fluctuation amplitude" is not defined there; this measures
     the same thing it is said to indicate (population diversity in fitness).

@@ -1,0 +1,87 @@
+"""Model-validation study: ``python -m benchmarks.validate [--quick] [--out results]``.
+
+Checks the design model against independent models - MuJoCo (the same ideal rigid model, then
+one with joint friction, rotor inertia and different drive losses standing in for the paper's
+ADAMS runs and prototype), a PyNiteFEA frame model, a closed-loop linearisation, D-H calibration
+from synthetic measurements and a rainflow fatigue assessment - and writes
+``validation.json``, ``validation.md`` and ``validation_*.png`` to the output folder. The
+paper's "prototype" rows are an independent simulation here, not a physical test.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit status 2, no usage dump
+        print(f"validate: error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+
+def parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="python -m benchmarks.validate", description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="smoke-test size (two cycles, coarse steps, few designs)")
+    p.add_argument("--out", default=None, help="output folder (default: results/)")
+    p.add_argument("--optimised", default="auto", choices=("auto", "compare", "lhs"),
+                   help="the optimised design: best GA run of compare.json ('compare'), the fittest feasible design of "
+                        "a Latin hypercube sample ('lhs'), or compare if available else lhs ('auto', default)")
+    p.add_argument("--cycle-convergence", default="reuse", choices=("reuse", "run", "skip"),
+                   help="evaluation time-sampling study: reuse results/sampling.json if it matches the model "
+                        "(default), run it, or skip it")
+    p.add_argument("--seed", type=int, default=2024, help="seed of every random draw (default 2024)")
+    return p
+
+
+def cycle_convergence(mode: str, quick: bool, sampling_path: Path) -> tuple[dict | None, str]:
+    """The evaluation's time-sampling convergence study: reused from sampling.json when it was
+    made by this model version, else run (quick: 2 designs, 8-32 samples)."""
+    from mixopt.fitness.provenance import model_fingerprint
+
+    if mode == "skip":
+        return None, "skipped (--cycle-convergence skip)"
+    if mode == "reuse" and sampling_path.exists():
+        doc = json.loads(sampling_path.read_text())
+        if "convergence" in doc and doc.get("model") == model_fingerprint():
+            return doc["convergence"], f"reused {sampling_path.name} (model {doc['model']})"
+    from benchmarks.sampling import convergence_study
+
+    if quick:
+        return convergence_study(n_designs=2, resolutions=(8, 16, 32)), "run now (quick: 2 designs, 8-32 samples)"
+    return convergence_study(), "run now (benchmarks.sampling.convergence_study, 12 designs)"
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    from benchmarks._io import RESULTS
+    from mixopt.studies.validation import ValidationSettings, run_validation
+    from mixopt.studies.validation_report import write_outputs
+
+    out = Path(args.out) if args.out else RESULTS
+    candidates = (out / "compare.json", RESULTS / "compare.json")
+    compare = next((p for p in candidates if p.exists()), candidates[-1])
+    t0 = time.perf_counter()
+    conv, conv_src = cycle_convergence(args.cycle_convergence, args.quick, RESULTS / "sampling.json")
+    kw = dict(optimised=args.optimised, compare_path=str(compare), seed=args.seed, cycle_convergence=conv,
+              cycle_convergence_source=conv_src)
+    settings = ValidationSettings.quick_settings(**kw) if args.quick else ValidationSettings(**kw)
+    try:
+        doc = run_validation(settings, progress=lambda m: print(m, flush=True))
+    except (FileNotFoundError, ValueError) as e:
+        print(f"validate: error: {e}", file=sys.stderr)
+        return 2
+    paths = write_outputs(doc, out)
+    print(f"validation finished in {time.perf_counter() - t0:.1f} s; wrote:")
+    for p in paths:
+        print(f"  {p}")
+    for k, c in doc["claims"].items():
+        print(f"  {k}: {c['verdict']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
