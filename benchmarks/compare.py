@@ -15,6 +15,10 @@ import sys
 import time
 
 QUICK = {"runs": 3, "budget": 1000}
+#: the CI ranking check's study (tests/test_ranking.py): the full budget, fewer runs and an
+#: independent seed. --quick cannot serve: at 1,000 evaluations PSO still leads (it is faster
+#: early, claim C9), so the ranking of the full study does not hold there.
+CI_CHECK = {"runs": 6, "budget": 15_000, "seed": 1}
 
 
 class _Parser(argparse.ArgumentParser):

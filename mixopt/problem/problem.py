@@ -146,27 +146,35 @@ class MixingArmProblem:
         return Evaluation(X, objectives, constraints, pen, raw, feas, viol, metrics, names, self.constraint_names)
 
     # -- the same model as a CasADi graph -------------------------------------------------------
-    def casadi_model(self, materials, *, smooth: float | None = 100.0, condition=None):
-        """The model over the continuous genes with materials fixed, as CasADi expressions.
-
-        Returns ``(x, F, g)``: ``x`` an ``SX`` symbol of the ``n_continuous`` genes (units of
-        the gene vector), ``F`` the raw weighted-sum fitness (unclipped, to maximise) and
-        ``g`` the constraint vector (``<= 0`` feasible). ``smooth`` is the KS aggregation
-        parameter of the peaks over the cycle (None: exact, non-smooth maxima).
-        """
+    def material_parameters(self, materials) -> np.ndarray:
+        """The material-property vector of ``materials`` (one catalogue index per segment)."""
         S = self.space.n_seg
         materials = [int(m) for m in materials]
         if len(materials) != S:
             raise ValueError(f"materials must hold {S} indices, got {materials!r}")
+        return np.concatenate([material_row(self.space.catalogue.by_index(m)) for m in materials])
+
+    def casadi_model_parametric(self, *, smooth: float | None = 100.0, condition=None):
+        """The model over the continuous genes with the material properties as a parameter.
+
+        Returns ``(x, p, F, g)``: ``x`` an ``SX`` symbol of the ``n_continuous`` genes (units
+        of the gene vector), ``p`` an ``SX`` symbol of the material properties (see
+        :meth:`material_parameters`), ``F`` the raw weighted-sum fitness (unclipped, to
+        maximise) and ``g`` the constraint vector (``<= 0`` feasible). ``smooth`` is the KS
+        aggregation parameter of the peaks over the cycle (None: exact, non-smooth maxima).
+        One solver built on this graph serves every material assignment.
+        """
+        S = self.space.n_seg
         fn = build_evaluation(S, self.evaluator.config.samples, smooth=smooth)
         x = ca.SX.sym("x", self.space.n_continuous)
-        geo = x[:3 * S] / 1e3
-        rng = x[3 * S] * np.pi / 180
-        props = np.concatenate([material_row(self.space.catalogue.by_index(m)) for m in materials])
-        design = ca.vertcat(geo, rng, ca.DM(props))
-        cond = self.evaluator.default_condition() if condition is None else np.asarray(condition, float)
-        if self.condition is not None and condition is None:
+        p = ca.SX.sym("materials", 5 * S)
+        design = ca.vertcat(x[:3 * S] / 1e3, x[3 * S] * np.pi / 180, p)
+        if condition is not None:
+            cond = np.asarray(condition, float)
+        elif self.condition is not None:
             cond = self.condition
+        else:
+            cond = self.evaluator.default_condition()
         metrics, g = fn(design, ca.DM(cond), ca.DM(self.evaluator.constants))
         names = self.evaluator.metric_names
         norm = self.normalisation
@@ -175,6 +183,13 @@ class MixingArmProblem:
             v = metrics[names.index(name)]
             s = (v - norm.minimum[k]) / (norm.maximum[k] - norm.minimum[k])
             F += self.weights[k] * (1 - s if SENSES[k] < 0 else s)
+        return x, p, F, g
+
+    def casadi_model(self, materials, *, smooth: float | None = 100.0, condition=None):
+        """:meth:`casadi_model_parametric` with the materials fixed: returns ``(x, F, g)``."""
+        pval = self.material_parameters(materials)
+        x, p, F, g = self.casadi_model_parametric(smooth=smooth, condition=condition)
+        F, g = ca.substitute([F, g], [p], [ca.DM(pval)])
         return x, F, g
 
 
