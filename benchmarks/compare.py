@@ -14,6 +14,8 @@ import os
 import sys
 import time
 
+from benchmarks._io import OneLineParser
+
 QUICK = {"runs": 3, "budget": 1000}
 #: the CI ranking check's study (tests/test_ranking.py): the full budget, fewer runs and an
 #: independent seed. --quick cannot serve: at 1,000 evaluations PSO still leads (it is faster
@@ -21,14 +23,8 @@ QUICK = {"runs": 3, "budget": 1000}
 CI_CHECK = {"runs": 6, "budget": 15_000, "seed": 1}
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit status 2, no usage dump
-        print(f"compare: error: {message}", file=sys.stderr)
-        sys.exit(2)
-
-
 def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m benchmarks.compare", description=__doc__.splitlines()[0])
+    p = OneLineParser(prog="python -m benchmarks.compare", description=__doc__.splitlines()[0])
     p.add_argument("--runs", type=int, default=None, help="runs per method (default 20; --quick: 3)")
     p.add_argument("--budget", type=int, default=None,
                    help="evaluations per stochastic run (default 15000 = 100 x 150; --quick: 1000)")

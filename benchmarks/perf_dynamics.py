@@ -13,21 +13,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 
 import numpy as np
 
 import mixopt
 from mixopt.interop.mujoco_engine import inverse_dynamics_loop, mujoco_model
 
-
-def best_time(fn, repeats: int) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+from ._io import best_time
 
 
 def main(argv=None) -> int:

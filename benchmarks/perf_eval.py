@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 
 import numpy as np
 
@@ -22,14 +21,7 @@ from mixopt.evaluation import model
 from mixopt.model import compiled
 from mixopt.problem import MixingArmProblem
 
-
-def best(fn, repeats):
-    t = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        t = min(t, time.perf_counter() - t0)
-    return t
+from ._io import best_time as best
 
 
 def main(argv=None) -> int:

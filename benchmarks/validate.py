@@ -16,15 +16,11 @@ import sys
 import time
 from pathlib import Path
 
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit status 2, no usage dump
-        print(f"validate: error: {message}", file=sys.stderr)
-        sys.exit(2)
+from benchmarks._io import OneLineParser
 
 
 def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m benchmarks.validate", description=__doc__.splitlines()[0])
+    p = OneLineParser(prog="python -m benchmarks.validate", description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="smoke-test size (two cycles, coarse steps, few designs)")
     p.add_argument("--out", default=None, help="output folder (default: results/)")
     p.add_argument("--optimised", default="auto", choices=("auto", "compare", "lhs"),
