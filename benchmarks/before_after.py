@@ -1,0 +1,70 @@
+"""Before / after: ``python -m benchmarks.before_after [--quick] [--out results]``.
+
+The best GA design of ``compare.json`` against the baseline: the headline changes (C1-C5), a
+table in the form of the paper's Table 6 over working conditions (C13), the prototype rows
+(C6-C8; their stand-ins are simulations, not physical tests), energy and cycle time per cycle
+(C19), and Figures 1-3. Writes ``before_after.json``, ``before_after.md`` and
+``before_after_*.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit status 2, no usage dump
+        print(f"before_after: error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+
+def parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="python -m benchmarks.before_after", description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="smoke-test size (3 loads x 3 angles, coarse MuJoCo step, "
+                                                        "no FE check)")
+    p.add_argument("--out", default=None, help="output folder (default: results/)")
+    p.add_argument("--optimised", default="auto", choices=("auto", "compare", "lhs"),
+                   help="the optimised design: best GA run of compare.json ('compare'), the fittest feasible design of "
+                        "a Latin hypercube sample ('lhs'), or compare if available else lhs ('auto', default)")
+    p.add_argument("--timestep", type=float, default=None,
+                   help="MuJoCo step (s); default: the converged step of validation.json, else 0.001")
+    return p
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    if args.timestep is not None and not 0 < args.timestep <= 0.01:
+        print(f"before_after: error: --timestep must be in (0, 0.01] s, got {args.timestep}", file=sys.stderr)
+        return 2
+    from benchmarks._io import RESULTS
+    from mixopt.studies.before_after import BeforeAfterSettings, run_before_after, write_outputs
+
+    out = Path(args.out) if args.out else RESULTS
+    compare = next((p for p in (out / "compare.json", RESULTS / "compare.json") if p.exists()),
+                   RESULTS / "compare.json")
+    validation = next((p for p in (out / "validation.json", RESULTS / "validation.json") if p.exists()),
+                      RESULTS / "validation.json")
+    kw = dict(optimised=args.optimised, compare_path=str(compare), validation_path=str(validation))
+    if args.timestep is not None:
+        kw["timestep_s"] = args.timestep
+    settings = BeforeAfterSettings.quick_settings(**kw) if args.quick else BeforeAfterSettings(**kw)
+    t0 = time.perf_counter()
+    try:
+        doc = run_before_after(settings, progress=lambda m: print(m, flush=True))
+    except (FileNotFoundError, ValueError) as e:
+        print(f"before_after: error: {e}", file=sys.stderr)
+        return 2
+    paths = write_outputs(doc, out)
+    print(f"before_after finished in {time.perf_counter() - t0:.1f} s; wrote:")
+    for p in paths:
+        print(f"  {p}")
+    for k, c in doc["claims"].items():
+        print(f"  {k}: {c['verdict']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,73 @@
+"""Working-condition surfaces: ``python -m benchmarks.surfaces [--quick] [--out results]``.
+
+Fitness of the baseline and the optimised design (best GA run of ``compare.json``), as built,
+over a grid of tool load (0-600 N, the mean mixing resistance) x joint angle (boom angle 0-180
+deg), the paper's Figure 4 and claim C14; and Figure 5 / claim C15: points sampled from MuJoCo
+high-fidelity runs (an independent simulation, not a physical test) against a least-squares
+response surface. Writes ``surfaces.json``, ``surfaces.md`` and ``surfaces_*.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit status 2, no usage dump
+        print(f"surfaces: error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+
+def parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="python -m benchmarks.surfaces", description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="smoke-test size (4 x 4 grid, 4 coarse-step MuJoCo runs)")
+    p.add_argument("--out", default=None, help="output folder (default: results/)")
+    p.add_argument("--optimised", default="auto", choices=("auto", "compare", "lhs"),
+                   help="the optimised design: best GA run of compare.json ('compare'), the fittest feasible design of "
+                        "a Latin hypercube sample ('lhs'), or compare if available else lhs ('auto', default)")
+    p.add_argument("--basis", default=None, choices=("linear", "quadratic", "cubic"),
+                   help="response-surface basis (default cubic; --quick: quadratic)")
+    p.add_argument("--timestep", type=float, default=None,
+                   help="MuJoCo step (s); default: the converged step of validation.json, else 0.001")
+    return p
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    if args.timestep is not None and not 0 < args.timestep <= 0.01:
+        print(f"surfaces: error: --timestep must be in (0, 0.01] s, got {args.timestep}", file=sys.stderr)
+        return 2
+    from benchmarks._io import RESULTS
+    from mixopt.studies.surfaces import SurfaceSettings, run_surfaces, write_outputs
+
+    out = Path(args.out) if args.out else RESULTS
+    compare = next((p for p in (out / "compare.json", RESULTS / "compare.json") if p.exists()),
+                   RESULTS / "compare.json")
+    validation = next((p for p in (out / "validation.json", RESULTS / "validation.json") if p.exists()),
+                      RESULTS / "validation.json")
+    kw = dict(optimised=args.optimised, compare_path=str(compare), validation_path=str(validation))
+    if args.basis:
+        kw["basis"] = args.basis
+    if args.timestep is not None:
+        kw["timestep_s"] = args.timestep
+    settings = SurfaceSettings.quick_settings(**kw) if args.quick else SurfaceSettings(**kw)
+    t0 = time.perf_counter()
+    try:
+        doc = run_surfaces(settings, progress=lambda m: print(m, flush=True))
+    except (FileNotFoundError, ValueError) as e:
+        print(f"surfaces: error: {e}", file=sys.stderr)
+        return 2
+    paths = write_outputs(doc, out)
+    print(f"surfaces finished in {time.perf_counter() - t0:.1f} s; wrote:")
+    for p in paths:
+        print(f"  {p}")
+    for k, c in doc["claims"].items():
+        print(f"  {k}: {c['verdict']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,724 @@
+"""Working-condition surfaces: fitness over tool load x boom angle (paper 3.1.3, Figures 4-5, C14-C15).
+
+A design is evaluated *as built* at a working condition: its tubes and the drives the
+evaluation sized for it at the design condition (300 N mean drag, boom 30 deg, 6 s stroke) are
+kept, and the mixing cycle is run at another condition. The evaluation itself
+(``MixingArmProblem.evaluate(X, condition=...)``) would re-size every actuator for each
+condition, so a lighter load would make the same arm lighter and stiffer; that reading is kept
+alongside (``resized``) for comparison, but the surfaces are of the machine as built.
+
+:class:`AsBuilt` recomputes the evaluation's metrics in numpy from the validation module's
+pieces (cycle samples, Newton-Euler internal wrenches, the unit-load compliance, the drive
+energy model, Dunkerley's bound) with the sized arm fixed; at the design condition it
+reproduces the evaluation to round-off (a test checks it).
+
+Working condition ``(L, beta)``:
+
+* **tool load** ``L`` (N) is the *mean mixing resistance* of the condition: the drag on the
+  paddles still varies by +-12 % over the stroke (peak ``1.12 L``), opposes the tool's velocity,
+  and the 15 kg of concrete (147 N) stays on the paddles at every load; ``L = 300 N`` is the
+  design condition. At ``L = 0`` no mixing work is done, so the energy efficiency is 0 %;
+* **joint angle** ``beta`` (deg) is the boom angle of the cycle's nominal pose (the stick keeps
+  its nominal angle and the tool arm hangs vertical, as in :mod:`mixopt.evaluation.cycle`).
+
+Each condition is checked against the constraints that a condition can break: drive overload
+(peak torque above the as-built rated torque), joint speed, safety factor, deflection under the
+500 N maximum tool load, the frequency rule, and the workspace: at the nominal pose the tool must
+reach the pan (>= 1.8 m from the slew axis, at or below base level). A condition that fails the
+workspace test is not a mixing condition at all (the tool is out of the pan); the fitness there
+is still computed (the mechanics are defined), and the figures and statistics mark it.
+
+Figure 5 compares points *sampled from the independent engine* - the MuJoCo high-fidelity
+tracking simulation of :mod:`mixopt.studies.validation_multibody` (joint friction, rotor
+inertia, its own drive-loss model) run at a subset of the grid - with a least-squares response
+surface fitted to our model's fitness grid. A sampled point's fitness uses the same weights and
+normalisation, with the simulation's energy efficiency (useful work on the concrete over the
+simulated electrical input) and our model's mass, stiffness and strength at that condition
+(the simulation is rigid; it measures neither).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..fitness.fitness import OBJECTIVES, fitness as _fitness
+from .io import atomic_write, markdown_table, write_json
+from .validation import (CycleCase, DesignCase, design_model_energy, grid_samples, internal_wrenches, optimised_x,
+                         resolve_cycle, root_von_mises, sized_design, tool_force, tool_velocity, useful_work)
+
+#: The paper's Figure 4 / 5 statements (section 3.1.3)
+PAPER_C14 = {"peak_fitness": 0.9, "threshold": 0.7, "threshold_load_n": 400.0, "band_deg": (60.0, 120.0)}
+PAPER_C15_ERROR_PCT = 5.0
+#: "about 0.9": our peak counts as matching within this distance
+PEAK_TOLERANCE = 0.05
+#: low load for C14's "low load" region (N), and the moderate band read against the paper's
+LOW_LOAD_N = 150.0
+#: "the peak region": its best point within this fraction of the surface's maximum
+PEAK_REGION_FRACTION = 0.95
+#: the best joint-angle band: angles whose load-averaged fitness lies in the top 10 % of the profile's span
+BAND_FRACTION = 0.10
+#: basis of the response surface: powers (i, j) of the scaled load u and angle v, u^i v^j
+BASES = {
+    "linear": ((0, 0), (1, 0), (0, 1)),
+    "quadratic": ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2)),
+    "cubic": ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2), (3, 0), (2, 1), (1, 2), (0, 3)),
+}
+LOAD_NOTE = ("tool load L = the mean mixing resistance of the condition (N): the drag still varies by +-12 % over "
+             "the stroke (peak 1.12 L) and opposes the tool's velocity; the 15 kg of concrete (147 N) stays on the "
+             "paddles at every load; L = 300 N is the design condition")
+ANGLE_NOTE = ("joint angle = boom angle of the cycle's nominal pose (deg); the stick keeps its nominal angle and the "
+              "tool arm hangs vertical; the design condition is 30 deg")
+WORKSPACE_NOTE = ("the tool reaches the pan only where, at the nominal pose, it is >= 1.8 m from the slew axis and at "
+                  "or below base level: elsewhere the condition is not a mixing condition (tool out of the pan); its "
+                  "fitness is computed (the mechanics are defined) but marked")
+AS_BUILT_NOTE = ("as built: tubes and the drives the evaluation sized at the design condition are kept; the cycle is "
+                 "run at the condition (the evaluation itself would re-size the drives for every condition: the "
+                 "'resized' reading, kept for comparison)")
+
+
+# -- a design as built, at any working condition ----------------------------------------------------
+class AsBuilt:
+    """The evaluation's metrics of a sized design at a working condition, drives fixed as built.
+
+    ``evaluate(load_n, boom_deg)`` returns the objectives, the other metrics and the constraint
+    values (``<= 0`` met, relative as in the evaluation) of the condition; ``problem`` (default:
+    the one the design was sized with) supplies the cycle constants, e.g. another ``period_s``.
+    """
+
+    def __init__(self, problem, design: DesignCase):
+        self.problem, self.design = problem, design
+        self.rated = design.rated_torque_nm
+        self.yield_pa = np.array([t.material.yield_strength_pa for t in design.mixing_arm.tubes])
+
+    def condition(self, load_n: float, boom_deg: float, joint_range_deg="own", problem=None):
+        cyc = CycleCase("condition", "working condition", joint_range_deg=joint_range_deg,
+                        boom_angle_deg=float(boom_deg), mixing_resistance_mean_n=float(load_n))
+        return resolve_cycle(problem or self.problem, self.design, cyc)
+
+    def evaluate(self, load_n: float, boom_deg: float, *, joint_range_deg="own", problem=None) -> dict:
+        from .validation_structure import analytic_compliance, working_directions
+
+        pb = problem or self.problem
+        d, cfg = self.design, pb.evaluator.config
+        cond = self.condition(load_n, boom_deg, joint_range_deg, pb)
+        N = cfg.samples
+        q, qd, qdd, shape = grid_samples(pb, cond, N)
+        dyn = d.dynamics
+        v = tool_velocity(dyn, q, qd)
+        f = tool_force(cond, v, shape)
+        w = internal_wrenches(d.arm, q, qd, qdd, f)
+        tau = w["tau"]
+        peak_stress = root_von_mises(d.mixing_arm, w).max(1)
+        margins = (self.yield_pa - peak_stress) / 1e6
+        sf = float((self.yield_pa / peak_stress).min())
+        C = analytic_compliance(d, q, cfg)
+        stiffness = 1e-3 / C[:, 2, 2].max()
+        worst = max(float(u @ C[k] @ u) for k in range(N) for u in working_directions(q[0, k]).values())
+        dt = cond.period_s / N
+        energy = design_model_energy(tau, qd, dt, self.rated, cfg)
+        useful = useful_work(cond, v, shape, dt)
+        inv_w2 = []
+        for k in range(0, N, max(1, N // 4)):
+            M = dyn.M(q[:, k])
+            Jv = dyn.jacobian(q[:, k])[:3, :]
+            A = Jv @ np.linalg.solve(M, Jv.T)
+            inv_w2.append(np.trace(np.linalg.solve(A, C[k])))
+        f1 = 1 / (2 * math.pi * math.sqrt(max(inv_w2)))
+        peak_tau = np.abs(tau).max(1)
+        max_speed = float(np.abs(qd).max())
+        tool = dyn.forward_kinematics(nominal_pose(pb, math.radians(boom_deg)))[:3, 3]
+        reach, tip = float(math.hypot(tool[0], tool[1])), float(tool[2])
+        out = {"load_n": float(load_n), "boom_deg": float(boom_deg), "period_s": cond.period_s,
+               "joint_range_deg": math.degrees(cond.joint_range_rad),
+               "mass_kg": float(d.metrics["mass_kg"]), "stiffness_n_per_mm": float(stiffness),
+               "strength_margin_mpa": float(margins[1:].min()), "efficiency_pct": float(100 * useful / (energy + 1e-9)),
+               "energy_j": float(energy), "useful_work_j": float(useful), "min_safety_factor": sf,
+               "peak_stress_mpa": (peak_stress / 1e6).tolist(),
+               "stress_to_yield": (peak_stress / self.yield_pa).tolist(),
+               "f1_hz": float(f1), "deflection_mm": float(cfg.max_tool_load_n * worst * 1e3),
+               "max_joint_speed_rad_per_s": max_speed, "peak_torque_nm": peak_tau.tolist(),
+               "rated_torque_nm": self.rated.tolist(), "reach_m": reach, "tip_height_m": tip}
+        g = {f"drive_overload_{j}": float(peak_tau[j] / self.rated[j] - 1) for j in range(len(peak_tau))}
+        g.update({"joint_speed": max_speed / cfg.max_joint_speed_rad_per_s - 1,
+                  "safety_factor": 1 - sf / cfg.min_safety_factor,
+                  "deflection": out["deflection_mm"] / cfg.max_deflection_mm - 1,
+                  "natural_frequency": 1 - f1 / (cfg.frequency_ratio * 3.0 / cond.period_s),
+                  "reach": 1 - reach / cfg.required_reach_m, "tip_height": tip - cfg.max_tip_height_m})
+        out["constraints"] = g
+        obj = np.array([[out[k] for k in OBJECTIVES]])
+        gv = np.array([list(g.values())])
+        raw, pen, feas, viol = _fitness(obj, gv, self.problem.normalisation, self.problem.weights)
+        out["scores"] = self.problem.normalisation.scores(obj)[0].tolist()
+        out["fitness"] = float(raw[0])
+        out["feasible"] = bool(feas[0])
+        out["workspace_ok"] = bool(g["reach"] <= 1e-9 and g["tip_height"] <= 1e-9)
+        out["mechanics_ok"] = bool(all(v <= 1e-9 for k, v in g.items() if k not in ("reach", "tip_height")))
+        bad = {k: v for k, v in g.items() if v > 1e-9}
+        out["violated"] = sorted(bad, key=bad.get, reverse=True)
+        return out
+
+
+def nominal_pose(problem, boom_rad: float, slew_rad: float = 0.0) -> np.ndarray:
+    """The cycle's nominal pose at a boom angle (as :mod:`mixopt.evaluation.cycle`)."""
+    from .validation import cycle_constants
+
+    K = cycle_constants(problem)
+    n = problem.evaluator.n_seg + 1
+    q = [slew_rad, boom_rad] + [K[f"nominal_rad_{j}"] for j in range(2, n - 1)]
+    q.append(-math.pi / 2 - sum(q[1:]))
+    return np.array(q)
+
+
+def workspace_band(problem, design: DesignCase, lo_deg: float = 0.0, hi_deg: float = 180.0,
+                   step_deg: float = 0.5) -> dict:
+    """The boom angles at which the tool reaches the pan (reach and tip height of the nominal pose),
+    scanned at ``step_deg`` and refined by bisection to 1e-6 deg; ``None`` if nowhere."""
+    cfg = problem.evaluator.config
+
+    def ok(b):
+        t = design.dynamics.forward_kinematics(nominal_pose(problem, math.radians(b)))[:3, 3]
+        return math.hypot(t[0], t[1]) >= cfg.required_reach_m and t[2] <= cfg.max_tip_height_m
+
+    grid = np.arange(lo_deg, hi_deg + 1e-9, step_deg)
+    flags = [ok(b) for b in grid]
+    if not any(flags):
+        return {"lo_deg": None, "hi_deg": None, "width_deg": 0.0}
+    i0 = flags.index(True)
+    i1 = i0
+    while i1 + 1 < len(flags) and flags[i1 + 1]:
+        i1 += 1
+
+    def edge(a, b):  # ok(a) != ok(b)
+        fa = ok(a)
+        while abs(b - a) > 1e-6:
+            m = 0.5 * (a + b)
+            if ok(m) == fa:
+                a = m
+            else:
+                b = m
+        return 0.5 * (a + b)
+
+    lo = grid[i0] if i0 == 0 else edge(grid[i0 - 1], grid[i0])
+    hi = grid[i1] if i1 == len(grid) - 1 else edge(grid[i1], grid[i1 + 1])
+    return {"lo_deg": float(lo), "hi_deg": float(hi), "width_deg": float(hi - lo),
+            "contiguous": bool(sum(flags) == i1 - i0 + 1)}
+
+
+# -- grids ---------------------------------------------------------------------------------------------
+GRID_KEYS = ("fitness", "stiffness_n_per_mm", "strength_margin_mpa", "efficiency_pct", "energy_j", "min_safety_factor",
+             "f1_hz", "deflection_mm")
+
+
+def condition_grid(built: AsBuilt, loads, angles) -> dict:
+    """Every grid point's metrics as ``(n_load, n_angle)`` lists, plus feasibility flags."""
+    loads, angles = [float(v) for v in loads], [float(v) for v in angles]
+    out = {k: np.full((len(loads), len(angles)), np.nan) for k in GRID_KEYS}
+    flags = {k: np.zeros((len(loads), len(angles)), bool) for k in ("feasible", "workspace_ok", "mechanics_ok")}
+    violated = [[None] * len(angles) for _ in loads]
+    for i, L in enumerate(loads):
+        for j, b in enumerate(angles):
+            m = built.evaluate(L, b)
+            for k in GRID_KEYS:
+                out[k][i, j] = m[k]
+            for k in flags:
+                flags[k][i, j] = m[k]
+            violated[i][j] = [v for v in m["violated"] if v not in ("reach", "tip_height")]
+    doc = {k: v.tolist() for k, v in out.items()}
+    doc.update({k: v.tolist() for k, v in flags.items()})
+    doc["mechanics_violations"] = violated
+    doc["mass_kg"] = float(built.design.metrics["mass_kg"])
+    return doc
+
+
+def resized_grid(problem, x, loads, angles) -> dict:
+    """The evaluation's own reading: the same genes, drives re-sized for every condition."""
+    cfg = problem.evaluator.config
+    LL, BB = np.meshgrid(np.asarray(loads, float), np.radians(np.asarray(angles, float)), indexing="ij")
+    cond = np.column_stack([LL.ravel(), np.full(LL.size, cfg.concrete_mass_kg * 9.81), BB.ravel()])
+    ev = problem.evaluate(np.repeat(np.asarray(x, float)[None], LL.size, 0), condition=cond)
+    shape = LL.shape
+    work = (ev.constraints[:, [problem.constraint_names.index("reach"), problem.constraint_names.index("tip_height")]]
+            <= 1e-9).all(1)
+    return {"fitness": ev.fitness_raw.reshape(shape).tolist(), "feasible": ev.feasible.reshape(shape).tolist(),
+            "mass_kg": ev.metric("mass_kg").reshape(shape).tolist(), "workspace_ok": work.reshape(shape).tolist()}
+
+
+# -- the response surface ----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ResponseSurface:
+    """Least-squares polynomial ``F(L, beta) = sum_k c_k u^i_k v^j_k`` in the scaled variables
+    ``u = 2 (L - L_lo) / (L_hi - L_lo) - 1`` and ``v`` likewise for the angle (both in [-1, 1]
+    over the grid's domain, which keeps the normal equations well conditioned)."""
+
+    basis: str
+    powers: tuple
+    coef: tuple
+    load_range: tuple
+    angle_range: tuple
+
+    def matrix(self, load, angle) -> np.ndarray:
+        return design_matrix(load, angle, self.powers, self.load_range, self.angle_range)
+
+    def __call__(self, load, angle) -> np.ndarray:
+        return self.matrix(load, angle) @ np.asarray(self.coef)
+
+    def as_dict(self) -> dict:
+        d = asdict(self)
+        d["terms"] = [f"u^{i} v^{j}" for i, j in self.powers]
+        return d
+
+
+def _scale(x, rng):
+    lo, hi = rng
+    return 2 * (np.asarray(x, float) - lo) / (hi - lo) - 1
+
+
+def design_matrix(load, angle, powers, load_range, angle_range) -> np.ndarray:
+    u = _scale(np.ravel(load), load_range)
+    v = _scale(np.ravel(angle), angle_range)
+    return np.column_stack([u**i * v**j for i, j in powers])
+
+
+def fit_surface(load, angle, values, basis: str = "cubic", load_range=None, angle_range=None) -> ResponseSurface:
+    """Ordinary least squares of ``values`` on the polynomial ``basis`` (see :data:`BASES`)."""
+    if basis not in BASES:
+        raise ValueError(f"basis must be one of {sorted(BASES)}, got {basis!r}")
+    L, A, y = (np.ravel(np.asarray(a, float)) for a in (load, angle, values))
+    ok = np.isfinite(y)
+    lr = tuple(map(float, load_range or (L.min(), L.max())))
+    ar = tuple(map(float, angle_range or (A.min(), A.max())))
+    powers = BASES[basis]
+    if ok.sum() < len(powers):
+        raise ValueError(f"{ok.sum()} finite points cannot fit the {len(powers)} terms of a {basis} surface")
+    X = design_matrix(L[ok], A[ok], powers, lr, ar)
+    coef, *_ = np.linalg.lstsq(X, y[ok], rcond=None)
+    return ResponseSurface(basis, powers, tuple(map(float, coef)), lr, ar)
+
+
+def error_stats(observed, predicted) -> dict:
+    """RMSE, mean and max absolute error, mean and max error relative to ``|predicted|`` (%), R^2."""
+    y, p = np.ravel(np.asarray(observed, float)), np.ravel(np.asarray(predicted, float))
+    ok = np.isfinite(y) & np.isfinite(p)
+    y, p = y[ok], p[ok]
+    if len(y) == 0:
+        return {"n": 0}
+    e = y - p
+    rel = 100 * np.abs(e) / np.maximum(np.abs(p), 1e-12)
+    ss = float(((y - y.mean()) ** 2).sum())
+    return {"n": int(len(y)), "rmse": float(np.sqrt((e**2).mean())), "mean_abs": float(np.abs(e).mean()),
+            "max_abs": float(np.abs(e).max()), "bias": float(e.mean()), "mean_rel_pct": float(rel.mean()),
+            "max_rel_pct": float(rel.max()), "r2": float(1 - (e**2).sum() / ss) if ss > 0 else None}
+
+
+# -- the independent engine's samples ----------------------------------------------------------------
+def simulated_samples(problem, built: AsBuilt, loads, angles, *, timestep: float, sim_cycles: int = 2) -> list[dict]:
+    """MuJoCo high-fidelity tracking runs of the design at every ``(load, angle)`` pair, with the
+    fitness recomputed from the simulation's energy efficiency (see the module docstring)."""
+    from .validation_multibody import HighFidelityModel, simulate
+
+    rows = []
+    for L in loads:
+        for b in angles:
+            L, b = float(L), float(b)
+            cyc = CycleCase(f"L{L:g}_b{b:g}", f"tool load {L:g} N, boom {b:g} deg", boom_angle_deg=b,
+                            mixing_resistance_mean_n=L)
+            t0 = time.perf_counter()
+            s = simulate(problem, built.design, cyc, effects=HighFidelityModel(), timestep=timestep,
+                         sim_cycles=sim_cycles).summary
+            m = built.evaluate(L, b)
+            obj = np.array([[m["mass_kg"], m["stiffness_n_per_mm"], m["strength_margin_mpa"], s["efficiency_sim_pct"]]])
+            F = float(problem.normalisation.scores(obj)[0] @ problem.weights)
+            rows.append({"load_n": L, "boom_deg": b, "fitness_sim": F, "fitness_model": m["fitness"],
+                         "efficiency_sim_pct": s["efficiency_sim_pct"], "efficiency_model_pct": m["efficiency_pct"],
+                         "efficiency_model_fine_grid_pct": s["efficiency_model_pct"],
+                         "energy_sim_j": s["energy_sim_j"], "energy_model_j": m["energy_j"],
+                         "useful_work_sim_j": s["useful_work_sim_j"],
+                         "torque_rmse_pct": s["torque_rmse_pct"]["overall"],
+                         "peak_position_error_mm": s["peak_position_error_mm"], "workspace_ok": m["workspace_ok"],
+                         "feasible": m["feasible"], "wall_s": time.perf_counter() - t0})
+    return rows
+
+
+# -- C14 / C15 ------------------------------------------------------------------------------------------
+def c14_analysis(grid: dict, loads, angles) -> dict:
+    """The paper's Figure 4 statements read on one design's fitness grid (see :data:`PAPER_C14`)."""
+    F = np.array(grid["fitness"], float)
+    work = np.array(grid["workspace_ok"], bool)
+    mech = np.array(grid["mechanics_ok"], bool)
+    L, A = np.asarray(loads, float), np.asarray(angles, float)
+    thr = PAPER_C14["threshold"]
+    i, j = np.unravel_index(int(np.nanargmax(F)), F.shape)
+    low = L <= LOW_LOAD_N
+    mod = (A >= PAPER_C14["band_deg"][0]) & (A <= PAPER_C14["band_deg"][1])
+    region = F[np.ix_(low, mod)]
+    high = L > PAPER_C14["threshold_load_n"]
+    loaded = L > 0
+    profile = np.nanmean(F[loaded], axis=0) if loaded.any() else np.nanmean(F, axis=0)
+    span = float(np.nanmax(profile) - np.nanmin(profile))
+    in_band = profile >= np.nanmax(profile) - BAND_FRACTION * span
+    band = (float(A[in_band].min()), float(A[in_band].max()))
+    load_trend = np.nanmean(F, axis=1)
+    rel_thr = float(np.nanmax(F)) * thr / PAPER_C14["peak_fitness"]
+
+    def boundary(t):
+        """Per angle: the lowest grid load from which the fitness stays below ``t`` (None: never)."""
+        out = []
+        for jj in range(len(A)):
+            below = F[:, jj] < t
+            k = len(L)
+            while k > 0 and below[k - 1]:
+                k -= 1
+            out.append(None if k == len(L) else float(L[k]))
+        return out
+
+    outside = ~mod
+    in_pan = work.any(axis=0)  # grid angles at which the tool reaches the pan
+    pan = F[:, in_pan]
+    parts = {
+        "peak_near_0.9_at_low_load_moderate_angle": bool(region.size and abs(np.nanmax(region)
+                                                                                - PAPER_C14["peak_fitness"])
+                                                         <= PEAK_TOLERANCE),
+        "low_load_moderate_angle_is_the_peak_region": bool(region.size and np.nanmax(region)
+                                                           >= PEAK_REGION_FRACTION * np.nanmax(F)),
+        "below_0.7_above_400N_only": bool(high.any() and np.all(F[high] < thr) and np.any(F[~high] >= thr)),
+        "attenuation_outside_60_120deg": bool(mod.any() and outside.any() and band[0] >= 50.0 and band[1] <= 130.0
+                                              and np.nanmean(profile[mod]) > np.nanmean(profile[outside])),
+    }
+    return {"max_fitness": float(F[i, j]), "argmax": {"load_n": float(L[i]), "boom_deg": float(A[j])},
+            "max_fitness_workspace_ok": float(np.nanmax(np.where(work, F, np.nan))) if work.any() else None,
+            "low_load_moderate_angle": {"max": float(np.nanmax(region)) if region.size else None,
+                                        "mean": float(np.nanmean(region)) if region.size else None,
+                                        "loads_n": [float(v) for v in L[low]],
+                                        "angles_deg": [float(v) for v in A[mod]]},
+            "above_400n": {"max": float(np.nanmax(F[high])) if high.any() else None,
+                           "fraction_below_0.7": float(np.mean(F[high] < thr)) if high.any() else None},
+            "fraction_below_0.7": float(np.mean(F < thr)),
+            "fitness_by_load": [float(v) for v in load_trend],
+            "fitness_rises_with_load": bool(load_trend[-1] > load_trend[0]),
+            "angle_profile": [float(v) for v in profile], "best_angle_deg": float(A[int(np.nanargmax(profile))]),
+            "best_band_deg": band,
+            "boundary_0.7_load_n": boundary(thr), "relative_threshold": rel_thr,
+            "boundary_relative_load_n": boundary(rel_thr),
+            "fraction_workspace_ok": float(work.mean()), "fraction_mechanics_ok": float(mech.mean()),
+            "in_pan": {"angles_deg": [float(v) for v in A[in_pan]],
+                       "fitness_by_load": [float(v) for v in np.nanmean(pan, axis=1)] if pan.size else [],
+                       "max": float(np.nanmax(pan)) if pan.size else None,
+                       "min": float(np.nanmin(pan)) if pan.size else None,
+                       "above_400n_max": float(np.nanmax(pan[high])) if pan.size and high.any() else None,
+                       "mechanics_ok_by_load": [bool(v) for v in mech[:, in_pan].all(axis=1)] if pan.size else []},
+            "parts": parts}
+
+
+def c14_claim(analysis: dict) -> dict:
+    parts = analysis["parts"]
+    ok = list(parts.values())
+    verdict = "reproduced" if all(ok) else "partly reproduced" if any(ok) else "not reproduced"
+    return {"claim": "fitness about 0.9 at low load and moderate joint angle; below 0.7 once load > 400 N; attenuation "
+                     "outside about 60-120 deg (3.1.3, Fig. 4)",
+            "parts": parts, "verdict": verdict,
+            "criterion": (f"optimised design, as built, every grid point: (a) the highest fitness at loads <= "
+                          f"{LOW_LOAD_N:g} N and angles 60-120 deg within {PEAK_TOLERANCE} of 0.9, and (a') that "
+                          f"region the peak of the surface (its best point >= {PEAK_REGION_FRACTION:g} x the "
+                          "surface's maximum); (b) every point "
+                          "above 400 N below 0.7 and some point at or below 400 N at or above it; (c) the best band "
+                          f"(angles whose load-averaged fitness is within the top {100 * BAND_FRACTION:g} % of the "
+                          "profile's span) inside 50-130 deg, and the 60-120 deg mean above the mean outside")}
+
+
+def c15_claim(stats: dict) -> dict:
+    s = stats.get("samples_vs_surface") or {}
+    mx, mean = s.get("max_rel_pct"), s.get("mean_rel_pct")
+    if mx is None:
+        verdict = "not measured"
+    elif mx <= PAPER_C15_ERROR_PCT:
+        verdict = "reproduced"
+    elif mean <= PAPER_C15_ERROR_PCT:
+        verdict = "partly reproduced"
+    else:
+        verdict = "not reproduced"
+    return {"claim": "sampled points vs fitted surface: error within 5 % (3.1.3, Fig. 5)",
+            "ours": {"max_rel_pct": mx, "mean_rel_pct": mean, "n": s.get("n")}, "verdict": verdict,
+            "criterion": "the optimised design's simulated points (MuJoCo high fidelity) against the response surface "
+                         "fitted to our model's grid: reproduced if every point is within 5 % of the surface, partly "
+                         "if the mean error is",
+            "note": "the paper's experimental samples are replaced by an independent simulation (MuJoCo with joint "
+                    "friction, rotor inertia and its own drive losses), not a physical test"}
+
+
+# -- the study ---------------------------------------------------------------------------------------------
+@dataclass
+class SurfaceSettings:
+    loads_n: tuple = tuple(float(v) for v in range(0, 601, 50))
+    angles_deg: tuple = tuple(float(v) for v in range(0, 181, 10))
+    sample_loads_n: tuple = (100.0, 200.0, 300.0, 400.0, 500.0, 600.0)
+    sample_angles_deg: tuple = (0.0, 30.0, 60.0, 90.0, 120.0, 150.0, 180.0)
+    sample_designs: tuple = ("baseline", "optimised")
+    timestep_s: float | None = None
+    sim_cycles: int = 2
+    basis: str = "cubic"
+    optimised: object = "auto"
+    compare_path: str | None = None
+    validation_path: str | None = None
+    quick: bool = False
+    notes: dict = field(default_factory=dict)
+
+    @classmethod
+    def quick_settings(cls, **kw) -> "SurfaceSettings":
+        base = dict(loads_n=(0.0, 200.0, 400.0, 600.0), angles_deg=(0.0, 60.0, 120.0, 180.0),
+                    sample_loads_n=(200.0, 400.0), sample_angles_deg=(30.0, 120.0), sample_designs=("optimised",),
+                    timestep_s=0.004, basis="quadratic", quick=True)
+        base.update(kw)
+        return cls(**base)
+
+
+def simulation_timestep(settings, default: float = 0.001) -> tuple[float, str]:
+    if settings.timestep_s is not None:
+        return float(settings.timestep_s), "given"
+    p = Path(settings.validation_path) if settings.validation_path else None
+    if p is not None and p.exists():
+        try:
+            dt = json.loads(p.read_text())["timestep_convergence"]["chosen_timestep_s"]
+            return float(dt), f"the converged step of {p.name}"
+        except (KeyError, ValueError, TypeError):
+            pass
+    return default, f"default {default:g} s (no validation result)"
+
+
+def designs_for(problem, settings) -> list[DesignCase]:
+    x, src = optimised_x(problem, settings.optimised, compare_path=settings.compare_path,
+                         lhs_samples=300 if settings.quick else 2000)
+    return [sized_design(problem, problem.baseline_x, "baseline", "the shipped reference arm"),
+            sized_design(problem, x, "optimised", src)]
+
+
+def run_surfaces(settings: SurfaceSettings | None = None, *, progress=print) -> dict:
+    from ..problem import MixingArmProblem
+
+    s = settings or SurfaceSettings()
+    say = progress or (lambda *a, **k: None)
+    t_start = time.perf_counter()
+    problem = MixingArmProblem()
+    designs = designs_for(problem, s)
+    dt, dt_src = simulation_timestep(s)
+    doc = {"settings": {k: v for k, v in asdict(s).items() if k != "notes"},
+           "notes": {"load": LOAD_NOTE, "angle": ANGLE_NOTE, "workspace": WORKSPACE_NOTE, "as_built": AS_BUILT_NOTE,
+                     "sample_fitness": "fitness of a simulated point: AHP weights and normalisation of the evaluation, "
+                                       "with the simulation's energy efficiency and our model's mass, stiffness and "
+                                       "strength margin at that condition",
+                     "timestep": f"{dt:g} s ({dt_src})"},
+           "loads_n": list(map(float, s.loads_n)), "angles_deg": list(map(float, s.angles_deg)), "designs": {}}
+    timings = {}
+    for d in designs:
+        t0 = time.perf_counter()
+        built = AsBuilt(problem, d)
+        say(f"surfaces: {d.name}: {len(s.loads_n) * len(s.angles_deg)} conditions ...")
+        grid = condition_grid(built, s.loads_n, s.angles_deg)
+        rec = {"source": d.source, "x": list(map(float, d.x)), "var_names": list(problem.var_names),
+               "design_metrics": {k: d.metrics[k] for k in (*OBJECTIVES, "fitness_raw", "energy_j")},
+               "workspace_band_deg": workspace_band(problem, d), "grid": grid,
+               "resized": resized_grid(problem, d.x, s.loads_n, s.angles_deg)}
+        LL, AA = np.meshgrid(doc["loads_n"], doc["angles_deg"], indexing="ij")
+        surf = fit_surface(LL, AA, grid["fitness"], s.basis, (min(s.loads_n), max(s.loads_n)),
+                           (min(s.angles_deg), max(s.angles_deg)))
+        rec["surface"] = surf.as_dict()
+        rec["stats"] = {"fit_vs_grid": error_stats(grid["fitness"], surf(LL, AA))}
+        rec["c14"] = c14_analysis(grid, s.loads_n, s.angles_deg)
+        timings[f"{d.name}_grid"] = time.perf_counter() - t0
+        if d.name in s.sample_designs:
+            t0 = time.perf_counter()
+            say(f"surfaces: {d.name}: {len(s.sample_loads_n) * len(s.sample_angles_deg)} MuJoCo runs (dt {dt:g} s) ...")
+            rows = simulated_samples(problem, built, s.sample_loads_n, s.sample_angles_deg, timestep=dt,
+                                     sim_cycles=s.sim_cycles)
+            rec["samples"] = rows
+            Ls, As = [r["load_n"] for r in rows], [r["boom_deg"] for r in rows]
+            Fs, Fm = [r["fitness_sim"] for r in rows], [r["fitness_model"] for r in rows]
+            pred = surf(Ls, As)
+            rec["stats"]["samples_vs_surface"] = error_stats(Fs, pred)
+            rec["stats"]["samples_vs_model"] = error_stats(Fs, Fm)
+            rec["stats"]["model_points_vs_surface"] = error_stats(Fm, pred)
+            wk = [r["workspace_ok"] for r in rows]
+            if any(wk):
+                rec["stats"]["samples_vs_surface_workspace_ok"] = error_stats(np.array(Fs)[wk], pred[wk])
+            timings[f"{d.name}_samples"] = time.perf_counter() - t0
+        doc["designs"][d.name] = rec
+    opt = doc["designs"]["optimised"]
+    doc["claims"] = {"C14": {**c14_claim(opt["c14"]), "ours": _c14_ours(opt["c14"]),
+                             "baseline": _c14_ours(doc["designs"]["baseline"]["c14"])},
+                     "C15": c15_claim(opt.get("stats", {}))}
+    doc["timings_s"] = {**timings, "total": time.perf_counter() - t_start}
+    return doc
+
+
+def _c14_ours(a: dict) -> dict:
+    return {"max_fitness": a["max_fitness"], "argmax": a["argmax"],
+            "low_load_moderate_angle_max": a["low_load_moderate_angle"]["max"],
+            "above_400n_max": a["above_400n"]["max"], "fraction_below_0.7": a["fraction_below_0.7"],
+            "fitness_rises_with_load": a["fitness_rises_with_load"], "best_band_deg": a["best_band_deg"],
+            "best_angle_deg": a["best_angle_deg"], "fraction_workspace_ok": a["fraction_workspace_ok"]}
+
+
+# -- outputs ---------------------------------------------------------------------------------------------------
+def write_outputs(doc: dict, out_dir) -> list[Path]:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [write_json(out / "surfaces.json", doc, allow_nan=False)]
+    paths += figures_from_doc(doc, out)
+    return paths
+
+
+def figures_from_doc(doc: dict, out: Path) -> list[Path]:
+    from .figures import surface_figures
+
+    paths = surface_figures(doc, Path(out))
+    paths.append(atomic_write(Path(out) / "surfaces.md", report(doc)))
+    return paths
+
+
+def figures_from_results(results_dir) -> list[Path]:
+    """Rebuild the surface figures and ``surfaces.md`` from ``<results_dir>/surfaces.json``."""
+    p = Path(results_dir) / "surfaces.json"
+    if not p.exists():
+        return []
+    return figures_from_doc(json.loads(p.read_text()), Path(results_dir))
+
+
+def _f(v, nd=4):
+    if v is None:
+        return "-"
+    if isinstance(v, (bool, np.bool_)):
+        return "yes" if v else "no"
+    if isinstance(v, (float, int)):
+        return f"{v:.{nd}g}"
+    return str(v)
+
+
+def report(doc: dict) -> str:
+    st = doc["settings"]
+    c14, c15 = doc["claims"]["C14"], doc["claims"]["C15"]
+    L = ["# Working-condition surfaces (paper 3.1.3, Figures 4-5)", "",
+         f"Produced by `python -m benchmarks.surfaces{' --quick' if st['quick'] else ''}` "
+         f"({doc['timings_s']['total']:.0f} s); logic in `mixopt/studies/surfaces.py`.", "",
+         f"- Grid: tool load {min(doc['loads_n']):g}-{max(doc['loads_n']):g} N ({len(doc['loads_n'])} values) x "
+         f"joint angle {min(doc['angles_deg']):g}-{max(doc['angles_deg']):g} deg ({len(doc['angles_deg'])} values).",
+         f"- Load: {doc['notes']['load']}.", f"- Angle: {doc['notes']['angle']}.",
+         f"- Design evaluated {doc['notes']['as_built']}.", f"- Workspace: {doc['notes']['workspace']}.",
+         f"- Fitness: the raw AHP-weighted sum F on the evaluation's normalisation (our scale, not the paper's).", "",
+         "## Designs", ""]
+    rows = []
+    for name, r in doc["designs"].items():
+        b = r["workspace_band_deg"]
+        band = "nowhere" if b["lo_deg"] is None else f"{b['lo_deg']:.2f}-{b['hi_deg']:.2f}"
+        a = r["c14"]
+        rows.append([name, r["source"], _f(r["design_metrics"]["fitness_raw"]), band,
+                     _f(100 * a["fraction_workspace_ok"], 3), _f(100 * a["fraction_mechanics_ok"], 3),
+                     f"{_f(a['max_fitness'])} at {a['argmax']['load_n']:g} N, {a['argmax']['boom_deg']:g} deg",
+                     f"{a['best_band_deg'][0]:g}-{a['best_band_deg'][1]:g}"])
+    L += [markdown_table(["design", "source", "F at design condition", "tool reaches the pan (boom deg)",
+                          "grid in workspace %", "grid without overload etc. %", "max F (grid)",
+                          "best angle band (deg)"], rows), ""]
+    L += ["## Claims", "", markdown_table(["claim", "paper", "ours (optimised design)", "verdict"], [
+        ["C14", "F ~0.9 at low load and moderate angle; < 0.7 once load > 400 N; attenuation outside ~60-120 deg",
+         _c14_text(doc["designs"]["optimised"]["c14"]), c14["verdict"]],
+        ["C15", "sampled points vs fitted surface within 5 %", _c15_text(doc["designs"]["optimised"]), c15["verdict"]],
+    ]), "", f"C14 criterion: {c14['criterion']}.", "", f"C15 criterion: {c15['criterion']}. {c15['note']}.", ""]
+    L += ["## Fitness by load (mean over angles)", ""]
+    hdr = ["load (N)", *doc["designs"]]
+    rows = [[f"{v:g}", *[_f(doc["designs"][n]["c14"]["fitness_by_load"][i]) for n in doc["designs"]]]
+            for i, v in enumerate(doc["loads_n"])]
+    L += [markdown_table(hdr, rows), "", "## Fitness by joint angle (mean over loads > 0)", ""]
+    rows = [[f"{v:g}", *[_f(doc["designs"][n]["c14"]["angle_profile"][i]) for n in doc["designs"]]]
+            for i, v in enumerate(doc["angles_deg"])]
+    L += [markdown_table(["boom angle (deg)", *doc["designs"]], rows), ""]
+    L += ["## Thresholds", ""]
+    for n, r in doc["designs"].items():
+        a = r["c14"]
+        L.append(f"- {n}: F < 0.7 at {100 * a['fraction_below_0.7']:.0f} % of the grid; relative threshold "
+                 f"(0.7/0.9 of our maximum) {a['relative_threshold']:.3f}. Per angle, the lowest load from which F "
+                 f"stays below 0.7: {_boundary_text(doc['angles_deg'], a['boundary_0.7_load_n'])}; below the relative "
+                 f"threshold: {_boundary_text(doc['angles_deg'], a['boundary_relative_load_n'])}.")
+        ip = a.get("in_pan") or {}
+        if ip.get("angles_deg"):
+            L.append(f"  Where the tool reaches the pan (grid angles {', '.join(f'{v:g}' for v in ip['angles_deg'])} "
+                     f"deg): F {ip['min']:.3f}-{ip['max']:.3f}; by load " + ", ".join(
+                         f"{l:g} N: {v:.3f}{'' if ok else ' (overload)'}" for l, v, ok in
+                         zip(doc["loads_n"], ip["fitness_by_load"], ip["mechanics_ok_by_load"])) + ".")
+        viol = sorted({v for row in r["grid"]["mechanics_violations"] for cell in row for v in cell})
+        L.append(f"  Constraints other than the workspace broken somewhere on the grid: {', '.join(viol) or 'none'}.")
+        rz = np.array(r["resized"]["fitness"], float)
+        L.append(f"  The evaluation's own reading (drives re-sized for each condition): F "
+                 f"{np.nanmin(rz):.3f}-{np.nanmax(rz):.3f}, mass {min(map(min, r['resized']['mass_kg'])):.0f}-"
+                 f"{max(map(max, r['resized']['mass_kg'])):.0f} kg (as built: F "
+                 f"{np.nanmin(np.array(r['grid']['fitness'])):.3f}-{np.nanmax(np.array(r['grid']['fitness'])):.3f}, "
+                 f"mass {r['grid']['mass_kg']:.0f} kg).")
+    L += ["", "## Response surface and sampled points (Figure 5)", "",
+          f"Basis: full {st['basis']} polynomial in the scaled load and angle (u, v in [-1, 1] over the grid), "
+          "ordinary "
+          f"least squares on the as-built fitness grid. Sampled points: MuJoCo high-fidelity runs at "
+          f"{len(st['sample_loads_n'])} loads x {len(st['sample_angles_deg'])} angles ({doc['notes']['timestep']}). "
+          f"{doc['notes']['sample_fitness']}.", ""]
+    hdr = ["design", "comparison", "n", "RMSE", "max |err|", "mean rel %", "max rel %", "R^2"]
+    rows = []
+    for n, r in doc["designs"].items():
+        for k, lab in (("fit_vs_grid", "surface vs model grid (fit residual)"),
+                       ("samples_vs_surface", "simulated points vs surface"),
+                       ("samples_vs_surface_workspace_ok", "  same, tool in the pan only"),
+                       ("samples_vs_model", "simulated points vs model (no fit)"),
+                       ("model_points_vs_surface", "model at the sampled points vs surface")):
+            s = r["stats"].get(k)
+            if s and s.get("n"):
+                rows.append([n, lab, s["n"], _f(s["rmse"], 3), _f(s["max_abs"], 3), _f(s["mean_rel_pct"], 3),
+                             _f(s["max_rel_pct"], 3), _f(s["r2"], 4)])
+    L += [markdown_table(hdr, rows), ""]
+    for n, r in doc["designs"].items():
+        if r.get("samples"):
+            L += [f"Simulated points, {n}:", "", markdown_table(
+                ["load (N)", "boom (deg)", "tool in pan", "eff. model %", "eff. sim %", "F model", "F sim",
+                 "torque RMSE %", "peak pos. err mm"],
+                [[f"{s['load_n']:g}", f"{s['boom_deg']:g}", _f(s["workspace_ok"]), _f(s["efficiency_model_pct"]),
+                  _f(s["efficiency_sim_pct"]), _f(s["fitness_model"]), _f(s["fitness_sim"]),
+                  _f(s["torque_rmse_pct"], 3),
+                  _f(s["peak_position_error_mm"], 3)] for s in r["samples"]]), ""]
+    L += ["## Figures", "", "- `surfaces_fig4.png`: Figure 4, the as-built fitness surface over load x joint angle, "
+          "baseline and optimised (orange line: the grid angle at which the tool reaches the pan; greyed faces: a "
+          "drive overloads or another constraint breaks).",
+          "- `surfaces_fig4_map.png`: the same as maps, with the F = 0.7 contour, the relative threshold, the best "
+          "angle band, the workspace and the conditions that overload a drive.",
+          "- `surfaces_fig5.png`: Figure 5, the simulated points against the fitted response surface, and their "
+          "parity plot with the +-5 % band.", ""]
+    return "\n".join(L)
+
+
+def _boundary_text(angles, b) -> str:
+    parts = []
+    for a, v in zip(angles, b):
+        parts.append(f"{a:g} deg: {'never' if v is None else f'{v:g} N'}")
+    return "; ".join(parts) if len(parts) <= 7 else "; ".join(parts[::max(1, len(parts) // 7)]) + " (every few angles)"
+
+
+def _c14_text(a: dict) -> str:
+    return (f"max F {a['max_fitness']:.3f} at {a['argmax']['load_n']:g} N, {a['argmax']['boom_deg']:g} deg; at loads "
+            f"<= {LOW_LOAD_N:g} N and 60-120 deg at most {_f(a['low_load_moderate_angle']['max'], 3)}; above 400 N at "
+            f"most {_f(a['above_400n']['max'], 3)}; F {'rises' if a['fitness_rises_with_load'] else 'falls'} with "
+            f"load; best band {a['best_band_deg'][0]:g}-{a['best_band_deg'][1]:g} deg; tool in the pan at "
+            f"{100 * a['fraction_workspace_ok']:.0f} % of the grid")
+
+
+def _c15_text(r: dict) -> str:
+    s = r["stats"].get("samples_vs_surface")
+    if not s or not s.get("n"):
+        return "not measured"
+    m = r["stats"].get("samples_vs_model", {})
+    return (f"{s['n']} simulated points vs the fitted surface: mean {s['mean_rel_pct']:.2f} %, max "
+            f"{s['max_rel_pct']:.2f} %; vs the model itself: mean {m.get('mean_rel_pct', float('nan')):.2f} %, max "
+            f"{m.get('max_rel_pct', float('nan')):.2f} % (independent simulation, not a test)")
+
+
+__all__ = ["AsBuilt", "BASES", "ResponseSurface", "SurfaceSettings", "c14_analysis", "condition_grid", "error_stats",
+           "figures_from_results", "fit_surface", "nominal_pose", "resized_grid", "run_surfaces", "simulated_samples",
+           "workspace_band", "write_outputs"]
