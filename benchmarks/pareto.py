@@ -1,0 +1,110 @@
+"""Pareto trade-offs of the four objectives: ``python -m benchmarks.pareto``.
+
+Runs NSGA-II a few times (default 4 seeds, population 100 x 150 generations) in a process
+pool (default) or on a Dask cluster, merges the fronts into one non-dominated set, places
+the GA's weighted-sum optimum (the best GA run of ``compare.json``) and the baseline
+against it, and writes ``pareto.json``, ``pareto.md`` and ``pareto_scatter.png`` to the
+output folder. Finished runs are kept in ``<out>/runs/<study key>/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+QUICK = {"seeds": 2, "budget": 400, "options": {"population": 20}}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit status 2, no usage dump
+        print(f"pareto: error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+
+def parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="python -m benchmarks.pareto", description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", type=int, default=None, help="NSGA-II runs (default 4; --quick: 2)")
+    p.add_argument("--budget", type=int, default=None,
+                   help="evaluations per run (default 15000 = 100 x 150; --quick: 400 = 20 x 20)")
+    p.add_argument("--seed", type=int, default=2024, help="study seed; per-run seeds derive from it (default 2024)")
+    p.add_argument("--compare", default=None,
+                   help="compare.json holding the GA runs (default: <out>/compare.json, else results/compare.json)")
+    p.add_argument("--out", default=None, help="output folder (default: results/)")
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
+    p.add_argument("--scheduler", default=None, help="address of a running Dask scheduler to run on instead")
+    p.add_argument("--quick", action="store_true", help="2 runs of population 20 x 20 generations")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    from benchmarks._io import RESULTS
+
+    from benchmarks.compare import _check_scheduler
+
+    q = QUICK if args.quick else {}
+    seeds = args.seeds if args.seeds is not None else q.get("seeds", 4)
+    budget = args.budget if args.budget is not None else q.get("budget", 15_000)
+    options = dict(q.get("options", {}))
+    pop = options.get("population", 100)
+    err = None
+    if seeds < 1:
+        err = f"--seeds must be >= 1, got {seeds}"
+    elif budget < 2 * pop:
+        err = f"--budget must allow at least 2 generations of {pop}, got {budget}"
+    elif args.jobs < 1:
+        err = f"--jobs must be >= 1, got {args.jobs}"
+    if err is None and args.scheduler:
+        err = _check_scheduler(args.scheduler)
+    if err:
+        print(f"pareto: error: {err}", file=sys.stderr)
+        return 2
+
+    from pathlib import Path
+
+    from mixopt.problem import MixingArmProblem
+    from mixopt.studies.pareto import analyse, build_study, ga_optimum, write_outputs
+
+    out = Path(args.out or RESULTS)
+    if args.compare:
+        compare = Path(args.compare)
+    else:
+        compare = next((p for p in (out / "compare.json", RESULTS / "compare.json") if p.exists()),
+                       out / "compare.json")
+    ga = ga_optimum(compare)
+    if ga is None:
+        print(f"pareto: warning: no GA runs in {compare}; the GA optimum is left out", file=sys.stderr)
+    study = build_study(out / "runs", seeds=seeds, budget=budget, seed=args.seed, options=options)
+    reused = len(study.tasks) - len(study.pending())
+    t0 = time.perf_counter()
+    try:
+        records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
+    except KeyboardInterrupt:
+        done = len(study.tasks) - len(study.pending())
+        print(f"\npareto: interrupted; {done} of {len(study.tasks)} runs are saved in {study.folder}; "
+              "rerun the same command to finish", file=sys.stderr)
+        return 130
+    wall = time.perf_counter() - t0
+    analysis = analyse(records, study.settings, MixingArmProblem(), ga)
+    paths = write_outputs(out, analysis, {"study_key": study.key, "study_wall_time_s": wall, "jobs": args.jobs,
+                                          "scheduler": args.scheduler, "runs_reused": reused})
+    m = analysis["merged"]
+    print(f"{len(records)} runs in {wall:.1f} s; wrote:")
+    for p in paths:
+        print(f"  {p}")
+    for s in analysis["per_seed"]:
+        print(f"  run {s['run']}: front {s['front_size']}, hypervolume {s['hypervolume']:.4f}")
+    print(f"  merged front: {m['size']} designs, hypervolume {m['hypervolume']:.4f}")
+    g, b = analysis["ga_optimum"], analysis["best_on_front"]
+    if g is not None:
+        print(f"  GA optimum F {g['fitness']:.4f}, dominated by {g['dominated_by']} front designs")
+    if b is not None:
+        print(f"  best front design under the AHP weights: F {b['fitness']:.4f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,115 @@
+"""GA operator sensitivity (claim C12): ``python -m benchmarks.sensitivity``.
+
+Runs the paper's GA on a grid of crossover rates pc x mutation rates pm (default 5 x 5:
+pc 0.70-0.90, pm 0.02-0.10, 10 seeds per cell, population 100 x 150 generations), in a
+process pool (default) or on a Dask cluster, and writes ``sensitivity.json``,
+``sensitivity.md``, ``sensitivity_heatmaps.png`` and ``sensitivity_convergence.png`` to the
+output folder. Finished runs are kept in ``<out>/runs/<study key>/`` and skipped on a rerun
+with the same settings and code version.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+QUICK = {"pc": (0.75, 0.85), "pm": (0.03, 0.08), "seeds": 2, "budget": 400, "options": {"population": 20}}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit status 2, no usage dump
+        print(f"sensitivity: error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+
+def _floats(text: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="python -m benchmarks.sensitivity", description=__doc__.splitlines()[0])
+    p.add_argument("--pc", type=_floats, default=None, help="crossover rates (default 0.7,0.75,0.8,0.85,0.9)")
+    p.add_argument("--pm", type=_floats, default=None, help="mutation rates (default 0.02,0.04,0.06,0.08,0.1)")
+    p.add_argument("--seeds", type=int, default=None, help="runs per cell (default 10; --quick: 2)")
+    p.add_argument("--budget", type=int, default=None,
+                   help="evaluations per run (default 15000 = 100 x 150; --quick: 400 = 20 x 20)")
+    p.add_argument("--seed", type=int, default=2024, help="study seed; per-run seeds derive from it (default 2024)")
+    p.add_argument("--out", default=None, help="output folder (default: results/)")
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
+    p.add_argument("--scheduler", default=None, help="address of a running Dask scheduler to run on instead")
+    p.add_argument("--quick", action="store_true", help="a 2 x 2 grid, 2 seeds, population 20 x 20 generations")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    from benchmarks._io import RESULTS
+
+    from benchmarks.compare import _check_scheduler
+
+    q = QUICK if args.quick else {}
+    pc = args.pc or q.get("pc") or (0.70, 0.75, 0.80, 0.85, 0.90)
+    pm = args.pm or q.get("pm") or (0.02, 0.04, 0.06, 0.08, 0.10)
+    seeds = args.seeds if args.seeds is not None else q.get("seeds", 10)
+    budget = args.budget if args.budget is not None else q.get("budget", 15_000)
+    options = dict(q.get("options", {}))
+    err = None
+    if seeds < 1:
+        err = f"--seeds must be >= 1, got {seeds}"
+    elif budget < 2 * options.get("population", 100):
+        err = f"--budget must allow at least 2 generations of {options.get('population', 100)}, got {budget}"
+    elif args.jobs < 1:
+        err = f"--jobs must be >= 1, got {args.jobs}"
+    elif not all(0 <= v <= 1 for v in (*pc, *pm)):
+        err = f"--pc and --pm must be probabilities in [0, 1], got {list(pc)} and {list(pm)}"
+    elif max(pm) > 0.14:
+        err = f"--pm must stay <= 0.14 (the GA's pm_max, the top of the paper's range), got {max(pm)}"
+    elif len(set(pc)) != len(pc) or len(set(pm)) != len(pm):
+        err = "--pc and --pm must not repeat a value"
+    if err is None and args.scheduler:
+        err = _check_scheduler(args.scheduler)
+    if err:
+        print(f"sensitivity: error: {err}", file=sys.stderr)
+        return 2
+
+    from mixopt.studies.sensitivity import analyse, build_study, write_outputs
+
+    out = args.out or str(RESULTS)
+    study = build_study(os.path.join(out, "runs"), pc=sorted(pc), pm=sorted(pm), seeds=seeds, budget=budget,
+                        seed=args.seed, options=options)
+    reused = len(study.tasks) - len(study.pending())  # runs finished by an earlier invocation
+    t0 = time.perf_counter()
+    try:
+        records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
+    except KeyboardInterrupt:
+        done = len(study.tasks) - len(study.pending())
+        print(f"\nsensitivity: interrupted; {done} of {len(study.tasks)} runs are saved in {study.folder}; "
+              "rerun the same command to finish", file=sys.stderr)
+        return 130
+    wall = time.perf_counter() - t0
+    analysis = analyse(records, study.settings)
+    paths = write_outputs(out, analysis, {"study_key": study.key, "study_wall_time_s": wall, "jobs": args.jobs,
+                                          "scheduler": args.scheduler,
+                                          "runs_reused": reused,
+                                          "run_wall_time_s_sum": sum(r.get("wall_time_s", 0.0) for r in records)})
+    c = analysis["c12"]
+    print(f"{len(records)} runs ({len(study.tasks)} in the study) in {wall:.1f} s; wrote:")
+    for p in paths:
+        print(f"  {p}")
+    b = c["parts"].get("best", {}).get("best_cell")
+    if b:
+        print(f"  best cell pc {b['pc']:g}, pm {b['pm']:g}: mean fitness {b['mean_fitness']:.4f}")
+    for k, part in c["parts"].items():
+        print(f"  C12 {k}: {part['verdict']}")
+    print(f"  C12: {c['verdict']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

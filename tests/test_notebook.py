@@ -1,0 +1,47 @@
+"""The trade-offs notebook runs headless from the committed results, every cell without error.
+
+The kernel is this interpreter (a kernel spec written to a temporary folder that
+``JUPYTER_PATH`` points at), so the notebook sees the same mixopt and packages as the tests,
+whatever kernels the machine has installed elsewhere.
+"""
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import nbformat
+from nbclient import NotebookClient
+
+ROOT = Path(__file__).resolve().parents[1]
+NOTEBOOK = ROOT / "notebooks" / "tradeoffs.ipynb"
+KERNEL = "mixopt-test-python"
+
+
+def _kernel_spec(folder: Path) -> None:
+    spec = folder / "kernels" / KERNEL
+    spec.mkdir(parents=True)
+    (spec / "kernel.json").write_text(json.dumps({
+        "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
+        "display_name": "mixopt tests", "language": "python", "env": {"PYTHONPATH": str(ROOT)}}))
+
+
+def test_tradeoffs_notebook_executes_without_error(tmp_path, monkeypatch):
+    for name in ("pareto.json", "compare.json"):
+        assert (ROOT / "results" / name).exists(), f"results/{name} is missing: run python -m benchmarks." + \
+            name.split(".")[0]
+    _kernel_spec(tmp_path)
+    monkeypatch.setenv("JUPYTER_PATH", str(tmp_path))
+    nb = nbformat.read(NOTEBOOK, as_version=4)
+    nb.cells.append(nbformat.v4.new_code_cell("import sys; print(sys.executable)"))
+    client = NotebookClient(nb, kernel_name=KERNEL, timeout=600,
+                            resources={"metadata": {"path": str(NOTEBOOK.parent)}})  # as Jupyter opens it
+    t0 = time.perf_counter()
+    client.execute()  # raises CellExecutionError at the first cell that fails
+    wall = time.perf_counter() - t0
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
+    assert not [o for o in outputs if o.output_type == "error"]
+    assert nb.cells[-1].outputs[0]["text"].strip() == sys.executable  # the kernel was this interpreter
+    images = [o for o in outputs if o.output_type == "display_data" and "image/png" in o.get("data", {})]
+    assert len(images) >= 4, f"expected the notebook's figures, got {len(images)} images"
+    assert wall < 120, f"the notebook took {wall:.0f} s (budget: two minutes)"
