@@ -47,10 +47,17 @@ class Task:
         return f"{self.method}-{self.run:03d}"
 
 
+#: sub-packages whose code or data a run's numbers depend on (the studies' own analysis and
+#: figure code is not among them: editing a report never invalidates finished runs)
+RUN_PACKAGES = ("spec", "model", "evaluation", "fitness", "problem", "optimisers")
+
+
 def code_version() -> str:
-    """Hash of every source and data file of the package (what the numbers depend on)."""
+    """Hash of every source and data file the runs depend on (``RUN_PACKAGES`` and the
+    package's ``__init__``)."""
     h = hashlib.sha256()
-    for p in sorted(PACKAGE_ROOT.rglob("*")):
+    files = [PACKAGE_ROOT / "__init__.py"] + [p for sub in RUN_PACKAGES for p in (PACKAGE_ROOT / sub).rglob("*")]
+    for p in sorted(files):
         if p.suffix in (".py", ".toml", ".json") and "__pycache__" not in p.parts:
             h.update(str(p.relative_to(PACKAGE_ROOT)).encode())
             h.update(p.read_bytes())
