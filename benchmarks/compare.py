@@ -80,7 +80,7 @@ def main(argv=None) -> int:
               "rerun the same command to finish", file=sys.stderr)
         return 130
     wall = time.perf_counter() - t0
-    analysis = analyse(records, study.settings)
+    analysis = analyse(records, study.settings, reference=os.path.join(out, "reference.json"))
     paths = write_outputs(out, analysis, records, {"study_key": study.key, "study_wall_time_s": wall,
                                                   "jobs": args.jobs, "scheduler": args.scheduler})
     print(f"{len(records)} runs ({len(study.tasks)} in the study) in {wall:.1f} s; wrote:")

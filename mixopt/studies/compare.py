@@ -52,7 +52,15 @@ def _ok(rec: dict) -> bool:
     return rec.get("status") != STATUS_ERROR and "fitness" in rec
 
 
-def analyse(records: list[dict], settings: dict) -> dict:
+def analyse(records: list[dict], settings: dict, reference=None) -> dict:
+    """Statistics of the runs. ``reference``: a best-known optimum (the path of
+    ``reference.json`` from ``python -m benchmarks.reference``, or its loaded document; a
+    path that does not exist counts as none): with one, every method's optimality gaps are
+    reported and the ECDF targets are fitness levels relative to it."""
+    from .reference import load_reference
+
+    ref_doc = load_reference(reference)
+    f_ref = float(ref_doc["reference"]["fitness"]) if ref_doc else None
     methods = settings["methods"]
     budget = settings["budget"]
     grid = np.linspace(0, budget, 151)
@@ -90,10 +98,16 @@ def analyse(records: list[dict], settings: dict) -> dict:
         }
     rows = S.pairwise(finals)
     rank = S.ranking(finals, rows, ALPHA_RANKING)
-    targets = _targets(finals)
+    targets = _targets(finals, f_ref)
     ecdf = {m: S.ecdf_of_targets(curves[m], targets).tolist() if len(curves[m]) else [] for m in methods}
     out = {"settings": settings, "per_method": per_method, "pairwise": rows, "ranking": rank,
-           "ecdf": {"nfev": grid.tolist(), "targets": targets.tolist(), "fraction": ecdf}}
+           "ecdf": {"nfev": grid.tolist(), "targets": targets.tolist(), "fraction": ecdf,
+                    "target_kind": "reference" if f_ref is not None else "pooled"}}
+    if f_ref is not None:
+        out["ecdf"]["target_gaps_pct"] = [100 * g for g in GAP_TARGETS]
+        out["reference"] = reference_summary(ref_doc, reference)
+        for m in methods:
+            per_method[m]["gap"] = optimality_gaps(finals[m], f_ref)
     out["paper"] = paper_comparison(out, records)
     return out
 
@@ -118,8 +132,48 @@ def _nanq(c: np.ndarray, q: float) -> list:
     return [None if not np.isfinite(v) else float(v) for v in out]
 
 
-def _targets(finals: dict[str, np.ndarray]) -> np.ndarray:
-    """Fitness targets for the ECDF: 10 levels from the worst to the best final fitness seen."""
+#: relative gaps to the reference (fractions) used as ECDF targets and reported as "within"
+GAP_TARGETS = (0.05, 0.01, 0.001)
+
+
+def gap_pct(fitness, f_ref: float) -> np.ndarray:
+    """Optimality gap in %: ``100 (F_ref - F) / |F_ref|`` (negative: better than the reference)."""
+    return 100 * (f_ref - np.asarray(fitness, float)) / abs(f_ref)
+
+
+def optimality_gaps(fitness, f_ref: float) -> dict:
+    """Gap summary of a method's final (penalised) fitness values against ``F_ref``: median,
+    best (smallest), worst (largest) gap in %, and the fraction of runs within 0.1 %, 1 % and
+    5 % of the reference. An infeasible run's penalised fitness (below -1) gives a gap above
+    100 %."""
+    g = gap_pct(fitness, f_ref)
+    g = g[np.isfinite(g)]
+    if len(g) == 0:
+        return {"n": 0}
+    return {"n": int(len(g)), "median_pct": float(np.median(g)), "best_pct": float(g.min()),
+            "worst_pct": float(g.max()), "mean_pct": float(g.mean()),
+            "within": {f"{100 * t:g}": float(np.mean(g <= 100 * t)) for t in sorted(GAP_TARGETS)},
+            "better_than_reference": int(np.sum(g < 0))}
+
+
+def reference_summary(doc: dict, source=None) -> dict:
+    """What the comparison keeps of a reference document."""
+    r, p = doc["reference"], doc.get("provenance", {})
+    src = None if source is None or isinstance(source, dict) else str(source)
+    return {"fitness": float(r["fitness"]), "source": src,
+            "materials": p.get("assignment_keys"), "start": p.get("start"), "status": p.get("status"),
+            "total_starts": p.get("total_starts"), "n_starts_within": p.get("n_starts_within"),
+            "assignments": p.get("assignments"), "quick": bool(doc.get("quick", False)),
+            "objectives": r.get("objectives"), "design": r.get("design")}
+
+
+def _targets(finals: dict[str, np.ndarray], f_ref: float | None = None) -> np.ndarray:
+    """Fitness targets for the ECDF: with a reference, ``F_ref (1 - g)`` for the gaps ``g`` of
+    :data:`GAP_TARGETS` (5 %, 1 %, 0.1 %; written ``F_ref - g |F_ref|`` so that they stay below
+    ``F_ref`` whatever its sign); without one, 10 levels from the worst to the best final
+    fitness seen."""
+    if f_ref is not None:
+        return np.array([f_ref - g * abs(f_ref) for g in GAP_TARGETS])
     arrays = [v for v in finals.values() if len(v)]
     pooled = np.concatenate(arrays) if arrays else np.zeros(0)
     if len(pooled) == 0:
@@ -338,12 +392,40 @@ def report(doc: dict) -> str:
     for i, r in enumerate(doc["ranking"], 1):
         L.append(f"{i}. **{r['method']}** (median {_f(r['median'])})" +
                  (f", beats {', '.join(r['beats'])}" if r["beats"] else ""))
+    if doc.get("reference"):
+        L += ["", *_gaps_md(doc)]
     L += ["", "## The paper's claims, measured", ""]
     L += _claims_md(doc["paper"])
     L += ["", "## Figures", "", "- `compare_convergence.png`: median best-so-far fitness with interquartile band "
           "against evaluations.", "- `compare_boxplots.png`: final fitness and each objective per method.",
           "- `compare_ecdf.png`: fraction of (run, target) pairs reached against evaluations (COCO style).", ""]
     return "\n".join(L)
+
+
+def _gaps_md(doc: dict) -> list[str]:
+    """The report section on optimality gaps to the best-known optimum."""
+    ref = doc["reference"]
+    mats = " / ".join(ref.get("materials") or []) or "-"
+    n = ref.get("assignments")
+    searched = "every material assignment" if n in (None, 64) else f"{n} material assignments only"
+    L = ["## Optimality gap to the best-known optimum", "",
+         f"Reference F_ref = {ref['fitness']:.6f} (materials {mats}; `python -m benchmarks.reference`"
+         f"{' --quick' if ref.get('quick') else ''}: {searched}, multi-start IPOPT, exact re-evaluation; "
+         f"{_f(ref.get('total_starts'))} starts, "
+         f"{_f(ref.get('n_starts_within'))} within 1e-4 of it). Gap = (F_ref - F_run) / |F_ref| in %; a negative "
+         "gap beats the reference; an infeasible run's penalised fitness gives a gap above 100 %.", ""]
+    hdr = ["method", "runs", "median gap %", "best gap %", "worst gap %", "within 0.1 %", "within 1 %", "within 5 %",
+           "better than F_ref"]
+    rows = []
+    for m in doc["settings"]["methods"]:
+        g = doc["per_method"][m].get("gap", {})
+        w = g.get("within", {})
+        rows.append([m, g.get("n", 0), _f(g.get("median_pct"), 3), _f(g.get("best_pct"), 3), _f(g.get("worst_pct"), 3),
+                     _f(w.get("0.1"), 3), _f(w.get("1"), 3), _f(w.get("5"), 3), _f(g.get("better_than_reference"))])
+    L += [markdown_table(hdr, rows), "",
+          "ECDF targets (`compare_ecdf.png`): F_ref (1 - 0.05), F_ref (1 - 0.01), F_ref (1 - 0.001) = " +
+          ", ".join(f"{t:.5f}" for t in doc["ecdf"]["targets"]) + "."]
+    return L
 
 
 def _claims_md(paper: dict) -> list[str]:

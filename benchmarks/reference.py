@@ -1,0 +1,112 @@
+"""Best-known optimum of the full design problem: ``python -m benchmarks.reference``.
+
+Enumerates every material assignment (4^3 = 64) and runs IPOPT on the continuous genes from
+the baseline and random starts (one parametric CasADi solver per smoothing level, built once),
+re-evaluates every local optimum with the exact model and writes the best feasible design
+with its provenance to ``reference.json`` and ``reference.md`` (default folder: results/).
+``python -m benchmarks.compare`` measures each method's optimality gap against it.
+``--gaps results/compare.json`` prints the gaps of an existing comparison instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        print(f"reference: error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+
+def parser() -> argparse.ArgumentParser:
+    from mixopt.studies.reference import DEFAULTS
+
+    p = _Parser(prog="python -m benchmarks.reference", description=__doc__.splitlines()[0])
+    p.add_argument("--starts", type=int, default=None,
+                   help=f"starts per assignment, the baseline + random ones (default {DEFAULTS['starts']}; --quick: 1)")
+    p.add_argument("--seed", type=int, default=DEFAULTS["seed"],
+                   help=f"seed of the random starts (default {DEFAULTS['seed']})")
+    p.add_argument("--no-continuation", action="store_true",
+                   help="solve at KS rho = 100 only (no warm-started rho = 1e3, 1e4 stages)")
+    p.add_argument("--out", default=None, help="output folder (default: results/)")
+    p.add_argument("--quick", action="store_true",
+                   help="a smoke test: 2 assignments (baseline Q345 and all-CFRP) x 1 start, no continuation")
+    p.add_argument("--gaps", default=None, metavar="COMPARE_JSON",
+                   help="print the optimality gaps of the runs in COMPARE_JSON against the reference and exit")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    return p
+
+
+def gaps_table(compare_path: str, reference_path: str) -> str:
+    from mixopt.studies.compare import optimality_gaps
+    from mixopt.studies.io import markdown_table
+    from mixopt.studies.reference import load_reference
+
+    ref = load_reference(reference_path)
+    if ref is None:
+        raise FileNotFoundError(f"no reference at {reference_path}; run python -m benchmarks.reference first")
+    f_ref = ref["reference"]["fitness"]
+    doc = json.loads(open(compare_path).read())
+    rows = []
+    for m in doc["settings"]["methods"]:
+        fit = [r["fitness"] for r in doc["runs"] if r["method"] == m and "fitness" in r]
+        g = optimality_gaps(fit, f_ref)
+        w = g.get("within", {})
+        best = max((r for r in doc["runs"] if r["method"] == m and "fitness" in r), key=lambda r: r["fitness"])
+        rows.append([m, g["n"], f"{g['median_pct']:.3f}", f"{g['best_pct']:.3f}", f"{g['worst_pct']:.3f}",
+                     f"{w['0.1']:.2f}", f"{w['1']:.2f}", f"{w['5']:.2f}", g["better_than_reference"],
+                     f"{best['fitness']:.6f}"])
+    return (f"F_ref = {f_ref:.6f} ({' / '.join(ref['provenance']['assignment_keys'])})\n\n" +
+            markdown_table(["method", "runs", "median gap %", "best gap %", "worst gap %", "within 0.1 %",
+                            "within 1 %", "within 5 %", "better than F_ref", "best F"], rows))
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    from benchmarks._io import RESULTS, write_json
+
+    out = args.out or str(RESULTS)
+    if args.gaps:
+        try:
+            print(gaps_table(args.gaps, os.path.join(out, "reference.json")))
+        except (FileNotFoundError, KeyError, ValueError) as e:
+            print(f"reference: error: {e}", file=sys.stderr)
+            return 2
+        return 0
+    if args.starts is not None and args.starts < 1:
+        print(f"reference: error: --starts must be >= 1, got {args.starts}", file=sys.stderr)
+        return 2
+
+    from mixopt.studies.compare import machine
+    from mixopt.studies.io import atomic_write
+    from mixopt.studies.reference import QUICK, QUICK_ASSIGNMENTS, best_known_optimum, report
+    from mixopt.studies.runner import code_version
+
+    settings = {"seed": args.seed}
+    assignments = None
+    if args.quick:
+        settings.update(QUICK)
+        assignments = QUICK_ASSIGNMENTS
+    if args.starts is not None:
+        settings["starts"] = args.starts
+    if args.no_continuation:
+        settings["continuation"] = ()
+    say = None if args.quiet else (lambda msg: print(msg, flush=True))
+    doc = best_known_optimum(assignments=assignments, progress=say, **settings)
+    doc = {"code_version": code_version(), "machine": machine(), "quick": bool(args.quick), **doc}
+    os.makedirs(out, exist_ok=True)
+    pj = write_json(os.path.join(out, "reference.json"), doc, indent=1)
+    pm = atomic_write(os.path.join(out, "reference.md"), report(doc))
+    r, p = doc["reference"], doc["provenance"]
+    print(f"F_ref = {r['fitness']:.6f} ({' / '.join(p['assignment_keys'])}, start {p['start']}, {p['status']}); "
+          f"{p['n_starts_within']} of {p['total_starts']} starts within {p['starts_within']:g}; "
+          f"{p['total_solves']} solves in {p['wall_time_s']:.1f} s; wrote {pj} and {pm}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

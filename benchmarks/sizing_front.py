@@ -1,0 +1,239 @@
+"""Certified mass-stiffness front of the sizing sub-problem: ``python -m benchmarks.sizing_front``.
+
+Solves the static sizing sub-problem (segment sections for minimum tube mass at a stiffness
+target, lengths / materials / pose fixed; see ``mixopt/studies/sizing_gp.py`` for its
+assumptions) as a geometric program with cvxpy over a sweep of stiffness targets, for every
+material assignment, and runs NSGA-II and the GA on the same sub-problem: twice, with the
+materials free (9 genes; the certified front is the envelope over the 64 assignments) and
+with the baseline's materials fixed (6 continuous genes). Writes ``sizing_front.json``,
+``sizing_front.md`` and ``sizing_front.png`` (default folder: results/).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+QUICK = dict(n_targets=12, budget=1000, nsga2_seeds=1, ga_seeds=1, ga_target_fractions=(0.5,))
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        print(f"sizing_front: error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+
+def parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="python -m benchmarks.sizing_front", description=__doc__.splitlines()[0])
+    p.add_argument("--budget", type=int, default=None, help="evaluations per optimiser run (default 15000)")
+    p.add_argument("--seeds", type=int, default=None, help="runs per optimiser and target (default 5)")
+    p.add_argument("--targets", type=int, default=None, help="stiffness targets of the GP sweep (default 120)")
+    p.add_argument("--out", default=None, help="output folder (default: results/)")
+    p.add_argument("--quick", action="store_true", help="a smoke test: baseline materials only, small budgets")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    return p
+
+
+def _f(v, nd=4):
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.{nd}g}"
+    return str(v)
+
+
+def report(doc: dict) -> str:
+    from mixopt.studies.io import markdown_table
+
+    spec = doc["spec"]
+    n = spec["notes"]
+    L = ["# Certified mass-stiffness front of the sizing sub-problem (geometric programming)", "",
+         "The static sizing sub-problem: choose the outer diameter D and wall t of the three segments for minimum "
+         "tube mass, subject to a tool-stiffness target, the stress limit (safety factor "
+         f"{spec['safety_factor']:g}) and the material-cost budget, with the segment lengths fixed at the baseline's "
+         f"({', '.join(f'{1e3 * v:.0f}' for v in spec['lengths_m'])} mm), one fixed pose ({n['pose']}: joint angles "
+         f"{', '.join(f'{v:.1f}' for v in n['pose_deg'])} deg), thin-walled sections (A = pi D t, I = pi D^3 t / 8), "
+         "vertical tool compliance by the unit-load method (bending, axial, shear) with the pose's lever arms as "
+         "constants, turret and joint compliance frozen (joint stiffness from the baseline's rated torques; "
+         f"together {spec['fixed_compliance_m_per_n'] * 1e6:.3f} mm/kN, a ceiling of "
+         f"{1e-3 / spec['fixed_compliance_m_per_n']:.0f} N/mm), and one static load case "
+         f"(gravity on the tubes, on the elbow and wrist actuators frozen at the baseline's "
+         f"{n['frozen_actuator_mass_kg'][2]:.1f} and {n['frozen_actuator_mass_kg'][3]:.1f} kg, head + concrete + "
+         f"maximum tool load = {n['tool_load_n']:.0f} N at the tool). It is a geometric program, solved to global "
+         "optimality by cvxpy (`solve(gp=True)`, Clarabel) for every material assignment over a sweep of stiffness "
+         "targets. The optimisers run on the same sub-problem (`SizingProblem`: numpy, the same formulas). The "
+         "assumptions and where they depart from the full model are listed in `mixopt/studies/sizing_gp.py`; the "
+         "last table below evaluates certified designs with the full model.", ""]
+    for name, title in (("mixed", "Materials free (9 genes: 6 sections + 3 materials)"),
+                        ("baseline_materials", "Baseline materials fixed (6 section genes)")):
+        if name not in doc:
+            continue
+        d = doc[name]
+        st = d["settings"]
+        env = d["envelope"]
+        L += [f"## {title}", "",
+              f"GP sweep: {d['settings']['assignments']} assignment(s) x {st['n_targets']} stiffness targets "
+              f"({d['front']['k_range'][0]:.1f}-{d['front']['k_range'][1]:.1f} N/mm, geometric), "
+              f"{d['gp_solver']['solves']} GP solves in {d['front']['wall_time_s']:.1f} s "
+              f"({d['gp_solver']['optimal_inaccurate']} flagged 'optimal_inaccurate', "
+              f"{d['gp_solver']['failed_numpy_verification']} failing the numpy feasibility check). Optimisers: "
+              f"budget {st['budget']} evaluations per run (population 100 x {st['budget'] // 100}); NSGA-II "
+              f"{st['nsga2_seeds']} seeds; the GA {st['ga_seeds']} seeds per stiffness target.", ""]
+        idx = [int(round(i)) for i in __import__("numpy").linspace(0, len(env["targets"]) - 1, 9)]
+        L += ["Certified front (selected targets):", "",
+              markdown_table(["stiffness N/mm", "min tube mass kg", "materials"],
+                             [[_f(env["targets"][i], 5), _f(env["mass"][i], 5), " / ".join(env["assignment"][i])]
+                              for i in idx]), ""]
+        nz = d["nsga2"]
+        lo, hi = d["hv_envelope"]
+        rows = []
+        for r in nz["runs"]:
+            g = r["gap"]
+            within = lambda p: sum(v <= p for v in r["mass_gap_pct"]) / max(1, len(r["mass_gap_pct"]))  # noqa: E731
+            rows.append([r["seed"], r["front_size"], _f(g.get("median")), _f(g.get("min")), _f(g.get("max")),
+                         _f(within(1.0), 3), _f(within(5.0), 3), f"{r['hv_ratio'][0]:.4f}-{r['hv_ratio'][1]:.4f}"])
+        L += [f"NSGA-II against the certified front (hypervolume in kg x N/mm, reference point "
+              f"({d['hv_reference'][0]:.1f} kg, {d['hv_reference'][1]:.1f} N/mm); the certified front's own "
+              f"hypervolume is bracketed by [{lo:.6g}, {hi:.6g}] from the sweep):", "",
+              markdown_table(["seed", "front size", "median mass gap %", "min gap %", "max gap %",
+                              "points within 1 %", "within 5 %", "HV ratio"], rows), "",
+              f"Mass gap at equal stiffness = (m_front - m*(k)) / m*(k), m*(k) the GP's exact optimum at the point's "
+              f"stiffness. Over all front points: median {_f(nz['gap_all_points'].get('median'))} %, max "
+              f"{_f(nz['gap_all_points'].get('max'))} %; fractions within 0.1 / 1 / 5 %: "
+              f"{' / '.join(_f(nz['within_pct'][k], 3) for k in ('0.1', '1', '5'))}.", ""]
+        rows = []
+        for g in d["ga"]:
+            rows.append([_f(g["target_n_per_mm"], 5), _f(g["gp_mass_kg"], 5), " / ".join(g["gp_materials"]),
+                         f"{g['ga_feasible']}/{len(g['runs'])}", _f(g["ga_gap"].get("median")),
+                         _f(g["ga_gap"].get("min")), _f(g["ga_gap"].get("max")), _f(g["nsga2_gap"].get("median")),
+                         " / ".join(min((r for r in g["runs"] if r["feasible"]), key=lambda r: r["tube_mass_kg"],
+                                        default={"materials": ["-"]})["materials"])])
+        L += ["The GA (single objective: tube mass, the stiffness target as a constraint) per target:", "",
+              markdown_table(["target N/mm", "GP mass kg", "GP materials", "GA feasible", "GA median gap %",
+                              "GA best gap %", "GA worst gap %", "NSGA-II median gap % (lightest front design "
+                              "meeting the target)", "GA best run's materials"], rows), ""]
+        chk = d["full_model_check"]
+        if chk:
+            L += ["Certified designs at the GA targets evaluated with the full model (baseline lengths and joint "
+                  "range; the full model re-sizes the actuators, takes the worst of 64 poses and exact sections):", "",
+                  markdown_table(["materials", "sub tube mass kg", "full tube mass kg", "sub stiffness N/mm",
+                                  "full stiffness N/mm", "full total mass kg", "full feasible", "full fitness"],
+                                 [[" / ".join(c["materials"]), _f(c["sub_tube_mass_kg"]),
+                                   _f(c["full_segment_tube_mass_kg"]), _f(c["sub_stiffness_n_per_mm"]),
+                                   _f(c["full_stiffness_n_per_mm"]), _f(c["full_mass_kg"]), c["full_feasible"],
+                                   _f(c["full_fitness"])] for c in chk]), ""]
+        L.append(f"Wall time {d['wall_time_s']:.1f} s.")
+        L.append("")
+    L += ["Figure: `sizing_front.png` (left: per-assignment GP fronts in grey, the certified envelope in black, "
+          "NSGA-II fronts and GA optima; right: mass gap at equal stiffness).", ""]
+    return "\n".join(L)
+
+
+def figure(doc: dict, path) -> None:
+    import numpy as np
+
+    from mixopt.studies.figures import COLORS, DPI, _plt
+
+    plt = _plt()
+    parts = [k for k in ("mixed", "baseline_materials") if k in doc]
+    fig, axes = plt.subplots(len(parts), 2, figsize=(12, 4.4 * len(parts)), squeeze=False)
+    for row, name in zip(axes, parts):
+        d = doc[name]
+        ax, ax2 = row
+        T = np.array(d["front"]["targets"])
+        for a in d["front"]["assignments"]:
+            m = np.array([np.nan if v is None else v for v in a["mass"]], float)
+            ax.plot(T, m, color="0.8", lw=0.6, zorder=1)
+        env = d["envelope"]
+        ax.plot(env["targets"], env["mass"], color="k", lw=1.6, label="certified front (GP)", zorder=3)
+        for i, r in enumerate(d["nsga2"]["runs"]):
+            F = np.array(r["front_objectives"], float).reshape(-1, 2)
+            ax.scatter(F[:, 1], F[:, 0], s=6, color=COLORS["nsga2"], alpha=0.6, zorder=4,
+                       label="NSGA-II fronts" if i == 0 else None)
+            ax2.scatter(F[:, 1], r["mass_gap_pct"], s=6, color=COLORS["nsga2"], alpha=0.6,
+                        label="NSGA-II front points" if i == 0 else None)
+        first = True
+        for g in d["ga"]:
+            for r in g["runs"]:
+                if r["feasible"]:
+                    ax.scatter(r["stiffness_n_per_mm"], r["tube_mass_kg"], marker="x", color=COLORS["ga"], zorder=5,
+                               label="GA optima" if first else None)
+                    ax2.scatter(g["target_n_per_mm"], r["mass_gap_pct"], marker="x", color=COLORS["ga"],
+                                label="GA optima (at their target)" if first else None)
+                    first = False
+        ax.set_yscale("log")
+        ax.set_xlabel("tool stiffness of the sub-problem (N/mm)")
+        ax.set_ylabel("tube mass of the three segments (kg)")
+        ax.set_title("Materials free" if name == "mixed" else "Baseline materials (Q345) fixed")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(loc="upper left", fontsize=8)
+        ax2.set_xlabel("tool stiffness of the sub-problem (N/mm)")
+        ax2.set_ylabel("mass gap to the certified front at equal stiffness (%)")
+        ax2.set_yscale("symlog", linthresh=1.0)
+        ax2.axhline(0, color="k", lw=0.8)
+        ax2.grid(alpha=0.3, which="both")
+        ax2.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    from benchmarks._io import RESULTS, write_json
+
+    for name in ("budget", "seeds", "targets"):
+        v = getattr(args, name)
+        if v is not None and v < (100 if name == "budget" else 2 if name == "targets" else 1):
+            print(f"sizing_front: error: --{name} too small: {v}", file=sys.stderr)
+            return 2
+    from mixopt.studies.compare import machine
+    from mixopt.studies.io import atomic_write
+    from mixopt.studies.runner import code_version
+    from mixopt.studies.sizing_gp import build_spec, run_study
+
+    settings = dict(QUICK) if args.quick else {}
+    if args.budget is not None:
+        settings["budget"] = args.budget
+    if args.seeds is not None:
+        settings["nsga2_seeds"] = settings["ga_seeds"] = args.seeds
+    if args.targets is not None:
+        settings["n_targets"] = args.targets
+    say = None if args.quiet else (lambda msg: print(msg, flush=True))
+    t0 = time.perf_counter()
+    spec = build_spec()
+    base_mats = [spec.materials.index(m) for m in ("Q345", "Q345", "Q345")]
+    doc = {"code_version": code_version(), "machine": machine(), "quick": bool(args.quick), "spec": spec.to_json()}
+    if not args.quick:
+        doc["mixed"] = run_study(spec, progress=say, **settings)
+    doc["baseline_materials"] = run_study(spec, progress=say, materials=base_mats, **settings)
+    for d in (doc.get("mixed"), doc["baseline_materials"]):
+        if d:
+            d.pop("spec", None)
+            for a in d["front"]["assignments"]:  # the envelope keeps the designs of the certified front
+                a.pop("designs", None)
+    doc["wall_time_s"] = time.perf_counter() - t0
+    out = args.out or str(RESULTS)
+    os.makedirs(out, exist_ok=True)
+    paths = [write_json(os.path.join(out, "sizing_front.json"), doc, indent=1),
+             atomic_write(os.path.join(out, "sizing_front.md"), report(doc))]
+    figure(doc, os.path.join(out, "sizing_front.png"))
+    paths.append(os.path.join(out, "sizing_front.png"))
+    print(f"sizing front in {doc['wall_time_s']:.1f} s; wrote:")
+    for p in paths:
+        print(f"  {p}")
+    for name in ("mixed", "baseline_materials"):
+        if name in doc:
+            nan = float("nan")
+            g, hv = doc[name]["nsga2"]["gap_all_points"], doc[name]["nsga2"]["hv_ratio"]
+            ga = ", ".join(f"{x['target_n_per_mm']:.0f}: {x['ga_gap'].get('median', nan):.3g} %"
+                           for x in doc[name]["ga"])
+            print(f"  {name}: NSGA-II median mass gap {g.get('median', nan):.3g} % (max {g.get('max', nan):.3g} %), "
+                  f"HV ratio {hv.get('median', nan):.4f}; GA median gaps per target {ga}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,836 @@
+"""A certified mass-stiffness front: the static sizing sub-problem as a geometric program.
+
+With the segment lengths, the materials and the pose fixed, choosing the three tube sections
+(outer diameter ``D_s`` and wall ``t_s``) for minimum tube mass subject to a tool-stiffness
+target, stress limits and the material-cost budget is a geometric program (GP) under the beam
+assumptions below. A GP becomes convex in the logarithms of its variables, so cvxpy's
+disciplined geometric programming (``prob.solve(gp=True)``, Boyd et al., "A tutorial on
+geometric programming", Optim. Eng. 8, 2007; Agrawal, Diamond & Boyd, "Disciplined geometric
+programming", Optim. Lett. 13, 2019) returns its *global* optimum. Swept over stiffness
+targets, for each of the 4^3 = 64 material assignments, it gives the exact mass-stiffness front
+of the sub-problem, against which the GA and NSGA-II, run on the same sub-problem
+(:class:`SizingProblem`, numpy, the same formulas), are measured.
+
+The sub-problem (every number from the evaluation model's configuration and the baseline):
+
+* **Geometry.** Segment lengths fixed at the baseline's (1300, 1150, 950 mm); turret, head
+  and joint layout as in the evaluation model. Planar: slew angle 0, the arm in the x-z plane.
+* **Pose.** One fixed pose: the sample of the baseline's mixing cycle with the largest
+  vertical tool compliance (sample 1 of 64, joint angles 0 / 30.8 / -69.3 / -37.5 deg: the
+  kneading swings the tool arm out to -76 deg from the horizontal, so the horizontal lever
+  arms are near their largest, and all of them are positive). The full model takes the
+  worst of 64 poses for every design; here the pose is frozen.
+* **Sections.** Thin-walled tubes: ``A = pi D t``, ``I = pi D^3 t / 8`` (outer diameter ``D``;
+  exact: ``A = pi (D - t) t``, ``I = pi (D - t) t ((D - t)^2 + t^2) / 8``). The thin-wall
+  forms over-estimate ``A`` by ``t / (D - t)`` and ``I`` by about ``3 t / D``: 1.7-3.8 % and
+  5-12 % at 4 mm walls (the light designs of the front), up to 22 % and 74 % at 20 mm on
+  110 mm. The turret is fixed and keeps its exact section. Mass, weight and cost use the
+  same thin-wall area. (With the mean diameter as variable both would be exact posynomials,
+  but the bound ``D >= 110 mm`` on the outer diameter would then not be a GP constraint.)
+* **Stiffness.** Vertical tool compliance by the unit-load method, as in the evaluation model
+  (:func:`mixopt.evaluation.structure.segment_compliance`): for a tube from lever arm ``a``
+  to ``b`` (horizontal distances to the tool) inclined at ``theta``,
+  ``L (a^2 + a b + b^2) / (3 E I) + L sin^2(theta) / (E A) + L cos^2(theta) / (k G A)``
+  (bending, axial, Timoshenko shear ``k = 0.5``; torsion is zero in the plane) - a
+  posynomial in ``(D, t)`` with the pose's lever arms as constants; plus the turret's and the
+  joints' compliance, **frozen**: joint stiffness = calibrated coefficient x the baseline's
+  rated torques (the full model re-sizes the actuators, and with them the joint stiffness,
+  for every design). Stiffness target: ``C(D, t) <= 1 / k_target``.
+* **Stress.** One static load case at the pose: gravity on the tubes (design-dependent
+  weights, a posynomial), on the actuators of the elbow and wrist frozen at the baseline's
+  sized masses, on the head and the concrete, plus the 500 N maximum tool load, all vertical.
+  At the root of segment ``s``: moment ``M_s = sum W_k x_k`` (every lever arm is >= 0 at this
+  pose, so ``M_s`` is exactly a posynomial), axial force ``|sin theta_s| sum W``, shear
+  ``|cos theta_s| sum W``; ``sigma = M D / (2 I) + N / A``, ``tau = 2 V / A`` (as the full
+  model, without torsion), and ``sigma^2 + 3 tau^2 <= (yield / 1.5)^2`` (safety factor 1.5).
+  The dynamic stresses of the mixing cycle (inertia, mixing drag) are left out. At this load
+  the stress limit never binds inside the bounds (stress ratio at most 0.65, aluminium at the
+  smallest sections; the full model's minimum safety factor is also far from its limit); it
+  stays in the GP, and a test with a 60 kN tool load checks it where it binds.
+* **Cost.** ``sum c_s rho_s A_s L_s <= 2 x baseline cost - turret cost`` (posynomial <= const),
+  as the full model's material-cost constraint.
+* **Bounds.** ``D`` 110-245 mm, ``t`` 4-20 mm (the design space's).
+* **Left out** (they are not GP-compatible or do not depend on the sections at a fixed
+  pose): the joint range and segment lengths (fixed), actuator re-sizing, energy, natural
+  frequency, the deflection limit along the horizontal directions, joint speed, reach, the
+  AHP fitness. The objective is the tube mass of the three segments (the actuators, head
+  and turret add a constant in this sub-problem).
+
+Measured departure (``full_model_check``, certified designs evaluated with the full model):
+the full model's tube mass is 2-6 % below the sub-problem's (thin-wall area) and its
+stiffness 7-14 % below (exact sections, worst pose of the design's own cycle, joints
+re-sized with the lighter arm); designs at low stiffness targets fail the full model's
+deflection limit (which takes the worst of the vertical, radial and tangential directions).
+
+:class:`SizingProblem` is the same sub-problem as a problem-protocol class (genes in mm,
+``evaluate(X)`` in numpy with exactly these formulas), so the GA and NSGA-II are compared
+with the GP on the same problem: bi-objective (tube mass, stiffness) for NSGA-II, or single
+objective (mass) with the stiffness target as a constraint for the GA.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+G_ACC = 9.81
+SEG = 3
+#: the sweep's last target sits this far (relative) below an assignment's maximum stiffness,
+#: where the minimum-mass GP is still solidly feasible
+STIFFEST_MARGIN = 1e-5  # segments of the reference arm (the sub-problem is written for it)
+
+
+# -- the sub-problem's constants --------------------------------------------------------------
+@dataclass(frozen=True)
+class SizingSpec:
+    """Every constant of the sizing sub-problem, SI units (see the module docstring)."""
+
+    lengths_m: np.ndarray  # (3,)
+    pose_rad: np.ndarray  # (4,) slew, shoulder, elbow, wrist
+    points_xz: np.ndarray  # (5, 2) joint origins o_0..o_4 (o_4 = tool) in the arm plane
+    angles_rad: np.ndarray  # (3,) absolute inclination of each segment
+    c_bend: np.ndarray  # (3,) m^3: L (a^2 + a b + b^2) / 3
+    c_axial: np.ndarray  # (3,) m: L sin^2
+    c_shear: np.ndarray  # (3,) m: L cos^2
+    shear_coefficient: float
+    fixed_compliance_m_per_n: float  # turret + joints
+    turret_compliance_m_per_n: float
+    joint_compliance_m_per_n: float
+    # stress at the root of each segment: M_s = m0[s] + sum_k mw[s, k] W_k, and the sum of
+    # downstream weights S_s = w0[s] + sum_k ww[s, k] W_k (W_k: weight of tube k, N)
+    m0: np.ndarray  # (3,) N m
+    mw: np.ndarray  # (3, 3) m
+    w0: np.ndarray  # (3,) N
+    ww: np.ndarray  # (3, 3) 0/1
+    safety_factor: float
+    cost_budget: float  # for the three segments (relative cost units)
+    materials: tuple  # catalogue keys
+    density: np.ndarray  # (4,)
+    youngs: np.ndarray
+    shear: np.ndarray
+    yield_pa: np.ndarray
+    cost_per_kg: np.ndarray
+    d_bounds_m: tuple = (0.110, 0.245)
+    t_bounds_m: tuple = (0.004, 0.020)
+    notes: dict = field(default_factory=dict)
+
+    @property
+    def assignments(self) -> list[tuple[int, ...]]:
+        return list(itertools.product(range(len(self.materials)), repeat=SEG))
+
+    def to_json(self) -> dict:
+        out = {}
+        for k, v in self.__dict__.items():
+            out[k] = v.tolist() if isinstance(v, np.ndarray) else v
+        return out
+
+
+def planar_points(lengths, turret_height, pose):
+    """Joint origins in the arm plane (slew 0) and the absolute segment angles."""
+    pts = [np.zeros(2), np.array([0.0, turret_height])]
+    angles, theta = [], 0.0
+    for L, q in zip(lengths, pose[1:]):
+        theta += q
+        angles.append(theta)
+        pts.append(pts[-1] + L * np.array([math.cos(theta), math.sin(theta)]))
+    return np.array(pts), np.array(angles)
+
+
+def cycle_poses(config, n_joints: int, samples: int | None = None) -> np.ndarray:
+    """The pitch angles of the mixing cycle's samples (slew set to 0), as the model's cycle."""
+    samples = samples or config.samples
+    nominal = [0.0] + [math.radians(v) for v in config.nominal_pose_deg[1:n_joints - 1]]
+    nominal.append(-math.pi / 2 - sum(nominal[1:]))
+    amp = np.radians(config.knead_amplitude_deg)
+    ph = np.radians(config.knead_phase_deg)
+    out = []
+    for k in range(samples):
+        phase = 2 * math.pi * k / samples
+        out.append([0.0] + [nominal[j] + amp[j] * math.sin(2 * phase + ph[j]) for j in range(1, n_joints)])
+    return np.array(out)
+
+
+def _exact_section(D, t):
+    ro, ri = D / 2, D / 2 - t
+    return math.pi * (ro**2 - ri**2), math.pi * (ro**4 - ri**4) / 4
+
+
+def build_spec(problem=None, *, pose: str | np.ndarray = "worst", max_tool_load_n: float | None = None) -> SizingSpec:
+    """The sizing sub-problem of ``problem`` (default: the reference :class:`MixingArmProblem`).
+
+    ``pose``: ``"worst"`` (the baseline cycle's sample of largest vertical compliance),
+    ``"nominal"`` or four joint angles (rad).
+    """
+    from ..problem import MixingArmProblem
+
+    problem = problem or MixingArmProblem()
+    base, ev = problem.base, problem.evaluator
+    cfg = ev.config
+    if len(base.segments) != SEG:
+        raise ValueError(f"the sizing sub-problem is written for {SEG} segments, the arm has {len(base.segments)}")
+    L = np.array([s.length_m for s in base.segments])
+    tur = base.turret
+    kappa = cfg.shear_coefficient
+    cat = base.catalogue
+    mats = list(cat)
+    density = np.array([m.density_kg_per_m3 for m in mats])
+    youngs = np.array([m.youngs_modulus_pa for m in mats])
+    shear = np.array([m.shear_modulus_pa for m in mats])
+    yld = np.array([m.yield_strength_pa for m in mats])
+    cost = np.array([m.relative_cost_per_kg for m in mats])
+    metrics = dict(zip(ev.metric_names, problem.evaluate_metrics(problem.baseline_x[None, :])[0][0]))
+    k_joint = np.array([cfg.joint_stiffness_per_rated_torque * metrics[f"rated_torque_nm_{j}"] for j in range(SEG + 1)])
+    act = np.array([metrics[f"actuator_mass_kg_{j}"] for j in range(SEG + 1)])
+    At, It = _exact_section(tur.section.outer_diameter_m, tur.section.wall_thickness_m)
+    Et, Gt = tur.material.youngs_modulus_pa, tur.material.shear_modulus_pa
+
+    def fixed_parts(points):
+        lever_t = points[4, 0] - points[1, 0]  # turret: vertical, lever constant = tool's x
+        c_tur = tur.length_m * lever_t**2 / (Et * It) + tur.length_m / (Et * At)
+        c_j = sum((points[4, 0] - points[j, 0]) ** 2 / k_joint[j] for j in range(1, SEG + 1))
+        return c_tur, c_j
+
+    def coefficients(points, angles):
+        a = points[4, 0] - points[1:4, 0]
+        b = points[4, 0] - points[2:5, 0]
+        return L * (a**2 + a * b + b**2) / 3, L * np.sin(angles) ** 2, L * np.cos(angles) ** 2
+
+    if isinstance(pose, str):
+        if pose == "worst":
+            poses = cycle_poses(cfg, SEG + 1)
+            D0 = np.array([s.section.outer_diameter_m for s in base.segments])
+            t0 = np.array([s.section.wall_thickness_m for s in base.segments])
+            E0 = np.array([s.material.youngs_modulus_pa for s in base.segments])
+            G0 = np.array([s.material.shear_modulus_pa for s in base.segments])
+            A0, I0 = np.array([_exact_section(d, t) for d, t in zip(D0, t0)]).T
+            comp = []
+            for q in poses:
+                pts, ang = planar_points(L, tur.length_m, q)
+                cb, cax, csh = coefficients(pts, ang)
+                comp.append(sum(fixed_parts(pts)) + np.sum(cb / (E0 * I0) + cax / (E0 * A0) + csh / (kappa * G0 * A0)))
+            q = poses[int(np.argmax(comp))]
+            pose_name = f"worst of the baseline cycle (sample {int(np.argmax(comp))} of {len(poses)})"
+        elif pose == "nominal":
+            q = np.radians(cfg.nominal_pose_deg)
+            pose_name = "nominal"
+        else:
+            raise ValueError(f"pose must be 'worst', 'nominal' or 4 angles, got {pose!r}")
+    else:
+        q = np.asarray(pose, float)
+        pose_name = "given"
+    pts, ang = planar_points(L, tur.length_m, q)
+    cb, cax, csh = coefficients(pts, ang)
+    c_tur, c_j = fixed_parts(pts)
+
+    # static load case: the tube weights W_k act at mid-length, the elbow / wrist actuators at
+    # o_2 / o_3 (on the boom / stick, as in the evaluation model), head + concrete + the
+    # maximum tool load at the tool
+    tool_load = (base.head_mass_kg + cfg.concrete_mass_kg) * G_ACC + (
+        cfg.max_tool_load_n if max_tool_load_n is None else max_tool_load_n)
+    mid = (pts[1:4, 0] + pts[2:5, 0]) / 2
+    m0, w0 = np.zeros(SEG), np.zeros(SEG)
+    mw, ww = np.zeros((SEG, SEG)), np.zeros((SEG, SEG))
+    for s in range(SEG):
+        root = pts[s + 1, 0]
+        w0[s] = tool_load
+        m0[s] = tool_load * (pts[4, 0] - root)
+        for j in range(s + 2, SEG + 1):  # actuators of joints beyond segment s's root joint
+            w0[s] += act[j] * G_ACC
+            m0[s] += act[j] * G_ACC * (pts[j, 0] - root)
+        for k in range(s, SEG):
+            ww[s, k] = 1.0
+            mw[s, k] = mid[k] - root
+    if np.any(mw < -1e-12) or np.any(m0 < 0):
+        raise ValueError("the pose has a negative lever arm: the root moments are not posynomials there")
+    mw = np.maximum(mw, 0.0)
+    turret_cost = tur.material.density_kg_per_m3 * At * tur.length_m * tur.material.relative_cost_per_kg
+    budget = cfg.material_cost_budget * ev.baseline_cost() - turret_cost
+    notes = {"pose": pose_name, "pose_deg": np.degrees(q).round(4).tolist(),
+             "tool_load_n": tool_load, "frozen_actuator_mass_kg": act.tolist(),
+             "frozen_joint_stiffness_nm_per_rad": k_joint.tolist(), "cost_budget_segments": budget}
+    return SizingSpec(L, q, pts, ang, cb, cax, csh, kappa, c_tur + c_j, c_tur, c_j, m0, mw, w0, ww,
+                      cfg.min_safety_factor, budget, cat.keys, density, youngs, shear, yld, cost, notes=notes)
+
+
+# -- numpy: the same formulas ----------------------------------------------------------------
+def props(spec: SizingSpec, materials) -> dict:
+    """Material property arrays ``(n, 3)`` for material indices ``(n, 3)`` (or ``(3,)``)."""
+    m = np.asarray(materials, int)
+    return {"rho": spec.density[m], "E": spec.youngs[m], "G": spec.shear[m], "yld": spec.yield_pa[m],
+            "c": spec.cost_per_kg[m]}
+
+
+def sizing_metrics(spec: SizingSpec, D, t, materials) -> dict:
+    """Tube mass (kg), compliance (m/N), stiffness (N/mm), stress ratios and cost, vectorised.
+
+    ``D``, ``t``: ``(n, 3)`` in metres; ``materials``: ``(n, 3)`` or ``(3,)`` indices.
+    """
+    D, t = np.atleast_2d(np.asarray(D, float)), np.atleast_2d(np.asarray(t, float))
+    p = props(spec, materials)
+    A = math.pi * D * t
+    I = math.pi * D**3 * t / 8
+    L = spec.lengths_m
+    mass_seg = p["rho"] * A * L
+    comp = spec.fixed_compliance_m_per_n + np.sum(
+        spec.c_bend / (p["E"] * I) + spec.c_axial / (p["E"] * A) + spec.c_shear / (spec.shear_coefficient * p["G"] * A),
+        axis=-1)
+    W = mass_seg * G_ACC
+    M = spec.m0 + W @ spec.mw.T
+    S = spec.w0 + W @ spec.ww.T
+    N = np.abs(np.sin(spec.angles_rad)) * S
+    V = np.abs(np.cos(spec.angles_rad)) * S
+    sigma = M * (D / 2) / I + N / A
+    tau = 2 * V / A
+    allow = p["yld"] / spec.safety_factor
+    vm = np.sqrt(sigma**2 + 3 * tau**2)
+    cost = np.sum(p["c"] * mass_seg, axis=-1)
+    return {"tube_mass_kg": mass_seg.sum(-1), "compliance_m_per_n": comp, "stiffness_n_per_mm": 1e-3 / comp,
+            "stress_pa": vm, "stress_ratio": vm / allow, "cost": cost}
+
+
+# -- the geometric program ------------------------------------------------------------------------
+class SizingGP:
+    """The sizing GP in cvxpy with every material-dependent number a parameter (DPP: the
+    problem is compiled once and re-solved in milliseconds for each assignment and target).
+
+    ``mass(materials, k_target)`` minimises the tube mass at a stiffness target (N/mm; None:
+    no stiffness constraint); ``max_stiffness(materials)`` maximises the stiffness. Both
+    return a dict (status, tube mass, stiffness, D and t in mm) or None when infeasible.
+    ``bounds`` (optional): ``((D_lo, D_hi), (t_lo, t_hi))`` per segment in metres, e.g. to fix
+    segments (lo = hi) for the brute-force test.
+    """
+
+    def __init__(self, spec: SizingSpec, solver: str | None = "CLARABEL", bounds=None):
+        import cvxpy as cp
+
+        self.spec, self.cp, self.solver = spec, cp, solver
+        S = SEG
+        self.D = D = cp.Variable(S, pos=True, name="D")
+        self.t = t = cp.Variable(S, pos=True, name="t")
+        par = lambda name: cp.Parameter(S, pos=True, name=name)  # noqa: E731
+        self.p_mass, self.p_cost = par("mass_coef"), par("cost_coef")
+        self.p_bend, self.p_area = par("bend_coef"), par("area_coef")
+        self.p_weight = par("weight_coef")  # W_k = weight_coef_k D_k t_k
+        self.p_allow2 = par("allow_sq_inv")  # 1 / allow^2
+        self.p_cmax = cp.Parameter(pos=True, name="compliance_budget")
+        self.p_dlo, self.p_dhi, self.p_tlo, self.p_thi = par("d_lo"), par("d_hi"), par("t_lo"), par("t_hi")
+        self.set_bounds(bounds)
+        mass = sum(self.p_mass[s] * D[s] * t[s] for s in range(S))
+        comp = sum(self.p_bend[s] * D[s] ** -3 * t[s] ** -1 + self.p_area[s] * D[s] ** -1 * t[s] ** -1
+                   for s in range(S))
+        cost = sum(self.p_cost[s] * D[s] * t[s] for s in range(S))
+        W = [self.p_weight[k] * D[k] * t[k] for k in range(S)]
+        cons = [D >= self.p_dlo, D <= self.p_dhi, t >= self.p_tlo, t <= self.p_thi, cost <= spec.cost_budget]
+        sn, cs = np.abs(np.sin(spec.angles_rad)), np.abs(np.cos(spec.angles_rad))
+        for s in range(S):
+            M = spec.m0[s] + sum(spec.mw[s, k] * W[k] for k in range(S) if spec.mw[s, k] > 0)
+            Sw = spec.w0[s] + sum(W[k] for k in range(S) if spec.ww[s, k] > 0)
+            # sigma = M D / (2 I) + N / A = 4 M / (pi D^2 t) + N / (pi D t); tau = 2 V / A
+            sigma = 4 / math.pi * M * D[s] ** -2 * t[s] ** -1
+            if sn[s] > 1e-12:
+                sigma = sigma + sn[s] / math.pi * Sw * D[s] ** -1 * t[s] ** -1
+            lhs = sigma**2
+            if cs[s] > 1e-12:
+                lhs = lhs + 3 * (2 * cs[s] / math.pi * Sw * D[s] ** -1 * t[s] ** -1) ** 2
+            cons.append(lhs * self.p_allow2[s] <= 1)
+        self.n_solves = self.n_inaccurate = self.n_unverified = 0
+        self.cons_stiff = comp <= self.p_cmax
+        self.prob_mass = cp.Problem(cp.Minimize(mass), cons + [self.cons_stiff])
+        self.prob_stiff = cp.Problem(cp.Minimize(comp), cons)
+        assert self.prob_mass.is_dgp(dpp=True) and self.prob_stiff.is_dgp(dpp=True)
+
+    def set_bounds(self, bounds=None):
+        s = self.spec
+        if bounds is None:
+            bounds = [(s.d_bounds_m, s.t_bounds_m)] * SEG
+        b = np.array(bounds, float)  # (3, 2, 2)
+        self.p_dlo.value, self.p_dhi.value = b[:, 0, 0], b[:, 0, 1]
+        self.p_tlo.value, self.p_thi.value = b[:, 1, 0], b[:, 1, 1]
+
+    def _set(self, materials):
+        s, p = self.spec, props(self.spec, materials)
+        self.p_mass.value = p["rho"] * math.pi * s.lengths_m
+        self.p_cost.value = p["c"] * p["rho"] * math.pi * s.lengths_m
+        self.p_weight.value = G_ACC * p["rho"] * math.pi * s.lengths_m
+        self.p_bend.value = 8 * np.maximum(s.c_bend, 1e-300) / (math.pi * p["E"])
+        self.p_area.value = (s.c_axial / p["E"] + s.c_shear / (s.shear_coefficient * p["G"])) / math.pi
+        self.p_allow2.value = (s.safety_factor / p["yld"]) ** 2
+
+    def _solve(self, prob):
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "Solution may be inaccurate": counted and verified instead
+            try:
+                prob.solve(gp=True, solver=self.solver)
+            except self.cp.error.SolverError:
+                return False
+        self.n_solves += 1
+        if prob.status == "optimal_inaccurate":
+            self.n_inaccurate += 1
+        return prob.status in ("optimal", "optimal_inaccurate")
+
+    def _result(self, prob, materials, k_target=None):
+        D, t = np.array(self.D.value, float), np.array(self.t.value, float)
+        m = sizing_metrics(self.spec, D[None], t[None], materials)
+        s, tol = self.spec, 1e-6
+        lo_d, hi_d, lo_t, hi_t = self.p_dlo.value, self.p_dhi.value, self.p_tlo.value, self.p_thi.value
+        verified = bool(np.all(m["stress_ratio"][0] <= 1 + tol) and m["cost"][0] <= s.cost_budget * (1 + tol)
+                        and np.all(D >= lo_d * (1 - tol)) and np.all(D <= hi_d * (1 + tol))
+                        and np.all(t >= lo_t * (1 - tol)) and np.all(t <= hi_t * (1 + tol))
+                        and (k_target is None or m["stiffness_n_per_mm"][0] >= k_target * (1 - tol)))
+        if not verified:
+            self.n_unverified += 1
+        return {"status": prob.status, "verified": verified, "materials": [int(v) for v in materials],
+                "tube_mass_kg": float(m["tube_mass_kg"][0]), "stiffness_n_per_mm": float(m["stiffness_n_per_mm"][0]),
+                "gp_objective": float(prob.value), "D_mm": (D * 1e3).tolist(), "t_mm": (t * 1e3).tolist(),
+                "max_stress_ratio": float(m["stress_ratio"][0].max()), "cost": float(m["cost"][0])}
+
+    def mass(self, materials, k_target_n_per_mm: float | None):
+        self._set(materials)
+        cmax = 1e3 if k_target_n_per_mm is None else 1e-3 / k_target_n_per_mm - self.spec.fixed_compliance_m_per_n
+        if cmax <= 0:
+            return None  # stiffer than the frozen turret and joints allow
+        self.p_cmax.value = cmax
+        if not self._solve(self.prob_mass):
+            return None
+        return self._result(self.prob_mass, materials, k_target_n_per_mm)
+
+    def max_stiffness(self, materials):
+        self._set(materials)
+        if not self._solve(self.prob_stiff):
+            return None
+        return self._result(self.prob_stiff, materials)
+
+
+# -- the same sub-problem for the GA and NSGA-II ------------------------------------------------------
+@dataclass(frozen=True)
+class SizingEvaluation:
+    X: np.ndarray
+    objectives: np.ndarray  # (n, 2): tube_mass_kg, stiffness_n_per_mm
+    constraints: np.ndarray  # (n, n_constr), <= 0 feasible
+    fitness: np.ndarray
+    fitness_raw: np.ndarray
+    feasible: np.ndarray
+    violation: np.ndarray
+
+
+class SizingProblem:
+    """The sizing sub-problem in the problem protocol of :mod:`mixopt.optimisers.base`.
+
+    Genes (mm): ``D_0, t_0, D_1, t_1, D_2, t_2`` and, with ``materials=None``, three material
+    indices (categorical, as in the full problem). ``target_n_per_mm``: None for the
+    bi-objective problem (NSGA-II: minimise tube mass, maximise stiffness), or a stiffness
+    target, which becomes the constraint ``1 - k / target <= 0`` (the GA). Constraints:
+    ``stress_ratio_s - 1`` (3), ``cost / budget - 1`` and the target. Fitness (maximised):
+    the mass score ``(m_hi - m) / (m_hi - m_lo)`` (``m_lo``, ``m_hi``: the lightest and
+    heaviest designs of the box for any material) when feasible, ``-1 - violation`` otherwise
+    (feasible designs always rank above infeasible ones, as in the full problem).
+    """
+
+    objective_names = ("tube_mass_kg", "stiffness_n_per_mm")
+    objective_senses = (-1, 1)
+
+    def __init__(self, spec: SizingSpec, *, materials=None, target_n_per_mm: float | None = None, hv_reference=None):
+        self.spec = spec
+        self.materials = None if materials is None else tuple(int(m) for m in materials)
+        self.target = None if target_n_per_mm is None else float(target_n_per_mm)
+        (dl, dh), (tl, th) = spec.d_bounds_m, spec.t_bounds_m
+        geo_l = [dl * 1e3, tl * 1e3] * SEG
+        geo_h = [dh * 1e3, th * 1e3] * SEG
+        nm = len(spec.materials)
+        if self.materials is None:
+            self.xl = np.array(geo_l + [0.0] * SEG)
+            self.xu = np.array(geo_h + [nm - 1.0] * SEG)
+        else:
+            self.xl, self.xu = np.array(geo_l), np.array(geo_h)
+        self.integrality = np.arange(len(self.xl)) >= 2 * SEG
+        self.var_names = tuple(f"{k}_{s}" for s in range(SEG) for k in ("D_mm", "t_mm")) + (
+            () if self.materials is not None else tuple(f"material_{s}" for s in range(SEG)))
+        self.constraint_names = tuple(f"stress_{s}" for s in range(SEG)) + ("material_cost",) + (
+            () if self.target is None else ("stiffness_target",))
+        m_all = [spec.density.min() * math.pi * dl * tl * spec.lengths_m.sum(),
+                 spec.density.max() * math.pi * dh * th * spec.lengths_m.sum()]
+        self.mass_range = tuple(float(v) for v in m_all)
+        self.hv_reference = None if hv_reference is None else np.asarray(hv_reference, float)
+
+    @property
+    def n_var(self) -> int:
+        return len(self.xl)
+
+    @property
+    def n_obj(self) -> int:
+        return 2
+
+    @property
+    def n_constr(self) -> int:
+        return len(self.constraint_names)
+
+    def split(self, X):
+        X = np.atleast_2d(np.asarray(X, float))
+        D, t = X[:, 0:2 * SEG:2] / 1e3, X[:, 1:2 * SEG:2] / 1e3
+        mats = np.broadcast_to(np.array(self.materials), (len(X), SEG)) if self.materials is not None else \
+            np.rint(X[:, 2 * SEG:]).astype(int)
+        return D, t, mats
+
+    def evaluate(self, X) -> SizingEvaluation:
+        X = np.atleast_2d(np.asarray(X, float))
+        if X.shape[1] != self.n_var:
+            raise ValueError(f"X must have {self.n_var} columns {list(self.var_names)}, got shape {X.shape}")
+        D, t, mats = self.split(X)
+        m = sizing_metrics(self.spec, D, t, mats)
+        g = [m["stress_ratio"] - 1, (m["cost"] / self.spec.cost_budget - 1)[:, None]]
+        if self.target is not None:
+            g.append((1 - m["stiffness_n_per_mm"] / self.target)[:, None])
+        g = np.hstack(g)
+        viol = np.sum(np.maximum(g - 1e-9, 0.0), axis=1)
+        feas = viol == 0
+        lo, hi = self.mass_range
+        raw = (hi - m["tube_mass_kg"]) / (hi - lo)
+        fit = np.where(feas, raw, -1.0 - viol)
+        obj = np.column_stack([m["tube_mass_kg"], m["stiffness_n_per_mm"]])
+        return SizingEvaluation(X, obj, g, fit, raw, feas, viol)
+
+
+# -- the front ----------------------------------------------------------------------------------------
+def gp_fronts(spec: SizingSpec, targets: np.ndarray, *, gp: SizingGP | None = None, assignments=None) -> dict:
+    """For each material assignment: the lightest design (no stiffness constraint), the
+    stiffest, and the minimum mass at each target in ``targets`` (N/mm) that it can reach.
+
+    Returns ``{"targets": [...], "assignments": [{materials, keys, lightest, stiffest, mass:
+    [kg or None per target], designs: [...], nodes_k, nodes_m}, ...]}``. A target below an
+    assignment's lightest design's stiffness has that design's mass (the constraint is
+    inactive there); ``nodes_k`` / ``nodes_m`` are the assignment's solved points (lightest,
+    the targets it can reach, and its stiffest point), for :func:`mass_bounds`.
+    """
+    gp = gp or SizingGP(spec)
+    out = []
+    for mats in assignments or spec.assignments:
+        lightest, stiffest = gp.mass(mats, None), gp.max_stiffness(mats)
+        row = {"materials": list(mats), "keys": [spec.materials[m] for m in mats], "lightest": lightest,
+               "stiffest": stiffest, "mass": [], "designs": [], "nodes_k": [], "nodes_m": []}
+        if lightest is not None and stiffest is not None:
+            k_l, k_s = lightest["stiffness_n_per_mm"], stiffest["stiffness_n_per_mm"] * (1 - STIFFEST_MARGIN)
+            row["nodes_k"].append(k_l)
+            row["nodes_m"].append(lightest["tube_mass_kg"])
+        for k in targets:
+            r = None
+            if lightest is not None and stiffest is not None:
+                if k <= k_l:
+                    r = lightest
+                elif k <= k_s:
+                    r = gp.mass(mats, float(k))
+                    if r is not None:
+                        row["nodes_k"].append(float(k))
+                        row["nodes_m"].append(r["tube_mass_kg"])
+            row["mass"].append(None if r is None else r["tube_mass_kg"])
+            row["designs"].append(None if r is None else {k2: r[k2] for k2 in ("D_mm", "t_mm", "stiffness_n_per_mm")})
+        if lightest is not None and stiffest is not None:
+            # the last node as close to the stiffest design as the solver manages (the feasible
+            # set shrinks to a point there); beyond it mass_bounds uses the stiffest design
+            for margin in (STIFFEST_MARGIN, 1e-4, 1e-3):
+                k_top = stiffest["stiffness_n_per_mm"] * (1 - margin)
+                if k_top <= row["nodes_k"][-1]:
+                    break
+                r = gp.mass(mats, k_top)
+                if r is not None:
+                    row["nodes_k"].append(k_top)
+                    row["nodes_m"].append(r["tube_mass_kg"])
+                    break
+        out.append(row)
+    return {"targets": [float(k) for k in targets], "assignments": out}
+
+
+def envelope(fronts: dict) -> dict:
+    """The certified front on the sweep's targets: min mass per target and its assignment."""
+    T = np.array(fronts["targets"])
+    M = np.array([[np.inf if v is None else v for v in a["mass"]] for a in fronts["assignments"]])
+    best = np.argmin(M, axis=0)
+    mass = M[best, np.arange(len(T))]
+    ok = np.isfinite(mass)
+    env = {"targets": T[ok].tolist(), "mass": mass[ok].tolist(),
+           "assignment": [fronts["assignments"][i]["keys"] for i in best[ok]],
+           "assignment_index": [int(i) for i in best[ok]],
+           "designs": [fronts["assignments"][i]["designs"][j] for i, j in zip(best[ok], np.flatnonzero(ok))]}
+    # the top of the front: the stiffest design of all (the sweep's last targets can fail there)
+    tops = [(a["stiffest"]["stiffness_n_per_mm"], a["stiffest"]["tube_mass_kg"], i)
+            for i, a in enumerate(fronts["assignments"]) if a.get("stiffest")]
+    if tops:
+        k, m, i = max(tops)
+        if not env["targets"] or k > env["targets"][-1]:
+            env["targets"].append(k)
+            env["mass"].append(m)
+            env["assignment"].append(fronts["assignments"][i]["keys"])
+            env["assignment_index"].append(i)
+            st = fronts["assignments"][i]["stiffest"]
+            env["designs"].append({k2: st[k2] for k2 in ("D_mm", "t_mm", "stiffness_n_per_mm")})
+    return env
+
+
+def _bounds_of(a: dict, k):
+    st = a.get("stiffest") or {}
+    return mass_bounds(a["nodes_k"], a["nodes_m"], k, st.get("stiffness_n_per_mm"), st.get("tube_mass_kg"))
+
+
+def mass_bounds(nodes_k, nodes_m, k, k_stiffest=None, m_stiffest=None) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper bounds of one assignment's minimum mass at stiffnesses ``k`` from its
+    solved nodes, by two properties of the GP's value function ``m(k)``:
+
+    * it is non-decreasing in the target, and
+    * ``log m`` is convex in ``log k`` (the optimal value of a convex problem is convex in the
+      right-hand side ``u = log(1/k - C_fixed)`` and non-increasing in it, and ``u`` is concave
+      in ``log k``).
+
+    So between two nodes the log-log chord bounds it from above, and the neighbouring chords
+    extended (and the left node's value) bound it from below. Before the first node (the
+    lightest design) both equal the lightest mass; between the last node and the stiffest
+    design (``k_stiffest``, ``m_stiffest``: a feasible design, so an upper bound) the bounds
+    are the last node's mass and ``m_stiffest``; beyond, infinite (unreachable).
+    """
+    K, Mv = np.log(np.asarray(nodes_k, float)), np.log(np.asarray(nodes_m, float))
+    x = np.log(np.atleast_1d(np.asarray(k, float)))
+    lo, hi = np.full(x.shape, np.inf), np.full(x.shape, np.inf)
+    if len(K) == 0:
+        return lo, hi
+    n = len(K)
+    before = x <= K[0]
+    lo[before], hi[before] = Mv[0], Mv[0]
+    inside = (x > K[0]) & (x <= K[-1] * (1 + 1e-15))
+    j = np.clip(np.searchsorted(K, x[inside]) - 1, 0, n - 2) if n > 1 else np.zeros(int(inside.sum()), int)
+    if n > 1:
+        xi = x[inside]
+        slope = (Mv[j + 1] - Mv[j]) / np.maximum(K[j + 1] - K[j], 1e-300)
+        hi[inside] = Mv[j] + slope * (xi - K[j])
+        low = Mv[j].copy()
+        left = j >= 1
+        sl = (Mv[j[left]] - Mv[j[left] - 1]) / np.maximum(K[j[left]] - K[j[left] - 1], 1e-300)
+        low[left] = np.maximum(low[left], Mv[j[left]] + sl * (xi[left] - K[j[left]]))
+        right = j + 2 <= n - 1
+        jr = j[right]
+        sr = (Mv[jr + 2] - Mv[jr + 1]) / np.maximum(K[jr + 2] - K[jr + 1], 1e-300)
+        low[right] = np.maximum(low[right], Mv[jr + 1] + sr * (xi[right] - K[jr + 1]))
+        lo[inside] = np.minimum(low, hi[inside])
+    else:
+        lo[inside], hi[inside] = Mv[0], Mv[0]
+    if k_stiffest is not None and m_stiffest is not None:
+        tail = (x > K[-1] * (1 + 1e-15)) & (x <= np.log(k_stiffest) + 1e-12)
+        lo[tail], hi[tail] = Mv[-1], max(np.log(m_stiffest), Mv[-1])
+    return np.exp(lo), np.exp(hi)
+
+
+def envelope_bounds(fronts: dict, k) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper bounds of the certified front's mass at stiffnesses ``k`` (all assignments)."""
+    k = np.atleast_1d(np.asarray(k, float))
+    lo, hi = np.full(k.shape, np.inf), np.full(k.shape, np.inf)
+    for a in fronts["assignments"]:
+        lo_a, hi_a = _bounds_of(a, k)
+        lo, hi = np.minimum(lo, lo_a), np.minimum(hi, hi_a)
+    return lo, hi
+
+
+def envelope_mass(spec: SizingSpec, gp: SizingGP, fronts: dict, k: float) -> tuple[float, list]:
+    """The exact minimum tube mass at stiffness ``k`` over all assignments, and its assignment.
+
+    Assignments are solved in the order of their lower bound (:func:`mass_bounds`) until the
+    next lower bound is above the best mass found: certified, with few GP solves.
+    """
+    cands = []
+    for a in fronts["assignments"]:
+        if not a["nodes_k"]:
+            continue
+        k_s = a["stiffest"]["stiffness_n_per_mm"]
+        lo, _ = _bounds_of(a, [min(k, k_s)])
+        if np.isfinite(lo[0]) and k <= k_s * (1 + 1e-6):  # 1e-6: the GP's own tolerance
+            cands.append((float(lo[0]), a["materials"], a))
+    cands.sort(key=lambda c: c[0])
+    best, where = np.inf, None
+    for lo, mats, a in cands:
+        if lo > best * (1 + 1e-9):
+            break
+        r = gp.mass(mats, k) if k <= a["stiffest"]["stiffness_n_per_mm"] else None
+        # where the solver fails (within ~1e-4 of an assignment's maximum stiffness, where the
+        # feasible set shrinks to a point) the stiffest design's mass: an upper bound of the
+        # optimum, so the gap measured against it can only be too small
+        m = r["tube_mass_kg"] if r is not None else a["stiffest"]["tube_mass_kg"]
+        if m < best:
+            best, where = m, mats
+    return float(best), where
+
+
+def hypervolume_2d(mass, stiff, ref_mass: float, ref_stiff: float) -> float:
+    """Hypervolume (kg x N/mm) of points (minimise mass, maximise stiffness) dominated up to the reference."""
+    pts = np.column_stack([np.asarray(mass, float), -np.asarray(stiff, float)])
+    pts = pts[(pts[:, 0] < ref_mass) & (pts[:, 1] < -ref_stiff)]
+    if len(pts) == 0:
+        return 0.0
+    from ..optimisers.nsga2 import hypervolume
+
+    return hypervolume(pts, [ref_mass, -ref_stiff])
+
+
+def envelope_hypervolume(fronts: dict, ref_mass: float, ref_stiff: float, n: int = 20_000) -> tuple[float, float]:
+    """Lower and upper bounds of the hypervolume of the continuous certified front:
+    ``int (ref_mass - m(k))^+ dk`` from ``ref_stiff`` to the stiffest design, with ``m``
+    between the bounds of :func:`envelope_bounds` (a monotone integrand: the Riemann sums on
+    ``n`` points with the bounds at the interval ends bracket it)."""
+    k_max = max(a["stiffest"]["stiffness_n_per_mm"] for a in fronts["assignments"] if a["nodes_k"])
+    k = np.linspace(ref_stiff, k_max, n + 1)
+    lo_m, hi_m = envelope_bounds(fronts, k)
+    dk = np.diff(k)
+    # m is non-decreasing: on [k_i, k_i+1] m >= lo(k_i) and m <= hi(k_i+1)
+    hv_hi = float(np.sum(np.maximum(ref_mass - lo_m[:-1], 0) * dk))
+    hv_lo = float(np.sum(np.maximum(ref_mass - np.where(np.isfinite(hi_m[1:]), hi_m[1:], ref_mass), 0) * dk))
+    return hv_lo, hv_hi
+
+
+# -- the study: certified front against NSGA-II and the GA -----------------------------------------
+STUDY_DEFAULTS = dict(n_targets=120, budget=15_000, nsga2_seeds=5, ga_seeds=5,
+                      ga_target_fractions=(0.25, 0.5, 0.75, 0.9), seed=2024, materials=None)
+
+
+def _summ(v) -> dict:
+    v = np.asarray([x for x in v if x is not None and np.isfinite(x)], float)
+    if len(v) == 0:
+        return {"n": 0}
+    return {"n": int(len(v)), "median": float(np.median(v)), "mean": float(v.mean()), "min": float(v.min()),
+            "max": float(v.max())}
+
+
+def full_model_check(spec: SizingSpec, designs: list[dict], problem=None) -> list[dict]:
+    """The sub-problem's designs evaluated with the full evaluation model (baseline lengths and
+    joint range, the design's sections and materials): where the two models part."""
+    from ..problem import MixingArmProblem
+
+    problem = problem or MixingArmProblem()
+    base = problem.baseline_x
+    X = []
+    for d in designs:
+        x = base.copy()
+        for s in range(SEG):
+            x[3 * s + 1], x[3 * s + 2] = d["D_mm"][s], d["t_mm"][s]
+            x[3 * SEG + 1 + s] = d["materials"][s]
+        X.append(np.clip(x, problem.xl, problem.xu))
+    ev = problem.evaluate(np.array(X))
+    out = []
+    for i, d in enumerate(designs):
+        out.append({"materials": [spec.materials[m] for m in d["materials"]],
+                    "sub_tube_mass_kg": d["tube_mass_kg"], "full_segment_tube_mass_kg": float(
+                        ev.metric("tube_mass_kg")[i] - problem.base.turret.mass_kg),
+                    "sub_stiffness_n_per_mm": d["stiffness_n_per_mm"],
+                    "full_stiffness_n_per_mm": float(ev.metric("stiffness_n_per_mm")[i]),
+                    "full_mass_kg": float(ev.metric("mass_kg")[i]), "full_feasible": bool(ev.feasible[i]),
+                    "full_fitness": float(ev.fitness[i])})
+    return out
+
+
+def run_study(spec: SizingSpec | None = None, *, progress=None, **settings) -> dict:
+    """The certified GP front and the NSGA-II / GA runs on the same sub-problem, with their gaps.
+
+    ``settings``: :data:`STUDY_DEFAULTS`. ``materials``: None (default) for the mixed problem
+    (the optimisers choose the three materials too; the certified front is the envelope of
+    the 64 assignments' fronts), or one assignment (three catalogue indices) fixed for
+    everything (a purely continuous 6-gene problem).
+    """
+    import time
+
+    from ..optimisers import run
+
+    st = {**STUDY_DEFAULTS, **settings}
+    unknown = set(st) - set(STUDY_DEFAULTS)
+    if unknown:
+        raise TypeError(f"unknown settings {sorted(unknown)}")
+    say = progress or (lambda msg: None)
+    spec = spec or build_spec()
+    gp = SizingGP(spec)
+    t0 = time.perf_counter()
+    fixed = None if st["materials"] is None else tuple(int(m) for m in st["materials"])
+    assigns = [fixed] if fixed else spec.assignments
+    ext = [(gp.mass(a, None), gp.max_stiffness(a)) for a in assigns]
+    k_lo = min(lt["stiffness_n_per_mm"] for lt, _ in ext if lt)
+    k_hi = max(sf["stiffness_n_per_mm"] for _, sf in ext if sf) * (1 - STIFFEST_MARGIN)
+    targets = np.geomspace(k_lo, k_hi, st["n_targets"])
+    fronts = gp_fronts(spec, targets, gp=gp, assignments=assigns)
+    env = envelope(fronts)
+    t_front = time.perf_counter() - t0
+    n_solves = len(assigns) * (2 + st["n_targets"])
+    say(f"GP fronts: {len(assigns)} assignments x {st['n_targets']} targets in {t_front:.1f} s")
+    ref_m, ref_k = 1.1 * max(env["mass"]), 0.9 * min(env["targets"])
+    hv_lo, hv_hi = envelope_hypervolume(fronts, ref_m, ref_k)
+
+    # NSGA-II: the bi-objective sub-problem, materials free
+    nsga = []
+    prob_bi = SizingProblem(spec, materials=fixed, hv_reference=[ref_m, -ref_k])
+    for i in range(st["nsga2_seeds"]):
+        seed = st["seed"] + i
+        rec = run(prob_bi, "nsga2", budget=st["budget"], rng=seed)
+        F = np.array(rec.extra["front_objectives"], float).reshape(-1, 2)
+        Xf = np.array(rec.extra["front_X"], float).reshape(-1, prob_bi.n_var)
+        gaps = []
+        for (m, k) in F:
+            mstar, _ = envelope_mass(spec, gp, fronts, float(k))
+            gaps.append(100 * (m - mstar) / mstar)
+        hv = hypervolume_2d(F[:, 0], F[:, 1], ref_m, ref_k) if len(F) else 0.0
+        nsga.append({"seed": seed, "front_size": int(len(F)), "front_objectives": F.tolist(), "front_X": Xf.tolist(),
+                     "mass_gap_pct": gaps, "gap": _summ(gaps), "hypervolume": hv,
+                     "hv_ratio": [hv / hv_hi, hv / hv_lo], "nfev": rec.nfev, "wall_time_s": rec.wall_time_s})
+        say(f"NSGA-II seed {seed}: front {len(F)}, median gap {np.median(gaps) if gaps else float('nan'):.3g} %, "
+            f"HV ratio {hv / hv_lo:.4f}")
+
+    # the GA: one run per (target, seed), single objective (mass) with the target as a constraint
+    ga = []
+    ga_targets = [f * max(env["targets"]) for f in st["ga_target_fractions"]]
+    for j, k in enumerate(ga_targets):
+        mstar, where = envelope_mass(spec, gp, fronts, k)
+        opt = gp.mass(where, k)
+        prob_k = SizingProblem(spec, materials=fixed, target_n_per_mm=k)
+        runs = []
+        for i in range(st["ga_seeds"]):
+            seed = st["seed"] + 100 * (j + 1) + i
+            rec = run(prob_k, "ga", budget=st["budget"], rng=seed)
+            m = rec.objectives["tube_mass_kg"]
+            runs.append({"seed": seed, "feasible": rec.feasible, "tube_mass_kg": m,
+                         "stiffness_n_per_mm": rec.objectives["stiffness_n_per_mm"],
+                         "materials": [spec.materials[int(round(v))]
+                                       for v in (rec.x[2 * SEG:] if fixed is None else fixed)],
+                         "x": rec.x,
+                         "mass_gap_pct": 100 * (m - mstar) / mstar if rec.feasible else None, "nfev": rec.nfev,
+                         "wall_time_s": rec.wall_time_s})
+        # NSGA-II at the same target: the lightest front design that meets it
+        nsga_at = []
+        for r in nsga:
+            F = np.array(r["front_objectives"], float).reshape(-1, 2)
+            ok = F[:, 1] >= k
+            nsga_at.append(100 * (F[ok, 0].min() - mstar) / mstar if ok.any() else None)
+        ga.append({"target_n_per_mm": k, "gp_mass_kg": mstar, "gp_design": opt,
+                   "gp_materials": [spec.materials[m] for m in where], "runs": runs,
+                   "ga_gap": _summ([r["mass_gap_pct"] for r in runs]),
+                   "ga_feasible": int(sum(r["feasible"] for r in runs)),
+                   "nsga2_gap_at_target": nsga_at, "nsga2_gap": _summ(nsga_at)})
+        say(f"GA at {k:.0f} N/mm: GP {mstar:.3f} kg; GA gaps {[r['mass_gap_pct'] for r in runs]}")
+
+    # where the sub-problem parts from the full model: the certified designs at the GA targets
+    check = full_model_check(spec, [g["gp_design"] for g in ga if g["gp_design"]])
+    all_gaps = [v for r in nsga for v in r["mass_gap_pct"]]
+    return {"settings": {**st, "ga_target_fractions": list(st["ga_target_fractions"]),
+                         "materials": None if fixed is None else list(fixed), "assignments": len(assigns)},
+            "spec": spec.to_json(),
+            "front": {"targets": targets.tolist(), "k_range": [k_lo, k_hi], "n_gp_solves": n_solves,
+                      "wall_time_s": t_front, "assignments": fronts["assignments"],
+                      "extremes": [{"materials": list(a), "lightest": e[0], "stiffest": e[1]}
+                                   for a, e in zip(assigns, ext)]},
+            "gp_solver": {"solves": gp.n_solves, "optimal_inaccurate": gp.n_inaccurate,
+                          "failed_numpy_verification": gp.n_unverified, "solver": gp.solver},
+            "envelope": env, "hv_reference": [ref_m, ref_k], "hv_envelope": [hv_lo, hv_hi],
+            "nsga2": {"runs": nsga, "gap_all_points": _summ(all_gaps),
+                      "within_pct": {str(p): float(np.mean(np.array(all_gaps) <= p)) if all_gaps else None
+                                     for p in (0.1, 1, 5)},
+                      "hv_ratio": _summ([r["hv_ratio"][1] for r in nsga])},
+            "ga": ga, "full_model_check": check, "wall_time_s": time.perf_counter() - t0}
+
+
+__all__ = ["STUDY_DEFAULTS", "SizingEvaluation", "SizingGP", "SizingProblem", "SizingSpec", "build_spec", "envelope",
+           "envelope_bounds", "envelope_hypervolume", "envelope_mass", "full_model_check", "gp_fronts",
+           "hypervolume_2d", "mass_bounds", "run_study", "sizing_metrics"]

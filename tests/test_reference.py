@@ -1,0 +1,62 @@
+"""The best-known optimum: the quick command, its provenance and the exact re-evaluation."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mixopt.problem import MixingArmProblem
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reference")
+    res = subprocess.run([sys.executable, "-m", "benchmarks.reference", "--quick", "--quiet", "--out", str(out)],
+                         cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    return out, json.loads((out / "reference.json").read_text())
+
+
+def test_quick_command_writes_a_reference_with_its_provenance(quick):
+    out, doc = quick
+    assert (out / "reference.md").stat().st_size > 0
+    r, p = doc["reference"], doc["provenance"]
+    assert doc["quick"] and p["assignments"] == 2 and p["starts_per_assignment"] == 1
+    assert p["total_starts"] == 2 and p["total_solves"] == 2 and len(doc["solves"]) == 2
+    for key in ("assignment", "start", "status", "iterations", "n_starts_within", "total_solves", "wall_time_s"):
+        assert key in p
+    assert r["feasible"] and p["n_starts_within"] >= 1
+    assert np.isfinite(r["fitness_smooth"])
+    # of the two assignments (baseline Q345 and all-CFRP), carbon fibre wins, from the baseline
+    assert p["assignment_keys"] == ["CFRP", "CFRP", "CFRP"] and p["start"] == "baseline"
+    assert r["fitness"] > 0.8
+    assert doc["per_assignment"][0]["best_fitness"] == pytest.approx(r["fitness"])
+
+
+def test_reference_fitness_is_the_exact_model_at_its_design(quick):
+    _, doc = quick
+    pr = MixingArmProblem()
+    ev = pr.evaluate(np.array(doc["reference"]["x"])[None, :])
+    assert ev.feasible[0]
+    assert ev.fitness[0] == pytest.approx(doc["reference"]["fitness"], abs=1e-12)
+    # the KS-smoothed model under-states the objectives, so the exact fitness is at least the smooth one
+    assert ev.fitness[0] >= doc["reference"]["fitness_smooth"] - 1e-9
+
+
+def test_gaps_option_reads_a_comparison(quick, tmp_path):
+    out, doc = quick
+    f = doc["reference"]["fitness"]
+    runs = [{"method": "ga", "fitness": v, "task": {"run": i}} for i, v in enumerate([f, f * 0.995, f * 0.9])]
+    (tmp_path / "compare.json").write_text(json.dumps({"settings": {"methods": ["ga"]}, "runs": runs}))
+    res = subprocess.run([sys.executable, "-m", "benchmarks.reference", "--out", str(out), "--gaps",
+                          str(tmp_path / "compare.json")], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    line = next(ln for ln in res.stdout.splitlines() if ln.startswith("| ga"))
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    assert cells[1] == "3" and float(cells[2]) == pytest.approx(0.5, abs=1e-3)  # median gap 0.5 %
+    assert float(cells[5]) == pytest.approx(1 / 3, abs=0.01)  # within 0.1 %: the run at F_ref
