@@ -12,7 +12,8 @@ from mixopt.studies.io import atomic_write, markdown_table, write_json
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "results"
 
-__all__ = ["RESULTS", "ROOT", "OneLineParser", "atomic_write", "best_time", "markdown_table", "write_json"]
+__all__ = ["RESULTS", "ROOT", "OneLineParser", "atomic_write", "best_time", "markdown_table", "run_study_command",
+           "write_json"]
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -32,3 +33,21 @@ def best_time(fn, repeats: int) -> float:
         fn()
         best = min(best, time.perf_counter() - t0)
     return best
+
+
+def run_study_command(name: str, run, write_outputs, out: Path) -> int:
+    """Run a study (``run(progress) -> doc``), write its outputs, print what was written and
+    the claim verdicts; a missing input or a bad setting exits 2 with one line."""
+    t0 = time.perf_counter()
+    try:
+        doc = run(lambda m: print(m, flush=True))
+    except (FileNotFoundError, ValueError) as e:
+        print(f"{name}: error: {e}", file=sys.stderr)
+        return 2
+    paths = write_outputs(doc, out)
+    print(f"{name} finished in {time.perf_counter() - t0:.1f} s; wrote:")
+    for p in paths:
+        print(f"  {p}")
+    for k, c in doc["claims"].items():
+        print(f"  {k}: {c['verdict']}")
+    return 0

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 
@@ -39,7 +38,7 @@ def main(argv=None) -> int:
     if args.timestep is not None and not 0 < args.timestep <= 0.01:
         print(f"before_after: error: --timestep must be in (0, 0.01] s, got {args.timestep}", file=sys.stderr)
         return 2
-    from benchmarks._io import RESULTS
+    from benchmarks._io import RESULTS, run_study_command
     from mixopt.studies.before_after import BeforeAfterSettings, run_before_after, write_outputs
 
     out = Path(args.out) if args.out else RESULTS
@@ -51,19 +50,8 @@ def main(argv=None) -> int:
     if args.timestep is not None:
         kw["timestep_s"] = args.timestep
     settings = BeforeAfterSettings.quick_settings(**kw) if args.quick else BeforeAfterSettings(**kw)
-    t0 = time.perf_counter()
-    try:
-        doc = run_before_after(settings, progress=lambda m: print(m, flush=True))
-    except (FileNotFoundError, ValueError) as e:
-        print(f"before_after: error: {e}", file=sys.stderr)
-        return 2
-    paths = write_outputs(doc, out)
-    print(f"before_after finished in {time.perf_counter() - t0:.1f} s; wrote:")
-    for p in paths:
-        print(f"  {p}")
-    for k, c in doc["claims"].items():
-        print(f"  {k}: {c['verdict']}")
-    return 0
+    return run_study_command("before_after", lambda progress: run_before_after(settings, progress=progress),
+                             write_outputs, out)
 
 
 if __name__ == "__main__":

@@ -14,7 +14,6 @@ import argparse
 import json
 import sys
 
-import numpy as np
 
 from mixopt.evaluation import evaluator as evmod
 from mixopt.evaluation import model

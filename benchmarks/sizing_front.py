@@ -15,6 +15,7 @@ import argparse
 import os
 import sys
 import time
+from mixopt.studies.io import fmt as _f
 
 QUICK = dict(n_targets=12, budget=1000, nsga2_seeds=1, ga_seeds=1, ga_target_fractions=(0.5,))
 
@@ -34,14 +35,6 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="a smoke test: baseline materials only, small budgets")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     return p
-
-
-def _f(v, nd=4):
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return f"{v:.{nd}g}"
-    return str(v)
 
 
 def report(doc: dict) -> str:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 
@@ -40,7 +39,7 @@ def main(argv=None) -> int:
     if args.timestep is not None and not 0 < args.timestep <= 0.01:
         print(f"surfaces: error: --timestep must be in (0, 0.01] s, got {args.timestep}", file=sys.stderr)
         return 2
-    from benchmarks._io import RESULTS
+    from benchmarks._io import RESULTS, run_study_command
     from mixopt.studies.surfaces import SurfaceSettings, run_surfaces, write_outputs
 
     out = Path(args.out) if args.out else RESULTS
@@ -54,19 +53,8 @@ def main(argv=None) -> int:
     if args.timestep is not None:
         kw["timestep_s"] = args.timestep
     settings = SurfaceSettings.quick_settings(**kw) if args.quick else SurfaceSettings(**kw)
-    t0 = time.perf_counter()
-    try:
-        doc = run_surfaces(settings, progress=lambda m: print(m, flush=True))
-    except (FileNotFoundError, ValueError) as e:
-        print(f"surfaces: error: {e}", file=sys.stderr)
-        return 2
-    paths = write_outputs(doc, out)
-    print(f"surfaces finished in {time.perf_counter() - t0:.1f} s; wrote:")
-    for p in paths:
-        print(f"  {p}")
-    for k, c in doc["claims"].items():
-        print(f"  {k}: {c['verdict']}")
-    return 0
+    return run_study_command("surfaces", lambda progress: run_surfaces(settings, progress=progress), write_outputs,
+                             out)
 
 
 if __name__ == "__main__":

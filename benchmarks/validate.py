@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
 from benchmarks._io import OneLineParser
@@ -53,30 +52,19 @@ def cycle_convergence(mode: str, quick: bool, sampling_path: Path) -> tuple[dict
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    from benchmarks._io import RESULTS
+    from benchmarks._io import RESULTS, run_study_command
     from mixopt.studies.validation import ValidationSettings, run_validation
     from mixopt.studies.validation_report import write_outputs
 
     out = Path(args.out) if args.out else RESULTS
     candidates = (out / "compare.json", RESULTS / "compare.json")
     compare = next((p for p in candidates if p.exists()), candidates[-1])
-    t0 = time.perf_counter()
     conv, conv_src = cycle_convergence(args.cycle_convergence, args.quick, RESULTS / "sampling.json")
     kw = dict(optimised=args.optimised, compare_path=str(compare), seed=args.seed, cycle_convergence=conv,
               cycle_convergence_source=conv_src)
     settings = ValidationSettings.quick_settings(**kw) if args.quick else ValidationSettings(**kw)
-    try:
-        doc = run_validation(settings, progress=lambda m: print(m, flush=True))
-    except (FileNotFoundError, ValueError) as e:
-        print(f"validate: error: {e}", file=sys.stderr)
-        return 2
-    paths = write_outputs(doc, out)
-    print(f"validation finished in {time.perf_counter() - t0:.1f} s; wrote:")
-    for p in paths:
-        print(f"  {p}")
-    for k, c in doc["claims"].items():
-        print(f"  {k}: {c['verdict']}")
-    return 0
+    return run_study_command("validate", lambda progress: run_validation(settings, progress=progress), write_outputs,
+                             out)
 
 
 if __name__ == "__main__":

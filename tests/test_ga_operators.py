@@ -93,7 +93,7 @@ def test_crossover_uses_both_operators():
     kinds = set()
     for s in range(200):
         a, b = ga.make_individual(random_genes(gen)), ga.make_individual(random_genes(gen))
-        a0, b0 = list(a), list(b)
+        a0 = list(a)
         ga.cx_hybrid(a, b, random.Random(s))
         swapped = [i for i in range(7) if a[i] != a0[i]]
         # one-point: the swapped positions form one tail block

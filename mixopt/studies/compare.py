@@ -23,6 +23,7 @@ from ..problem import MixingArmProblem
 from . import statistics as S
 from .io import atomic_write, markdown_table
 from .runner import Study, Task, code_version, task_seed
+from .io import fmt as _f
 
 DEFAULT_METHODS = ("ga", "pso", "de", "sqp")
 ALPHA_REPORT = 0.05
@@ -337,14 +338,6 @@ def _csv(runs: list[dict]) -> str:
                     r.get("feasible"), r.get("fitness"), r.get("fitness_raw"), *[obj.get(k) for k in OBJECTIVES],
                     r.get("nfev"), r.get("njev"), r.get("nit"), r.get("wall_time_s"), r.get("message", "")])
     return buf.getvalue()
-
-
-def _f(v, nd=4):
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return f"{v:.{nd}g}"
-    return str(v)
 
 
 def report(doc: dict) -> str:

@@ -122,7 +122,6 @@ def surface_figures(doc: dict, out_dir: Path) -> list[Path]:
     for k, n in enumerate(names):
         r = doc["designs"][n]
         F = grids[n]
-        work = np.array(r["grid"]["workspace_ok"], bool)
         mech = np.array(r["grid"]["mechanics_ok"], bool)
         ax = fig.add_axes([0.01 + k * 0.43, 0.1, 0.43, 0.8], projection="3d")
         fc = cmap(norm(F))

@@ -27,6 +27,15 @@ def write_json(path: str | Path, data, **kw) -> Path:
     return atomic_write(path, json.dumps(data, **{"indent": 2, **kw}) + "\n")
 
 
+def fmt(v, nd: int = 4) -> str:
+    """A report cell: ``-`` for None, floats to ``nd`` significant digits, anything else as is."""
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.{nd}g}"
+    return str(v)
+
+
 def markdown_table(header: list[str], rows: list[list]) -> str:
     def fmt(v):
         return f"{v:.4g}" if isinstance(v, float) else str(v)

@@ -25,6 +25,7 @@ from ..optimisers.nsga2 import NORMALISED_REFERENCE, hypervolume, nondominated
 from ..problem import MixingArmProblem
 from .io import atomic_write, markdown_table
 from .runner import Study, Task, code_version, task_seed
+from .io import fmt as _fmt
 
 DEFAULT_SEEDS = 4
 UNITS = {"mass_kg": "kg", "stiffness_n_per_mm": "N/mm", "strength_margin_mpa": "MPa", "efficiency_pct": "%"}
@@ -263,14 +264,6 @@ def figures(doc: dict, out_dir: Path) -> list[Path]:
     fig.savefig(paths[-1], dpi=DPI)
     plt.close(fig)
     return paths
-
-
-def _fmt(v, nd=4):
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return f"{v:.{nd}g}"
-    return str(v)
 
 
 def report(doc: dict) -> str:

@@ -27,6 +27,7 @@ from ..problem import MixingArmProblem
 from . import statistics as S
 from .io import atomic_write, markdown_table
 from .runner import Study, Task, code_version, task_seed
+from .io import fmt as _fmt
 
 DEFAULT_PC = (0.70, 0.75, 0.80, 0.85, 0.90)
 DEFAULT_PM = (0.02, 0.04, 0.06, 0.08, 0.10)
@@ -419,14 +420,6 @@ def figures(doc: dict, out_dir: Path) -> list[Path]:
         fig.savefig(paths[-1], dpi=DPI)
         plt.close(fig)
     return paths
-
-
-def _fmt(v, nd=4):
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return f"{v:.{nd}g}"
-    return str(v)
 
 
 def _grid_table(doc, key, nd=4) -> str:

@@ -185,7 +185,7 @@ def build_spec(problem=None, *, pose: str | np.ndarray = "worst", max_tool_load_
     k_joint = np.array([cfg.joint_stiffness_per_rated_torque * metrics[f"rated_torque_nm_{j}"] for j in range(SEG + 1)])
     act = np.array([metrics[f"actuator_mass_kg_{j}"] for j in range(SEG + 1)])
     At, It = _exact_section(tur.section.outer_diameter_m, tur.section.wall_thickness_m)
-    Et, Gt = tur.material.youngs_modulus_pa, tur.material.shear_modulus_pa
+    Et = tur.material.youngs_modulus_pa
 
     def fixed_parts(points):
         lever_t = points[4, 0] - points[1, 0]  # turret: vertical, lever constant = tool's x

@@ -608,7 +608,7 @@ def report(doc: dict) -> str:
          f"joint angle {min(doc['angles_deg']):g}-{max(doc['angles_deg']):g} deg ({len(doc['angles_deg'])} values).",
          f"- Load: {doc['notes']['load']}.", f"- Angle: {doc['notes']['angle']}.",
          f"- Design evaluated {doc['notes']['as_built']}.", f"- Workspace: {doc['notes']['workspace']}.",
-         f"- Fitness: the raw AHP-weighted sum F on the evaluation's normalisation (our scale, not the paper's).", "",
+         "- Fitness: the raw AHP-weighted sum F on the evaluation's normalisation (our scale, not the paper's).", "",
          "## Designs", ""]
     rows = []
     for name, r in doc["designs"].items():

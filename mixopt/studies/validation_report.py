@@ -43,13 +43,13 @@ def _f(v, nd=4):
 
 # -- Markdown ------------------------------------------------------------------------------------
 def report(doc: dict) -> str:
-    c, mb = doc["claims"], doc["multibody"]
+    c = doc["claims"]
     st = doc["settings"]
     L = ["# Model validation", "",
-         f"**The paper's ADAMS reference and its physical prototype are replaced here by an independent, "
-         f"higher-fidelity simulation** (MuJoCo, loaded from our URDF export, with joint friction, rotor inertia and a "
-         f"drive-loss model unlike ours). Every row labelled *high fidelity* or *prototype stand-in* below is that "
-         f"simulation, **not a physical test**.", "",
+         "**The paper's ADAMS reference and its physical prototype are replaced here by an independent, "
+         "higher-fidelity simulation** (MuJoCo, loaded from our URDF export, with joint friction, rotor inertia and a "
+         "drive-loss model unlike ours). Every row labelled *high fidelity* or *prototype stand-in* below is that "
+         "simulation, **not a physical test**.", "",
          f"Run: {'quick (smoke-test size)' if st['quick'] else 'full'}; total {doc['timings_s']['total']:.0f} s. "
          f"Produced by `python -m benchmarks.validate`; the logic is in `mixopt/studies/validation*.py`.", ""]
     L += ["## Claims", "", markdown_table(["claim", "paper", "ours", "verdict"], [
