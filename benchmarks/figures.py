@@ -23,7 +23,6 @@ CONTRACT_STUDIES = (
     ("working-condition surfaces", "mixopt.studies.surfaces"),
     ("sensitivity", "mixopt.studies.sensitivity"),
     ("Pareto front", "mixopt.studies.pareto"),
-    ("sizing front (GP)", "mixopt.studies.sizing_gp"),
     ("reference designs", "mixopt.studies.reference"),
 )
 
@@ -53,6 +52,20 @@ def validation(results: Path) -> list[Path]:
     return figures(doc, {}, results) + [atomic_write(results / "validation.md", report(doc))]
 
 
+def sizing_front(results: Path) -> list[Path]:
+    """``sizing_front.md`` and ``sizing_front.png`` from ``sizing_front.json`` (its report and
+    figure live in the command, ``benchmarks/sizing_front.py``)."""
+    p = results / "sizing_front.json"
+    if not p.exists():
+        return []
+    from benchmarks.sizing_front import figure, report
+    from mixopt.studies.io import atomic_write
+
+    doc = json.loads(p.read_text())
+    figure(doc, results / "sizing_front.png")
+    return [atomic_write(results / "sizing_front.md", report(doc)), results / "sizing_front.png"]
+
+
 def contract(module: str):
     """The module's ``figures_from_results``, or the reason it cannot be used."""
     try:
@@ -77,7 +90,7 @@ def main(argv=None) -> int:
         return 2
     t_all = time.perf_counter()
     failed = 0
-    jobs = [("comparison", comparison), ("validation", validation)]
+    jobs = [("comparison", comparison), ("validation", validation), ("sizing front (GP)", sizing_front)]
     for label, module in CONTRACT_STUDIES:
         fn, why = contract(module)
         if fn is None:

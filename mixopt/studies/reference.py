@@ -335,3 +335,17 @@ def report(doc: dict) -> str:
 
 __all__ = ["DEFAULTS", "ParametricSolver", "QUICK", "QUICK_ASSIGNMENTS", "best_known_optimum", "load_reference",
            "local_check", "report"]
+
+
+def figures_from_results(results_dir) -> list:
+    """Rebuild ``reference.md`` from ``<results_dir>/reference.json`` (the study has no figure)."""
+    import json
+    from pathlib import Path
+
+    from .io import atomic_write
+
+    d = Path(results_dir)
+    src = d / "reference.json"
+    if not src.exists():
+        return []
+    return [atomic_write(d / "reference.md", report(json.loads(src.read_text())))]
