@@ -12,8 +12,8 @@ from mixopt.studies.io import atomic_write, markdown_table, write_json
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "results"
 
-__all__ = ["RESULTS", "ROOT", "OneLineParser", "atomic_write", "best_time", "markdown_table", "run_study_command",
-           "write_json"]
+__all__ = ["RESULTS", "ROOT", "OneLineParser", "atomic_write", "best_time", "markdown_table", "input_file",
+           "run_study_command", "write_json"]
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -51,3 +51,9 @@ def run_study_command(name: str, run, write_outputs, out: Path) -> int:
     for k, c in doc["claims"].items():
         print(f"  {k}: {c['verdict']}")
     return 0
+
+
+def input_file(out: Path, name: str) -> Path:
+    """An input a study reads (e.g. ``compare.json``): the one in the output folder if it
+    exists, else the committed one in ``results/`` (which may not exist either)."""
+    return next((p for p in (Path(out) / name, RESULTS / name) if p.exists()), RESULTS / name)

@@ -38,14 +38,11 @@ def main(argv=None) -> int:
     if args.timestep is not None and not 0 < args.timestep <= 0.01:
         print(f"before_after: error: --timestep must be in (0, 0.01] s, got {args.timestep}", file=sys.stderr)
         return 2
-    from benchmarks._io import RESULTS, run_study_command
+    from benchmarks._io import RESULTS, input_file, run_study_command
     from mixopt.studies.before_after import BeforeAfterSettings, run_before_after, write_outputs
 
     out = Path(args.out) if args.out else RESULTS
-    compare = next((p for p in (out / "compare.json", RESULTS / "compare.json") if p.exists()),
-                   RESULTS / "compare.json")
-    validation = next((p for p in (out / "validation.json", RESULTS / "validation.json") if p.exists()),
-                      RESULTS / "validation.json")
+    compare, validation = input_file(out, "compare.json"), input_file(out, "validation.json")
     kw = dict(optimised=args.optimised, compare_path=str(compare), validation_path=str(validation))
     if args.timestep is not None:
         kw["timestep_s"] = args.timestep

@@ -52,13 +52,12 @@ def cycle_convergence(mode: str, quick: bool, sampling_path: Path) -> tuple[dict
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    from benchmarks._io import RESULTS, run_study_command
+    from benchmarks._io import RESULTS, input_file, run_study_command
     from mixopt.studies.validation import ValidationSettings, run_validation
     from mixopt.studies.validation_report import write_outputs
 
     out = Path(args.out) if args.out else RESULTS
-    candidates = (out / "compare.json", RESULTS / "compare.json")
-    compare = next((p for p in candidates if p.exists()), candidates[-1])
+    compare = input_file(out, "compare.json")
     conv, conv_src = cycle_convergence(args.cycle_convergence, args.quick, RESULTS / "sampling.json")
     kw = dict(optimised=args.optimised, compare_path=str(compare), seed=args.seed, cycle_convergence=conv,
               cycle_convergence_source=conv_src)

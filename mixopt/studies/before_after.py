@@ -37,7 +37,7 @@ from typing import Callable
 import numpy as np
 
 from ..fitness.fitness import OBJECTIVES
-from .io import atomic_write, markdown_table, write_json
+from .io import atomic_write, markdown_table, rebuild_from_json, write_json
 from .surfaces import AS_BUILT_NOTE, LOAD_NOTE, AsBuilt, workspace_band
 from .validation import DEFAULT_CYCLES, SIMULATION_NOTE, optimised_x, sized_design
 
@@ -521,10 +521,7 @@ def figures_from_doc(doc: dict, out: Path) -> list[Path]:
 
 def figures_from_results(results_dir) -> list[Path]:
     """Rebuild the before/after figures and ``before_after.md`` from ``<results_dir>/before_after.json``."""
-    p = Path(results_dir) / "before_after.json"
-    if not p.exists():
-        return []
-    return figures_from_doc(json.loads(p.read_text()), Path(results_dir))
+    return rebuild_from_json(results_dir, "before_after.json", figures_from_doc)
 
 
 def _f(v, nd=4):

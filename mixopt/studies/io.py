@@ -43,3 +43,13 @@ def markdown_table(header: list[str], rows: list[list]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(fmt(v) for v in r) + " |" for r in rows]
     return "\n".join(lines)
+
+
+def rebuild_from_json(results_dir: str | Path, name: str, build) -> list[Path]:
+    """``build(doc, results_dir)`` on the study document ``<results_dir>/<name>`` (the
+    ``figures_from_results`` of the studies); ``[]`` when the study has not been run."""
+    d = Path(results_dir)
+    p = d / name
+    if not p.exists():
+        return []
+    return build(json.loads(p.read_text()), d)

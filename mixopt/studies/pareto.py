@@ -26,6 +26,7 @@ from ..problem import MixingArmProblem
 from .io import atomic_write, markdown_table
 from .runner import Study, Task, code_version, task_seed
 from .io import fmt as _fmt
+from .io import rebuild_from_json
 
 DEFAULT_SEEDS = 4
 UNITS = {"mass_kg": "kg", "stiffness_n_per_mm": "N/mm", "strength_margin_mpa": "MPa", "efficiency_pct": "%"}
@@ -171,8 +172,7 @@ def write_outputs(out_dir: str | Path, analysis: dict, extra: dict) -> list[Path
 
 def figures_from_results(results_dir: str | Path) -> list[Path]:
     """Rebuild the figures from ``results_dir/pareto.json`` (no new runs)."""
-    results_dir = Path(results_dir)
-    return figures(json.loads((results_dir / "pareto.json").read_text()), results_dir)
+    return rebuild_from_json(results_dir, "pareto.json", figures)
 
 
 def figures(doc: dict, out_dir: Path) -> list[Path]:

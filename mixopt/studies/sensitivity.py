@@ -28,6 +28,7 @@ from . import statistics as S
 from .io import atomic_write, markdown_table
 from .runner import Study, Task, code_version, task_seed
 from .io import fmt as _fmt
+from .io import rebuild_from_json
 
 DEFAULT_PC = (0.70, 0.75, 0.80, 0.85, 0.90)
 DEFAULT_PM = (0.02, 0.04, 0.06, 0.08, 0.10)
@@ -333,8 +334,7 @@ def write_outputs(out_dir: str | Path, analysis: dict, extra: dict) -> list[Path
 
 def figures_from_results(results_dir: str | Path) -> list[Path]:
     """Rebuild the figures from ``results_dir/sensitivity.json`` (no new runs)."""
-    results_dir = Path(results_dir)
-    return figures(json.loads((results_dir / "sensitivity.json").read_text()), results_dir)
+    return rebuild_from_json(results_dir, "sensitivity.json", figures)
 
 
 def figures(doc: dict, out_dir: Path) -> list[Path]:

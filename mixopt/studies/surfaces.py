@@ -48,7 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from ..fitness.fitness import OBJECTIVES, fitness as _fitness
-from .io import atomic_write, markdown_table, write_json
+from .io import atomic_write, markdown_table, rebuild_from_json, write_json
 from .validation import (CycleCase, DesignCase, design_model_energy, grid_samples, internal_wrenches, optimised_x,
                          resolve_cycle, root_von_mises, sized_design, tool_force, tool_velocity, useful_work)
 
@@ -582,10 +582,7 @@ def figures_from_doc(doc: dict, out: Path) -> list[Path]:
 
 def figures_from_results(results_dir) -> list[Path]:
     """Rebuild the surface figures and ``surfaces.md`` from ``<results_dir>/surfaces.json``."""
-    p = Path(results_dir) / "surfaces.json"
-    if not p.exists():
-        return []
-    return figures_from_doc(json.loads(p.read_text()), Path(results_dir))
+    return rebuild_from_json(results_dir, "surfaces.json", figures_from_doc)
 
 
 def _f(v, nd=4):
