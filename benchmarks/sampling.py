@@ -64,12 +64,47 @@ def convergence_study(n_designs: int = 12, seed: int = 7, resolutions=(8, 16, 32
             "smallest_converged_samples": chosen, "model_samples": default_config().samples}
 
 
+ENVELOPE_METRICS = CONVERGENCE_METRICS + ("reach_m", "worst_direction_stiffness_n_per_mm")
+
+
+def envelope_convergence_study(n_designs: int = 12, seed: int = 7, points=(2, 3, 5, 9)) -> dict:
+    """Change of the envelope metrics as the condition grid doubles (interpreted model).
+
+    Each step doubles the intervals per axis (2 -> 3 -> 5 -> 9 points on both the load and the
+    boom-angle axis); the drives are sized over each grid and the metrics aggregated over it
+    (means by Simpson/trapezoid weights, worst cases over the grid). Relative change per metric;
+    the tip height (near 0 m) by its absolute change in mm.
+    """
+    base_problem = MixingArmProblem(normalisation=Normalisation(np.zeros(4), np.ones(4), np.zeros(4),
+                                                                np.ones(4), {}))
+    X = np.vstack([base_problem.baseline_x, base_problem.space.latin_hypercube(n_designs - 1, seed)])
+    D = base_problem.space.to_evaluation(X)
+    ev = Evaluator(default_config(), base_problem.base, compiled=False)
+    values, tips = {}, {}
+    for k in points:
+        m, _ = ev.evaluate(D, envelope=ev.config.envelope(load_points=k, angle_points=k))
+        values[k] = m[:, [ev.metric_names.index(n) for n in ENVELOPE_METRICS]]
+        tips[k] = m[:, ev.metric_names.index("tip_height_m")]
+    rows = []
+    for a, b in zip(points[:-1], points[1:]):
+        rel = np.abs(values[b] - values[a]) / np.maximum(np.abs(values[b]), 1e-12)
+        rows.append({"from": a, "to": b, "max_relative_change": float(rel.max()),
+                     "per_metric_max": dict(zip(ENVELOPE_METRICS, rel.max(0).tolist())),
+                     "tip_height_change_mm": float(1e3 * np.abs(tips[b] - tips[a]).max())})
+    chosen = next((r["from"] for r in rows if r["max_relative_change"] < 0.005), None)
+    cfg = default_config()
+    return {"designs": n_designs, "points": list(points), "steps": rows, "smallest_converged_points": chosen,
+            "model_points": {"load": cfg.envelope_load_points, "angle": cfg.envelope_angle_points}}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=None, help="sample size (default: fitness.toml)")
     ap.add_argument("--seed", type=int, default=None, help="seed (default: fitness.toml)")
     ap.add_argument("--write-normalisation", action="store_true", help="store the sample's min/max for the fitness")
     ap.add_argument("--convergence", action="store_true", help="also run the time-sampling convergence study")
+    ap.add_argument("--envelope-convergence", action="store_true",
+                    help="also run the envelope-grid convergence study (results/envelope_convergence.md)")
     ap.add_argument("--out", default=str(RESULTS), help="output folder (default: results/)")
     args = ap.parse_args(argv)
     settings = default_settings()
@@ -132,6 +167,23 @@ def main(argv=None) -> int:
                f"Smallest resolution whose metrics change by < 0.5 % when doubled: "
                f"{conv['smallest_converged_samples']} (the model uses {conv['model_samples']}).", ""]
     atomic_write(f"{args.out}/sampling.md", "\n".join(md))
+    if args.envelope_convergence:
+        conv = envelope_convergence_study()
+        write_json(f"{args.out}/envelope_convergence.json", conv)
+        hdr = ["grid points per axis", "doubled to", "max relative change", *ENVELOPE_METRICS, "tip height change mm"]
+        rows = [[r["from"], r["to"], r["max_relative_change"], *r["per_metric_max"].values(),
+                 r["tip_height_change_mm"]] for r in conv["steps"]]
+        emd = ["# Envelope-grid convergence", "",
+               f"{conv['designs']} designs (the baseline and a Latin hypercube sample); the load and boom-angle axes of "
+               "the working envelope are sampled with the same number of points, and the intervals double at each "
+               "step. Drives are sized over each grid; means use Simpson (odd) or trapezoid (even) weights; worst "
+               "cases are over the grid. Relative change of each envelope metric; tip height as an absolute change.",
+               "", markdown_table(hdr, rows), "",
+               f"Smallest grid whose metrics change by < 0.5 % when doubled: {conv['smallest_converged_points']} points "
+               f"per axis (the model uses {conv['model_points']['load']} loads x {conv['model_points']['angle']} "
+               "boom angles).", ""]
+        atomic_write(f"{args.out}/envelope_convergence.md", "\n".join(emd))
+        print("\n".join(emd))
     print("\n".join(md))
     return 0
 

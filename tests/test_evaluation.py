@@ -121,10 +121,17 @@ def test_smooth_model_is_close_to_the_exact_one(problem):
     e = problem.evaluate(problem.baseline_x[None])
     Fs, gs = fn(problem.baseline_x[:problem.space.n_continuous])
     assert float(Fs) == pytest.approx(e.fitness_raw[0], abs=0.02)
+    rows = np.array([j for j, _, _ in problem.gradient_constraint_rows()])
     gs = np.array(gs).ravel()
+    # the envelope's worst case of each constraint over its rows (overload holds by construction)
+    used = sorted(set(rows))
+    assert [problem.constraint_names[j] for j in set(range(problem.n_constr)) - set(used)] == [
+        f"overload_{j}" for j in range(4)]
+    gs = np.array([gs[rows == j].max() for j in used])
+    exact = e.constraints[0][used]
     # KS peaks overestimate the true peaks a little: constraints are close and conservative
-    assert np.allclose(gs, e.constraints[0], rtol=0.03, atol=0.02)
-    assert np.all(gs >= e.constraints[0] - 1e-9)
+    assert np.allclose(gs, exact, rtol=0.03, atol=0.02)
+    assert np.all(gs >= exact - 1e-9)
 
 
 def test_constraints_flag_infeasible_designs_without_nan(problem):

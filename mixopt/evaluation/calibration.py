@@ -1,7 +1,9 @@
 """One-off calibration of the baseline's free modelling constants.
 
 The paper gives the baseline's mass (726 kg) and stiffness (960 N/mm) but not the data
-behind them. Two constants of our model are not fixed by geometry or Table 1: the
+behind them. We read them as the machine that serves its working envelope: the drives sized
+over the whole envelope, the stiffness its mean over the envelope (the objective's own
+reading; ``[envelope]`` of ``data/model.toml``). Two constants of our model are not fixed by geometry or Table 1: the
 coefficient of the actuator-mass catalogue fit and the joint (gear + bearing + mounting)
 stiffness per unit of rated torque. They are solved once so that the *baseline* lands on
 the paper's two numbers, then written into ``data/model.toml`` and frozen: nothing about any
@@ -12,6 +14,8 @@ values beside the frozen ones.
 from __future__ import annotations
 
 import numpy as np
+import copy
+
 from scipy.optimize import fsolve
 
 from .model import constant_names
@@ -22,11 +26,12 @@ PAPER_BASELINE_STIFFNESS_N_PER_MM = 960.0
 
 def baseline_metrics(evaluator, actuator_mass_coefficient: float, joint_stiffness: float) -> dict[str, float]:
     names = constant_names(evaluator.n_seg)
-    c = evaluator.constants.copy()
-    c[names.index("actuator_mass_coefficient")] = actuator_mass_coefficient
-    c[names.index("joint_stiffness_per_rated_torque")] = joint_stiffness
-    m, _ = evaluator._fn(evaluator.design_vector(evaluator.base)[:, None], evaluator.default_condition(), c, N=1)
-    return dict(zip(evaluator.metric_names, m[:, 0]))
+    trial = copy.copy(evaluator)
+    trial.constants = evaluator.constants.copy()
+    trial.constants[names.index("actuator_mass_coefficient")] = actuator_mass_coefficient
+    trial.constants[names.index("joint_stiffness_per_rated_torque")] = joint_stiffness
+    m, _ = trial.evaluate(trial.design_vector(trial.base)[None, :])
+    return dict(zip(evaluator.metric_names, m[0]))
 
 
 def calibrate(evaluator, mass_kg: float = PAPER_BASELINE_MASS_KG,

@@ -10,8 +10,14 @@ from importlib import resources
 from pathlib import Path
 
 from ..spec._checks import SpecError, finite, positive, vector
+from .envelope import Envelope
 
-_SECTIONS = ("cycle", "load", "drive", "constraints", "calibration")
+#: standard gravity (m/s^2), ISO 80000-3; the arm's own gravity vector comes from its spec
+STANDARD_GRAVITY_M_PER_S2 = 9.81
+
+_SECTIONS = ("cycle", "load", "envelope", "drive", "constraints", "calibration")
+#: sections whose keys carry the section name as a prefix in the record
+_PREFIXED = ("envelope",)
 
 
 @dataclass(frozen=True, slots=True)
@@ -34,6 +40,12 @@ class EvaluationConfig:
     concrete_mass_kg: float
     max_tool_load_n: float
     drag_regularisation_m_per_s: float
+    # envelope (the working conditions every design must serve)
+    envelope_mixing_resistance_n: tuple[float, float]
+    envelope_boom_angle_deg: tuple[float, float]
+    envelope_load_points: int
+    envelope_angle_points: int
+    envelope_aggregate: str
     # drive
     gear_efficiency: float
     copper_loss_w_per_nm: float
@@ -61,6 +73,20 @@ class EvaluationConfig:
         if int(self.samples) != self.samples or self.samples < 4:
             raise SpecError(f"model.samples must be an integer >= 4, got {self.samples!r}")
         object.__setattr__(self, "samples", int(self.samples))
+        for f in ("envelope_mixing_resistance_n", "envelope_boom_angle_deg"):
+            lo, hi = vector(f"model.{f}", getattr(self, f), 2)
+            if lo > hi:
+                raise SpecError(f"model.{f} must be [low, high] (did you swap the limits?), got [{lo!r}, {hi!r}]")
+            object.__setattr__(self, f, (lo, hi))
+        if self.envelope_mixing_resistance_n[0] < 0:
+            raise SpecError(f"model.envelope_mixing_resistance_n must be >= 0, got {self.envelope_mixing_resistance_n!r}")
+        for f in ("envelope_load_points", "envelope_angle_points"):
+            v = getattr(self, f)
+            if isinstance(v, bool) or int(v) != v or v < 1:
+                raise SpecError(f"model.{f} must be an integer >= 1, got {v!r}")
+            object.__setattr__(self, f, int(v))
+        if self.envelope_aggregate not in ("mean", "worst"):
+            raise SpecError(f"model.envelope_aggregate must be 'mean' or 'worst', got {self.envelope_aggregate!r}")
         for f in ("period_s", "max_tool_load_n", "drag_regularisation_m_per_s", "copper_loss_w_per_nm",
                   "sizing_margin", "max_rated_torque_nm", "actuator_mass_exponent", "shear_coefficient",
                   "min_safety_factor", "max_joint_speed_rad_per_s", "max_deflection_mm", "frequency_ratio",
@@ -88,6 +114,18 @@ class EvaluationConfig:
         """Highest harmonic of the cycle: kneading at 2x, load variation at 3x the stroke."""
         return 3.0 / self.period_s
 
+    def envelope(self, *, load_points: int | None = None, angle_points: int | None = None,
+                 aggregate: str | None = None) -> Envelope:
+        """The working envelope's grid (``[envelope]`` of ``model.toml``); the point counts and the
+        aggregate can be overridden (a denser grid for checks and convergence studies)."""
+        return Envelope.grid(self.envelope_mixing_resistance_n, self.envelope_boom_angle_deg,
+                             load_points or self.envelope_load_points, angle_points or self.envelope_angle_points,
+                             self.concrete_weight_n, aggregate or self.envelope_aggregate)
+
+    @property
+    def concrete_weight_n(self) -> float:
+        return self.concrete_mass_kg * STANDARD_GRAVITY_M_PER_S2
+
     @property
     def calibrated(self) -> bool:
         return self.actuator_mass_coefficient > 0 and self.joint_stiffness_per_rated_torque > 0
@@ -112,7 +150,7 @@ def _from_dict(data: dict, source: str) -> EvaluationConfig:
     for sec in _SECTIONS:
         if sec not in data:
             raise SpecError(f"{source}: missing section [{sec}]")
-        flat.update(data[sec])
+        flat.update({(f"{sec}_{k}" if sec in _PREFIXED else k): v for k, v in data[sec].items()})
     unknown = set(data) - set(_SECTIONS)
     names = {f.name for f in fields(EvaluationConfig)}
     extra = set(flat) - names

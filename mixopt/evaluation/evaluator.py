@@ -1,7 +1,17 @@
-"""Numeric front end of the evaluation graph: many designs per call, compiled once.
+"""Numeric front end of the evaluation graphs: many designs, many conditions, one compiled call each.
 
 Designs are rows, ``(n_pop, n_design)`` in the layout of
-:func:`mixopt.evaluation.model.design_names`; the batched C call sees them as columns.
+:func:`mixopt.evaluation.model.design_names`; the batched C calls see them as columns. A
+design is evaluated over the working envelope (:mod:`mixopt.evaluation.envelope`) in two
+calls: the drives are sized over the whole envelope, then every ``(design, boom angle)``
+pair is a column of the per-condition graph, which returns every metric and constraint at
+each of its loads. The envelope's metrics aggregate over the grid; its constraints are the
+worst case over the grid.
+
+The same per-condition graph evaluates a design *as built* at any other condition
+(:meth:`Evaluator.evaluate_conditions`, :meth:`Evaluator.evaluate_grid`): its drives are the
+ones sized over the envelope (or given), so a lighter load does not make the same machine
+lighter.
 """
 
 from __future__ import annotations
@@ -15,21 +25,32 @@ import numpy as np
 from ..model import compiled as _compiled
 from ..spec.config import reference_mixing_arm
 from ..spec.mixing_arm import ACTUATOR_DENSITY_KG_PER_M3, MixingArmSpec
-from . import cycle, model, structure
+from . import cycle, mechanics, model, structure
 from .config import EvaluationConfig, default_config
+from .envelope import Envelope, worst
 
-_SOURCES = [Path(model.__file__), Path(cycle.__file__), Path(structure.__file__), Path(_compiled.__file__),
-            Path(model.__file__).parents[1] / "model" / "symbolic.py"]
+_SOURCES = [Path(model.__file__), Path(mechanics.__file__), Path(cycle.__file__), Path(structure.__file__),
+            Path(_compiled.__file__), Path(model.__file__).parents[1] / "model" / "symbolic.py"]
+
+
+def _load(name: str, topology: tuple, build, compiled: bool):
+    if compiled:
+        return _compiled.load_or_build("mixopt_eval", topology, _SOURCES, lambda: {name: build()})[name]
+    return _compiled.InterpretedFunction(build())
 
 
 @cache
-def _function(n_seg: int, samples: int, smooth: float | None, compiled: bool):
-    build = lambda: {f.name(): f for f in [model.build_evaluation(n_seg, samples, smooth=smooth)]}  # noqa: E731
-    name = f"evaluate_{n_seg}seg_{samples}s" + ("" if smooth is None else "_smooth")
-    if compiled:
-        lib = _compiled.load_or_build("mixopt_eval", (n_seg, samples, smooth), _SOURCES, build)
-        return lib[name]
-    return _compiled.InterpretedFunction(build()[name])
+def sizing_function(n_seg: int, samples: int, n_angles: int, smooth: float | None, compiled: bool):
+    name = model.sizing_function_name(n_seg, samples, n_angles, smooth)
+    return _load(name, ("size", n_seg, samples, n_angles, smooth),
+                 lambda: model.build_sizing(n_seg, samples, n_angles, smooth=smooth), compiled)
+
+
+@cache
+def condition_function(n_seg: int, samples: int, n_loads: int, smooth: float | None, compiled: bool):
+    name = model.condition_function_name(n_seg, samples, n_loads, smooth)
+    return _load(name, ("condition", n_seg, samples, n_loads, smooth),
+                 lambda: model.build_condition(n_seg, samples, n_loads, smooth=smooth), compiled)
 
 
 def material_row(material) -> list[float]:
@@ -63,7 +84,9 @@ class Evaluator:
         self.metric_names = model.metric_names(self.n_seg)
         self.constraint_names = model.constraint_names(self.n_seg)
         self.constants = self.constant_vector()
-        self._fn = _function(self.n_seg, self.config.samples, smooth, self.compiled)
+        self.envelope = self.config.envelope()
+        #: resistances per column of the per-condition graph (the envelope's load count)
+        self.n_loads = len(self.envelope.loads_n)
 
     # -- vectors ------------------------------------------------------------------------
     def baseline_cost(self) -> float:
@@ -76,6 +99,7 @@ class Evaluator:
             "turret_wall_thickness_m": tur.section.wall_thickness_m,
             **{f"turret_{k}": v for k, v in zip(model.SEGMENT_MATERIAL, material_row(tur.material))},
             "head_mass_kg": base.head_mass_kg, "head_radius_m": base.head_radius_m,
+            "gravity_m_per_s2": -float(base.gravity_m_per_s2[2]),
             "period_s": cfg.period_s, "mixing_resistance_variation": cfg.mixing_resistance_variation,
             "drag_regularisation_m_per_s": cfg.drag_regularisation_m_per_s, "max_tool_load_n": cfg.max_tool_load_n,
             "gear_efficiency": cfg.gear_efficiency, "copper_loss_w_per_nm": cfg.copper_loss_w_per_nm,
@@ -90,6 +114,8 @@ class Evaluator:
             "material_cost_budget_abs": cfg.material_cost_budget * self.baseline_cost(),
             "required_reach_m": cfg.required_reach_m, "max_tip_height_m": cfg.max_tip_height_m,
         }
+        if tuple(base.gravity_m_per_s2[:2]) != (0.0, 0.0):
+            raise ValueError(f"the mixing-arm evaluation needs gravity along -z, got {base.gravity_m_per_s2!r}")
         n = self.n_seg + 1
         for j in range(2, n - 1):
             vals[f"nominal_rad_{j}"] = math.radians(cfg.nominal_pose_deg[j])
@@ -102,10 +128,9 @@ class Evaluator:
         return np.array([vals[k] for k in names], dtype=float)
 
     def default_condition(self) -> np.ndarray:
-        """Design working condition: mean mixing resistance, concrete weight, nominal boom angle."""
+        """Design working condition of the paper: mean mixing resistance, concrete weight, nominal boom angle."""
         cfg = self.config
-        return np.array([cfg.mixing_resistance_mean_n, cfg.concrete_mass_kg * 9.81,
-                         math.radians(cfg.nominal_pose_deg[1])])
+        return np.array([cfg.mixing_resistance_mean_n, cfg.concrete_weight_n, math.radians(cfg.nominal_pose_deg[1])])
 
     def design_vector(self, arm: MixingArmSpec) -> np.ndarray:
         """The evaluation-layer design vector of a tube-level arm description."""
@@ -113,20 +138,108 @@ class Evaluator:
         mats = [v for t in arm.segments for v in material_row(t.material)]
         return np.array(geo + [arm.working_range_rad] + mats, dtype=float)
 
+    # -- checks ---------------------------------------------------------------------------
+    def _designs(self, designs) -> np.ndarray:
+        D = np.asarray(designs, dtype=float)
+        if D.ndim == 1:
+            D = D[None, :]
+        if D.ndim != 2 or D.shape[1] != len(self.design_names):
+            raise ValueError(f"designs must have shape (n_pop, {len(self.design_names)}), got {np.shape(designs)}")
+        return D
+
+    def _rated(self, D: np.ndarray, rated, envelope: Envelope | None) -> np.ndarray:
+        if rated is None:
+            return self.size_drives(D, envelope)
+        R = np.asarray(rated, float)
+        R = np.broadcast_to(R, (len(D), self.n_seg + 1)) if R.ndim == 1 else R
+        if R.shape != (len(D), self.n_seg + 1) or not np.all(np.isfinite(R)) or np.any(R <= 0):
+            raise ValueError(f"rated torques must be positive and finite, shape ({len(D)}, {self.n_seg + 1}), "
+                             f"got {np.shape(rated)}")
+        return R
+
     # -- evaluation -----------------------------------------------------------------------
-    def evaluate(self, designs, condition=None) -> tuple[np.ndarray, np.ndarray]:
-        """``designs``: ``(n_pop, n_design)``; ``condition``: ``(3,)`` or ``(n_pop, 3)``.
+    def size_drives(self, designs, envelope: Envelope | None = None) -> np.ndarray:
+        """Rated torque per joint ``(n_pop, n_joints)``, sized over every condition of ``envelope``."""
+        D = self._designs(designs)
+        env = envelope or self.envelope
+        fn = sizing_function(self.n_seg, self.config.samples, len(env.angles_rad), self.smooth, self.compiled)
+        lo, hi = env.load_range_n
+        sizing = np.array([*env.angles_rad, env.concrete_weight_n, lo, hi])
+        if len(D) == 0:
+            return np.empty((0, self.n_seg + 1))
+        (rated,) = fn(D.T, sizing, self.constants, N=len(D))
+        return rated.T
+
+    def evaluate_grid(self, designs, loads_n, angles_rad, *, rated=None, concrete_weight_n: float | None = None,
+                      envelope: Envelope | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Every design as built at every condition of the grid ``angles_rad x loads_n``.
+
+        Returns ``metrics (n_pop, n_angles, n_loads, n_metrics)`` and ``constraints (n_pop,
+        n_angles, n_loads, n_constr)``. ``rated``: the drives (``(n_joints,)`` or ``(n_pop,
+        n_joints)``); default: sized over ``envelope`` (default: the problem's).
+        """
+        D = self._designs(designs)
+        R = self._rated(D, rated, envelope)
+        loads = np.asarray(loads_n, float).ravel()
+        angles = np.asarray(angles_rad, float).ravel()
+        for name, v in (("loads_n", loads), ("angles_rad", angles)):
+            if v.size == 0 or not np.all(np.isfinite(v)):
+                raise ValueError(f"{name} must be a non-empty array of finite numbers, got {v!r}")
+        weight = self.config.concrete_weight_n if concrete_weight_n is None else float(concrete_weight_n)
+        n_m, n_c, L = len(self.metric_names), len(self.constraint_names), self.n_loads
+        if len(D) == 0:
+            return np.empty((0, len(angles), len(loads), n_m)), np.empty((0, len(angles), len(loads), n_c))
+        n_groups = -(-len(loads) // L)
+        padded = np.concatenate([loads, np.full(n_groups * L - len(loads), loads[-1])]).reshape(n_groups, L)
+        P, A = len(D), len(angles)
+        # columns: design-major, then angle, then load group
+        idx_d = np.repeat(np.arange(P), A * n_groups)
+        cond = np.column_stack([np.tile(np.repeat(angles, n_groups), P), np.full(P * A * n_groups, weight),
+                                np.tile(padded, (P * A, 1))])
+        fn = condition_function(self.n_seg, self.config.samples, L, self.smooth, self.compiled)
+        metrics, constraints = fn(np.ascontiguousarray(D[idx_d].T), np.ascontiguousarray(R[idx_d].T),
+                                  np.ascontiguousarray(cond.T), self.constants, N=len(idx_d))
+        m = metrics.T.reshape(P, A, n_groups * L, n_m)[:, :, :len(loads)]
+        g = constraints.T.reshape(P, A, n_groups * L, n_c)[:, :, :len(loads)]
+        return m, g
+
+    def evaluate_conditions(self, designs, conditions, *, rated=None) -> tuple[np.ndarray, np.ndarray]:
+        """Each design as built at one condition ``(resistance, concrete weight, boom angle)``:
+        ``conditions`` is ``(3,)`` (the same for all) or ``(n_pop, 3)``."""
+        D = self._designs(designs)
+        C = np.asarray(conditions, float)
+        C = np.broadcast_to(C, (len(D), 3)) if C.ndim == 1 else C
+        if C.shape != (len(D), 3):
+            raise ValueError(f"condition must have shape (3,) or ({len(D)}, 3) (resistance N, concrete weight N, "
+                             f"boom angle rad), got {np.shape(conditions)}")
+        bad = ~np.isfinite(C)
+        if bad.any():
+            r, c = np.argwhere(bad)[0]
+            raise ValueError(f"condition {model.CONDITION_NAMES[c]!r} of design {r} must be finite, got {C[r, c]!r}")
+        R = self._rated(D, rated, None)
+        n_m, n_c, L = len(self.metric_names), len(self.constraint_names), self.n_loads
+        if len(D) == 0:
+            return np.empty((0, n_m)), np.empty((0, n_c))
+        cond = np.column_stack([C[:, 2], C[:, 1], np.repeat(C[:, :1], L, axis=1)])
+        fn = condition_function(self.n_seg, self.config.samples, L, self.smooth, self.compiled)
+        metrics, constraints = fn(np.ascontiguousarray(D.T), np.ascontiguousarray(R.T), np.ascontiguousarray(cond.T),
+                                  self.constants, N=len(D))
+        return metrics.T[:, :n_m], constraints.T[:, :n_c]
+
+    def evaluate(self, designs, condition=None, *, envelope: Envelope | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``designs``: ``(n_pop, n_design)``. Without ``condition``: over the working envelope
+        (metrics aggregated, constraints the worst case); with a ``condition`` ``(3,)`` or
+        ``(n_pop, 3)``: as built at that condition (drives sized over the envelope).
 
         Returns ``metrics (n_pop, n_metrics)`` and ``constraints (n_pop, n_constraints)``,
         ``constraints <= 0`` feasible.
         """
-        D = np.atleast_2d(np.asarray(designs, dtype=float))
-        if D.ndim != 2 or D.shape[1] != len(self.design_names):
-            raise ValueError(f"designs must have shape (n_pop, {len(self.design_names)}), got {np.shape(designs)}")
-        cond = self.default_condition() if condition is None else np.asarray(condition, dtype=float)
-        cond_arg = cond if cond.ndim == 1 else np.ascontiguousarray(cond.T)
-        metrics, constraints = self._fn(D.T, cond_arg, self.constants, N=D.shape[0])
-        return metrics.T, constraints.T
+        if condition is not None:
+            return self.evaluate_conditions(designs, condition)
+        env = envelope or self.envelope
+        m, g = self.evaluate_grid(designs, env.loads_n, env.angles_rad, concrete_weight_n=env.concrete_weight_n,
+                                  envelope=env)
+        return env.aggregate_metrics(m, self.metric_names), worst(g)
 
     def evaluate_arm(self, arm: MixingArmSpec | None = None, condition=None) -> dict[str, float]:
         """Metrics and constraints of one tube-level arm, by name."""

@@ -1,53 +1,60 @@
-"""The design-evaluation graph: one design in, every metric and constraint out.
+"""The design-evaluation graphs: drive sizing over the working envelope, and one working condition.
 
-For one candidate (segment geometry and materials, the joint-angle range) and one working
-condition, the graph
+A design (segment geometry and materials, the joint-angle range) is evaluated in two compiled
+graphs built from the pieces in :mod:`mixopt.evaluation.mechanics`:
 
-1. builds the arm's D-H rows from the segment lengths (turret and head fixed);
-2. samples the mixing cycle (:mod:`mixopt.evaluation.cycle`) at ``N`` instants;
-3. runs Newton-Euler over all samples, *from the tool inward*: the torque history of joint
-   ``j`` depends only on the links beyond it, so actuator ``j`` is sized from its own peak
-   torque (rated = margin x peak, mass from the catalogue fit) before it is placed on link
-   ``j-1`` and the recursion moves in; no fixed-point iteration is needed;
-4. reads each tube's root wrench from the same recursion and turns it into von Mises stress;
-5. assembles the tool-point compliance (tubes by the unit-load method plus gear compliance
-   ``J_v K^-1 J_v^T``) at every sample and takes the stiffness along the load direction;
-6. integrates electrical input power (gear losses both ways, copper loss, no regeneration)
-   and the useful work done on the concrete;
-7. estimates the first natural frequency (Dunkerley's lower bound on the tool-point
-   lumped model, ``1/w1^2 <= trace(C Lambda)``) at four poses of the cycle.
+1. :func:`build_sizing` - ``(design, sizing, constants) -> rated``: the sized Newton-Euler
+   pass over the mixing cycle at every boom angle of the envelope and at both ends of its
+   load range; each actuator is sized from its own peak torque (rated = margin x peak). The
+   peak of ``|tau_0 + L tau_1|`` over ``L`` in ``[L_lo, L_hi]`` is at an end (a convex
+   function of ``L``), so the drives carry the whole load range, exactly.
+2. :func:`build_condition` - ``(design, rated, condition, constants) -> (metrics,
+   constraints)``: the arm *as built* (drives given) at one boom angle and ``n_loads`` mixing
+   resistances. The torques and root wrenches are exactly affine in the resistance (see
+   :mod:`~mixopt.evaluation.mechanics`), so one Newton-Euler pass with a full and a static
+   column serves every load; per load, the graph returns every metric (stress, energy,
+   efficiency...) and every constraint. Conditions (designs x boom angles) are the batch
+   dimension of the compiled call.
+
+Per condition the graph
+
+* samples the mixing cycle (:mod:`mixopt.evaluation.cycle`) at ``N`` instants;
+* turns each tube's root wrench into von Mises stress;
+* assembles the tool-point compliance (tubes by the unit-load method plus gear compliance
+  ``J_v K^-1 J_v^T``) at every sample and takes the stiffness along gravity;
+* integrates electrical input power (gear losses both ways, copper loss, no regeneration)
+  and the useful work done on the concrete;
+* estimates the first natural frequency (Dunkerley's lower bound on the tool-point lumped
+  model, ``1/w1^2 <= trace(C Lambda)``) at four poses of the cycle;
+* checks that the tool is in the pan at the nominal pose (reach and tip height).
 
 Peaks over the cycle are exact maxima by default; ``smooth=rho`` replaces every max by a
 Kreisselmeier-Steinhauser aggregate and every ``|x|`` / ``max(0, x)`` by a smooth version,
-for the gradient-based solver (issue: SQP needs C^1 functions).
+for the gradient-based solvers.
 
-Input vectors (layouts given by the ``*_NAMES`` tuples below): ``design`` (geometry and
-material properties per segment, joint range), ``condition`` (working condition) and
-``constants`` (model constants from :class:`~mixopt.evaluation.config.EvaluationConfig` and
-the fixed parts of the arm). Everything numeric is an input, so one compiled library serves
-every configuration of the same topology (segments, samples).
+Everything numeric is an input (layouts in the ``*_names`` functions below), so one compiled
+library serves every configuration of the same topology (segments, samples, angles, loads).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import casadi as ca
 
-from ..model import symbolic
 from ..model.dynamics import symbolic_functions
 from ..spec.arm import n_params
+from . import mechanics as mech
 from . import structure as st
-from .cycle import cycle_samples
 
 SEGMENT_GEOMETRY = ("length_m", "outer_diameter_m", "wall_thickness_m")
 SEGMENT_MATERIAL = ("density_kg_per_m3", "youngs_modulus_pa", "shear_modulus_pa", "yield_strength_pa",
                     "relative_cost_per_kg")
+#: one working condition, as users give it: (mean mixing resistance, concrete weight, boom angle)
 CONDITION_NAMES = ("mixing_resistance_mean_n", "concrete_weight_n", "boom_angle_rad")
 FIXED_NAMES = ("turret_height_m", "turret_outer_diameter_m", "turret_wall_thickness_m", "turret_density_kg_per_m3",
                "turret_youngs_modulus_pa", "turret_shear_modulus_pa", "turret_yield_strength_pa",
-               "turret_relative_cost_per_kg", "head_mass_kg", "head_radius_m")
+               "turret_relative_cost_per_kg", "head_mass_kg", "head_radius_m", "gravity_m_per_s2")
 MODEL_NAMES = ("period_s", "mixing_resistance_variation", "drag_regularisation_m_per_s",
                "max_tool_load_n", "gear_efficiency", "copper_loss_w_per_nm", "sizing_margin",
                "max_rated_torque_nm", "actuator_mass_base_kg", "actuator_mass_coefficient",
@@ -73,6 +80,16 @@ def constant_names(n_seg: int) -> tuple[str, ...]:
     return FIXED_NAMES + MODEL_NAMES + cycle_names(n_seg + 1)
 
 
+def sizing_names(n_angles: int) -> tuple[str, ...]:
+    """The sizing graph's envelope input: boom angles, concrete weight and the load range."""
+    return tuple(f"boom_angle_rad_{a}" for a in range(n_angles)) + ("concrete_weight_n", "load_lo_n", "load_hi_n")
+
+
+def condition_input_names(n_loads: int) -> tuple[str, ...]:
+    """The per-condition graph's input: one boom angle, the concrete weight and ``n_loads`` resistances."""
+    return ("boom_angle_rad", "concrete_weight_n") + tuple(f"mixing_resistance_mean_n_{l}" for l in range(n_loads))
+
+
 def metric_names(n_seg: int) -> tuple[str, ...]:
     n = n_seg + 1
     return (("mass_kg", "tube_mass_kg", "actuator_mass_kg", "stiffness_n_per_mm", "min_safety_factor",
@@ -85,161 +102,83 @@ def metric_names(n_seg: int) -> tuple[str, ...]:
 
 
 def constraint_names(n_seg: int) -> tuple[str, ...]:
-    return (tuple(f"torque_limit_{j}" for j in range(n_seg + 1))
+    n = n_seg + 1
+    return (tuple(f"torque_limit_{j}" for j in range(n)) + tuple(f"overload_{j}" for j in range(n))
             + ("joint_speed", "safety_factor", "deflection", "natural_frequency", "material_cost", "reach",
                "tip_height"))
 
 
-@dataclass(frozen=True)
-class Ops:
-    """Peak, absolute value and positive part: exact, or smooth (``rho`` > 0) for gradients.
-
-    Smooth peaks are Kreisselmeier-Steinhauser aggregates on a fixed reference ``scale`` of
-    the quantity, ``KS = s + scale / rho * log(sum exp(rho (x_i - s) / scale))``; the shift
-    ``s`` (the exact max) cancels analytically and only prevents overflow. KS exceeds the true
-    max by at most ``scale * log(N) / rho``, and by much less when one sample dominates.
-    """
-
-    rho: float | None = None
-
-    def max(self, xs, scale=1.0):
-        xs = list(xs)
-        shift = xs[0]
-        for x in xs[1:]:
-            shift = ca.fmax(shift, x)
-        if self.rho is None:
-            return shift
-        return shift + scale / self.rho * ca.log(sum(ca.exp(self.rho * (x - shift) / scale) for x in xs))
-
-    def min(self, xs, scale=1.0):
-        return -self.max([-x for x in xs], scale)
-
-    def abs(self, x, scale=1.0):
-        return ca.fabs(x) if self.rho is None else ca.sqrt(x**2 + (1e-3 * scale) ** 2)
-
-    def pos(self, x, scale=1.0):
-        """max(0, x); smooth: softplus with a width of 1e-3 * scale."""
-        if self.rho is None:
-            return ca.fmax(x, 0)
-        s = 1e-3 * scale
-        return s * ca.log1p(ca.exp(-ca.fabs(x) / s)) + ca.fmax(x, 0)
-
-
-def build_evaluation(n_seg: int, samples: int, *, smooth: float | None = None,
-                     dynamics_only: bool = False) -> ca.Function:
-    """The evaluation ``casadi.Function`` ``(design, condition, constants) -> (metrics, constraints)``.
-
-    ``dynamics_only`` stops after the sized Newton-Euler pass and returns the peak torques
-    (for the cost split of ``benchmarks/perf_eval``).
-    """
-    ops = Ops(smooth)
-    n = n_seg + 1
+def _symbols(n_seg: int):
     x = ca.SX.sym("design", len(design_names(n_seg)))
-    cond = ca.SX.sym("condition", len(CONDITION_NAMES))
     c = ca.SX.sym("constants", len(constant_names(n_seg)))
     X = dict(zip(design_names(n_seg), ca.vertsplit(x)))
-    W = dict(zip(CONDITION_NAMES, ca.vertsplit(cond)))
     K = dict(zip(constant_names(n_seg), ca.vertsplit(c)))
+    tbs = mech.tubes(X, K, n_seg)
+    dh = mech.dh_rows(tbs)
+    return x, c, X, K, tbs, dh
 
-    # -- tubes: turret (index 0) + segments ---------------------------------------------
-    tubes = [dict(L=K["turret_height_m"], D=K["turret_outer_diameter_m"], t=K["turret_wall_thickness_m"],
-                  rho=K["turret_density_kg_per_m3"], E=K["turret_youngs_modulus_pa"], G=K["turret_shear_modulus_pa"],
-                  yld=K["turret_yield_strength_pa"], cost=K["turret_relative_cost_per_kg"])]
-    for s in range(n_seg):
-        tubes.append(dict(L=X[f"length_m_{s}"], D=X[f"outer_diameter_m_{s}"], t=X[f"wall_thickness_m_{s}"],
-                          rho=X[f"density_kg_per_m3_{s}"], E=X[f"youngs_modulus_pa_{s}"],
-                          G=X[f"shear_modulus_pa_{s}"], yld=X[f"yield_strength_pa_{s}"],
-                          cost=X[f"relative_cost_per_kg_{s}"]))
-    for tb in tubes:
-        tb["A"], tb["I"], tb["J"], tb["ro"], tb["ri"] = st.section(tb["D"], tb["t"])
-        tb["m"] = tb["rho"] * tb["A"] * tb["L"]
-        # link i: turret along y_1 (spans [-d, 0]); segments along x_i (span [-a, 0])
-    tubes[0]["axis"], tubes[0]["com"] = 1, ca.vertcat(0, -tubes[0]["L"] / 2, 0)
-    for tb in tubes[1:]:
-        tb["axis"], tb["com"] = 0, ca.vertcat(-tb["L"] / 2, 0, 0)
 
-    # -- kinematic parameter vector (D-H rows; inertias are filled during sizing) --------
-    gravity = ca.vertcat(0, 0, -9.81)
-    p_rows = [gravity, ca.SX.zeros(3)]
-    dh = [(0, math.pi / 2, tubes[0]["L"])] + [(tubes[i]["L"], 0, 0) for i in range(1, n)]
-    for a, alpha, d in dh:
-        p_rows.append(ca.vertcat(a, alpha, d, 0, 1, 0, 0, 0, 1, 1, 1, 0, 0, 0))
-    p_kin = ca.vertcat(*p_rows)
+def _suffix(smooth: float | None) -> str:
+    return "" if smooth is None else "_smooth"
 
-    # -- mixing cycle --------------------------------------------------------------------
-    cyc = cycle_samples(samples, n, X["joint_range_rad"], W["boom_angle_rad"], K)
-    dt = K["period_s"] / samples
-    chains = [symbolic.chain(cyc.q[k], p_kin, n) for k in range(samples)]
-    motion = [symbolic.rnea_forward(chains[k], cyc.qd[k], cyc.qdd[k]) for k in range(samples)]
 
-    # tool velocity and external force (drag opposing the velocity, concrete weight)
-    f_ext, v_tool = [], []
-    eps_v = K["drag_regularisation_m_per_s"]
-    for k, ch in enumerate(chains):
-        J = symbolic.geometric_jacobian(ch)
-        v = ca.mtimes(J[:3, :], cyc.qd[k])
-        speed = ca.sqrt(ca.sumsqr(v) + eps_v**2)
-        drag = W["mixing_resistance_mean_n"] * (1 + K["mixing_resistance_variation"] * cyc.load_shape[k])
-        f_ext.append(-drag * v / speed + ca.vertcat(0, 0, -W["concrete_weight_n"]))
-        v_tool.append((v, speed, drag, J))
+def sizing_function_name(n_seg: int, samples: int, n_angles: int, smooth: float | None = None) -> str:
+    return f"size_{n_seg}seg_{samples}s_{n_angles}a" + _suffix(smooth)
 
-    # -- Newton-Euler from the tool inward, sizing each actuator on the way ----------------
-    tau = [[None] * samples for _ in range(n)]
-    root_f = [[None] * samples for _ in range(n)]
-    root_m = [[None] * samples for _ in range(n)]
-    f_in = [-ca.mtimes(chains[k].R[-1].T, f_ext[k]) for k in range(samples)]  # on the environment, frame n
-    m_in = [ca.SX.zeros(3) for _ in range(samples)]
-    peak, rated, act_mass = [None] * n, [None] * n, [None] * n
-    link_inertial = [None] * n
-    act_rho = K["actuator_density_kg_per_m3"]
 
-    def size_actuator(j):
-        peak[j] = ops.max([ops.abs(tau[j][k], 100.0) for k in range(samples)], 1000.0)
-        rated[j] = K["sizing_margin"] * peak[j]
-        act_mass[j] = K["actuator_mass_base_kg"] + K["actuator_mass_coefficient"] * rated[j] ** K[
-            "actuator_mass_exponent"]
+def condition_function_name(n_seg: int, samples: int, n_loads: int, smooth: float | None = None) -> str:
+    return f"condition_{n_seg}seg_{samples}s_{n_loads}l" + _suffix(smooth)
 
-    for i in reversed(range(n)):
-        tb = tubes[i]
-        parts = [(tb["m"], tb["com"], st.tube_inertia_about_com(tb["m"], tb["L"], tb["ro"], tb["ri"], tb["axis"]))]
-        if i + 1 < n:
-            m_a = act_mass[i + 1]
-            r_a = (3 * m_a / (4 * math.pi * act_rho)) ** (1 / 3)
-            parts.append((m_a, ca.SX.zeros(3), ca.SX.eye(3) * 0.4 * m_a * r_a**2))
-        else:
-            parts.append((K["head_mass_kg"], ca.SX.zeros(3), ca.SX.eye(3) * 0.4 * K["head_mass_kg"]
-                          * K["head_radius_m"] ** 2))
-        mass, com, inertia = st.lump(parts)
-        link_inertial[i] = (mass, com, inertia)
-        for k in range(samples):
-            if i + 1 < n:
-                R_next = chains[k].rel_R[i + 1]
-                f_next, m_next = ca.mtimes(R_next, f_in[k]), ca.mtimes(R_next, m_in[k])
-            else:
-                f_next, m_next = f_in[k], m_in[k]
-            f_in[k], m_in[k], tau[i][k] = symbolic.rnea_backward_step(motion[k][i], mass, com, inertia,
-                                                                      f_next, m_next)
-            root_f[i][k], root_m[i][k] = f_in[k], m_in[k]
-        size_actuator(i)
-    if dynamics_only:
-        return ca.Function(f"dynamics_{n_seg}seg_{samples}s", [x, cond, c], [ca.vertcat(*peak)],
-                           ["design", "condition", "constants"], ["peak_torque"], {"cse": True})
 
-    # -- strength --------------------------------------------------------------------------
-    peak_stress, margins, sfs = [], [], []
-    for i, tb in enumerate(tubes):
-        axis = ca.vertcat(0, 1, 0) if tb["axis"] == 1 else ca.vertcat(1, 0, 0)
-        s_max = ops.max([st.von_mises_root(root_f[i][k], root_m[i][k], axis, tb["A"], tb["I"], tb["J"], tb["ro"])
-                         for k in range(samples)], 1e7)
-        peak_stress.append(s_max)
-        margins.append((tb["yld"] - s_max) / 1e6)
-        sfs.append(tb["yld"] / s_max)
-    # the strength objective covers the designed segments; the fixed turret (always Q345)
-    # is checked by the safety-factor constraint with the rest
-    strength_margin = ops.min(margins[1:], 100.0)
-    min_sf = ops.min(sfs, 1.0)
+def build_sizing(n_seg: int, samples: int, n_angles: int, *, smooth: float | None = None) -> ca.Function:
+    """``(design, sizing, constants) -> rated``: drives sized over every boom angle and both
+    ends of the load range (layout of ``sizing``: :func:`sizing_names`)."""
+    ops = mech.Ops(smooth)
+    n = n_seg + 1
+    x, c, X, K, tbs, dh = _symbols(n_seg)
+    s = ca.SX.sym("sizing", len(sizing_names(n_angles)))
+    Z = dict(zip(sizing_names(n_angles), ca.vertsplit(s)))
+    p_kin = mech.parameter_vector(K, dh)
+    kins = [mech.cycle_kinematics(samples, n, X["joint_range_rad"], Z[f"boom_angle_rad_{a}"], K, p_kin)
+            for a in range(n_angles)]
+    w = mech.weight_force(Z["concrete_weight_n"])
+    drags = [mech.unit_drag(kin, K) for kin in kins]
+    columns = [([[w + Z[key] * d for d in drag] for drag in drags], True) for key in ("load_lo_n", "load_hi_n")]
+    res = mech.inward_pass(kins, tbs, K, ops, columns)
+    return ca.Function(sizing_function_name(n_seg, samples, n_angles, smooth), [x, s, c], [ca.vertcat(*res.rated)],
+                       ["design", "sizing", "constants"], ["rated_torque"], {"cse": True})
 
-    # -- stiffness ----------------------------------------------------------------------------
+
+def build_condition(n_seg: int, samples: int, n_loads: int, *, smooth: float | None = None) -> ca.Function:
+    """``(design, rated, condition, constants) -> (metrics, constraints)`` of the arm as built
+    at one boom angle and ``n_loads`` mixing resistances (layout of ``condition``:
+    :func:`condition_input_names`). Outputs stack one column per load:
+    ``metrics`` is ``(n_metrics * n_loads,)`` in column-major order, likewise ``constraints``.
+    """
+    ops = mech.Ops(smooth)
+    n = n_seg + 1
+    x, c, X, K, tbs, dh = _symbols(n_seg)
+    r = ca.SX.sym("rated", n)
+    w_in = ca.SX.sym("condition", len(condition_input_names(n_loads)))
+    W = dict(zip(condition_input_names(n_loads), ca.vertsplit(w_in)))
+    rated = ca.vertsplit(r)
+    loads = [W[f"mixing_resistance_mean_n_{l}"] for l in range(n_loads)]
+
+    p_kin = mech.parameter_vector(K, dh)
+    kin = mech.cycle_kinematics(samples, n, X["joint_range_rad"], W["boom_angle_rad"], K, p_kin)
+    S = kin.samples
+    w = mech.weight_force(W["concrete_weight_n"])
+    drag = mech.unit_drag(kin, K)
+    res = mech.inward_pass([kin], tbs, K, ops, [([[w] * S], True), ([drag], False)], rated=rated)
+    tau0, tau1 = res.tau[0], res.tau[1]
+
+    # -- load-independent: mass, cost, speed, stiffness, deflection, workspace, f1 -------------
+    tube_mass = sum(tb["m"] for tb in tbs)
+    actuator_mass = sum(res.act_mass)
+    mass = tube_mass + actuator_mass + K["head_mass_kg"]
+    cost = sum(tb["m"] * tb["cost"] for tb in tbs)
+    max_speed = ops.max([ops.abs(kin.cycle.qd[k][j], 0.1) for k in range(S) for j in range(n)], 1.0)
+
     # Static stiffness along the static load (gravity: the concrete's weight, and the vertical
     # test load of a static load test), worst pose of the cycle. The deflection limit takes
     # the maximum tool load along the worst of the arm's three working directions - vertical,
@@ -248,82 +187,73 @@ def build_evaluation(n_seg: int, samples: int, *, smooth: float | None = None,
     # reverses, and its worst case would need hundreds of samples to resolve.
     k_joint = [K["joint_stiffness_per_rated_torque"] * rated[j] for j in range(n)]
     compliances, comp_vertical, comp_dirs = [], [], []
-    for k, ch in enumerate(chains):
-        tool = ch.o[-1]
-        Cm = ca.SX.zeros(3, 3)
-        for i, tb in enumerate(tubes):
-            Cm += st.segment_compliance(ch.o[i], ch.o[i + 1], tool, tb["E"], tb["G"], tb["A"], tb["I"], tb["J"],
-                                        K["shear_coefficient"])
-        Jv = v_tool[k][3][:3, :]
-        for j in range(n):
-            Cm += ca.mtimes(Jv[:, j], Jv[:, j].T) / k_joint[j]
+    for k in range(S):
+        Cm = mech.tool_compliance(kin, k, tbs, k_joint, K)
         compliances.append(Cm)
         comp_vertical.append(Cm[2, 2])
-        radial = ca.vertcat(ca.cos(cyc.q[k][0]), ca.sin(cyc.q[k][0]), 0)
-        tangential = ca.vertcat(-ca.sin(cyc.q[k][0]), ca.cos(cyc.q[k][0]), 0)
+        q_slew = kin.cycle.q[k][0]
+        radial = ca.vertcat(ca.cos(q_slew), ca.sin(q_slew), 0)
+        tangential = ca.vertcat(-ca.sin(q_slew), ca.cos(q_slew), 0)
         comp_dirs += [Cm[2, 2], ca.mtimes([radial.T, Cm, radial]), ca.mtimes([tangential.T, Cm, tangential])]
     stiffness = 1e-3 / ops.max(comp_vertical, 1e-6)  # N/mm
     worst_compliance = ops.max(comp_dirs, 1e-6)  # m/N
     worst_direction_stiffness = 1e-3 / worst_compliance
     deflection_mm = K["max_tool_load_n"] * worst_compliance * 1e3
 
-    # -- workspace: the tool must reach the pan at the nominal pose -----------------------------
-    q_nom = ca.vertcat(0, *[cyc.q[0][j] - K[f"knead_amplitude_rad_{j}"] * ca.sin(K[f"knead_phase_rad_{j}"])
-                            for j in range(1, n)])
-    tool_nom = symbolic.chain(q_nom, p_kin, n).o[-1]
+    tool_nom = mech.nominal_tool_position(kin, K, n)
     reach = ca.sqrt(tool_nom[0] ** 2 + tool_nom[1] ** 2)
     tip_height = tool_nom[2]
 
-    # -- energy -------------------------------------------------------------------------------
-    eta = K["gear_efficiency"]
-    energy, useful = 0, 0
-    for k in range(samples):
-        for j in range(n):
-            p_mech = tau[j][k] * cyc.qd[k][j]
-            p_motor = ops.pos(p_mech, 100.0) / eta - ops.pos(-p_mech, 100.0) * eta
-            p_cu = K["copper_loss_w_per_nm"] * tau[j][k] ** 2 / rated[j]
-            energy += ops.pos(p_motor + p_cu, 100.0) * dt
-        v, speed, drag, _ = v_tool[k]
-        useful += drag * ca.sumsqr(v) / speed * dt
-    efficiency = 100 * useful / (energy + 1e-9)
-
-    # -- first natural frequency (Dunkerley, tool-point lumped model) -------------------------
-    p_full = [gravity, ca.SX.zeros(3)]
-    for i, (a, alpha, d) in enumerate(dh):
-        mass, com, inertia = link_inertial[i]
-        p_full.append(ca.vertcat(a, alpha, d, 0, mass, com, inertia[0, 0], inertia[1, 1], inertia[2, 2],
-                                 inertia[0, 1], inertia[0, 2], inertia[1, 2]))
-    p_full = ca.vertcat(*p_full)
+    p_full = mech.parameter_vector(K, dh, res.inertials)
     assert p_full.numel() == n_params(n)
     fM = symbolic_functions(n)["mass_matrix"]
-    inv_w2 = []
-    for k in range(0, samples, max(1, samples // 4)):
-        M = fM(cyc.q[k], p_full)
-        Jv = v_tool[k][3][:3, :]
-        A = ca.mtimes(Jv, ca.solve(M, Jv.T))  # inverse of the tool-point inertia
-        inv_w2.append(ca.trace(ca.solve(A, compliances[k])))
+    inv_w2 = [mech.dunkerley_inverse_w2(kin, k, fM(kin.cycle.q[k], p_full), compliances[k])
+              for k in range(0, S, max(1, S // 4))]
     f1 = 1 / (2 * math.pi * ca.sqrt(ops.max(inv_w2, 1e-3)))
-
-    # -- totals and constraints -------------------------------------------------------------
-    tube_mass = sum(tb["m"] for tb in tubes)
-    actuator_mass = sum(act_mass)
-    mass = tube_mass + actuator_mass + K["head_mass_kg"]
-    cost = sum(tb["m"] * tb["cost"] for tb in tubes)
-    speeds = [ops.abs(cyc.qd[k][j], 0.1) for k in range(samples) for j in range(n)]
-    max_speed = ops.max(speeds, 1.0)
     f_op = 3 / K["period_s"]
-    metrics = [mass, tube_mass, actuator_mass, stiffness, min_sf, strength_margin, energy, useful, efficiency, f1,
-               deflection_mm, cost, max_speed, worst_direction_stiffness, reach, tip_height, *peak, *rated, *act_mass,
-               *[s / 1e6 for s in peak_stress]]
-    constraints = [*[r / K["max_rated_torque_nm"] - 1 for r in rated],
-                   max_speed / K["max_joint_speed_rad_per_s"] - 1,
-                   1 - min_sf / K["min_safety_factor"],
-                   deflection_mm / K["max_deflection_mm"] - 1,
-                   1 - f1 / (K["frequency_ratio"] * f_op),
-                   cost / K["material_cost_budget_abs"] - 1,
-                   1 - reach / K["required_reach_m"],
-                   tip_height - K["max_tip_height_m"]]
-    assert len(metrics) == len(metric_names(n_seg)) and len(constraints) == len(constraint_names(n_seg))
-    name = f"evaluate_{n_seg}seg_{samples}s" + ("" if smooth is None else "_smooth")
-    return ca.Function(name, [x, cond, c], [ca.vertcat(*metrics), ca.vertcat(*constraints)],
-                       ["design", "condition", "constants"], ["metrics", "constraints"], {"cse": True})
+    # useful work per newton of mean resistance: drag x distance is linear in the resistance
+    useful_unit = sum((1 + K["mixing_resistance_variation"] * kin.cycle.load_shape[k]) * ca.sumsqr(kin.tool_velocity[k])
+                      / kin.speed[k] * kin.dt for k in range(S))
+
+    # -- per load: torques, stress, energy ---------------------------------------------------------
+    metrics, constraints = [], []
+    for L in loads:
+        tau = [[tau0[j][0][k] + L * tau1[j][0][k] for k in range(S)] for j in range(n)]
+        peak = [ops.max([ops.abs(t, 100.0) for t in tau[j]], 1000.0) for j in range(n)]
+        peak_stress, margins, sfs = [], [], []
+        for i, tb in enumerate(tbs):
+            axis = ca.vertcat(0, 1, 0) if tb["axis"] == 1 else ca.vertcat(1, 0, 0)
+            f0, f1_, m0, m1 = res.root_f[0][i][0], res.root_f[1][i][0], res.root_m[0][i][0], res.root_m[1][i][0]
+            s_max = ops.max([st.von_mises_root(f0[k] + L * f1_[k], m0[k] + L * m1[k], axis, tb["A"], tb["I"], tb["J"],
+                                               tb["ro"]) for k in range(S)], 1e7)
+            peak_stress.append(s_max)
+            margins.append((tb["yld"] - s_max) / 1e6)
+            sfs.append(tb["yld"] / s_max)
+        # the strength objective covers the designed segments; the fixed turret (always Q345)
+        # is checked by the safety-factor constraint with the rest
+        strength_margin = ops.min(margins[1:], 100.0)
+        min_sf = ops.min(sfs, 1.0)
+        energy = mech.drive_energy(tau, kin.cycle.qd, rated, K, kin.dt, ops)
+        useful = L * useful_unit
+        efficiency = 100 * useful / (energy + 1e-9)
+        metrics += [mass, tube_mass, actuator_mass, stiffness, min_sf, strength_margin, energy, useful, efficiency, f1,
+                    deflection_mm, cost, max_speed, worst_direction_stiffness, reach, tip_height, *peak, *rated,
+                    *res.act_mass, *[s_ / 1e6 for s_ in peak_stress]]
+        constraints += [*[rt / K["max_rated_torque_nm"] - 1 for rt in rated],
+                        *[peak[j] / rated[j] - 1 for j in range(n)],
+                        max_speed / K["max_joint_speed_rad_per_s"] - 1,
+                        1 - min_sf / K["min_safety_factor"],
+                        deflection_mm / K["max_deflection_mm"] - 1,
+                        1 - f1 / (K["frequency_ratio"] * f_op),
+                        cost / K["material_cost_budget_abs"] - 1,
+                        1 - reach / K["required_reach_m"],
+                        tip_height - K["max_tip_height_m"]]
+    assert len(metrics) == n_loads * len(metric_names(n_seg))
+    assert len(constraints) == n_loads * len(constraint_names(n_seg))
+    return ca.Function(condition_function_name(n_seg, samples, n_loads, smooth), [x, r, w_in, c],
+                       [ca.vertcat(*metrics), ca.vertcat(*constraints)],
+                       ["design", "rated", "condition", "constants"], ["metrics", "constraints"], {"cse": True})
+
+
+__all__ = ["CONDITION_NAMES", "build_condition", "build_sizing", "condition_input_names", "constant_names",
+           "constraint_names", "design_names", "metric_names", "sizing_names"]

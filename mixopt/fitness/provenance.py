@@ -10,7 +10,7 @@ import hashlib
 from pathlib import Path
 
 _PACKAGE = Path(__file__).resolve().parents[1]
-_FILES = ("evaluation/model.py", "evaluation/cycle.py", "evaluation/structure.py", "evaluation/evaluator.py",
+_FILES = ("evaluation/model.py", "evaluation/mechanics.py", "evaluation/envelope.py", "evaluation/cycle.py", "evaluation/structure.py", "evaluation/evaluator.py",
           "evaluation/data/model.toml", "model/symbolic.py", "spec/data/materials.toml",
           "spec/data/reference_arm.toml", "spec/mixing_arm.py", "problem/design_space.py", "fitness/fitness.py",
           "fitness/data/fitness.toml")

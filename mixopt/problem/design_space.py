@@ -117,7 +117,7 @@ class DesignSpace:
         rng = np.radians(X[:, 3 * S:3 * S + 1])
         table = np.array([material_row(m) for m in self.catalogue])
         idx = np.round(X[:, 3 * S + 1:]).astype(int)
-        mats = table[idx].reshape(len(X), -1)
+        mats = table[idx].reshape(len(X), idx.shape[1] * table.shape[1])
         return np.hstack([geo, rng, mats])
 
     def encode(self, arm: MixingArmSpec) -> np.ndarray:

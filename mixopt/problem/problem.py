@@ -16,8 +16,10 @@ import numpy as np
 
 from ..evaluation.config import EvaluationConfig
 from ..evaluation.evaluator import Evaluator, material_row
-from ..evaluation.model import build_evaluation
-from ..fitness.fitness import (OBJECTIVES, SCORE_CLIP, SENSES, FitnessSettings, Normalisation, default_settings,
+from ..evaluation.envelope import constraint_scope, weighted_mean
+from ..evaluation.mechanics import Ops
+from ..evaluation.model import build_condition, build_sizing
+from ..fitness.fitness import (FEASIBILITY_TOL, OBJECTIVES, SCORE_CLIP, SENSES, FitnessSettings, Normalisation, default_settings,
                                fitness, load_normalisation)
 from ..spec.config import reference_mixing_arm
 from ..spec.mixing_arm import MixingArmSpec
@@ -130,20 +132,77 @@ class MixingArmProblem:
         return self.encode(self.base)
 
     # -- evaluation -------------------------------------------------------------------------
+    @property
+    def envelope(self):
+        """The working envelope (:class:`~mixopt.evaluation.envelope.Envelope`) every design must serve."""
+        return self.evaluator.envelope
+
     def evaluate_metrics(self, X, condition=None) -> tuple[np.ndarray, np.ndarray]:
-        """Raw metrics and constraints, ``(n_pop, n_metrics)`` and ``(n_pop, n_constr)``."""
+        """Raw metrics and constraints, ``(n_pop, n_metrics)`` and ``(n_pop, n_constr)``:
+        over the envelope, or as built at ``condition`` (see :meth:`evaluate`)."""
         D = self.space.to_evaluation(X)
         cond = self.condition if condition is None else condition
         return self.evaluator.evaluate(D, cond)
 
+    def _record(self, X, metrics, constraints) -> Evaluation:
+        names = self.evaluator.metric_names
+        objectives = metrics[..., [names.index(k) for k in OBJECTIVES]]
+        shape = objectives.shape[:-1]
+        raw, pen, feas, viol = fitness(objectives.reshape(-1, len(OBJECTIVES)),
+                                       constraints.reshape(-1, constraints.shape[-1]), self.normalisation,
+                                       self.weights)
+        return Evaluation(X, objectives, constraints, pen.reshape(shape), raw.reshape(shape), feas.reshape(shape),
+                          viol.reshape(shape), metrics, names, self.constraint_names)
+
     def evaluate(self, X, condition=None) -> Evaluation:
-        """Evaluate a population ``X`` of shape ``(n_pop, n_var)``."""
+        """Evaluate a population ``X`` of shape ``(n_pop, n_var)``.
+
+        Without ``condition`` (the design problem): over the working envelope, objectives
+        aggregated (``model.toml`` ``[envelope]``), every constraint at every condition of its
+        grid. With ``condition`` ``(resistance N, concrete weight N, boom angle rad)``, ``(3,)``
+        or ``(n_pop, 3)``: the designs as built (drives sized over the envelope) at that one
+        condition.
+        """
         X = self.space.check(X)
         metrics, constraints = self.evaluate_metrics(X, condition)
-        names = self.evaluator.metric_names
-        objectives = metrics[:, [names.index(k) for k in OBJECTIVES]]
-        raw, pen, feas, viol = fitness(objectives, constraints, self.normalisation, self.weights)
-        return Evaluation(X, objectives, constraints, pen, raw, feas, viol, metrics, names, self.constraint_names)
+        return self._record(X, metrics, constraints)
+
+    def evaluate_grid(self, X, loads_n, angles_rad, *, rated=None) -> Evaluation:
+        """The designs as built at every condition of ``angles_rad x loads_n``: every array of
+        the record has shape ``(n_pop, n_angles, n_loads, ...)``. ``rated`` (drives) defaults
+        to the ones sized over the envelope."""
+        X = self.space.check(X)
+        m, g = self.evaluator.evaluate_grid(self.space.to_evaluation(X), loads_n, angles_rad, rated=rated)
+        return self._record(X, m, g)
+
+    def envelope_check(self, X, density: int = 4) -> list[dict]:
+        """Check designs on a grid ``density`` times denser than the optimisation grid, per axis.
+
+        Returns one dict per design: ``feasible`` (every constraint met at every condition),
+        the grid size, the worst constraint and where it occurs, and the failing conditions.
+        """
+        env = self.envelope
+        if isinstance(density, bool) or int(density) != density or density < 1:
+            raise ValueError(f"density must be an integer >= 1, got {density!r}")
+        n_a, n_l = env.shape
+        fine = self.evaluator.config.envelope(load_points=density * (n_l - 1) + 1,
+                                              angle_points=density * (n_a - 1) + 1)
+        ev = self.evaluate_grid(X, fine.loads_n, fine.angles_rad)
+        out = []
+        for i in range(ev.constraints.shape[0]):
+            g = ev.constraints[i]
+            a, l, c = np.unravel_index(np.argmax(g), g.shape)
+            fails = np.argwhere(g.max(-1) > FEASIBILITY_TOL)
+            out.append({"feasible": bool(len(fails) == 0), "conditions": int(g.shape[0] * g.shape[1]),
+                        "angles_deg": [float(np.degrees(v)) for v in fine.angles_rad], "loads_n": list(fine.loads_n),
+                        "worst_constraint": self.constraint_names[c], "worst_value": float(g[a, l, c]),
+                        "worst_at": {"boom_angle_deg": float(np.degrees(fine.angles_rad[a])),
+                                     "mixing_resistance_n": float(fine.loads_n[l])},
+                        "failing": [{"boom_angle_deg": float(np.degrees(fine.angles_rad[j])),
+                                     "mixing_resistance_n": float(fine.loads_n[k]),
+                                     "violated": [self.constraint_names[q] for q in np.flatnonzero(g[j, k] > FEASIBILITY_TOL)]}
+                                    for j, k in fails]})
+        return out
 
     # -- the same model as a CasADi graph -------------------------------------------------------
     def material_parameters(self, materials) -> np.ndarray:
@@ -160,30 +219,77 @@ class MixingArmProblem:
         Returns ``(x, p, F, g)``: ``x`` an ``SX`` symbol of the ``n_continuous`` genes (units
         of the gene vector), ``p`` an ``SX`` symbol of the material properties (see
         :meth:`material_parameters`), ``F`` the raw weighted-sum fitness (unclipped, to
-        maximise) and ``g`` the constraint vector (``<= 0`` feasible). ``smooth`` is the KS
-        aggregation parameter of the peaks over the cycle (None: exact, non-smooth maxima).
-        One solver built on this graph serves every material assignment.
+        maximise) and ``g`` the constraint vector (``<= 0`` feasible): over the envelope, each
+        constraint at every condition it depends on (design-only ones once, pose ones per
+        boom angle, load-dependent ones per condition), so the solver sees the worst case
+        exactly. ``smooth`` is the KS aggregation parameter of the peaks over the cycle (None:
+        exact, non-smooth maxima); the worst-case objective aggregate uses it over the
+        conditions too. ``condition`` gives the as-built model at one condition instead. One
+        solver built on this graph serves every material assignment.
         """
         S = self.space.n_seg
-        fn = build_evaluation(S, self.evaluator.config.samples, smooth=smooth)
+        ev = self.evaluator
+        samples = ev.config.samples
         x = ca.SX.sym("x", self.space.n_continuous)
         p = ca.SX.sym("materials", 5 * S)
         design = ca.vertcat(x[:3 * S] / 1e3, x[3 * S] * np.pi / 180, p)
-        if condition is not None:
-            cond = np.asarray(condition, float)
-        elif self.condition is not None:
-            cond = self.condition
-        else:
-            cond = self.evaluator.default_condition()
-        metrics, g = fn(design, ca.DM(cond), ca.DM(self.evaluator.constants))
-        names = self.evaluator.metric_names
+        consts = ca.DM(ev.constants)
+        env = ev.envelope
+        cond = condition if condition is not None else self.condition
+        lo, hi = env.load_range_n
+        sizing = ca.DM([*env.angles_rad, env.concrete_weight_n, lo, hi])
+        rated = build_sizing(S, samples, len(env.angles_rad), smooth=smooth)(design, sizing, consts)
+        fc = build_condition(S, samples, ev.n_loads, smooth=smooth)
+        n_m, n_c = len(ev.metric_names), len(self.constraint_names)
+        obj_idx = [ev.metric_names.index(k) for k in OBJECTIVES]
         norm = self.normalisation
-        F = 0
-        for k, name in enumerate(OBJECTIVES):
-            v = metrics[names.index(name)]
-            s = (v - norm.minimum[k]) / (norm.maximum[k] - norm.minimum[k])
-            F += self.weights[k] * (1 - s if SENSES[k] < 0 else s)
-        return x, p, F, g
+
+        def score(objs):
+            F = 0
+            for k in range(len(OBJECTIVES)):
+                s = (objs[k] - norm.minimum[k]) / (norm.maximum[k] - norm.minimum[k])
+                F += self.weights[k] * (1 - s if SENSES[k] < 0 else s)
+            return F
+
+        if cond is not None:
+            c = np.asarray(cond, float).ravel()
+            m, g = fc(design, rated, ca.DM([c[2], c[1]] + [c[0]] * ev.n_loads), consts)
+            return x, p, score([m[i] for i in obj_idx]), g[:n_c]
+        per_obj = [[] for _ in OBJECTIVES]
+        per_angle = []
+        for angle in env.angles_rad:
+            m, g = fc(design, rated, ca.DM([angle, env.concrete_weight_n, *env.loads_n]), consts)
+            per_angle.append(g)
+            for l in range(ev.n_loads):
+                for k, i in enumerate(obj_idx):
+                    per_obj[k].append(m[l * n_m + i])
+        g_rows = [per_angle[a][l * n_c + j] for j, a, l in self.gradient_constraint_rows()]
+        w = env.weights.ravel()
+        if env.aggregate == "mean":
+            objs = [weighted_mean(v, w) for v in per_obj]
+        else:
+            ops = Ops(smooth)
+            objs = [ops.max(v, 1.0) if SENSES[k] < 0 else ops.min(v, 1.0) for k, v in enumerate(per_obj)]
+        return x, p, score(objs), ca.vertcat(*g_rows)
+
+    def gradient_constraint_rows(self) -> list[tuple[int, int, int]]:
+        """``(constraint index, angle index, load index)`` of each row of the gradient model's
+        ``g`` over the envelope: design-only constraints once, pose constraints per boom angle,
+        load-dependent ones per condition (an identical repeated row would make the constraint
+        Jacobian rank-deficient). The drive-overload constraints are left out: over the
+        envelope they hold by construction (each drive is sized over these very conditions,
+        with the sizing margin), so they carry no information for the solver."""
+        n_a, n_l = self.envelope.shape
+        rows = []
+        for a in range(n_a):
+            for l in range(n_l):
+                for j, name in enumerate(self.constraint_names):
+                    if name.startswith("overload_"):
+                        continue
+                    scope = constraint_scope(name)
+                    if scope == "condition" or (scope == "angle" and l == 0) or (scope == "design" and a == l == 0):
+                        rows.append((j, a, l))
+        return rows
 
     def casadi_model(self, materials, *, smooth: float | None = 100.0, condition=None):
         """:meth:`casadi_model_parametric` with the materials fixed: returns ``(x, F, g)``."""

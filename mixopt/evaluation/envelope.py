@@ -1,0 +1,168 @@
+"""The working envelope: the conditions a design must serve, and how metrics aggregate over it.
+
+A working condition is a mean mixing resistance ``L`` (N) and a boom angle ``beta`` of the
+cycle's nominal pose; the concrete on the paddles weighs the same at every condition. The
+envelope is the rectangle ``[L_lo, L_hi] x [beta_lo, beta_hi]`` of ``data/model.toml``
+(``[envelope]``, with the reason for each number), sampled on a tensor grid whose size was
+chosen by a convergence study (``python -m benchmarks.sampling --envelope-convergence``).
+
+* **Constraints** hold at every grid condition (the worst case over the grid).
+* **Objectives** aggregate over the envelope: by default the *mean* over the rectangle
+  (composite Simpson weights on an odd grid, trapezoid otherwise: the natural reading of the
+  paper's Table 6, which reports each quantity over the conditions), or optionally the *worst*
+  case (``aggregate = "worst"``).
+* Other metrics aggregate by their meaning: peaks, deflection and speed by the maximum; safety
+  factor, natural frequency and reach by the minimum; everything else by the mean.
+
+The mean is written once for numpy arrays and lists of CasADi expressions alike
+(:func:`weighted_mean`); the gradient model of :mod:`mixopt.problem` uses it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+AGGREGATES = ("mean", "worst")
+
+#: metrics that aggregate by the maximum / minimum over the envelope (the rest: by the mean)
+_BY_MAX = ("max_joint_speed_rad_per_s", "deflection_mm", "tip_height_m")
+_BY_MAX_PREFIX = ("peak_torque_nm_", "peak_stress_mpa_")
+_BY_MIN = ("min_safety_factor", "f1_hz", "reach_m", "worst_direction_stiffness_n_per_mm")
+#: metrics with a sense (+1 larger is better): the "worst" aggregate takes the worse end
+SENSE = {"mass_kg": -1, "stiffness_n_per_mm": 1, "strength_margin_mpa": 1, "efficiency_pct": 1, "energy_j": -1}
+
+
+def grid_weights(points: int) -> np.ndarray:
+    """Quadrature weights (summing to 1) of the mean over an interval sampled at ``points``
+    equally spaced nodes, ends included: composite Simpson for an odd count >= 3, trapezoid
+    for an even count, 1 for a single point."""
+    if points < 1 or int(points) != points:
+        raise ValueError(f"points must be a positive integer, got {points!r}")
+    if points == 1:
+        return np.ones(1)
+    if points % 2 == 1:
+        w = np.ones(points)
+        w[1:-1:2], w[2:-1:2] = 4.0, 2.0
+    else:
+        w = np.full(points, 2.0)
+        w[[0, -1]] = 1.0
+    return w / w.sum()
+
+
+def aggregation(name: str, how: str = "mean") -> str:
+    """``"mean"``, ``"min"`` or ``"max"``: how metric ``name`` aggregates over the envelope."""
+    if how not in AGGREGATES:
+        raise ValueError(f"aggregate must be one of {AGGREGATES}, got {how!r}")
+    if how == "worst" and name in SENSE:
+        return "min" if SENSE[name] > 0 else "max"
+    if name in _BY_MAX or name.startswith(_BY_MAX_PREFIX):
+        return "max"
+    if name in _BY_MIN:
+        return "min"
+    return "mean"
+
+
+#: what each constraint depends on: the design only, the boom angle (pose), or the whole condition
+_SCOPE_DESIGN = ("torque_limit_", "joint_speed", "material_cost")
+_SCOPE_ANGLE = ("deflection", "natural_frequency", "reach", "tip_height")
+
+
+def constraint_scope(name: str) -> str:
+    """``"design"``, ``"angle"`` or ``"condition"``: the conditions at which constraint ``name``
+    can differ. A gradient solver gets each constraint once per distinct value (repeating an
+    identical row makes the constraint Jacobian rank-deficient)."""
+    if name.startswith(_SCOPE_DESIGN):
+        return "design"
+    if name.startswith(_SCOPE_ANGLE):
+        return "angle"
+    return "condition"
+
+
+def weighted_mean(values, weights):
+    """``sum_i w_i v_i`` over a sequence of conditions (numpy arrays or CasADi expressions)."""
+    return sum(w * v for w, v in zip(weights, values))
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """A tensor grid of working conditions and its quadrature weights.
+
+    ``loads_n`` (mean mixing resistances, N) and ``angles_rad`` (boom angles) span the grid;
+    ``concrete_weight_n`` is the weight on the paddles at every condition.
+    """
+
+    loads_n: tuple[float, ...]
+    angles_rad: tuple[float, ...]
+    concrete_weight_n: float
+    aggregate: str = "mean"
+
+    def __post_init__(self):
+        object.__setattr__(self, "loads_n", tuple(float(v) for v in self.loads_n))
+        object.__setattr__(self, "angles_rad", tuple(float(v) for v in self.angles_rad))
+        for name in ("loads_n", "angles_rad"):
+            v = np.asarray(getattr(self, name))
+            if v.size == 0 or not np.all(np.isfinite(v)):
+                raise ValueError(f"envelope.{name} must be a non-empty list of finite numbers, got {list(v)!r}")
+            if np.any(np.diff(v) < 0):
+                raise ValueError(f"envelope.{name} must be increasing (did you swap the limits?), got {list(v)!r}")
+        if min(self.loads_n) < 0:
+            raise ValueError(f"envelope.loads_n must be >= 0, got {list(self.loads_n)!r}")
+        if self.aggregate not in AGGREGATES:
+            raise ValueError(f"envelope.aggregate must be one of {AGGREGATES}, got {self.aggregate!r}")
+
+    @classmethod
+    def grid(cls, load_range_n, angle_range_deg, load_points: int, angle_points: int, concrete_weight_n: float,
+             aggregate: str = "mean") -> "Envelope":
+        lo, hi = (float(v) for v in load_range_n)
+        a_lo, a_hi = (math.radians(float(v)) for v in angle_range_deg)
+        loads = np.linspace(lo, hi, load_points) if load_points > 1 else np.array([(lo + hi) / 2])
+        angles = np.linspace(a_lo, a_hi, angle_points) if angle_points > 1 else np.array([(a_lo + a_hi) / 2])
+        return cls(tuple(loads), tuple(angles), concrete_weight_n, aggregate)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(n_angles, n_loads)``."""
+        return len(self.angles_rad), len(self.loads_n)
+
+    @property
+    def size(self) -> int:
+        return len(self.angles_rad) * len(self.loads_n)
+
+    @property
+    def load_range_n(self) -> tuple[float, float]:
+        return min(self.loads_n), max(self.loads_n)
+
+    @property
+    def weights(self) -> np.ndarray:
+        """``(n_angles, n_loads)`` quadrature weights of the mean over the rectangle."""
+        return np.outer(grid_weights(len(self.angles_rad)), grid_weights(len(self.loads_n)))
+
+    def conditions(self) -> np.ndarray:
+        """``(n_angles * n_loads, 3)`` rows ``(resistance, concrete weight, boom angle)``, angle-major."""
+        return np.array([(L, self.concrete_weight_n, a) for a in self.angles_rad for L in self.loads_n])
+
+    def aggregate_metrics(self, values: np.ndarray, names) -> np.ndarray:
+        """``values (n_pop, n_angles, n_loads, n_metrics)`` -> ``(n_pop, n_metrics)``."""
+        w = self.weights
+        out = np.empty((values.shape[0], values.shape[-1]))
+        for m, name in enumerate(names):
+            how = aggregation(name, self.aggregate)
+            v = values[..., m]
+            if how == "mean":
+                out[:, m] = np.einsum("pal,al->p", v, w)
+            elif how == "max":
+                out[:, m] = v.max(axis=(1, 2))
+            else:
+                out[:, m] = v.min(axis=(1, 2))
+        return out
+
+
+def worst(values: np.ndarray) -> np.ndarray:
+    """Constraint values ``(n_pop, n_angles, n_loads, n_constr)`` -> worst case ``(n_pop, n_constr)``."""
+    return values.max(axis=(1, 2))
+
+
+__all__ = ["AGGREGATES", "Envelope", "aggregation", "constraint_scope", "grid_weights", "weighted_mean", "worst"]

@@ -1,0 +1,288 @@
+"""Building blocks of the evaluation graph: tubes, cycle kinematics, the sized Newton-Euler pass.
+
+Each function takes CasADi SX and returns SX, so the graph builders in
+:mod:`mixopt.evaluation.model` assemble the drive-sizing graph and the per-condition graph
+from the same pieces; nothing here is written twice.
+
+The inward (tool-to-base) Newton-Euler pass is the one implementation of the recursion in the
+evaluation layer. It runs several *load columns* through one set of link inertias:
+
+* a **full** column carries the link dynamics (inertial forces, gravity) plus an external
+  force at the tool;
+* a **static** column carries only an external force (no link mass), so it is the response
+  of the arm, as a lever, to that force.
+
+With the drives given (their masses fixed), the recursion is linear in the tool force, so the
+torques and root wrenches at a mixing resistance ``L`` are exactly
+``full(weight) + L * static(unit drag)``; one pass serves every load of the working envelope.
+When the drives are sized instead, actuator ``j`` is sized from its own peak torque over all
+columns and samples before it is placed on link ``j-1`` (exact, no fixed-point iteration).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+
+from ..model import symbolic
+from . import structure as st
+from .cycle import CycleSamples, cycle_samples
+
+
+@dataclass(frozen=True)
+class Ops:
+    """Peak, absolute value and positive part: exact, or smooth (``rho`` > 0) for gradients.
+
+    Smooth peaks are Kreisselmeier-Steinhauser aggregates on a fixed reference ``scale`` of
+    the quantity, ``KS = s + scale / rho * log(sum exp(rho (x_i - s) / scale))``; the shift
+    ``s`` (the exact max) cancels analytically and only prevents overflow. KS exceeds the true
+    max by at most ``scale * log(N) / rho``, and by much less when one sample dominates.
+    """
+
+    rho: float | None = None
+
+    def max(self, xs, scale=1.0):
+        xs = list(xs)
+        shift = xs[0]
+        for x in xs[1:]:
+            shift = ca.fmax(shift, x)
+        if self.rho is None:
+            return shift
+        return shift + scale / self.rho * ca.log(sum(ca.exp(self.rho * (x - shift) / scale) for x in xs))
+
+    def min(self, xs, scale=1.0):
+        return -self.max([-x for x in xs], scale)
+
+    def abs(self, x, scale=1.0):
+        return ca.fabs(x) if self.rho is None else ca.sqrt(x**2 + (1e-3 * scale) ** 2)
+
+    def pos(self, x, scale=1.0):
+        """max(0, x); smooth: softplus with a width of 1e-3 * scale."""
+        if self.rho is None:
+            return ca.fmax(x, 0)
+        s = 1e-3 * scale
+        return s * ca.log1p(ca.exp(-ca.fabs(x) / s)) + ca.fmax(x, 0)
+
+
+def tubes(X: dict, K: dict, n_seg: int) -> list[dict]:
+    """Turret (index 0) and segments: geometry, material, section properties, mass, axis, COM.
+
+    Link frames: the turret lies along ``y_1`` (spans ``[-d, 0]``); segment ``i`` along ``x_i``
+    (spans ``[-a, 0]``).
+    """
+    out = [dict(L=K["turret_height_m"], D=K["turret_outer_diameter_m"], t=K["turret_wall_thickness_m"],
+                rho=K["turret_density_kg_per_m3"], E=K["turret_youngs_modulus_pa"], G=K["turret_shear_modulus_pa"],
+                yld=K["turret_yield_strength_pa"], cost=K["turret_relative_cost_per_kg"])]
+    for s in range(n_seg):
+        out.append(dict(L=X[f"length_m_{s}"], D=X[f"outer_diameter_m_{s}"], t=X[f"wall_thickness_m_{s}"],
+                        rho=X[f"density_kg_per_m3_{s}"], E=X[f"youngs_modulus_pa_{s}"],
+                        G=X[f"shear_modulus_pa_{s}"], yld=X[f"yield_strength_pa_{s}"],
+                        cost=X[f"relative_cost_per_kg_{s}"]))
+    for tb in out:
+        tb["A"], tb["I"], tb["J"], tb["ro"], tb["ri"] = st.section(tb["D"], tb["t"])
+        tb["m"] = tb["rho"] * tb["A"] * tb["L"]
+    out[0]["axis"], out[0]["com"] = 1, ca.vertcat(0, -out[0]["L"] / 2, 0)
+    for tb in out[1:]:
+        tb["axis"], tb["com"] = 0, ca.vertcat(-tb["L"] / 2, 0, 0)
+    return out
+
+
+def dh_rows(tbs: list[dict]) -> list[tuple]:
+    """``(a, alpha, d)`` per joint: slew about the turret axis, then pitch joints along the tubes."""
+    return [(0, math.pi / 2, tbs[0]["L"])] + [(tbs[i]["L"], 0, 0) for i in range(1, len(tbs))]
+
+
+def gravity(K: dict) -> ca.SX:
+    return ca.vertcat(0, 0, -K["gravity_m_per_s2"])
+
+
+def parameter_vector(K: dict, dh: list[tuple], inertials: list | None = None) -> ca.SX:
+    """The dynamics parameter vector (:mod:`mixopt.spec.arm` layout): kinematic rows with unit
+    placeholder inertias, or the given ``(mass, com, inertia)`` per link."""
+    rows = [gravity(K), ca.SX.zeros(3)]
+    for i, (a, alpha, d) in enumerate(dh):
+        if inertials is None:
+            rows.append(ca.vertcat(a, alpha, d, 0, 1, 0, 0, 0, 1, 1, 1, 0, 0, 0))
+        else:
+            mass, com, inertia = inertials[i]
+            rows.append(ca.vertcat(a, alpha, d, 0, mass, com, inertia[0, 0], inertia[1, 1], inertia[2, 2],
+                                   inertia[0, 1], inertia[0, 2], inertia[1, 2]))
+    return ca.vertcat(*rows)
+
+
+@dataclass
+class CycleKinematics:
+    """Everything about the mixing cycle at one boom angle that does not depend on masses or loads."""
+
+    cycle: CycleSamples
+    chains: list
+    motion: list  # RNEA forward pass per sample
+    jacobians: list  # 6 x n per sample
+    tool_velocity: list  # (3,) per sample
+    speed: list  # regularised |v| per sample
+    dt: ca.SX
+    p_kin: ca.SX
+
+    @property
+    def samples(self) -> int:
+        return len(self.chains)
+
+
+def cycle_kinematics(samples: int, n: int, joint_range, boom_angle, K: dict, p_kin) -> CycleKinematics:
+    cyc = cycle_samples(samples, n, joint_range, boom_angle, K)
+    chains = [symbolic.chain(cyc.q[k], p_kin, n) for k in range(samples)]
+    motion = [symbolic.rnea_forward(chains[k], cyc.qd[k], cyc.qdd[k]) for k in range(samples)]
+    jac = [symbolic.geometric_jacobian(ch) for ch in chains]
+    v = [ca.mtimes(jac[k][:3, :], cyc.qd[k]) for k in range(samples)]
+    eps_v = K["drag_regularisation_m_per_s"]
+    speed = [ca.sqrt(ca.sumsqr(vk) + eps_v**2) for vk in v]
+    return CycleKinematics(cyc, chains, motion, jac, v, speed, K["period_s"] / samples, p_kin)
+
+
+def unit_drag(kin: CycleKinematics, K: dict) -> list:
+    """Tool force per sample for a mean mixing resistance of 1 N: opposes the velocity, varies
+    as ``1 + variation * shape``."""
+    return [-(1 + K["mixing_resistance_variation"] * kin.cycle.load_shape[k]) * kin.tool_velocity[k] / kin.speed[k]
+            for k in range(kin.samples)]
+
+
+def weight_force(concrete_weight_n) -> ca.SX:
+    return ca.vertcat(0, 0, -concrete_weight_n)
+
+
+def actuator_mass(rated, K: dict):
+    """Catalogue fit ``m = base + c * rated^exponent`` (kg, N m)."""
+    return K["actuator_mass_base_kg"] + K["actuator_mass_coefficient"] * rated ** K["actuator_mass_exponent"]
+
+
+def link_inertial(i: int, tbs: list[dict], act_mass_next, K: dict):
+    """Link ``i``: its tube plus the actuator of joint ``i+1`` (a solid sphere at the joint) or,
+    on the last link, the mixing head."""
+    tb = tbs[i]
+    parts = [(tb["m"], tb["com"], st.tube_inertia_about_com(tb["m"], tb["L"], tb["ro"], tb["ri"], tb["axis"]))]
+    if i + 1 < len(tbs):
+        r_a = (3 * act_mass_next / (4 * math.pi * K["actuator_density_kg_per_m3"])) ** (1 / 3)
+        parts.append((act_mass_next, ca.SX.zeros(3), ca.SX.eye(3) * 0.4 * act_mass_next * r_a**2))
+    else:
+        parts.append((K["head_mass_kg"], ca.SX.zeros(3), ca.SX.eye(3) * 0.4 * K["head_mass_kg"]
+                      * K["head_radius_m"] ** 2))
+    return st.lump(parts)
+
+
+@dataclass
+class InwardPass:
+    """Torques and root wrenches per load column (``[column][joint][sample]``), and the drives."""
+
+    tau: list
+    root_f: list
+    root_m: list
+    rated: list  # rated torque per joint (N m)
+    peak: list  # peak |torque| per joint over all columns and samples (sized pass only)
+    act_mass: list
+    inertials: list  # (mass, com, inertia) per link
+
+
+def inward_pass(kin_list: list[CycleKinematics], tbs: list[dict], K: dict, ops: Ops,
+                columns: list[tuple[list, bool]], rated=None) -> InwardPass:
+    """Newton-Euler from the tool inward over one or more boom angles and load columns.
+
+    ``columns[c] = (forces, full)``: ``forces[a][k]`` is the tool force (base frame) at angle
+    ``a``, sample ``k``; ``full`` says whether the column carries the link dynamics. ``rated``:
+    the drives as built (rated torque per joint); None sizes them on the way, each from its
+    own peak torque over every angle, column and sample.
+    """
+    n = len(tbs)
+    n_col = len(columns)
+    S = [kin.samples for kin in kin_list]
+    # state per (column, angle, sample): wrench exerted on the outer body, in frame i
+    f_in = [[[-ca.mtimes(kin_list[a].chains[k].R[-1].T, columns[c][0][a][k]) for k in range(S[a])]
+             for a in range(len(kin_list))] for c in range(n_col)]
+    m_in = [[[ca.SX.zeros(3) for _ in range(S[a])] for a in range(len(kin_list))] for c in range(n_col)]
+    tau = [[None] * n for _ in range(n_col)]
+    root_f = [[None] * n for _ in range(n_col)]
+    root_m = [[None] * n for _ in range(n_col)]
+    rated_out, peak, act_mass, inertials = [None] * n, [None] * n, [None] * n, [None] * n
+    zero3, zero33 = ca.SX.zeros(3), ca.SX.zeros(3, 3)
+    for i in reversed(range(n)):
+        mass, com, inertia = link_inertial(i, tbs, act_mass[i + 1] if i + 1 < n else None, K)
+        inertials[i] = (mass, com, inertia)
+        for c, (_, full) in enumerate(columns):
+            tau[c][i], root_f[c][i], root_m[c][i] = [], [], []
+            for a, kin in enumerate(kin_list):
+                t_a, f_a, m_a = [], [], []
+                for k in range(S[a]):
+                    if i + 1 < n:
+                        R_next = kin.chains[k].rel_R[i + 1]
+                        f_next, m_next = ca.mtimes(R_next, f_in[c][a][k]), ca.mtimes(R_next, m_in[c][a][k])
+                    else:
+                        f_next, m_next = f_in[c][a][k], m_in[c][a][k]
+                    if full:
+                        step = symbolic.rnea_backward_step(kin.motion[k][i], mass, com, inertia, f_next, m_next)
+                    else:
+                        step = symbolic.rnea_backward_step(kin.motion[k][i], 0, zero3, zero33, f_next, m_next)
+                    f_in[c][a][k], m_in[c][a][k], tq = step
+                    t_a.append(tq)
+                    f_a.append(f_in[c][a][k])
+                    m_a.append(m_in[c][a][k])
+                tau[c][i].append(t_a)
+                root_f[c][i].append(f_a)
+                root_m[c][i].append(m_a)
+        if rated is None:
+            peak[i] = ops.max([ops.abs(t, 100.0) for c in range(n_col) for t_a in tau[c][i] for t in t_a], 1000.0)
+            rated_out[i] = K["sizing_margin"] * peak[i]
+        else:
+            rated_out[i] = rated[i]
+        act_mass[i] = actuator_mass(rated_out[i], K)
+    return InwardPass(tau, root_f, root_m, rated_out, peak, act_mass, inertials)
+
+
+def tool_compliance(kin: CycleKinematics, k: int, tbs: list[dict], k_joint: list, K: dict) -> ca.SX:
+    """3x3 tool-point compliance (m/N) at sample ``k``: tubes by the unit-load method plus the
+    joint compliance ``J_v K^-1 J_v^T``."""
+    ch = kin.chains[k]
+    tool = ch.o[-1]
+    Cm = ca.SX.zeros(3, 3)
+    for i, tb in enumerate(tbs):
+        Cm += st.segment_compliance(ch.o[i], ch.o[i + 1], tool, tb["E"], tb["G"], tb["A"], tb["I"], tb["J"],
+                                    K["shear_coefficient"])
+    Jv = kin.jacobians[k][:3, :]
+    for j in range(len(tbs)):
+        Cm += ca.mtimes(Jv[:, j], Jv[:, j].T) / k_joint[j]
+    return Cm
+
+
+def nominal_tool_position(kin: CycleKinematics, K: dict, n: int) -> ca.SX:
+    """Tool position at the cycle's nominal pose (slew centred, kneading terms removed)."""
+    q0 = kin.cycle.q[0]
+    q_nom = ca.vertcat(0, *[q0[j] - K[f"knead_amplitude_rad_{j}"] * ca.sin(K[f"knead_phase_rad_{j}"])
+                            for j in range(1, n)])
+    return symbolic.chain(q_nom, kin.p_kin, n).o[-1]
+
+
+def drive_energy(tau_hist: list, qd_hist: list, rated: list, K: dict, dt, ops: Ops):
+    """Electrical input over the cycle (J): gear losses both ways, copper loss ~ tau^2, no
+    regeneration. ``tau_hist[j][k]``, ``qd_hist[k][j]``."""
+    eta = K["gear_efficiency"]
+    energy = 0
+    for k in range(len(qd_hist)):
+        for j in range(len(rated)):
+            p_mech = tau_hist[j][k] * qd_hist[k][j]
+            p_motor = ops.pos(p_mech, 100.0) / eta - ops.pos(-p_mech, 100.0) * eta
+            p_cu = K["copper_loss_w_per_nm"] * tau_hist[j][k] ** 2 / rated[j]
+            energy += ops.pos(p_motor + p_cu, 100.0) * dt
+    return energy
+
+
+def dunkerley_inverse_w2(kin: CycleKinematics, k: int, M, compliance) -> ca.SX:
+    """``trace(C Lambda)`` at sample ``k``: Dunkerley's bound ``1/w1^2 <= trace(C Lambda)`` on
+    the tool-point lumped model (``Lambda`` the tool-point inertia)."""
+    Jv = kin.jacobians[k][:3, :]
+    A = ca.mtimes(Jv, ca.solve(M, Jv.T))  # inverse of the tool-point inertia
+    return ca.trace(ca.solve(A, compliance))
+
+
+__all__ = ["CycleKinematics", "InwardPass", "Ops", "actuator_mass", "cycle_kinematics", "dh_rows", "drive_energy",
+           "dunkerley_inverse_w2", "gravity", "inward_pass", "link_inertial", "nominal_tool_position",
+           "parameter_vector", "tool_compliance", "tubes", "unit_drag", "weight_force"]
