@@ -1,19 +1,30 @@
 """Compile ``casadi.Function``s to C once, cache the shared library, call it in batches.
 
 A library is keyed by what determines its code: a name, the topology (e.g. the number of
-joints), the CasADi version, the compiler flags and a hash of the Python source files that
-derive the graph. A later run (or a worker process) with the same key skips the symbolic
-derivation and the C compiler and just loads the library. That also sidesteps CasADi's JIT,
-whose functions recompile when unpickled.
+joints), the CasADi version, the compiler flags, the CPU's instruction set (for a native
+build) and a hash of the Python source files that derive the graph. A later run (or a worker
+process) with the same key skips the symbolic derivation and the C compiler and just loads
+the library. That also sidesteps CasADi's JIT, whose functions recompile when unpickled.
+
+Compiler flags: ``-O3 -march=native`` when the compiler accepts ``-march=native`` (probed
+once per process), else ``-O3``. Setting ``MIXOPT_PORTABLE=1`` gives a portable build
+(``-O2``, no ``-march``) that runs on any CPU of the same architecture; use it for a cache
+shared by machines of different CPUs if one library for all is wanted. A native library's key
+includes this CPU's instruction-set features, so a cache shared between different CPUs (a Dask
+cluster on one file system) never loads a library built for another CPU. The two builds
+agree to about 1e-15 relative, not bit for bit: ``-march=native`` lets the compiler fuse
+``a*b + c`` into one fused multiply-add, which rounds once instead of twice and so changes the
+last bits.
 
 Besides each function CasADi generates, the library holds a ``<name>_batch`` entry point
 that loops over N samples in C; :class:`BatchedFunction` calls it through ``ctypes`` on
-numpy buffers without copies, so a batch costs one Python call (a few microseconds) plus the
-arithmetic. (Calling a ``casadi.Function`` per sample costs tens of microseconds, and even
+numpy buffers, so a batch costs one Python call (a few microseconds) plus the arithmetic.
+(Calling a ``casadi.Function`` per sample costs tens of microseconds, and even
 ``Function.map`` spends more time converting numpy arrays than computing.)
 
-The cache folder is ``$MIXOPT_CACHE_DIR`` or ``~/.cache/mixopt``. Writes go to a temporary
-file that is renamed into place, so concurrent processes never see half a library.
+Libraries live in the self-checking cache of :mod:`mixopt.model.libcache`: verified by a
+content hash before loading, rebuilt when corrupt, built once under a file lock, in
+``$MIXOPT_CACHE_DIR`` or ``~/.cache/mixopt`` (a temporary folder if that cannot be written).
 """
 
 from __future__ import annotations
@@ -21,43 +32,57 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
+import threading
 from collections.abc import Callable, Iterable, Sequence
+from functools import cache
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-CFLAGS = ("-O2", "-fPIC", "-shared")
+from . import libcache
+from .libcache import cache_dir
+
+__all__ = ["BatchedFunction", "InterpretedFunction", "Library", "c_compiler", "cache_dir", "compile_functions",
+           "compiler_flags", "cpu_features", "library_key", "load_or_build", "portable_build", "PORTABLE_FLAGS"]
+
+PORTABLE_ENV = "MIXOPT_PORTABLE"
+PORTABLE_FLAGS = ("-O2",)
+LINK_FLAGS = ("-fPIC", "-shared")
+#: Batches of at most this many samples go through per-thread buffers whose addresses are
+#: known in advance: reading ``ndarray.ctypes.data`` costs ~2 us per array, more than the
+#: copy of a few columns.
+STAGED_SAMPLES = 32
+
 _BATCH_TEMPLATE = """
 CASADI_SYMBOL_EXPORT int {name}_batch(const casadi_real** arg0, const casadi_int* astride,
-                                      casadi_real** res0, const casadi_int* rstride, casadi_int N) {{
+                                      casadi_real** res0, const casadi_int* rstride, casadi_int N,
+                                      casadi_int* iw, casadi_real* w) {{
   const casadi_real* arg[{sz_arg}];
   casadi_real* res[{sz_res}];
   casadi_int k, i;
-  casadi_int* iw = (casadi_int*) malloc(sizeof(casadi_int) * {sz_iw});
-  casadi_real* w = (casadi_real*) malloc(sizeof(casadi_real) * {sz_w});
-  if (!iw || !w) {{ free(iw); free(w); return 2; }}
   for (i = 0; i < {sz_arg}; ++i) arg[i] = 0;
   for (i = 0; i < {sz_res}; ++i) res[i] = 0;
   for (k = 0; k < N; ++k) {{
     for (i = 0; i < {n_in}; ++i) arg[i] = arg0[i] + k * astride[i];
     for (i = 0; i < {n_out}; ++i) res[i] = res0[i] + k * rstride[i];
-    if ({name}(arg, res, iw, w, 0)) {{ free(iw); free(w); return 1; }}
+    if ({name}(arg, res, iw, w, 0)) return 1;
   }}
-  free(iw);
-  free(w);
   return 0;
+}}
+CASADI_SYMBOL_EXPORT casadi_int {name}_batch_work(casadi_int which) {{
+  return which == 0 ? {sz_iw} : {sz_w};
 }}
 """
 
 
-def cache_dir() -> Path:
-    d = Path(os.environ.get("MIXOPT_CACHE_DIR") or Path.home() / ".cache" / "mixopt")
-    d.mkdir(parents=True, exist_ok=True)
-    return d
+def portable_build() -> bool:
+    """True if ``$MIXOPT_PORTABLE`` asks for a portable build (any value but empty, 0, false, no)."""
+    return os.environ.get(PORTABLE_ENV, "").strip().lower() not in ("", "0", "false", "no")
 
 
 def c_compiler() -> str | None:
@@ -68,53 +93,146 @@ def c_compiler() -> str | None:
     return None
 
 
-def library_key(name: str, topology: Iterable, sources: Iterable[str | Path]) -> str:
+@cache
+def _accepts(cc: str, flag: str) -> bool:
+    """Whether ``cc`` compiles a trivial file with ``flag`` (e.g. clang on some targets lacks -march=native)."""
+    try:
+        res = subprocess.run([cc, flag, "-x", "c", "-c", "-o", os.devnull, "-"], input="int mixopt_probe;\n",
+                             capture_output=True, text=True, timeout=60)
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return res.returncode == 0
+
+
+def compiler_flags(cc: str | None = None, *, portable: bool | None = None) -> tuple[str, ...]:
+    """Optimisation flags of a build: :data:`PORTABLE_FLAGS` when portable (default:
+    :func:`portable_build`), else ``("-O3", "-march=native")`` if the compiler accepts it,
+    else ``("-O3",)``."""
+    if portable_build() if portable is None else portable:
+        return PORTABLE_FLAGS
+    cc = cc or c_compiler()
+    return ("-O3", "-march=native") if cc and _accepts(cc, "-march=native") else ("-O3",)
+
+
+@cache
+def cpu_features() -> str:
+    """The instruction-set identity of this CPU: the architecture and its feature flags.
+
+    From the first ``flags`` (x86) or ``Features`` (ARM) line of ``/proc/cpuinfo``, sorted;
+    where there is none (not Linux), the architecture and processor name."""
+    feats = ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            k, _, v = line.partition(":")
+            if k.strip() in ("flags", "Features"):
+                feats = " ".join(sorted(v.split()))
+                break
+    except OSError:
+        pass
+    return f"{platform.machine()}|{feats or platform.processor()}"
+
+
+def library_key(name: str, topology: Iterable, sources: Iterable[str | Path],
+                flags: Sequence[str] | None = None) -> str:
+    """Cache key of a library: name + hash of everything that determines its machine code."""
+    flags = tuple(compiler_flags() if flags is None else flags)
+    target = cpu_features() if "-march=native" in flags else platform.machine()
     h = hashlib.sha256()
-    h.update(f"{name}|{tuple(topology)}|casadi {ca.__version__}|{CFLAGS}|{_BATCH_TEMPLATE}".encode())
+    h.update(f"{name}|{tuple(topology)}|casadi {ca.__version__}|{flags}|{LINK_FLAGS}|{target}|{_BATCH_TEMPLATE}"
+             .encode())
     for src in sorted(str(s) for s in sources):
         h.update(Path(src).read_bytes())
     return f"{name}_{h.hexdigest()[:16]}"
 
 
+class _Workspace:
+    """One thread's scratch for one function: CasADi's work vectors and the staging buffers
+    (their addresses taken once) for small batches."""
+
+    def __init__(self, fn: BatchedFunction):
+        self.iw = np.zeros(max(fn.sz_iw, 1), dtype=np.int64)
+        self.w = np.zeros(max(fn.sz_w, 1))
+        self.ins = [np.zeros((s, STAGED_SAMPLES), order="F") for s in fn.in_sizes]
+        self.outs = [np.zeros((s, STAGED_SAMPLES), order="F") for s in fn.out_sizes]
+        self.arg = (ctypes.c_void_p * len(self.ins))(*[a.ctypes.data for a in self.ins])
+        self.res = (ctypes.c_void_p * len(self.outs))(*[o.ctypes.data for o in self.outs])
+        self.iw_p, self.w_p = self.iw.ctypes.data, self.w.ctypes.data
+        self.shared = [a[:, 0] for a in self.ins]
+        self.views: dict[int, tuple[list[np.ndarray], list[np.ndarray]]] = {}
+
+    def columns(self, N: int):
+        if N not in self.views:
+            self.views[N] = ([a[:, :N] for a in self.ins], [o[:, :N] for o in self.outs])
+        return self.views[N]
+
+
 class BatchedFunction:
     """Call a compiled function over N samples: ``f(*inputs)`` with each input either shared
     (a 1-D array of the input's size) or per sample (``(size, N)``, one column a sample).
-    Returns one ``(size_out, N)`` array per output (Fortran order: columns are contiguous)."""
+    Returns one ``(size_out, N)`` array per output (Fortran order: columns are contiguous),
+    always newly allocated (callers may keep them). Thread-safe: each thread has its own work
+    buffers."""
 
     def __init__(self, lib: ctypes.CDLL, fn: ca.Function, path: str):
         self.name, self.path = fn.name(), path
         self.in_sizes = [fn.sparsity_in(i).numel() for i in range(fn.n_in())]
         self.out_sizes = [fn.sparsity_out(i).numel() for i in range(fn.n_out())]
         self.in_names, self.out_names = fn.name_in(), fn.name_out()
+        work = getattr(lib, f"{self.name}_batch_work")
+        work.restype, work.argtypes = ctypes.c_longlong, [ctypes.c_longlong]
+        self.sz_iw, self.sz_w = int(work(0)), int(work(1))
         self._c = getattr(lib, f"{self.name}_batch")
         self._c.restype = ctypes.c_int
+        self._c.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_longlong,
+                            ctypes.c_void_p, ctypes.c_void_p]
+        self._rstride = (ctypes.c_longlong * len(self.out_sizes))(*self.out_sizes)
+        self._astrides: dict[tuple[int, ...], ctypes.Array] = {}
+        self._tls = threading.local()
+
+    def _workspace(self) -> _Workspace:
+        ws = getattr(self._tls, "ws", None)
+        if ws is None:
+            ws = self._tls.ws = _Workspace(self)
+        return ws
+
+    def _astride(self, strides: tuple[int, ...]) -> ctypes.Array:
+        arr = self._astrides.get(strides)
+        if arr is None:
+            arr = self._astrides[strides] = (ctypes.c_longlong * len(strides))(*strides)
+        return arr
 
     def __call__(self, *inputs: np.ndarray, N: int | None = None) -> list[np.ndarray]:
         if len(inputs) != len(self.in_sizes):
             raise ValueError(f"{self.name} takes {len(self.in_sizes)} inputs {self.in_names}, got {len(inputs)}")
         arrays, strides = [], []
         for name, size, x in zip(self.in_names, self.in_sizes, inputs):
-            a = np.asarray(x, dtype=np.float64)
+            a = x if type(x) is np.ndarray else np.asarray(x, dtype=np.float64)
             if a.ndim == 2 and a.shape[0] == size:
                 if N is None:
                     N = a.shape[1]
                 elif a.shape[1] != N:
                     raise ValueError(f"{self.name}: input {name} has {a.shape[1]} samples, expected {N}")
-                a = np.asfortranarray(a)
                 strides.append(size)
             elif a.shape == (size,):
-                a = np.ascontiguousarray(a)
                 strides.append(0)
             else:
                 raise ValueError(f"{self.name}: input {name} must have shape ({size},) or ({size}, N), got {a.shape}")
             arrays.append(a)
         N = 1 if N is None else N
+        ws = self._workspace()
+        astride = self._astride(tuple(strides))
+        if N <= STAGED_SAMPLES:
+            ins, outs = ws.columns(N)
+            for a, s, buf, col in zip(arrays, strides, ins, ws.shared):
+                np.copyto(buf if s else col, a)  # converts dtype and layout in the same pass
+            if self._c(ws.arg, astride, ws.res, self._rstride, N, ws.iw_p, ws.w_p) != 0:
+                raise RuntimeError(f"{self.name}: evaluation failed")
+            return [o.copy(order="F") for o in outs]
+        arrays = [np.asfortranarray(a, dtype=np.float64) for a in arrays]
         outs = [np.empty((size, N), order="F") for size in self.out_sizes]
         arg = (ctypes.c_void_p * len(arrays))(*[a.ctypes.data for a in arrays])
         res = (ctypes.c_void_p * len(outs))(*[o.ctypes.data for o in outs])
-        astr = (ctypes.c_longlong * len(arrays))(*strides)
-        rstr = (ctypes.c_longlong * len(outs))(*self.out_sizes)
-        if self._c(arg, astr, res, rstr, ctypes.c_longlong(N)) != 0:
+        if self._c(arg, astride, res, self._rstride, N, ws.iw_p, ws.w_p) != 0:
             raise RuntimeError(f"{self.name}: evaluation failed")
         return outs
 
@@ -173,32 +291,50 @@ _LIBRARIES: dict[str, Library] = {}
 
 def _reload(path: str, name: str) -> BatchedFunction:
     if path not in _LIBRARIES:
+        reason = libcache.check(Path(path))
+        if reason is not None:  # the parent verified it; something changed the file since
+            raise RuntimeError(f"compiled library {path} cannot be loaded: {reason}; rerun to rebuild it")
         _LIBRARIES[path] = Library(Path(path))
     return _LIBRARIES[path][name]
 
 
 def load_or_build(name: str, topology: Iterable, sources: Iterable[str | Path],
-                  builder: Callable[[], dict[str, ca.Function]]) -> Library:
+                  builder: Callable[[], dict[str, ca.Function]], *, flags: Sequence[str] | None = None,
+                  what: str = "first run with this code; can take a minute") -> Library:
     """The cached library for ``(name, topology, sources)``, compiling it first if needed.
 
-    ``builder`` is called only on a cache miss; it returns every function of the library.
+    Parameters
+    ----------
+    name, topology, sources : what the cache key is made of (see :func:`library_key`)
+    builder : callable - returns every function of the library; called only on a cache miss
+    flags : sequence of str, optional - optimisation flags (default :func:`compiler_flags`)
+    what : str, optional - a few words for the progress line of a long build
     """
-    key = library_key(name, topology, sources)
-    so = cache_dir() / f"{key}.so"
-    funcs = None
-    if not so.exists():
-        funcs = builder()
-        compile_functions(list(funcs.values()), key, so)
+    flags = tuple(compiler_flags() if flags is None else flags)
+    key = library_key(name, topology, sources, flags)
+    funcs: dict[str, ca.Function] = {}
+
+    def build(out: Path) -> None:
+        funcs.update(builder())
+        compile_functions(list(funcs.values()), key, out, flags)
+
+    so = libcache.ensure(key, build, what=what)
     if str(so) not in _LIBRARIES:
-        _LIBRARIES[str(so)] = Library(so, funcs)
+        try:
+            _LIBRARIES[str(so)] = Library(so, funcs or None)
+        except OSError as e:  # checksum fine but not loadable here (e.g. copied from another system)
+            libcache.quarantine(so, f"it cannot be loaded: {e}")
+            so = libcache.ensure(key, build, what=what)
+            _LIBRARIES[str(so)] = Library(so, funcs or None)
     return _LIBRARIES[str(so)]
 
 
-def compile_functions(funcs: Sequence[ca.Function], key: str, so: Path) -> None:
-    """Generate C for ``funcs`` (plus batch loops), compile it to ``so`` atomically."""
+def compile_functions(funcs: Sequence[ca.Function], key: str, out: Path, flags: Sequence[str] | None = None) -> None:
+    """Generate C for ``funcs`` (plus batch loops) and compile it into the shared library ``out``."""
     cc = c_compiler()
     if cc is None:
         raise RuntimeError("no C compiler found (set $CC, or install gcc); use compiled=False instead")
+    flags = tuple(compiler_flags(cc) if flags is None else flags)
     with tempfile.TemporaryDirectory(prefix="mixopt_cg_") as tmp:
         cg = ca.CodeGenerator(f"{key}.c", {"with_header": False})
         for f in funcs:
@@ -206,15 +342,17 @@ def compile_functions(funcs: Sequence[ca.Function], key: str, so: Path) -> None:
         src = "#include <stdlib.h>\n" + cg.dump()
         for f in funcs:
             src += _BATCH_TEMPLATE.format(name=f.name(), sz_arg=max(f.sz_arg(), 1), sz_res=max(f.sz_res(), 1),
-                                          sz_iw=max(f.sz_iw(), 1), sz_w=max(f.sz_w(), 1),
-                                          n_in=f.n_in(), n_out=f.n_out())
+                                          sz_iw=f.sz_iw(), sz_w=f.sz_w(), n_in=f.n_in(), n_out=f.n_out())
         c_file = Path(tmp) / f"{key}.c"
         c_file.write_text(src)
-        out = Path(tmp) / f"{key}.so"
-        res = subprocess.run([cc, *CFLAGS, str(c_file), "-o", str(out), "-lm"], capture_output=True, text=True)
+        cmd = [cc, *flags, *LINK_FLAGS, str(c_file), "-o", str(out), "-lm"]
+        try:
+            res = subprocess.run(cmd, capture_output=True, text=True)
+        except OSError as e:
+            res = subprocess.CompletedProcess(cmd, -1, "", str(e))
         if res.returncode != 0:
-            raise RuntimeError(f"compiling {key}.c failed:\n{res.stderr[-4000:]}")
-        fd, tmp_so = tempfile.mkstemp(dir=so.parent, suffix=".so.tmp")
-        os.close(fd)
-        shutil.copyfile(out, tmp_so)
-        os.replace(tmp_so, so)
+            raise RuntimeError(
+                f"compiling {key}.c with {' '.join(cmd[:1 + len(flags)])} failed (exit {res.returncode}):\n"
+                f"{(res.stderr or res.stdout or '(no output)')[-4000:]}\n"
+                f"The compiler is $CC (now {os.environ.get('CC', 'unset')!r}), else gcc, cc or clang on PATH: set CC "
+                f"to a working C compiler, or pass compiled=False to use CasADi's interpreter (slower).")

@@ -1,0 +1,79 @@
+"""Compiler flags: a fast native build and a portable one, keyed apart, computing the same."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from benchmarks.perf_eval import evaluation_function
+from mixopt.model import compiled
+from mixopt.problem import MixingArmProblem
+
+
+def test_portable_build_is_chosen_by_the_environment(monkeypatch):
+    monkeypatch.delenv("MIXOPT_PORTABLE", raising=False)
+    fast = compiled.compiler_flags()
+    assert fast[0] == "-O3"
+    if compiled.c_compiler() in ("gcc", "cc", "clang") and compiled._accepts(compiled.c_compiler(), "-march=native"):
+        assert fast == ("-O3", "-march=native")
+    for on in ("1", "yes", "true"):
+        monkeypatch.setenv("MIXOPT_PORTABLE", on)
+        assert compiled.compiler_flags() == compiled.PORTABLE_FLAGS == ("-O2",)
+    for off in ("", "0", "false", "no"):
+        monkeypatch.setenv("MIXOPT_PORTABLE", off)
+        assert compiled.compiler_flags() == fast
+
+
+def test_a_compiler_that_rejects_march_native_gets_plain_o3(monkeypatch):
+    monkeypatch.delenv("MIXOPT_PORTABLE", raising=False)
+    assert not compiled._accepts("false", "-march=native")
+    assert compiled.compiler_flags("false") == ("-O3",)
+
+
+def test_the_key_holds_the_flags_and_for_native_builds_the_cpu(monkeypatch):
+    native, portable = ("-O3", "-march=native"), compiled.PORTABLE_FLAGS
+    k_native = compiled.library_key("k", (1,), [], native)
+    k_portable = compiled.library_key("k", (1,), [], portable)
+    assert k_native != k_portable != compiled.library_key("k", (1,), [], ("-O3",))
+    monkeypatch.setattr(compiled, "cpu_features", lambda: "x86_64|sse2")  # another CPU on a shared cache
+    assert compiled.library_key("k", (1,), [], native) != k_native
+    assert compiled.library_key("k", (1,), [], portable) == k_portable  # portable code runs on both
+
+
+def test_cpu_features_lists_instruction_set_flags():
+    arch, _, feats = compiled.cpu_features().partition("|")
+    assert arch and feats
+    if arch == "x86_64":
+        assert "sse2" in feats.split()
+
+
+def test_fast_and_portable_builds_of_a_small_function_agree(tmp_path, monkeypatch):
+    monkeypatch.setenv("MIXOPT_CACHE_DIR", str(tmp_path))
+    x = ca.SX.sym("x", 4)
+    f = ca.Function("flags_small", [x], [ca.vertcat(ca.sum1(x * x) * ca.exp(-x[0]), x[1] * x[2] + x[3])])
+    libs = {p: compiled.load_or_build("flags_small", (), [], lambda: {"flags_small": f},
+                                      flags=compiled.compiler_flags(portable=p)) for p in (False, True)}
+    assert libs[False].path != libs[True].path
+    X = np.random.default_rng(0).normal(size=(4, 200))
+    a, b = (libs[p]["flags_small"](X)[0] for p in (False, True))
+    np.testing.assert_allclose(a, b, rtol=1e-13, atol=0)
+
+
+@pytest.mark.slow  # compiles the evaluation model twice on a cold cache (about two minutes)
+def test_fast_and_portable_evaluations_agree_on_1000_random_designs():
+    problem = MixingArmProblem()
+    ev = problem.evaluator
+    fast, portable = evaluation_function(ev, portable=False), evaluation_function(ev, portable=True)
+    assert fast.path == ev._fn.path  # the fast build is the one evaluate() uses
+    assert portable.path != fast.path
+    D = problem.space.to_evaluation(problem.space.latin_hypercube(1000, seed=2024))
+    cond = ev.default_condition()
+    for out_fast, out_port in zip(fast(D.T, cond, ev.constants), portable(D.T, cond, ev.constants)):
+        assert np.all(np.isfinite(out_fast) == np.isfinite(out_port))
+        ok = np.isfinite(out_fast)
+        # Relative to each output's scale over the batch: an output that crosses zero (a
+        # constraint near its limit) has no meaningful elementwise relative error.
+        scale = np.max(np.abs(np.where(ok, out_port, 0.0)), axis=1, keepdims=True)
+        err = np.abs(np.where(ok, out_fast - out_port, 0.0)) / np.where(scale > 0, scale, 1.0)
+        assert err.max() <= 1e-12, f"max relative difference {err.max():.2e}"
