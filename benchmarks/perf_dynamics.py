@@ -2,10 +2,13 @@
 
 Prints, for the reference arm: the expression size (``n_instructions``) of M, C, G and the
 inverse dynamics; the per-sample time of inverse dynamics batched over N samples, for the
-CasADi interpreter and the compiled C library; the per-sample time of a Python loop over
-MuJoCo's ``mj_inverse`` on the same arm (the C++ engine baseline); and the ratio. All times
-are measured in this run (best of several repeats), so the ratio compares like with like.
-Target (DESIGN.md): compiled batched >= 10x faster per sample than the MuJoCo loop.
+CasADi interpreter, the compiled C library in its fast build (``-O3 -march=native``, what
+``arm.dynamics()`` loads) and in its portable build (``MIXOPT_PORTABLE=1``: ``-O2``); the
+per-sample time of a Python loop over MuJoCo's ``mj_inverse`` on the same arm (the C++ engine
+baseline); and the ratios. All times are measured in this run (best of several repeats, the
+two builds timed in alternation), so the ratios compare like with like.
+Target (DESIGN.md): compiled batched >= 10x faster per sample than the MuJoCo loop (issue 16:
+>= 20x for the fast build).
 """
 
 from __future__ import annotations
@@ -18,6 +21,8 @@ import numpy as np
 
 import mixopt
 from mixopt.interop.mujoco_engine import inverse_dynamics_loop, mujoco_model
+from mixopt.model import compiled as cmod
+from mixopt.model import dynamics as dmod
 
 from ._io import best_time
 
@@ -50,6 +55,18 @@ def main(argv=None) -> int:
     tau_m = inverse_dynamics_loop(model, data, q, qd, qdd)
     agree = float(np.abs(tau_c - tau_m).max() / np.abs(tau_m).max())
 
+    # The portable build of the same library, called directly (ArmDynamics loads the fast one).
+    portable = cmod.load_or_build("mixopt_dyn", (n,), dmod._SOURCES, lambda: dmod.symbolic_functions(n),
+                                  flags=cmod.compiler_flags(portable=True))["inverse_dynamics"]
+    fast = compiled.topology["inverse_dynamics"]
+    assert fast.path != portable.path
+    w, p = np.zeros((6, N)), arm.parameters()
+    agree_builds = float(np.abs(portable(q, qd, qdd, w, p)[0] - tau_c).max() / np.abs(tau_c).max())
+    t_fast = t_port = float("inf")
+    for _ in range(args.repeats):  # alternating, so a slow spell of the machine hits both builds
+        t_fast = min(t_fast, best_time(lambda: fast(q, qd, qdd, w, p), 1))
+        t_port = min(t_port, best_time(lambda: portable(q, qd, qdd, w, p), 1))
+    t_fast, t_port = t_fast / N, t_port / N
     t_comp = best_time(lambda: compiled.inverse_dynamics(q, qd, qdd), args.repeats) / N
     t_int = best_time(lambda: interp.inverse_dynamics(q, qd, qdd), max(1, args.repeats // 2)) / N
     t_muj = best_time(lambda: inverse_dynamics_loop(model, data, q, qd, qdd), max(1, args.repeats // 2)) / N
@@ -58,8 +75,15 @@ def main(argv=None) -> int:
         "arm": arm.name, "n_joints": n, "samples": N,
         "n_instructions": sizes,
         "us_per_sample": {"casadi_interpreted_batched": t_int * 1e6, "casadi_compiled_batched": t_comp * 1e6,
+                          "compiled_fast_build_raw_call": t_fast * 1e6, "compiled_portable_build_raw_call": t_port * 1e6,
                           "mujoco_python_loop": t_muj * 1e6},
+        "compiler_flags": {"fast": list(cmod.compiler_flags(portable=False)),
+                           "portable": list(cmod.compiler_flags(portable=True))},
         "speedup_compiled_vs_mujoco_loop": t_muj / t_comp,
+        "speedup_fast_build_vs_mujoco_loop": t_muj / t_fast,
+        "speedup_portable_build_vs_mujoco_loop": t_muj / t_port,
+        "fast_vs_portable_build": t_port / t_fast,
+        "max_relative_torque_difference_fast_vs_portable": agree_builds,
         "speedup_interpreted_vs_mujoco_loop": t_muj / t_int,
         "max_relative_torque_difference_vs_mujoco": agree,
     }
@@ -72,6 +96,12 @@ def main(argv=None) -> int:
         print(f"  {k:28s} {v:8.3f}")
     print(f"speed-up, compiled batched vs MuJoCo Python loop: {res['speedup_compiled_vs_mujoco_loop']:.1f}x "
           f"(target >= 10x)")
+    print(f"speed-up, fast build ({' '.join(res['compiler_flags']['fast'])}) vs MuJoCo Python loop: "
+          f"{res['speedup_fast_build_vs_mujoco_loop']:.1f}x (target >= 20x)")
+    print(f"speed-up, portable build ({' '.join(res['compiler_flags']['portable'])}) vs MuJoCo Python loop: "
+          f"{res['speedup_portable_build_vs_mujoco_loop']:.1f}x")
+    print(f"fast build vs portable build: {res['fast_vs_portable_build']:.2f}x "
+          f"(max relative torque difference {agree_builds:.1e})")
     print(f"speed-up, interpreted batched vs MuJoCo Python loop: {res['speedup_interpreted_vs_mujoco_loop']:.2f}x")
     print(f"max relative torque difference vs MuJoCo: {agree:.2e}")
     if args.json:
