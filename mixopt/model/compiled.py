@@ -47,7 +47,7 @@ import numpy as np
 from . import libcache
 from .libcache import cache_dir
 
-__all__ = ["BatchedFunction", "InterpretedFunction", "Library", "c_compiler", "cache_dir", "compile_functions",
+__all__ = ["BatchedFunction", "InterpretedFunction", "Library", "c_compiler", "cache_dir", "compile_c", "compile_functions",
            "compiler_flags", "cpu_features", "library_key", "load_or_build", "portable_build", "PORTABLE_FLAGS"]
 
 PORTABLE_ENV = "MIXOPT_PORTABLE"
@@ -331,18 +331,23 @@ def load_or_build(name: str, topology: Iterable, sources: Iterable[str | Path],
 
 def compile_functions(funcs: Sequence[ca.Function], key: str, out: Path, flags: Sequence[str] | None = None) -> None:
     """Generate C for ``funcs`` (plus batch loops) and compile it into the shared library ``out``."""
+    cg = ca.CodeGenerator(f"{key}.c", {"with_header": False})
+    for f in funcs:
+        cg.add(f)
+    src = "#include <stdlib.h>\n" + cg.dump()
+    for f in funcs:
+        src += _BATCH_TEMPLATE.format(name=f.name(), sz_arg=max(f.sz_arg(), 1), sz_res=max(f.sz_res(), 1),
+                                      sz_iw=f.sz_iw(), sz_w=f.sz_w(), n_in=f.n_in(), n_out=f.n_out())
+    compile_c(src, key, out, flags)
+
+
+def compile_c(src: str, key: str, out: Path, flags: Sequence[str] | None = None) -> None:
+    """Compile the C source ``src`` into the shared library ``out`` (``key`` names the files)."""
     cc = c_compiler()
     if cc is None:
         raise RuntimeError("no C compiler found (set $CC, or install gcc); use compiled=False instead")
     flags = tuple(compiler_flags(cc) if flags is None else flags)
     with tempfile.TemporaryDirectory(prefix="mixopt_cg_") as tmp:
-        cg = ca.CodeGenerator(f"{key}.c", {"with_header": False})
-        for f in funcs:
-            cg.add(f)
-        src = "#include <stdlib.h>\n" + cg.dump()
-        for f in funcs:
-            src += _BATCH_TEMPLATE.format(name=f.name(), sz_arg=max(f.sz_arg(), 1), sz_res=max(f.sz_res(), 1),
-                                          sz_iw=f.sz_iw(), sz_w=f.sz_w(), n_in=f.n_in(), n_out=f.n_out())
         c_file = Path(tmp) / f"{key}.c"
         c_file.write_text(src)
         cmd = [cc, *flags, *LINK_FLAGS, str(c_file), "-o", str(out), "-lm"]
