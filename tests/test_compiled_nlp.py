@@ -53,6 +53,21 @@ def test_compiled_ipopt_matches_the_sx_solver_and_is_built_once(cache, hessian):
             assert ("n_call_nlp_hess_l" in stats) == (hessian == "exact")  # the compiled Hessian is used
 
 
+@pytest.mark.parametrize("hessian", ["exact", "limited-memory"])
+def test_compiled_sqpmethod_matches_the_sx_solver(cache, hessian):
+    opts = {"print_time": False, "print_header": False, "print_iteration": False, "print_status": False,
+            "error_on_fail": False, "qpsol": "qrqp",
+            "qpsol_options": {"print_iter": False, "print_header": False, "error_on_fail": False}}
+    dopts = {"hessian_approximation": hessian}
+    reference = ca.nlpsol("ref", "sqpmethod", _nlp(), {**opts, **dopts})
+    solver = compiled_nlp.load_or_build_nlpsol("tiny_sqp", "sqpmethod", (1,), [], _nlp, opts, derivative_options=dopts)
+    x_ref, f_ref, st_ref = _solve(reference, [1.5, 2.0])
+    x, f, stats = _solve(solver, [1.5, 2.0])
+    assert stats["success"] and st_ref["success"]
+    np.testing.assert_allclose(x, x_ref, rtol=1e-9, atol=1e-12)
+    assert stats["n_call_nlp_jac_fg"] == st_ref["n_call_nlp_jac_fg"]  # the same iterations
+
+
 def test_the_key_separates_derivative_options(cache):
     for hessian in ("exact", "limited-memory"):
         compiled_nlp.load_or_build_nlpsol("tiny2", "ipopt", (1,), [], _nlp, QUIET,

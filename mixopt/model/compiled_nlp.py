@@ -67,10 +67,10 @@ def load_or_build_nlpsol(name: str, plugin: str, topology: Iterable, sources: It
     key = library_key(f"{name}_nlp", (plugin, repr(sorted(dopts.items())), *topology), sources, flags)
 
     def build(out: Path) -> None:
-        quiet = {"print_time": False}
-        if plugin == "ipopt":
-            quiet.update({"ipopt.print_level": 0, "ipopt.sb": "yes"})
-        solver = ca.nlpsol(f"{name}_codegen", plugin, nlp_builder(), {**quiet, **dopts})
+        # The caller's options keep the building solver as quiet as the returned one (e.g. no
+        # qpOASES banner); its iteration callback is left out: that solver never runs.
+        bopts = {k: v for k, v in (opts or {}).items() if k != "iteration_callback"}
+        solver = ca.nlpsol(f"{name}_codegen", plugin, nlp_builder(), {**bopts, **dopts})
         compile_c(nlp_source(solver), key, out, flags)
 
     so = libcache.ensure(key, build, what="C code of an NLP's functions and derivatives")
