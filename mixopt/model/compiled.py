@@ -13,8 +13,10 @@ shared by machines of different CPUs if one library for all is wanted. A native 
 includes this CPU's instruction-set features, so a cache shared between different CPUs (a Dask
 cluster on one file system) never loads a library built for another CPU. The two builds
 agree to about 1e-15 relative, not bit for bit: ``-march=native`` lets the compiler fuse
-``a*b + c`` into one fused multiply-add, which rounds once instead of twice and so changes the
-last bits.
+``a*b + c`` into one fused multiply-add (FMA), which rounds once instead of twice and so
+changes the last bits. Results are therefore bit-identical between runs on one kind of CPU,
+not between CPUs with different instruction sets; a cluster of mixed CPUs that must agree
+bit for bit runs the portable build.
 
 Besides each function CasADi generates, the library holds a ``<name>_batch`` entry point
 that loops over N samples in C; :class:`BatchedFunction` calls it through ``ctypes`` on
