@@ -9,7 +9,7 @@ import pytest
 
 from mixopt.problem import MixingArmProblem
 from mixopt.studies import before_after as B
-from mixopt.studies.validation import sized_design
+from mixopt.validation.cases import sized_design
 
 pytest.importorskip("mujoco")
 
@@ -54,7 +54,7 @@ def test_verdict_rule():
 
 
 def test_quick_command(tmp_path, problem, baseline):
-    from benchmarks.before_after import main
+    from mixopt.commands.before_after import main
 
     assert main(["--quick", "--out", str(tmp_path), "--optimised", "lhs"]) == 0
     doc = json.loads((tmp_path / "before_after.json").read_text())

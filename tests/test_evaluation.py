@@ -93,7 +93,7 @@ def test_cycle_respects_the_validity_limits():
 @pytest.mark.parametrize("seed", [0, 1])
 def test_sized_newton_euler_matches_the_rigid_body_dynamics(problem, seed):
     """The evaluation's inward recursion (sizing on the way) against ArmDynamics of the sized arm."""
-    from mixopt.studies.validation import DEFAULT_CYCLES, grid_samples, resolve_cycle, sized_design, tool_force, tool_velocity
+    from mixopt.validation.cases import DEFAULT_CYCLES, grid_samples, resolve_cycle, sized_design, tool_force, tool_velocity
 
     x = problem.baseline_x if seed == 0 else problem.space.latin_hypercube(1, seed)[0]
     design = sized_design(problem, x)

@@ -90,7 +90,7 @@ def test_stored_normalisation_belongs_to_this_model():
 
 
 def test_stored_normalisation_is_reproducible():
-    from benchmarks.sampling import sample
+    from mixopt.commands.sampling import sample
     from mixopt.fitness.fitness import OBJECTIVES
 
     s = default_settings()

@@ -5,9 +5,9 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.compare import CI_CHECK
+from mixopt.commands.compare import CI_CHECK
 from mixopt.studies.compare import analyse, build_study
-from mixopt.studies.ranking_check import ranking_violations
+from mixopt.harness.ranking_check import ranking_violations
 
 COMMITTED = Path(__file__).resolve().parents[1] / "results" / "compare.json"
 pytestmark = pytest.mark.slow  # two studies at the full budget: about a minute on 2 cores

@@ -12,7 +12,7 @@ import pytest
 
 from mixopt.problem import MixingArmProblem
 from mixopt.studies import surfaces as S
-from mixopt.studies.validation import sized_design
+from mixopt.validation.cases import sized_design
 
 pytest.importorskip("mujoco")
 
@@ -87,7 +87,7 @@ def test_error_stats_relative():
 
 
 def test_quick_command(tmp_path):
-    from benchmarks.surfaces import main
+    from mixopt.commands.surfaces import main
 
     assert main(["--quick", "--out", str(tmp_path), "--optimised", "lhs"]) == 0
     doc = json.loads((tmp_path / "surfaces.json").read_text())

@@ -12,10 +12,10 @@ import pytest
 
 from mixopt.problem import MixingArmProblem
 from mixopt.spec.arm import Inertial
-from mixopt.studies import validation as V
-from mixopt.studies import validation_calibration as vcal
-from mixopt.studies import validation_multibody as vmb
-from mixopt.studies import validation_structure as vst
+from mixopt.validation import cases as V
+from mixopt.validation import calibration as vcal
+from mixopt.validation import multibody as vmb
+from mixopt.validation import structure as vst
 
 pytest.importorskip("mujoco")
 pytest.importorskip("Pynite")
@@ -184,7 +184,7 @@ def test_fatigue_assessment_of_the_baseline(problem, baseline):
 
 # -- the command ------------------------------------------------------------------------------------------------------
 def test_validate_quick_writes_its_outputs(tmp_path):
-    from benchmarks.validate import main
+    from mixopt.commands.validate import main
 
     assert main(["--quick", "--out", str(tmp_path), "--optimised", "lhs"]) == 0
     doc = json.loads((tmp_path / "validation.json").read_text())

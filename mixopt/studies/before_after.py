@@ -37,9 +37,9 @@ from typing import Callable
 import numpy as np
 
 from ..fitness.fitness import OBJECTIVES
-from .io import atomic_write, markdown_table, rebuild_from_json, write_json
+from ..harness.io import atomic_write, markdown_table, rebuild_from_json, write_json
 from .surfaces import AS_BUILT_NOTE, LOAD_NOTE, AsBuilt, workspace_band
-from .validation import DEFAULT_CYCLES, SIMULATION_NOTE, optimised_x, sized_design
+from ..validation.cases import DEFAULT_CYCLES, SIMULATION_NOTE, optimised_x, sized_design
 
 INDICES = (*OBJECTIVES, "fitness")
 INDEX_LABELS = {"mass_kg": "mass (kg)", "stiffness_n_per_mm": "stiffness (N/mm)",
@@ -299,7 +299,7 @@ def c6_prototype(problem, designs, fe_check: bool) -> dict:
         r = {"mass_kg": d.metrics["mass_kg"], "stiffness_n_per_mm": d.metrics["stiffness_n_per_mm"]}
         if fe_check:
             try:
-                from .validation_structure import fe_design_check
+                from ..validation.structure import fe_design_check
 
                 fe = fe_design_check(problem, d)
                 r["stiffness_fe_n_per_mm"] = fe["vertical"]["stiffness_fe_n_per_mm"]
@@ -329,7 +329,7 @@ def c6_prototype(problem, designs, fe_check: bool) -> dict:
 
 def energy_runs(problem, designs, timestep: float, sim_cycles: int) -> dict:
     """MuJoCo high-fidelity energy per cycle of both designs on the design and standard cycles."""
-    from .validation_multibody import HighFidelityModel, simulate
+    from ..validation.multibody import HighFidelityModel, simulate
 
     rows = {}
     for c in DEFAULT_CYCLES[:2]:

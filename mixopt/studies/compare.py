@@ -20,10 +20,10 @@ import numpy as np
 from ..fitness.fitness import OBJECTIVES
 from ..optimisers.base import DEFAULT_BUDGET, STATUS_ERROR
 from ..problem import MixingArmProblem
-from . import statistics as S
-from .io import atomic_write, markdown_table
-from .runner import Study, Task, code_version, task_seed
-from .io import fmt as _f
+from ..harness import statistics as S
+from ..harness.io import atomic_write, markdown_table
+from ..harness.runner import Study, Task, code_version, task_seed
+from ..harness.io import fmt as _f
 
 DEFAULT_METHODS = ("ga", "pso", "de", "sqp")
 ALPHA_REPORT = 0.05

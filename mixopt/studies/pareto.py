@@ -23,10 +23,10 @@ from ..fitness.fitness import OBJECTIVES, SENSES
 from ..optimisers.base import DEFAULT_BUDGET, STATUS_ERROR
 from ..optimisers.nsga2 import NORMALISED_REFERENCE, hypervolume, nondominated
 from ..problem import MixingArmProblem
-from .io import atomic_write, markdown_table
-from .runner import Study, Task, code_version, task_seed
-from .io import fmt as _fmt
-from .io import rebuild_from_json
+from ..harness.io import atomic_write, markdown_table
+from ..harness.runner import Study, Task, code_version, task_seed
+from ..harness.io import fmt as _fmt
+from ..harness.io import rebuild_from_json
 
 DEFAULT_SEEDS = 4
 UNITS = {"mass_kg": "kg", "stiffness_n_per_mm": "N/mm", "strength_margin_mpa": "MPa", "efficiency_pct": "%"}

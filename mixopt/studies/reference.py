@@ -257,7 +257,7 @@ def load_reference(reference) -> dict | None:
 
 def report(doc: dict) -> str:
     """``reference.md``."""
-    from .io import markdown_table
+    from ..harness.io import markdown_table
 
     r, p, s, e = doc["reference"], doc["provenance"], doc["settings"], doc["effort"]
     f = lambda v, nd=6: "-" if v is None else (f"{v:.{nd}g}" if isinstance(v, float) else str(v))  # noqa: E731
@@ -342,7 +342,7 @@ def figures_from_results(results_dir) -> list:
     import json
     from pathlib import Path
 
-    from .io import atomic_write
+    from ..harness.io import atomic_write
 
     d = Path(results_dir)
     src = d / "reference.json"

@@ -24,11 +24,11 @@ from scipy.stats import kruskal, mannwhitneyu
 
 from ..optimisers.base import DEFAULT_BUDGET, STATUS_ERROR
 from ..problem import MixingArmProblem
-from . import statistics as S
-from .io import atomic_write, markdown_table
-from .runner import Study, Task, code_version, task_seed
-from .io import fmt as _fmt
-from .io import rebuild_from_json
+from ..harness import statistics as S
+from ..harness.io import atomic_write, markdown_table
+from ..harness.runner import Study, Task, code_version, task_seed
+from ..harness.io import fmt as _fmt
+from ..harness.io import rebuild_from_json
 
 DEFAULT_PC = (0.70, 0.75, 0.80, 0.85, 0.90)
 DEFAULT_PM = (0.02, 0.04, 0.06, 0.08, 0.10)

@@ -48,8 +48,8 @@ from pathlib import Path
 import numpy as np
 
 from ..fitness.fitness import OBJECTIVES, fitness as _fitness
-from .io import atomic_write, markdown_table, rebuild_from_json, write_json
-from .validation import (CycleCase, DesignCase, design_model_energy, grid_samples, internal_wrenches, optimised_x,
+from ..harness.io import atomic_write, markdown_table, rebuild_from_json, write_json
+from ..validation.cases import (CycleCase, DesignCase, design_model_energy, grid_samples, internal_wrenches, optimised_x,
                          resolve_cycle, root_von_mises, sized_design, tool_force, tool_velocity, useful_work)
 
 #: The paper's Figure 4 / 5 statements (section 3.1.3)
@@ -102,7 +102,7 @@ class AsBuilt:
         return resolve_cycle(problem or self.problem, self.design, cyc)
 
     def evaluate(self, load_n: float, boom_deg: float, *, joint_range_deg="own", problem=None) -> dict:
-        from .validation_structure import analytic_compliance, working_directions
+        from ..validation.structure import analytic_compliance, working_directions
 
         pb = problem or self.problem
         d, cfg = self.design, pb.evaluator.config
@@ -166,7 +166,7 @@ class AsBuilt:
 
 def nominal_pose(problem, boom_rad: float, slew_rad: float = 0.0) -> np.ndarray:
     """The cycle's nominal pose at a boom angle (as :mod:`mixopt.evaluation.cycle`)."""
-    from .validation import cycle_constants
+    from ..validation.cases import cycle_constants
 
     K = cycle_constants(problem)
     n = problem.evaluator.n_seg + 1
@@ -320,7 +320,7 @@ def error_stats(observed, predicted) -> dict:
 def simulated_samples(problem, built: AsBuilt, loads, angles, *, timestep: float, sim_cycles: int = 2) -> list[dict]:
     """MuJoCo high-fidelity tracking runs of the design at every ``(load, angle)`` pair, with the
     fitness recomputed from the simulation's energy efficiency (see the module docstring)."""
-    from .validation_multibody import HighFidelityModel, simulate
+    from ..validation.multibody import HighFidelityModel, simulate
 
     rows = []
     for L in loads:

@@ -49,9 +49,9 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    from benchmarks._io import RESULTS
+    from mixopt.commands.common import RESULTS
 
-    from benchmarks.compare import _check_scheduler
+    from mixopt.commands.compare import _check_scheduler
 
     q = QUICK if args.quick else {}
     pc = args.pc or q.get("pc") or (0.70, 0.75, 0.80, 0.85, 0.90)

@@ -29,7 +29,7 @@ import numpy as np
 from ..interop.mujoco_engine import mujoco_model
 from ..model.dynamics import symbolic_functions
 from ..spec.arm import n_params
-from .validation import (CycleCase, CycleTrajectory, DesignCase, cycle_constants, design_model_energy, grid_samples,
+from .cases import (CycleCase, CycleTrajectory, DesignCase, cycle_constants, design_model_energy, grid_samples,
                          reference_motion, resolve_cycle, tool_force, tool_velocity, useful_work)
 
 #: The ideal MuJoCo model and ours are the same rigid-body model in double precision; they
@@ -172,7 +172,7 @@ class JointPD:
 
 def controller_gains(problem, design: DesignCase, controller: JointPD, cycle: CycleCase | None = None):
     """Gains of ``controller`` from the design model's mass matrix at the mean pose of the design cycle."""
-    from .validation import DEFAULT_CYCLES
+    from .cases import DEFAULT_CYCLES
 
     cond = resolve_cycle(problem, design, cycle or DEFAULT_CYCLES[0])
     q_mean = CycleTrajectory.from_cycle(problem, cond).q_hat[:, 0].real

@@ -19,7 +19,7 @@ import numpy as np
 import mixopt
 from mixopt.interop.mujoco_engine import inverse_dynamics_loop, mujoco_model
 
-from ._io import best_time
+from mixopt.commands.common import best_time
 
 
 def main(argv=None) -> int:

@@ -39,7 +39,7 @@ def main(argv=None) -> int:
     if args.timestep is not None and not 0 < args.timestep <= 0.01:
         print(f"surfaces: error: --timestep must be in (0, 0.01] s, got {args.timestep}", file=sys.stderr)
         return 2
-    from benchmarks._io import RESULTS, input_file, run_study_command
+    from mixopt.commands.common import RESULTS, input_file, run_study_command
     from mixopt.studies.surfaces import SurfaceSettings, run_surfaces, write_outputs
 
     out = Path(args.out) if args.out else RESULTS

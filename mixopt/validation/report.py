@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .figures import DPI, _plt
-from .io import atomic_write, markdown_table
-from .validation import SIMULATION_NOTE
+from ..studies.figures import DPI, _plt
+from ..harness.io import atomic_write, markdown_table
+from .cases import SIMULATION_NOTE
 
 JOINTS = ("slew", "shoulder", "elbow", "wrist")
 

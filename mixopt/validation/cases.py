@@ -420,9 +420,9 @@ def run_validation(settings: ValidationSettings | None = None, *, progress=print
     """Run every part of the study and return one document (JSON-serialisable once the
     ``multibody["_series"]`` time series, kept for the figures, are dropped)."""
     from ..problem import MixingArmProblem
-    from . import validation_calibration as vcal
-    from . import validation_multibody as vmb
-    from . import validation_structure as vst
+    from . import calibration as vcal
+    from . import multibody as vmb
+    from . import structure as vst
 
     s = settings or ValidationSettings()
     say = progress or (lambda *a, **k: None)

@@ -20,7 +20,7 @@ from mixopt.evaluation import model
 from mixopt.model import compiled
 from mixopt.problem import MixingArmProblem
 
-from ._io import best_time as best
+from mixopt.commands.common import best_time as best
 
 
 def main(argv=None) -> int:

@@ -33,7 +33,7 @@ def comparison(results: Path) -> list[Path]:
         return []
     from mixopt.studies.compare import report
     from mixopt.studies.figures import compare_figures
-    from mixopt.studies.io import atomic_write
+    from mixopt.harness.io import atomic_write
 
     doc = json.loads(p.read_text())
     return compare_figures(doc, results) + [atomic_write(results / "compare.md", report(doc))]
@@ -45,8 +45,8 @@ def validation(results: Path) -> list[Path]:
     p = results / "validation.json"
     if not p.exists():
         return []
-    from mixopt.studies.io import atomic_write
-    from mixopt.studies.validation_report import figures, report
+    from mixopt.harness.io import atomic_write
+    from mixopt.validation.report import figures, report
 
     doc = json.loads(p.read_text())
     return figures(doc, {}, results) + [atomic_write(results / "validation.md", report(doc))]
@@ -58,8 +58,8 @@ def sizing_front(results: Path) -> list[Path]:
     p = results / "sizing_front.json"
     if not p.exists():
         return []
-    from benchmarks.sizing_front import figure, report
-    from mixopt.studies.io import atomic_write
+    from mixopt.commands.sizing_front import figure, report
+    from mixopt.harness.io import atomic_write
 
     doc = json.loads(p.read_text())
     figure(doc, results / "sizing_front.png")
@@ -82,7 +82,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.figures", description=__doc__.splitlines()[0])
     p.add_argument("--results", default=None, help="results folder to read and write (default: results/)")
     args = p.parse_args(argv)
-    from benchmarks._io import RESULTS
+    from mixopt.commands.common import RESULTS
 
     results = Path(args.results) if args.results else RESULTS
     if not results.is_dir():

@@ -37,7 +37,7 @@ import numpy as np
 from ..evaluation import structure as st
 from ..model import symbolic
 from ..spec.arm import n_params
-from .validation import (DEFAULT_CYCLES, CycleTrajectory, DesignCase, grid_samples, internal_wrenches, resolve_cycle,
+from .cases import (DEFAULT_CYCLES, CycleTrajectory, DesignCase, grid_samples, internal_wrenches, resolve_cycle,
                          root_von_mises, sized_design, tool_force, tool_velocity, tube_sections)
 
 NO_SHEAR = 1e30  # shear coefficient that switches the Timoshenko term off

@@ -14,7 +14,7 @@ import os
 import sys
 import time
 
-from benchmarks._io import OneLineParser
+from mixopt.commands.common import OneLineParser
 
 QUICK = {"runs": 3, "budget": 1000}
 #: the CI ranking check's study (tests/test_ranking.py): the full budget, fewer runs and an
@@ -41,7 +41,7 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    from benchmarks._io import RESULTS
+    from mixopt.commands.common import RESULTS
 
     runs = args.runs if args.runs is not None else (QUICK["runs"] if args.quick else 20)
     budget = args.budget if args.budget is not None else (QUICK["budget"] if args.quick else 15_000)

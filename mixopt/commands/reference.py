@@ -43,7 +43,7 @@ def parser() -> argparse.ArgumentParser:
 
 def gaps_table(compare_path: str, reference_path: str) -> str:
     from mixopt.studies.compare import optimality_gaps
-    from mixopt.studies.io import markdown_table
+    from mixopt.harness.io import markdown_table
     from mixopt.studies.reference import load_reference
 
     ref = load_reference(reference_path)
@@ -67,7 +67,7 @@ def gaps_table(compare_path: str, reference_path: str) -> str:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    from benchmarks._io import RESULTS, write_json
+    from mixopt.commands.common import RESULTS, write_json
 
     out = args.out or str(RESULTS)
     if args.gaps:
@@ -82,9 +82,9 @@ def main(argv=None) -> int:
         return 2
 
     from mixopt.studies.compare import machine
-    from mixopt.studies.io import atomic_write
+    from mixopt.harness.io import atomic_write
     from mixopt.studies.reference import QUICK, QUICK_ASSIGNMENTS, best_known_optimum, report
-    from mixopt.studies.runner import code_version
+    from mixopt.harness.runner import code_version
 
     settings = {"seed": args.seed}
     assignments = None

@@ -15,7 +15,7 @@ import json
 import sys
 from pathlib import Path
 
-from benchmarks._io import OneLineParser
+from mixopt.commands.common import OneLineParser
 
 
 def parser() -> argparse.ArgumentParser:
@@ -43,7 +43,7 @@ def cycle_convergence(mode: str, quick: bool, sampling_path: Path) -> tuple[dict
         doc = json.loads(sampling_path.read_text())
         if "convergence" in doc and doc.get("model") == model_fingerprint():
             return doc["convergence"], f"reused {sampling_path.name} (model {doc['model']})"
-    from benchmarks.sampling import convergence_study
+    from mixopt.commands.sampling import convergence_study
 
     if quick:
         return convergence_study(n_designs=2, resolutions=(8, 16, 32)), "run now (quick: 2 designs, 8-32 samples)"
@@ -52,9 +52,9 @@ def cycle_convergence(mode: str, quick: bool, sampling_path: Path) -> tuple[dict
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    from benchmarks._io import RESULTS, input_file, run_study_command
-    from mixopt.studies.validation import ValidationSettings, run_validation
-    from mixopt.studies.validation_report import write_outputs
+    from mixopt.commands.common import RESULTS, input_file, run_study_command
+    from mixopt.validation.cases import ValidationSettings, run_validation
+    from mixopt.validation.report import write_outputs
 
     out = Path(args.out) if args.out else RESULTS
     compare = input_file(out, "compare.json")

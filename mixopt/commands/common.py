@@ -7,9 +7,12 @@ import sys
 import time
 from pathlib import Path
 
-from mixopt.studies.io import atomic_write, markdown_table, write_json
+from mixopt.harness.io import atomic_write, markdown_table, write_json
 
-ROOT = Path(__file__).resolve().parents[1]
+#: the checkout this package runs from (mixopt/commands/common.py -> the root), else the working
+#: directory: an installed package writes into ./results
+_CHECKOUT = Path(__file__).resolve().parents[2]
+ROOT = _CHECKOUT if (_CHECKOUT / "pyproject.toml").exists() else Path.cwd()
 RESULTS = ROOT / "results"
 
 __all__ = ["RESULTS", "ROOT", "OneLineParser", "atomic_write", "best_time", "markdown_table", "input_file",

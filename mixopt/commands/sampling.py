@@ -21,7 +21,7 @@ from mixopt.fitness.fitness import OBJECTIVES, Normalisation, default_settings, 
 from mixopt.fitness.provenance import model_fingerprint
 from mixopt.problem import MixingArmProblem
 
-from ._io import RESULTS, atomic_write, markdown_table, write_json
+from mixopt.commands.common import RESULTS, atomic_write, markdown_table, write_json
 
 PAPER_TABLE3 = {"length_mm": (820, 1460, 1135, 182), "outer_diameter_mm": (110, 245, 176, 31),
                 "material_strength_mpa": (340, 815, 576, 129), "joint_range_deg": (25, 170, 102, 42)}

@@ -41,9 +41,9 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    from benchmarks._io import RESULTS
+    from mixopt.commands.common import RESULTS
 
-    from benchmarks.compare import _check_scheduler
+    from mixopt.commands.compare import _check_scheduler
 
     q = QUICK if args.quick else {}
     seeds = args.seeds if args.seeds is not None else q.get("seeds", 4)

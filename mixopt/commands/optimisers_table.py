@@ -17,7 +17,7 @@ import time
 from mixopt.optimisers import DEFAULT_BUDGET, run
 from mixopt.problem import MixingArmProblem
 
-from ._io import RESULTS, atomic_write, markdown_table, write_json
+from mixopt.commands.common import RESULTS, atomic_write, markdown_table, write_json
 
 #: row label -> (method, options)
 METHODS = {

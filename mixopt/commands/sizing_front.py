@@ -15,7 +15,7 @@ import argparse
 import os
 import sys
 import time
-from mixopt.studies.io import fmt as _f
+from mixopt.harness.io import fmt as _f
 
 QUICK = dict(n_targets=12, budget=1000, nsga2_seeds=1, ga_seeds=1, ga_target_fractions=(0.5,))
 
@@ -38,7 +38,7 @@ def parser() -> argparse.ArgumentParser:
 
 
 def report(doc: dict) -> str:
-    from mixopt.studies.io import markdown_table
+    from mixopt.harness.io import markdown_table
 
     spec = doc["spec"]
     n = spec["notes"]
@@ -175,7 +175,7 @@ def figure(doc: dict, path) -> None:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    from benchmarks._io import RESULTS, write_json
+    from mixopt.commands.common import RESULTS, write_json
 
     for name in ("budget", "seeds", "targets"):
         v = getattr(args, name)
@@ -183,8 +183,8 @@ def main(argv=None) -> int:
             print(f"sizing_front: error: --{name} too small: {v}", file=sys.stderr)
             return 2
     from mixopt.studies.compare import machine
-    from mixopt.studies.io import atomic_write
-    from mixopt.studies.runner import code_version
+    from mixopt.harness.io import atomic_write
+    from mixopt.harness.runner import code_version
     from mixopt.studies.sizing_gp import build_spec, run_study
 
     settings = dict(QUICK) if args.quick else {}

@@ -1,0 +1,1 @@
+"""The reusable benchmark harness: resumable runner, records and atomic io, statistics, ranking check, plotting."""
