@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from mixopt.evaluation import structure as st
-from mixopt.studies.sizing_gp import (SEG, SizingGP, SizingProblem, build_spec, gp_fronts, mass_bounds, run_study,
-                                      sizing_metrics)
+from mixopt.studies.sizing_front import gp_fronts, mass_bounds, run_study
+from mixopt.studies.sizing_gp import SEG, SizingGP, SizingProblem, build_spec, sizing_metrics
 
 
 @pytest.fixture(scope="module")

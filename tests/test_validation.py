@@ -1,4 +1,4 @@
-"""The model-validation study (mixopt.studies.validation*): its checks must pass on our model and
+"""The model-validation study (mixopt.validation): its checks must pass on our model and
 fail when the model drifts, and its counting and fitting tools must give textbook answers."""
 
 from __future__ import annotations
@@ -14,6 +14,8 @@ from mixopt.problem import MixingArmProblem
 from mixopt.spec.arm import Inertial
 from mixopt.validation import cases as V
 from mixopt.validation import calibration as vcal
+from mixopt.validation import fatigue as vfat
+from mixopt.validation import loads as vld
 from mixopt.validation import multibody as vmb
 from mixopt.validation import structure as vst
 
@@ -56,12 +58,12 @@ def test_internal_wrenches_reproduce_the_evaluation(problem, baseline):
     cond = V.resolve_cycle(problem, baseline, V.DEFAULT_CYCLES[0])
     q, qd, qdd, shape = V.grid_samples(problem, cond, cfg.samples)
     f = V.tool_force(cond, V.tool_velocity(baseline.dynamics, q, qd), shape)
-    w = V.internal_wrenches(baseline.arm, q, qd, qdd, f)
+    w = vld.internal_wrenches(baseline.arm, q, qd, qdd, f)
     tau = baseline.dynamics.inverse_dynamics(q, qd, qdd, f)
     assert np.allclose(w["tau"], tau, rtol=1e-12, atol=1e-9)
     assert np.max(np.abs(tau), axis=1) == pytest.approx(
         [baseline.metrics[f"peak_torque_nm_{j}"] for j in range(4)], rel=1e-9)
-    vm = V.root_von_mises(baseline.mixing_arm, w).max(axis=1) / 1e6
+    vm = vld.root_von_mises(baseline.mixing_arm, w).max(axis=1) / 1e6
     assert vm == pytest.approx([baseline.metrics[f"peak_stress_mpa_{i}"] for i in range(4)], rel=1e-9)
     energy = V.design_model_energy(tau, qd, cond.period_s / cfg.samples, baseline.rated_torque_nm, cfg)
     assert energy == pytest.approx(baseline.metrics["energy_j"], rel=1e-9)
@@ -158,24 +160,24 @@ def test_calibration_recovers_the_perturbed_parameters(baseline):
 def test_rainflow_and_damage_of_a_sine_are_textbook():
     periods, amp, mean = 5, 60.0, 40.0
     t = np.linspace(0, periods, 64 * periods, endpoint=False)
-    cycles = vst.rainflow_periodic(mean + amp * np.sin(2 * np.pi * t + 0.3))
+    cycles = vfat.rainflow_periodic(mean + amp * np.sin(2 * np.pi * t + 0.3))
     assert sum(c for _, _, c in cycles) == pytest.approx(periods)
     assert all(r == pytest.approx(2 * amp, rel=1e-3) and m == pytest.approx(mean, abs=0.1) for r, m, _ in cycles)
-    ec3 = vst.SN_CURVES["Q345"]["detail"]  # EN 1993-1-9 detail 71, m = 3, gamma_Mf = 1.15
+    ec3 = vfat.SN_CURVES["Q345"]["detail"]  # EN 1993-1-9 detail 71, m = 3, gamma_Mf = 1.15
     n_fail = 2e6 * (71.0 / (2 * amp * 1.15)) ** 3
     assert ec3.damage(cycles) == pytest.approx(periods / n_fail, rel=2e-3)
     assert ec3.endurance_range_mpa == pytest.approx(71.0 * 0.4 ** (1 / 3) / 1.15)
     # below the cut-off nothing counts; a tensile mean hurts parent material (Goodman)
-    small = vst.rainflow_periodic(5.0 * np.sin(2 * np.pi * t))
+    small = vfat.rainflow_periodic(5.0 * np.sin(2 * np.pi * t))
     assert ec3.damage(small) == 0.0
-    parent = vst.SN_CURVES["Q345"]["parent"]
+    parent = vfat.SN_CURVES["Q345"]["parent"]
     assert parent.cycles_to_failure(480.0, 100.0) < parent.cycles_to_failure(480.0, 0.0)
-    al = vst.SN_CURVES["Al6061"]["parent"]  # no endurance limit
+    al = vfat.SN_CURVES["Al6061"]["parent"]  # no endurance limit
     assert np.isfinite(al.cycles_to_failure(1.0))
 
 
 def test_fatigue_assessment_of_the_baseline(problem, baseline):
-    a = vst.fatigue_assessment(problem, baseline, V.DEFAULT_CYCLES[0], samples=64)
+    a = vfat.fatigue_assessment(problem, baseline, V.DEFAULT_CYCLES[0], samples=64)
     assert a["cycles_per_year"] == pytest.approx(8 * 3600 * 250 / 6)
     vm = [t["peak_von_mises_mpa"] for t in a["tubes"]]
     assert vm == pytest.approx([baseline.metrics[f"peak_stress_mpa_{i}"] for i in range(4)], rel=0.05)

@@ -62,7 +62,7 @@ def main(argv=None) -> int:
         if unknown:
             err = f"unknown method(s) {unknown}; available: {list(available())}"
     if err is None and args.scheduler:
-        err = _check_scheduler(args.scheduler)
+        err = check_scheduler(args.scheduler)
     if err:
         print(f"compare: error: {err}", file=sys.stderr)
         return 2
@@ -94,7 +94,7 @@ def main(argv=None) -> int:
     return 0
 
 
-def _check_scheduler(address: str) -> str | None:
+def check_scheduler(address: str) -> str | None:
     try:
         from distributed import Client
     except ImportError:

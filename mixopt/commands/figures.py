@@ -32,7 +32,7 @@ def comparison(results: Path) -> list[Path]:
     if not p.exists():
         return []
     from mixopt.studies.compare import report
-    from mixopt.studies.figures import compare_figures
+    from mixopt.studies.compare_figures import compare_figures
     from mixopt.harness.io import atomic_write
 
     doc = json.loads(p.read_text())

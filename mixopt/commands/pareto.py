@@ -43,7 +43,7 @@ def main(argv=None) -> int:
     args = parser().parse_args(argv)
     from mixopt.commands.common import RESULTS
 
-    from mixopt.commands.compare import _check_scheduler
+    from mixopt.commands.compare import check_scheduler
 
     q = QUICK if args.quick else {}
     seeds = args.seeds if args.seeds is not None else q.get("seeds", 4)
@@ -58,7 +58,7 @@ def main(argv=None) -> int:
     elif args.jobs < 1:
         err = f"--jobs must be >= 1, got {args.jobs}"
     if err is None and args.scheduler:
-        err = _check_scheduler(args.scheduler)
+        err = check_scheduler(args.scheduler)
     if err:
         print(f"pareto: error: {err}", file=sys.stderr)
         return 2

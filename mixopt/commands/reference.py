@@ -81,7 +81,7 @@ def main(argv=None) -> int:
         print(f"reference: error: --starts must be >= 1, got {args.starts}", file=sys.stderr)
         return 2
 
-    from mixopt.studies.compare import machine
+    from mixopt.harness.machine import machine
     from mixopt.harness.io import atomic_write
     from mixopt.studies.reference import QUICK, QUICK_ASSIGNMENTS, best_known_optimum, report
     from mixopt.harness.runner import code_version

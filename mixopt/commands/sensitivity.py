@@ -51,7 +51,7 @@ def main(argv=None) -> int:
     args = parser().parse_args(argv)
     from mixopt.commands.common import RESULTS
 
-    from mixopt.commands.compare import _check_scheduler
+    from mixopt.commands.compare import check_scheduler
 
     q = QUICK if args.quick else {}
     pc = args.pc or q.get("pc") or (0.70, 0.75, 0.80, 0.85, 0.90)
@@ -73,7 +73,7 @@ def main(argv=None) -> int:
     elif len(set(pc)) != len(pc) or len(set(pm)) != len(pm):
         err = "--pc and --pm must not repeat a value"
     if err is None and args.scheduler:
-        err = _check_scheduler(args.scheduler)
+        err = check_scheduler(args.scheduler)
     if err:
         print(f"sensitivity: error: {err}", file=sys.stderr)
         return 2

@@ -127,9 +127,9 @@ def report(doc: dict) -> str:
 def figure(doc: dict, path) -> None:
     import numpy as np
 
-    from mixopt.studies.figures import COLORS, DPI, _plt
+    from mixopt.harness.plotting import COLORS, DPI, pyplot
 
-    plt = _plt()
+    plt = pyplot()
     parts = [k for k in ("mixed", "baseline_materials") if k in doc]
     fig, axes = plt.subplots(len(parts), 2, figsize=(12, 4.4 * len(parts)), squeeze=False)
     for row, name in zip(axes, parts):
@@ -182,10 +182,11 @@ def main(argv=None) -> int:
         if v is not None and v < (100 if name == "budget" else 2 if name == "targets" else 1):
             print(f"sizing_front: error: --{name} too small: {v}", file=sys.stderr)
             return 2
-    from mixopt.studies.compare import machine
+    from mixopt.harness.machine import machine
     from mixopt.harness.io import atomic_write
     from mixopt.harness.runner import code_version
-    from mixopt.studies.sizing_gp import build_spec, run_study
+    from mixopt.studies.sizing_front import run_study
+    from mixopt.studies.sizing_gp import build_spec
 
     settings = dict(QUICK) if args.quick else {}
     if args.budget is not None:

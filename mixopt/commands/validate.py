@@ -53,7 +53,8 @@ def cycle_convergence(mode: str, quick: bool, sampling_path: Path) -> tuple[dict
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     from mixopt.commands.common import RESULTS, input_file, run_study_command
-    from mixopt.validation.cases import ValidationSettings, run_validation
+    from mixopt.studies.claims import claims
+    from mixopt.validation.suite import ValidationSettings, run_validation
     from mixopt.validation.report import write_outputs
 
     out = Path(args.out) if args.out else RESULTS
@@ -62,8 +63,8 @@ def main(argv=None) -> int:
     kw = dict(optimised=args.optimised, compare_path=str(compare), seed=args.seed, cycle_convergence=conv,
               cycle_convergence_source=conv_src)
     settings = ValidationSettings.quick_settings(**kw) if args.quick else ValidationSettings(**kw)
-    return run_study_command("validate", lambda progress: run_validation(settings, progress=progress), write_outputs,
-                             out)
+    return run_study_command("validate", lambda progress: run_validation(settings, paper=claims(), progress=progress),
+                             write_outputs, out)
 
 
 if __name__ == "__main__":

@@ -1,27 +1,25 @@
 """A fingerprint of everything that determines the evaluation model's numbers.
 
 Stored samples (the normalisation sample, committed results) carry it, so a test or a
-study can tell when they were made by another version of the model.
+study can tell when they were made by another version of the model. The source files are
+found by following the imports of the evaluator, the design space and the fitness
+(:func:`mixopt.spec.provenance.source_hash`); the data files are named here because the
+normalisation file, which stores this fingerprint, must not be among them.
 """
 
 from __future__ import annotations
 
-import hashlib
-from pathlib import Path
+from ..spec.provenance import source_hash
 
-_PACKAGE = Path(__file__).resolve().parents[1]
-_FILES = ("evaluation/model.py", "evaluation/cycle.py", "evaluation/structure.py", "evaluation/evaluator.py",
-          "evaluation/data/model.toml", "model/symbolic.py", "spec/data/materials.toml",
-          "spec/data/reference_arm.toml", "spec/mixing_arm.py", "problem/design_space.py", "fitness/fitness.py",
-          "fitness/data/fitness.toml")
+#: the modules whose numbers a design's evaluation is (their imports are followed)
+MODEL_MODULES = ("mixopt.evaluation.evaluator", "mixopt.problem.design_space", "mixopt.fitness.fitness")
+#: the data they read (not fitness/data/normalisation.json: it stores this fingerprint)
+MODEL_DATA = ("evaluation/data/model.toml", "spec/data/materials.toml", "spec/data/reference_arm.toml",
+              "fitness/data/fitness.toml")
 
 
 def model_fingerprint() -> str:
-    h = hashlib.sha256()
-    for rel in _FILES:
-        h.update(rel.encode())
-        h.update((_PACKAGE / rel).read_bytes())
-    return h.hexdigest()[:16]
+    return source_hash(MODEL_MODULES, MODEL_DATA)
 
 
-__all__ = ["model_fingerprint"]
+__all__ = ["MODEL_DATA", "MODEL_MODULES", "model_fingerprint"]

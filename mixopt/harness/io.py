@@ -7,6 +7,8 @@ import os
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 
 def atomic_write(path: str | Path, text: str) -> Path:
     """Write ``text`` to a temporary file beside ``path`` and rename it into place."""
@@ -27,21 +29,22 @@ def write_json(path: str | Path, data, **kw) -> Path:
     return atomic_write(path, json.dumps(data, **{"indent": 2, **kw}) + "\n")
 
 
-def fmt(v, nd: int = 4) -> str:
-    """A report cell: ``-`` for None, floats to ``nd`` significant digits, anything else as is."""
+def fmt(v, nd: int = 4, *, truth: tuple[str, str] = ("yes", "no")) -> str:
+    """A report cell: ``-`` for None, ``truth`` for a truth value, floats to ``nd``
+    significant digits, integers exactly (counts are never rounded), anything else as is."""
     if v is None:
         return "-"
-    if isinstance(v, float):
+    if isinstance(v, (bool, np.bool_)):
+        return truth[0] if v else truth[1]
+    if isinstance(v, (float, np.floating)):
         return f"{v:.{nd}g}"
     return str(v)
 
 
 def markdown_table(header: list[str], rows: list[list]) -> str:
-    def fmt(v):
-        return f"{v:.4g}" if isinstance(v, float) else str(v)
-
+    """A Markdown table; each cell through :func:`fmt` (truth values as ``True``/``False``)."""
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    lines += ["| " + " | ".join(fmt(v) for v in r) + " |" for r in rows]
+    lines += ["| " + " | ".join(fmt(v, truth=("True", "False")) for v in r) + " |" for r in rows]
     return "\n".join(lines)
 
 

@@ -27,8 +27,10 @@ from pathlib import Path
 import numpy as np
 
 from .io import atomic_write
+from ..optimisers import run
+from ..optimisers.base import STATUS_ERROR
+from ..spec.provenance import source_hash
 
-PACKAGE_ROOT = Path(__file__).resolve().parents[1]
 
 
 @dataclass(frozen=True)
@@ -47,21 +49,17 @@ class Task:
         return f"{self.method}-{self.run:03d}"
 
 
-#: sub-packages whose code or data a run's numbers depend on (the studies' own analysis and
-#: figure code is not among them: editing a report never invalidates finished runs)
-RUN_PACKAGES = ("spec", "model", "evaluation", "fitness", "problem", "optimisers")
+#: what a run's numbers depend on: the optimisers (every module: they register by name) and
+#: the default problem, with everything they import and their packages' data files (the
+#: studies' own analysis and figure code is not among them: editing a report never
+#: invalidates finished runs)
+RUN_PACKAGES = ("mixopt.optimisers", "mixopt.problem")
 
 
 def code_version() -> str:
-    """Hash of every source and data file the runs depend on (``RUN_PACKAGES`` and the
-    package's ``__init__``)."""
-    h = hashlib.sha256()
-    files = [PACKAGE_ROOT / "__init__.py"] + [p for sub in RUN_PACKAGES for p in (PACKAGE_ROOT / sub).rglob("*")]
-    for p in sorted(files):
-        if p.suffix in (".py", ".toml", ".json") and "__pycache__" not in p.parts:
-            h.update(str(p.relative_to(PACKAGE_ROOT)).encode())
-            h.update(p.read_bytes())
-    return h.hexdigest()[:16]
+    """Hash of every source and data file the runs depend on (:data:`RUN_PACKAGES`, followed
+    through their imports by :func:`mixopt.spec.provenance.source_hash`)."""
+    return source_hash((), packages=RUN_PACKAGES, with_package_data=True)
 
 
 def task_seed(base_seed: int, method: str, run: int) -> int:
@@ -84,9 +82,6 @@ _PROBLEMS: dict = {}
 
 def execute(task: Task, factory: Callable) -> dict:
     """Run one task in this process (the problem is built once per process and reused)."""
-    from ..optimisers import run
-    from ..optimisers.base import STATUS_ERROR
-
     key = (factory.__module__, factory.__qualname__, json.dumps(task.problem, sort_keys=True))
     t0 = time.perf_counter()
     try:
@@ -166,8 +161,6 @@ class Study:
         if lost and not retried:
             self._run_pool(lost, jobs, bar, retried=True)
         elif lost:
-            from ..optimisers.base import STATUS_ERROR
-
             for t in lost:
                 self._store({"method": t.method, "seed": t.seed, "status": STATUS_ERROR, "success": False,
                              "message": "worker process died (twice)", "task": asdict(t)})

@@ -2,11 +2,13 @@
 
 from ._checks import SpecError
 from .arm import GLOBAL_PARAMS, LINK_PARAMS, ArmSpec, Inertial, Link, dh_link, n_params
+from .constants import DEFAULT_GRAVITY_M_PER_S2, STANDARD_GRAVITY_M_PER_S2
 from .config import arm_from_dict, load_arm, mixing_arm_from_dict, reference_arm, reference_mixing_arm
 from .materials import Catalogue, Material, default_catalogue, load_catalogue
 from .mixing_arm import ArmJoint, MixingArmSpec, Tube, TubeSection
 
-__all__ = ["GLOBAL_PARAMS", "LINK_PARAMS", "ArmJoint", "ArmSpec", "Catalogue", "Inertial", "Link", "Material",
+__all__ = ["GLOBAL_PARAMS", "LINK_PARAMS", "ArmJoint", "ArmSpec", "Catalogue", "DEFAULT_GRAVITY_M_PER_S2", "Inertial",
+           "Link", "Material",
            "MixingArmSpec", "SpecError", "Tube", "TubeSection", "arm_from_dict", "default_catalogue", "dh_link",
            "load_arm", "load_catalogue", "mixing_arm_from_dict", "n_params", "reference_arm",
-           "reference_mixing_arm"]
+           "reference_mixing_arm", "STANDARD_GRAVITY_M_PER_S2"]

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ._checks import SpecError, finite, inertia_tensor, positive, vector
+from .constants import DEFAULT_GRAVITY_M_PER_S2
 
 # Layout of the parameter vector every compiled dynamics function takes (see mixopt.model).
 GLOBAL_PARAMS = ("gravity_x", "gravity_y", "gravity_z", "tool_x", "tool_y", "tool_z")
@@ -99,7 +100,7 @@ class ArmSpec:
 
     name: str
     links: tuple[Link, ...]
-    gravity_m_per_s2: tuple[float, float, float] = (0.0, 0.0, -9.81)
+    gravity_m_per_s2: tuple[float, float, float] = DEFAULT_GRAVITY_M_PER_S2
     tool_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     structure: object = field(default=None, compare=False)
 

@@ -32,6 +32,7 @@ from importlib import resources
 from pathlib import Path
 
 from ._checks import SpecError, finite, one_of, positive
+from .constants import DEFAULT_GRAVITY_M_PER_S2
 from .arm import ArmSpec, Inertial, dh_link
 from .materials import Catalogue, default_catalogue, load_catalogue
 from .mixing_arm import ArmJoint, MixingArmSpec, tube_from_mm
@@ -80,7 +81,7 @@ def _dh_arm(data: dict, source: str) -> ArmSpec:
         kw = {k: row[k] for k in ("a_m", "alpha_deg", "d_m", "theta_offset_deg", "q_min_deg", "q_max_deg") if k in row}
         links.append(dh_link(label, inertial=inertial, **kw))
     return ArmSpec(data.get("name", Path(source).stem), tuple(links),
-                   data.get("gravity_m_per_s2", (0.0, 0.0, -9.81)), data.get("tool_offset_m", (0.0, 0.0, 0.0)))
+                   data.get("gravity_m_per_s2", DEFAULT_GRAVITY_M_PER_S2), data.get("tool_offset_m", (0.0, 0.0, 0.0)))
 
 
 def mixing_arm_from_dict(data: dict, *, source: str = "<dict>", base: Path | None = None) -> MixingArmSpec:
@@ -117,7 +118,7 @@ def mixing_arm_from_dict(data: dict, *, source: str = "<dict>", base: Path | Non
     _check_keys(f"{source}: head", head, {"mass_kg", "radius_mm"}, {"mass_kg", "radius_mm"})
     return MixingArmSpec(data.get("name", "mixing arm"), turret_tube, tuple(segments), tuple(joints),
                          head["mass_kg"], positive("head.radius_mm", head["radius_mm"]) / 1e3,
-                         tuple(data.get("gravity_m_per_s2", (0.0, 0.0, -9.81))), catalogue,
+                         tuple(data.get("gravity_m_per_s2", DEFAULT_GRAVITY_M_PER_S2)), catalogue,
                          math.radians(positive("working_range_deg", data.get("working_range_deg", 100.0))))
 
 

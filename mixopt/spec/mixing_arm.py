@@ -20,6 +20,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ._checks import SpecError, finite, positive
+from .constants import DEFAULT_GRAVITY_M_PER_S2
 from .arm import ArmSpec, Inertial, Link
 from .materials import Catalogue, Material, default_catalogue
 
@@ -136,7 +137,7 @@ class MixingArmSpec:
     joints: tuple[ArmJoint, ...]
     head_mass_kg: float
     head_radius_m: float
-    gravity_m_per_s2: tuple[float, float, float] = (0.0, 0.0, -9.81)
+    gravity_m_per_s2: tuple[float, float, float] = DEFAULT_GRAVITY_M_PER_S2
     catalogue: Catalogue = default_catalogue()
     #: angular range the slew sweeps in the mixing cycle (the paper's "joint angle" gene)
     working_range_rad: float = math.radians(100.0)

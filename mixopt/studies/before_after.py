@@ -36,10 +36,18 @@ from typing import Callable
 
 import numpy as np
 
+from ..spec.constants import STANDARD_GRAVITY_M_PER_S2
 from ..fitness.fitness import OBJECTIVES
+from .before_after_figures import before_after_figures
+from .claims import claim, rules
+from ..harness.io import fmt as _f
 from ..harness.io import atomic_write, markdown_table, rebuild_from_json, write_json
 from .surfaces import AS_BUILT_NOTE, LOAD_NOTE, AsBuilt, workspace_band
 from ..validation.cases import DEFAULT_CYCLES, SIMULATION_NOTE, optimised_x, sized_design
+from ..problem import MixingArmProblem
+from ..validation.multibody import HighFidelityModel, simulate
+from ..validation.structure import fe_design_check
+from .surfaces import simulation_timestep
 
 INDICES = (*OBJECTIVES, "fitness")
 INDEX_LABELS = {"mass_kg": "mass (kg)", "stiffness_n_per_mm": "stiffness (N/mm)",
@@ -50,22 +58,20 @@ SHORT = {"mass_kg": "mass", "stiffness_n_per_mm": "stiffness", "strength_margin_
 #: +1: larger is better
 SENSE = {"mass_kg": -1, "stiffness_n_per_mm": 1, "strength_margin_mpa": 1, "efficiency_pct": 1, "fitness": 1}
 
-#: the paper's headline changes (3.1.2; signed changes, mass a reduction)
-PAPER_HEADLINE = {"mass_kg": ("C1", -13.5), "stiffness_n_per_mm": ("C2", 12.0), "strength_margin_mpa": ("C3", 17.3),
-                  "efficiency_pct": ("C4", 10.4), "fitness": ("C5", 14.3)}
+#: the paper's headline changes (3.1.2; signed changes, mass a reduction): index -> (claim, %)
+PAPER_HEADLINE = {k: (cid, claim(cid)["change_pct"]) for k, cid in
+                  zip(("mass_kg", "stiffness_n_per_mm", "strength_margin_mpa", "efficiency_pct", "fitness"),
+                      ("C1", "C2", "C3", "C4", "C5"))}
 #: Table 6: pre range, post range, mean improvement (%, positive = better as the paper words it)
-PAPER_TABLE6 = {"mass_kg": ((720, 965), (610, 845), 16.0), "stiffness_n_per_mm": ((780, 1015), (890, 1120), 12.0),
-                "strength_margin_mpa": ((355, 688), (410, 811), 14.0), "efficiency_pct": ((71, 82), (80, 89), 13.0),
-                "fitness": ((0.64, 0.76), (0.74, 0.85), 12.0)}
-PAPER_C6 = {"baseline": {"mass_kg": 726.0, "stiffness_n_per_mm": 960.0},
-            "optimised": {"mass_kg": 628.0, "stiffness_n_per_mm": 1095.0}, "stiffness_change_pct": 14.1}
-PAPER_C7_MARGIN_PCT = 22.0
-C7_BAND_PCT = 10.0
-PAPER_C8_PCT = -9.8
-C8_BAND_PCT = 2.0
-PAPER_C19 = {"cycle_time_pct": -9.0, "energy_pct": -13.0}
-VERDICT_RULE = ("reproduced = same direction as the paper and within a factor of two of its size; partly = the "
-                "right direction only; not reproduced = no change or the opposite")
+PAPER_TABLE6 = {k: (tuple(v["pre"]), tuple(v["post"]), v["improvement_pct"]) for k, v in claim("C13").items()
+                if isinstance(v, dict)}
+PAPER_C6 = {k: claim("C6")[k] for k in ("baseline", "optimised", "stiffness_change_pct")}
+PAPER_C7_MARGIN_PCT = claim("C7")["margin_below_yield_pct"]
+C7_BAND_PCT = rules("before_after")["c7_band_pct"]
+PAPER_C8_PCT = claim("C8")["change_pct"]
+C8_BAND_PCT = rules("before_after")["c8_band_pct"]
+PAPER_C19 = {k: claim("C19")[k] for k in ("cycle_time_pct", "energy_pct")}
+VERDICT_RULE = rules("before_after")["verdict"]
 TIME_CONSTRAINTS = ("torque", "joint_speed", "natural_frequency")
 
 
@@ -131,8 +137,6 @@ class _Periods:
     def __call__(self, T: float):
         key = round(float(T), 12)
         if key not in self._cache:
-            from ..problem import MixingArmProblem
-
             cfg = self.problem.evaluator.config.replace(period_s=float(T))
             self._cache[key] = MixingArmProblem(self.problem.base, cfg, normalisation=self.problem.normalisation)
         return self._cache[key]
@@ -244,7 +248,8 @@ def _rows(designs, per) -> dict:
 def resized_points(problem, design, loads, angles) -> list[dict]:
     """The evaluation's own reading of the same conditions: drives re-sized for each one."""
     cfg = problem.evaluator.config
-    cond = np.array([[L, cfg.concrete_mass_kg * 9.81, math.radians(a)] for L in loads for a in angles], float)
+    weight = cfg.concrete_mass_kg * STANDARD_GRAVITY_M_PER_S2
+    cond = np.array([[L, weight, math.radians(a)] for L in loads for a in angles], float)
     ev = problem.evaluate(np.repeat(np.asarray(design.x, float)[None], len(cond), 0), condition=cond)
     return [{**{k: float(ev.metric(k)[i]) for k in OBJECTIVES}, "fitness": float(ev.fitness_raw[i]),
              "feasible": bool(ev.feasible[i])} for i in range(len(cond))]
@@ -299,8 +304,6 @@ def c6_prototype(problem, designs, fe_check: bool) -> dict:
         r = {"mass_kg": d.metrics["mass_kg"], "stiffness_n_per_mm": d.metrics["stiffness_n_per_mm"]}
         if fe_check:
             try:
-                from ..validation.structure import fe_design_check
-
                 fe = fe_design_check(problem, d)
                 r["stiffness_fe_n_per_mm"] = fe["vertical"]["stiffness_fe_n_per_mm"]
             except ImportError as e:  # PyNite missing
@@ -329,8 +332,6 @@ def c6_prototype(problem, designs, fe_check: bool) -> dict:
 
 def energy_runs(problem, designs, timestep: float, sim_cycles: int) -> dict:
     """MuJoCo high-fidelity energy per cycle of both designs on the design and standard cycles."""
-    from ..validation.multibody import HighFidelityModel, simulate
-
     rows = {}
     for c in DEFAULT_CYCLES[:2]:
         for d in designs:
@@ -402,9 +403,6 @@ def c19_claim(problem, designs, energy: dict, times: dict) -> dict:
 
 
 def run_before_after(settings: BeforeAfterSettings | None = None, *, progress=print) -> dict:
-    from ..problem import MixingArmProblem
-    from .surfaces import simulation_timestep
-
     s = settings or BeforeAfterSettings()
     say = progress or (lambda *a, **k: None)
     t_start = time.perf_counter()
@@ -512,7 +510,6 @@ def write_outputs(doc: dict, out_dir) -> list[Path]:
 
 
 def figures_from_doc(doc: dict, out: Path) -> list[Path]:
-    from .figures import before_after_figures
 
     paths = before_after_figures(doc, Path(out))
     paths.append(atomic_write(Path(out) / "before_after.md", report(doc)))
@@ -522,16 +519,6 @@ def figures_from_doc(doc: dict, out: Path) -> list[Path]:
 def figures_from_results(results_dir) -> list[Path]:
     """Rebuild the before/after figures and ``before_after.md`` from ``<results_dir>/before_after.json``."""
     return rebuild_from_json(results_dir, "before_after.json", figures_from_doc)
-
-
-def _f(v, nd=4):
-    if v is None:
-        return "-"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, (int, float)):
-        return f"{v:.{nd}g}"
-    return str(v)
 
 
 def _rng(r, nd=4):

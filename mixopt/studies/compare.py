@@ -12,7 +12,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import platform
 from pathlib import Path
 
 import numpy as np
@@ -22,12 +21,16 @@ from ..optimisers.base import DEFAULT_BUDGET, STATUS_ERROR
 from ..problem import MixingArmProblem
 from ..harness import statistics as S
 from ..harness.io import atomic_write, markdown_table
+from ..harness.machine import machine
+from .claims import claim, rules
 from ..harness.runner import Study, Task, code_version, task_seed
 from ..harness.io import fmt as _f
+from .compare_figures import compare_figures
+from .reference import load_reference
 
 DEFAULT_METHODS = ("ga", "pso", "de", "sqp")
-ALPHA_REPORT = 0.05
-ALPHA_RANKING = 0.01
+ALPHA_REPORT = rules("compare")["alpha_report"]
+ALPHA_RANKING = rules("compare")["alpha_ranking"]
 
 
 def method_options(method: str, run: int) -> dict:
@@ -58,8 +61,6 @@ def analyse(records: list[dict], settings: dict, reference=None) -> dict:
     ``reference.json`` from ``python -m benchmarks.reference``, or its loaded document; a
     path that does not exist counts as none): with one, every method's optimality gaps are
     reported and the ECDF targets are fitness levels relative to it."""
-    from .reference import load_reference
-
     ref_doc = load_reference(reference)
     f_ref = float(ref_doc["reference"]["fitness"]) if ref_doc else None
     methods = settings["methods"]
@@ -216,7 +217,7 @@ def paper_comparison(out: dict, records: list[dict]) -> dict:
         d = _pct(_mean(out, "ga", "fitness"), _mean(out, "pso", "fitness"))
         t = test("ga", "pso")
         early = _early(out, "ga", "pso")
-        verdict = _verdict_direction(d, t, paper=5.2)
+        verdict = _verdict_direction(d, t, paper=claim("C9")["ga_over_pso_fitness_pct"])
         res["C9"] = {"claim": "GA mean final fitness 5.2 % higher than PSO over 20 runs; PSO faster early",
                      "ga_vs_pso_mean_fitness_pct": d, "test": t, "early": early,
                      "verdict": verdict,
@@ -242,9 +243,11 @@ def paper_comparison(out: dict, records: list[dict]) -> dict:
         # mean over SQP runs mixes in infeasible local solutions, whose penalised fitness is
         # on another scale, so percentages of means can be meaningless).
         ref = bb or {}
-        parts = [_verdict_direction(ref.get("stiffness_pct"), None, paper=6.3),
-                 _verdict_direction(ref.get("fitness_pct"), t, paper=4.1),
-                 "reproduced" if ref.get("mass_pct") is not None and abs(ref["mass_pct"]) < 5 else "not reproduced"]
+        c10, similar = claim("C10"), rules("compare")["similar_mass_pct"]
+        parts = [_verdict_direction(ref.get("stiffness_pct"), None, paper=c10["ga_over_sqp_stiffness_pct"]),
+                 _verdict_direction(ref.get("fitness_pct"), t, paper=c10["ga_over_sqp_fitness_pct"]),
+                 "reproduced" if ref.get("mass_pct") is not None and abs(ref["mass_pct"]) < similar
+                 else "not reproduced"]
         verdict = ("reproduced" if all(p == "reproduced" for p in parts) else
                    "not reproduced" if all(p == "not reproduced" for p in parts) else "partly")
         res["C10"] = {"claim": "GA vs SQP: similar mass, GA +6.3 % stiffness, +4.1 % comprehensive fitness",
@@ -255,8 +258,8 @@ def paper_comparison(out: dict, records: list[dict]) -> dict:
                       "verdict": verdict}
     if "ga" in methods and out["per_method"]["ga"]["runs"]:
         pm = out["per_method"]["ga"]
-        paper = {"initial_fitness": (0.41, 0.63, 0.52), "fitness": (0.78, 0.91, 0.84),
-                 "convergence_generation": (48, 117, 82), "fluctuation_pct": (9, 27, 16)}
+        paper = {k: tuple(claim("C11")[k]) for k in ("initial_fitness", "fitness", "convergence_generation",
+                                                     "fluctuation_pct")}
         rows = {}
         for k, (lo, hi, mean) in paper.items():
             s = pm[k]
@@ -297,13 +300,6 @@ def _early(out, a, b, frac=0.1):
 
 
 # -- outputs -------------------------------------------------------------------------------
-def machine() -> dict:
-    import os
-
-    return {"python": platform.python_version(), "platform": platform.platform(), "cpus": os.cpu_count(),
-            "processor": platform.processor()}
-
-
 def write_outputs(out_dir: str | Path, analysis: dict, records: list[dict], extra: dict) -> list[Path]:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -312,7 +308,6 @@ def write_outputs(out_dir: str | Path, analysis: dict, records: list[dict], extr
     paths = [atomic_write(out_dir / "compare.json", json.dumps(doc, indent=1, default=_json) + "\n")]
     paths.append(atomic_write(out_dir / "compare.csv", _csv(doc["runs"])))
     paths.append(atomic_write(out_dir / "compare.md", report(doc)))
-    from .figures import compare_figures
 
     paths += compare_figures(doc, out_dir)
     return paths

@@ -27,6 +27,8 @@ from ..harness.io import atomic_write, markdown_table
 from ..harness.runner import Study, Task, code_version, task_seed
 from ..harness.io import fmt as _fmt
 from ..harness.io import rebuild_from_json
+from ..harness.machine import machine
+from ..harness.plotting import DPI, LABELS, pyplot
 
 DEFAULT_SEEDS = 4
 UNITS = {"mass_kg": "kg", "stiffness_n_per_mm": "N/mm", "strength_margin_mpa": "MPa", "efficiency_pct": "%"}
@@ -161,8 +163,6 @@ def analyse(records: list[dict], settings: dict, problem: MixingArmProblem, ga: 
 
 # -- outputs ------------------------------------------------------------------------------------
 def write_outputs(out_dir: str | Path, analysis: dict, extra: dict) -> list[Path]:
-    from .compare import machine
-
     out_dir = Path(out_dir)
     doc = {"code_version": code_version(), "machine": machine(), **extra, **analysis}
     paths = [atomic_write(out_dir / "pareto.json", json.dumps(doc, indent=1) + "\n"),
@@ -176,9 +176,7 @@ def figures_from_results(results_dir: str | Path) -> list[Path]:
 
 
 def figures(doc: dict, out_dir: Path) -> list[Path]:
-    from .figures import DPI, LABELS, _plt
-
-    plt = _plt()
+    plt = pyplot()
     from matplotlib.ticker import MaxNLocator
 
     names = doc["objectives"]

@@ -35,6 +35,9 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from ..harness.io import atomic_write, markdown_table
+from ..optimisers.base import describe
+from ..problem import MixingArmProblem
 
 DEFAULTS = dict(starts=16, seed=2024, smooth=100.0, continuation=(1e3, 1e4), max_iter=500, tol=1e-8,
                 constraint_margin=1e-6, hessian="limited-memory", within=1e-4, local_samples=2000,
@@ -99,8 +102,6 @@ def best_known_optimum(problem=None, *, assignments=None, progress=None, **setti
     """
     import itertools
 
-    from ..optimisers.base import describe
-    from ..problem import MixingArmProblem
 
     st = {**DEFAULTS, **settings}
     unknown = set(st) - set(DEFAULTS)
@@ -257,8 +258,6 @@ def load_reference(reference) -> dict | None:
 
 def report(doc: dict) -> str:
     """``reference.md``."""
-    from ..harness.io import markdown_table
-
     r, p, s, e = doc["reference"], doc["provenance"], doc["settings"], doc["effort"]
     f = lambda v, nd=6: "-" if v is None else (f"{v:.{nd}g}" if isinstance(v, float) else str(v))  # noqa: E731
     d = r["design"]
@@ -342,7 +341,6 @@ def figures_from_results(results_dir) -> list:
     import json
     from pathlib import Path
 
-    from ..harness.io import atomic_write
 
     d = Path(results_dir)
     src = d / "reference.json"

@@ -25,24 +25,27 @@ from scipy.stats import kruskal, mannwhitneyu
 from ..optimisers.base import DEFAULT_BUDGET, STATUS_ERROR
 from ..problem import MixingArmProblem
 from ..harness import statistics as S
+from .claims import claim, rules
 from ..harness.io import atomic_write, markdown_table
 from ..harness.runner import Study, Task, code_version, task_seed
 from ..harness.io import fmt as _fmt
 from ..harness.io import rebuild_from_json
+from ..harness.machine import machine
+from ..harness.plotting import DPI, pyplot
 
 DEFAULT_PC = (0.70, 0.75, 0.80, 0.85, 0.90)
 DEFAULT_PM = (0.02, 0.04, 0.06, 0.08, 0.10)
 DEFAULT_SEEDS = 10
-#: the paper's claim C12
-PAPER_PC = (0.80, 0.85)
-PAPER_PM = (0.07, 0.08)
-PAPER_CONVERGENCE_GENERATION = 78.0
-PAPER_CONVERGENCE_TOLERANCE = 19.0  # "about 78": within one std of the paper's Table 5 (19 generations)
-PAPER_FITNESS = 0.83
-LOW_PM = 0.05  # "pm < 0.05: premature convergence"
-HIGH_PM = 0.10  # "pm > 0.1: slower"
-ALPHA = 0.05
-SMALL_EFFECT = 0.06  # |A12 - 0.5| of a small effect (Vargha & Delaney 2000)
+#: the paper's claim C12 and our reading of it (data/claims.toml)
+PAPER_PC = tuple(claim("C12")["pc"])
+PAPER_PM = tuple(claim("C12")["pm"])
+PAPER_CONVERGENCE_GENERATION = claim("C12")["convergence_generation"]
+PAPER_CONVERGENCE_TOLERANCE = rules("sensitivity")["convergence_tolerance"]  # one std of Table 5
+PAPER_FITNESS = claim("C12")["fitness"]
+LOW_PM = claim("C12")["low_pm"]  # "pm < 0.05: premature convergence"
+HIGH_PM = claim("C12")["high_pm"]  # "pm > 0.1: slower"
+ALPHA = rules("sensitivity")["alpha"]
+SMALL_EFFECT = rules("sensitivity")["small_effect"]  # |A12 - 0.5| of a small effect (Vargha & Delaney 2000)
 _EPS = 1e-9
 
 
@@ -323,8 +326,6 @@ def _f(v):
 
 # -- outputs --------------------------------------------------------------------------------------
 def write_outputs(out_dir: str | Path, analysis: dict, extra: dict) -> list[Path]:
-    from .compare import machine
-
     out_dir = Path(out_dir)
     doc = {"code_version": code_version(), "machine": machine(), **extra, **analysis}
     paths = [atomic_write(out_dir / "sensitivity.json", json.dumps(doc, indent=1) + "\n"),
@@ -338,9 +339,7 @@ def figures_from_results(results_dir: str | Path) -> list[Path]:
 
 
 def figures(doc: dict, out_dir: Path) -> list[Path]:
-    from .figures import DPI, _plt
-
-    plt = _plt()
+    plt = pyplot()
     from matplotlib.patches import Rectangle
 
     st, g = doc["settings"], doc["grid"]

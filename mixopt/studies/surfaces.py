@@ -47,28 +47,33 @@ from pathlib import Path
 
 import numpy as np
 
+from ..spec.constants import STANDARD_GRAVITY_M_PER_S2
 from ..fitness.fitness import OBJECTIVES, fitness as _fitness
+from ..harness.io import fmt as _f
 from ..harness.io import atomic_write, markdown_table, rebuild_from_json, write_json
-from ..validation.cases import (CycleCase, DesignCase, design_model_energy, grid_samples, internal_wrenches, optimised_x,
-                         resolve_cycle, root_von_mises, sized_design, tool_force, tool_velocity, useful_work)
+from .claims import claim, rules
+from .response_surface import BASES, ResponseSurface, error_stats, fit_surface
+from .surfaces_figures import surface_figures
+from ..validation.cases import (CycleCase, DesignCase, design_model_energy, grid_samples, optimised_x, resolve_cycle,
+                                sized_design, tool_force, tool_velocity, useful_work)
+from ..validation.loads import internal_wrenches, root_von_mises
+from ..problem import MixingArmProblem
+from ..validation.cases import cycle_constants
+from ..validation.multibody import HighFidelityModel, simulate
+from ..validation.structure import analytic_compliance, working_directions
 
-#: The paper's Figure 4 / 5 statements (section 3.1.3)
-PAPER_C14 = {"peak_fitness": 0.9, "threshold": 0.7, "threshold_load_n": 400.0, "band_deg": (60.0, 120.0)}
-PAPER_C15_ERROR_PCT = 5.0
+#: The paper's Figure 4 / 5 statements (section 3.1.3) and our reading of them (data/claims.toml)
+PAPER_C14 = {k: (tuple(v) if isinstance(v, list) else v) for k, v in claim("C14").items()
+             if k in ("peak_fitness", "threshold", "threshold_load_n", "band_deg")}
+PAPER_C15_ERROR_PCT = claim("C15")["error_pct"]
 #: "about 0.9": our peak counts as matching within this distance
-PEAK_TOLERANCE = 0.05
+PEAK_TOLERANCE = rules("surfaces")["peak_tolerance"]
 #: low load for C14's "low load" region (N), and the moderate band read against the paper's
-LOW_LOAD_N = 150.0
+LOW_LOAD_N = rules("surfaces")["low_load_n"]
 #: "the peak region": its best point within this fraction of the surface's maximum
-PEAK_REGION_FRACTION = 0.95
+PEAK_REGION_FRACTION = rules("surfaces")["peak_region_fraction"]
 #: the best joint-angle band: angles whose load-averaged fitness lies in the top 10 % of the profile's span
-BAND_FRACTION = 0.10
-#: basis of the response surface: powers (i, j) of the scaled load u and angle v, u^i v^j
-BASES = {
-    "linear": ((0, 0), (1, 0), (0, 1)),
-    "quadratic": ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2)),
-    "cubic": ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2), (3, 0), (2, 1), (1, 2), (0, 3)),
-}
+BAND_FRACTION = rules("surfaces")["band_fraction"]
 LOAD_NOTE = ("tool load L = the mean mixing resistance of the condition (N): the drag still varies by +-12 % over "
              "the stroke (peak 1.12 L) and opposes the tool's velocity; the 15 kg of concrete (147 N) stays on the "
              "paddles at every load; L = 300 N is the design condition")
@@ -102,8 +107,6 @@ class AsBuilt:
         return resolve_cycle(problem or self.problem, self.design, cyc)
 
     def evaluate(self, load_n: float, boom_deg: float, *, joint_range_deg="own", problem=None) -> dict:
-        from ..validation.structure import analytic_compliance, working_directions
-
         pb = problem or self.problem
         d, cfg = self.design, pb.evaluator.config
         cond = self.condition(load_n, boom_deg, joint_range_deg, pb)
@@ -166,8 +169,6 @@ class AsBuilt:
 
 def nominal_pose(problem, boom_rad: float, slew_rad: float = 0.0) -> np.ndarray:
     """The cycle's nominal pose at a boom angle (as :mod:`mixopt.evaluation.cycle`)."""
-    from ..validation.cases import cycle_constants
-
     K = cycle_constants(problem)
     n = problem.evaluator.n_seg + 1
     q = [slew_rad, boom_rad] + [K[f"nominal_rad_{j}"] for j in range(2, n - 1)]
@@ -240,7 +241,7 @@ def resized_grid(problem, x, loads, angles) -> dict:
     """The evaluation's own reading: the same genes, drives re-sized for every condition."""
     cfg = problem.evaluator.config
     LL, BB = np.meshgrid(np.asarray(loads, float), np.radians(np.asarray(angles, float)), indexing="ij")
-    cond = np.column_stack([LL.ravel(), np.full(LL.size, cfg.concrete_mass_kg * 9.81), BB.ravel()])
+    cond = np.column_stack([LL.ravel(), np.full(LL.size, cfg.concrete_mass_kg * STANDARD_GRAVITY_M_PER_S2), BB.ravel()])
     ev = problem.evaluate(np.repeat(np.asarray(x, float)[None], LL.size, 0), condition=cond)
     shape = LL.shape
     work = (ev.constraints[:, [problem.constraint_names.index("reach"), problem.constraint_names.index("tip_height")]]
@@ -249,79 +250,10 @@ def resized_grid(problem, x, loads, angles) -> dict:
             "mass_kg": ev.metric("mass_kg").reshape(shape).tolist(), "workspace_ok": work.reshape(shape).tolist()}
 
 
-# -- the response surface ----------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class ResponseSurface:
-    """Least-squares polynomial ``F(L, beta) = sum_k c_k u^i_k v^j_k`` in the scaled variables
-    ``u = 2 (L - L_lo) / (L_hi - L_lo) - 1`` and ``v`` likewise for the angle (both in [-1, 1]
-    over the grid's domain, which keeps the normal equations well conditioned)."""
-
-    basis: str
-    powers: tuple
-    coef: tuple
-    load_range: tuple
-    angle_range: tuple
-
-    def matrix(self, load, angle) -> np.ndarray:
-        return design_matrix(load, angle, self.powers, self.load_range, self.angle_range)
-
-    def __call__(self, load, angle) -> np.ndarray:
-        return self.matrix(load, angle) @ np.asarray(self.coef)
-
-    def as_dict(self) -> dict:
-        d = asdict(self)
-        d["terms"] = [f"u^{i} v^{j}" for i, j in self.powers]
-        return d
-
-
-def _scale(x, rng):
-    lo, hi = rng
-    return 2 * (np.asarray(x, float) - lo) / (hi - lo) - 1
-
-
-def design_matrix(load, angle, powers, load_range, angle_range) -> np.ndarray:
-    u = _scale(np.ravel(load), load_range)
-    v = _scale(np.ravel(angle), angle_range)
-    return np.column_stack([u**i * v**j for i, j in powers])
-
-
-def fit_surface(load, angle, values, basis: str = "cubic", load_range=None, angle_range=None) -> ResponseSurface:
-    """Ordinary least squares of ``values`` on the polynomial ``basis`` (see :data:`BASES`)."""
-    if basis not in BASES:
-        raise ValueError(f"basis must be one of {sorted(BASES)}, got {basis!r}")
-    L, A, y = (np.ravel(np.asarray(a, float)) for a in (load, angle, values))
-    ok = np.isfinite(y)
-    lr = tuple(map(float, load_range or (L.min(), L.max())))
-    ar = tuple(map(float, angle_range or (A.min(), A.max())))
-    powers = BASES[basis]
-    if ok.sum() < len(powers):
-        raise ValueError(f"{ok.sum()} finite points cannot fit the {len(powers)} terms of a {basis} surface")
-    X = design_matrix(L[ok], A[ok], powers, lr, ar)
-    coef, *_ = np.linalg.lstsq(X, y[ok], rcond=None)
-    return ResponseSurface(basis, powers, tuple(map(float, coef)), lr, ar)
-
-
-def error_stats(observed, predicted) -> dict:
-    """RMSE, mean and max absolute error, mean and max error relative to ``|predicted|`` (%), R^2."""
-    y, p = np.ravel(np.asarray(observed, float)), np.ravel(np.asarray(predicted, float))
-    ok = np.isfinite(y) & np.isfinite(p)
-    y, p = y[ok], p[ok]
-    if len(y) == 0:
-        return {"n": 0}
-    e = y - p
-    rel = 100 * np.abs(e) / np.maximum(np.abs(p), 1e-12)
-    ss = float(((y - y.mean()) ** 2).sum())
-    return {"n": int(len(y)), "rmse": float(np.sqrt((e**2).mean())), "mean_abs": float(np.abs(e).mean()),
-            "max_abs": float(np.abs(e).max()), "bias": float(e.mean()), "mean_rel_pct": float(rel.mean()),
-            "max_rel_pct": float(rel.max()), "r2": float(1 - (e**2).sum() / ss) if ss > 0 else None}
-
-
 # -- the independent engine's samples ----------------------------------------------------------------
 def simulated_samples(problem, built: AsBuilt, loads, angles, *, timestep: float, sim_cycles: int = 2) -> list[dict]:
     """MuJoCo high-fidelity tracking runs of the design at every ``(load, angle)`` pair, with the
     fitness recomputed from the simulation's energy efficiency (see the module docstring)."""
-    from ..validation.multibody import HighFidelityModel, simulate
-
     rows = []
     for L in loads:
         for b in angles:
@@ -498,8 +430,6 @@ def designs_for(problem, settings) -> list[DesignCase]:
 
 
 def run_surfaces(settings: SurfaceSettings | None = None, *, progress=print) -> dict:
-    from ..problem import MixingArmProblem
-
     s = settings or SurfaceSettings()
     say = progress or (lambda *a, **k: None)
     t_start = time.perf_counter()
@@ -573,7 +503,7 @@ def write_outputs(doc: dict, out_dir) -> list[Path]:
 
 
 def figures_from_doc(doc: dict, out: Path) -> list[Path]:
-    from .figures import surface_figures
+
 
     paths = surface_figures(doc, Path(out))
     paths.append(atomic_write(Path(out) / "surfaces.md", report(doc)))
@@ -583,16 +513,6 @@ def figures_from_doc(doc: dict, out: Path) -> list[Path]:
 def figures_from_results(results_dir) -> list[Path]:
     """Rebuild the surface figures and ``surfaces.md`` from ``<results_dir>/surfaces.json``."""
     return rebuild_from_json(results_dir, "surfaces.json", figures_from_doc)
-
-
-def _f(v, nd=4):
-    if v is None:
-        return "-"
-    if isinstance(v, (bool, np.bool_)):
-        return "yes" if v else "no"
-    if isinstance(v, (float, int)):
-        return f"{v:.{nd}g}"
-    return str(v)
 
 
 def report(doc: dict) -> str:

@@ -31,6 +31,7 @@ from ..model.dynamics import symbolic_functions
 from ..spec.arm import n_params
 from .cases import (CycleCase, CycleTrajectory, DesignCase, cycle_constants, design_model_energy, grid_samples,
                          reference_motion, resolve_cycle, tool_force, tool_velocity, useful_work)
+from .cases import DEFAULT_CYCLES
 
 #: The ideal MuJoCo model and ours are the same rigid-body model in double precision; they
 #: agree to ~1e-13. 1e-6 leaves room for round-off and fails on any modelling drift.
@@ -42,7 +43,7 @@ def mujoco_inverse_torques(arm, q, qd, qdd, f_tool) -> np.ndarray:
     """Actuator torques from MuJoCo's ``mj_inverse`` (``(n, N)``) with the tool force ``f_tool``
     (``(3, N)``, base frame, on the tool). ``mj_inverse`` returns the total generalised force
     ``qfrc_inverse``; the actuators supply it less the load's ``J^T f`` (``mj_applyFT``)."""
-    import mujoco
+    import mujoco  # lazy: optional (test extra) and slow to import; only the simulations need it
 
     m, d = mujoco_model(arm)
     tool = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "tool")
@@ -172,8 +173,6 @@ class JointPD:
 
 def controller_gains(problem, design: DesignCase, controller: JointPD, cycle: CycleCase | None = None):
     """Gains of ``controller`` from the design model's mass matrix at the mean pose of the design cycle."""
-    from .cases import DEFAULT_CYCLES
-
     cond = resolve_cycle(problem, design, cycle or DEFAULT_CYCLES[0])
     q_mean = CycleTrajectory.from_cycle(problem, cond).q_hat[:, 0].real
     return controller.gains(np.diag(design.dynamics.M(q_mean)))
@@ -207,7 +206,7 @@ def simulate(problem, design: DesignCase, cycle: CycleCase, *, effects: HighFide
     measured over the last one, after the start transient. Integrator: MuJoCo's semi-implicit
     Euler (joint damping implicit), the controller sampled once per step (zero-order hold).
     """
-    import mujoco
+    import mujoco  # lazy: optional (test extra) and slow to import; only the simulations need it
 
     cond = resolve_cycle(problem, design, cycle)
     steps = int(round(cond.period_s / timestep))
