@@ -68,14 +68,7 @@ SHARED_PRIVATE: dict[str, str] = {
 
 MAX_LINES = 500
 #: modules allowed over MAX_LINES lines (path inside mixopt/ -> reason).
-LONG_MODULES: dict[str, str] = {
-    "studies/before_after.py": "one claim per function (C1-C8, C13, C19) and the report that lists them; the "
-                               "as-built cycle-time search rests on surfaces.AsBuilt, which the lead replaces with "
-                               "the as-built input of the compiled graph",
-    "studies/surfaces.py": "holds AsBuilt, the numpy twin of the evaluation (~80 lines) that goes when the lead's "
-                           "as-built input to the compiled graph lands; the rest is one study and its report",
-    "studies/sensitivity.py": "the grid study, its C12 verdict and its report; 9 lines over",
-}
+LONG_MODULES: dict[str, str] = {}
 
 
 @dataclass(frozen=True)
@@ -280,7 +273,7 @@ def test_no_private_name_is_borrowed(graph):
 
 def test_modules_stay_short_or_say_why():
     assert long_modules(PACKAGE_DIR) == []
-    assert all(len(reason) > 20 for reason in LONG_MODULES.values())
+    assert all(len(reason) > 20 for reason in LONG_MODULES.values())  # a reason, not a placeholder
 
 
 # ---------------------------------------------------------------------------------------------

@@ -9,6 +9,7 @@ import pytest
 
 from mixopt.problem import MixingArmProblem
 from mixopt.studies import before_after as B
+from mixopt.studies import before_after_report
 from mixopt.validation.cases import sized_design
 
 pytest.importorskip("mujoco")
@@ -80,5 +81,5 @@ def test_quick_command(tmp_path, problem, baseline):
     ct = doc["cycle_time"]["as_built/own"]["baseline"]
     assert 0.5 < ct["period_s"] <= 6.0
     (tmp_path / "before_after_fig2_waterfall.png").unlink()
-    assert len(B.figures_from_results(tmp_path)) == 4
+    assert len(before_after_report.figures_from_results(tmp_path)) == 4
     assert (tmp_path / "before_after_fig2_waterfall.png").exists()

@@ -12,6 +12,7 @@ import pytest
 
 from mixopt.problem import MixingArmProblem
 from mixopt.studies import surfaces as S
+from mixopt.studies import surfaces_report
 from mixopt.validation.cases import sized_design
 
 pytest.importorskip("mujoco")
@@ -104,5 +105,5 @@ def test_quick_command(tmp_path):
     assert doc["claims"]["C14"]["verdict"] in ("reproduced", "partly reproduced", "not reproduced")
     assert doc["claims"]["C15"]["ours"]["n"] == 4
     (tmp_path / "surfaces_fig5.png").unlink()
-    paths = S.figures_from_results(tmp_path)
+    paths = surfaces_report.figures_from_results(tmp_path)
     assert (tmp_path / "surfaces_fig5.png").exists() and len(paths) == 4

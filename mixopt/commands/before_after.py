@@ -39,7 +39,8 @@ def main(argv=None) -> int:
         print(f"before_after: error: --timestep must be in (0, 0.01] s, got {args.timestep}", file=sys.stderr)
         return 2
     from mixopt.commands.common import RESULTS, input_file, run_study_command
-    from mixopt.studies.before_after import BeforeAfterSettings, run_before_after, write_outputs
+    from mixopt.studies.before_after import BeforeAfterSettings, run_before_after
+    from mixopt.studies.before_after_report import write_outputs
 
     out = Path(args.out) if args.out else RESULTS
     compare, validation = input_file(out, "compare.json"), input_file(out, "validation.json")

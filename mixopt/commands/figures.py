@@ -19,8 +19,8 @@ from pathlib import Path
 
 #: (label, module) of the studies that follow the ``figures_from_results`` contract
 CONTRACT_STUDIES = (
-    ("before/after", "mixopt.studies.before_after"),
-    ("working-condition surfaces", "mixopt.studies.surfaces"),
+    ("before/after", "mixopt.studies.before_after_report"),
+    ("working-condition surfaces", "mixopt.studies.surfaces_report"),
     ("sensitivity", "mixopt.studies.sensitivity"),
     ("Pareto front", "mixopt.studies.pareto"),
     ("reference designs", "mixopt.studies.reference"),

@@ -17,14 +17,13 @@ from pathlib import Path
 import numpy as np
 
 from ..fitness.fitness import OBJECTIVES
+from ..harness import statistics as S
+from ..harness.io import atomic_write, fmt as _f, markdown_table
+from ..harness.machine import machine
+from ..harness.runner import Study, Task, code_version, task_seed
 from ..optimisers.base import DEFAULT_BUDGET, STATUS_ERROR
 from ..problem import MixingArmProblem
-from ..harness import statistics as S
-from ..harness.io import atomic_write, markdown_table
-from ..harness.machine import machine
 from .claims import claim, rules
-from ..harness.runner import Study, Task, code_version, task_seed
-from ..harness.io import fmt as _f
 from .compare_figures import compare_figures
 from .reference import load_reference
 

@@ -20,15 +20,13 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from ..fitness.fitness import OBJECTIVES, SENSES
+from ..harness.io import atomic_write, fmt as _fmt, markdown_table, rebuild_from_json
+from ..harness.machine import machine
+from ..harness.plotting import DPI, LABELS, pyplot
+from ..harness.runner import Study, Task, code_version, task_seed
 from ..optimisers.base import DEFAULT_BUDGET, STATUS_ERROR
 from ..optimisers.nsga2 import NORMALISED_REFERENCE, hypervolume, nondominated
 from ..problem import MixingArmProblem
-from ..harness.io import atomic_write, markdown_table
-from ..harness.runner import Study, Task, code_version, task_seed
-from ..harness.io import fmt as _fmt
-from ..harness.io import rebuild_from_json
-from ..harness.machine import machine
-from ..harness.plotting import DPI, LABELS, pyplot
 
 DEFAULT_SEEDS = 4
 UNITS = {"mass_kg": "kg", "stiffness_n_per_mm": "N/mm", "strength_margin_mpa": "MPa", "efficiency_pct": "%"}

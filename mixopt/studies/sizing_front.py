@@ -11,7 +11,11 @@ import numpy as np
 from ..optimisers import run
 from ..optimisers.nsga2 import hypervolume
 from ..problem import MixingArmProblem
-from .sizing_gp import SEG, STIFFEST_MARGIN, SizingGP, SizingProblem, SizingSpec, build_spec
+from .sizing_gp import SEG, SizingGP, SizingProblem, SizingSpec, build_spec
+
+#: the sweep's last target sits this far (relative) below an assignment's maximum stiffness,
+#: where the minimum-mass GP is still solidly feasible
+STIFFEST_MARGIN = 1e-5
 
 
 def gp_fronts(spec: SizingSpec, targets: np.ndarray, *, gp: SizingGP | None = None, assignments=None) -> dict:

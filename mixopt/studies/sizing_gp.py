@@ -76,14 +76,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..fitness.fitness import violation
 from ..problem import MixingArmProblem
 from ..spec.constants import STANDARD_GRAVITY_M_PER_S2
 
 G_ACC = STANDARD_GRAVITY_M_PER_S2
-SEG = 3
-#: the sweep's last target sits this far (relative) below an assignment's maximum stiffness,
-#: where the minimum-mass GP is still solidly feasible
-STIFFEST_MARGIN = 1e-5  # segments of the reference arm (the sub-problem is written for it)
+SEG = 3  # segments of the reference arm (the sub-problem is written for it)
 
 
 # -- the sub-problem's constants --------------------------------------------------------------
@@ -487,7 +485,7 @@ class SizingProblem:
         if self.target is not None:
             g.append((1 - m["stiffness_n_per_mm"] / self.target)[:, None])
         g = np.hstack(g)
-        viol = np.sum(np.maximum(g - 1e-9, 0.0), axis=1)
+        viol = violation(g)
         feas = viol == 0
         lo, hi = self.mass_range
         raw = (hi - m["tube_mass_kg"]) / (hi - lo)

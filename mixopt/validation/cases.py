@@ -33,10 +33,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ..spec.constants import STANDARD_GRAVITY_M_PER_S2
 from ..evaluation import model as evmodel
 from ..evaluation.cycle import cycle_samples
 from ..spec.arm import ArmSpec
+from ..spec.constants import STANDARD_GRAVITY_M_PER_S2
 from ..spec.mixing_arm import MixingArmSpec
 
 SIMULATION_NOTE = ("the paper's reference (ADAMS) and prototype are replaced by an independent, higher-fidelity "

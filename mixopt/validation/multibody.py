@@ -29,9 +29,8 @@ import numpy as np
 from ..interop.mujoco_engine import mujoco_model
 from ..model.dynamics import symbolic_functions
 from ..spec.arm import n_params
-from .cases import (CycleCase, CycleTrajectory, DesignCase, cycle_constants, design_model_energy, grid_samples,
-                         reference_motion, resolve_cycle, tool_force, tool_velocity, useful_work)
-from .cases import DEFAULT_CYCLES
+from .cases import (DEFAULT_CYCLES, CycleCase, CycleTrajectory, DesignCase, cycle_constants, design_model_energy,
+                    grid_samples, reference_motion, resolve_cycle, tool_force, tool_velocity, useful_work)
 
 #: The ideal MuJoCo model and ours are the same rigid-body model in double precision; they
 #: agree to ~1e-13. 1e-6 leaves room for round-off and fails on any modelling drift.

@@ -8,8 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..harness.io import fmt as _f
-from ..harness.io import atomic_write, markdown_table
+from ..harness.io import atomic_write, fmt as _f, markdown_table
 from .cases import SIMULATION_NOTE
 from .report_figures import figures
 

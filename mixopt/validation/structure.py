@@ -32,8 +32,7 @@ import numpy as np
 from ..evaluation import structure as st
 from ..model import symbolic
 from ..spec.arm import n_params
-from .cases import (DEFAULT_CYCLES, DesignCase, grid_samples, resolve_cycle, sized_design,
-                    tool_force, tool_velocity)
+from .cases import DEFAULT_CYCLES, DesignCase, grid_samples, resolve_cycle, sized_design, tool_force, tool_velocity
 from .loads import internal_wrenches, root_von_mises, tube_sections
 
 NO_SHEAR = 1e30  # shear coefficient that switches the Timoshenko term off
