@@ -223,6 +223,32 @@ def borrowed_private_names(edges: list[Import], mods, shared=SHARED_PRIVATE) -> 
     return bad
 
 
+def private_attributes(root: Path, package: str) -> list[str]:
+    """``module._name`` reads, where ``module`` is a package module bound by an import (the
+    attribute-access form of borrowing a private name)."""
+    mods = _modules(root, package)
+    bad = []
+    for name, path in mods.items():
+        tree = ast.parse(path.read_text(), str(path))
+        is_pkg = path.name == "__init__.py"
+        aliases: dict[str, str] = {}
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom):
+                target = _resolve(name, is_pkg, node.level, node.module) if node.level else node.module or ""
+                for a in node.names:
+                    if f"{target}.{a.name}" in mods:
+                        aliases[a.asname or a.name] = f"{target}.{a.name}"
+            elif isinstance(node, ast.Import):
+                for a in node.names:
+                    if a.name in mods and a.asname:
+                        aliases[a.asname] = a.name
+        for node in ast.walk(tree):
+            if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in aliases
+                    and node.attr.startswith("_") and not node.attr.startswith("__")):
+                bad.append(f"{name} (line {node.lineno}) reads {aliases[node.value.id]}.{node.attr}")
+    return bad
+
+
 def long_modules(root: Path, allowed=LONG_MODULES, limit: int = MAX_LINES) -> list[str]:
     bad = []
     for p in sorted(root.rglob("*.py")):
@@ -271,6 +297,10 @@ def test_no_private_name_is_borrowed(graph):
     assert borrowed_private_names(edges, mods) == []
 
 
+def test_no_private_attribute_of_another_module_is_read():
+    assert private_attributes(PACKAGE_DIR, "mixopt") == []
+
+
 def test_modules_stay_short_or_say_why():
     assert long_modules(PACKAGE_DIR) == []
     assert all(len(reason) > 20 for reason in LONG_MODULES.values())  # a reason, not a placeholder
@@ -294,7 +324,7 @@ def test_the_checks_fail_on_a_package_that_breaks_them(tmp_path):
         "spec/a.py": "from ..studies.b import run\n",                       # upward
         "studies/b.py": "def run():\n    from ..spec import a\n",           # circle via a function
         "studies/c.py": "import pkg.studies.d\n",
-        "studies/d.py": "from .c import _helper\n",                         # circle + private name
+        "studies/d.py": "from .c import _helper\nfrom . import c as cc\ny = cc._helper\n",  # circle, private
         "harness/_priv.py": "X = 1\n",
         "studies/e.py": "from ..harness._priv import X\n" + "x = 1\n" * (MAX_LINES + 1),
     })
@@ -307,6 +337,7 @@ def test_the_checks_fail_on_a_package_that_breaks_them(tmp_path):
     assert borrowed_private_names(edges, mods, shared={}) == [
         "pkg.studies.d (line 1) borrows ['_helper'] from pkg.studies.c",
         "pkg.studies.e (line 1) imports the private module pkg.harness._priv"]
+    assert private_attributes(root, "pkg") == ["pkg.studies.d (line 3) reads pkg.studies.c._helper"]
     assert long_modules(root, allowed={}) == [f"studies/e.py: {MAX_LINES + 2} lines > {MAX_LINES} and no reason "
                                               "in LONG_MODULES"]
     assert long_modules(root, allowed={"spec/a.py": "r"}) == [

@@ -15,10 +15,10 @@ import json
 import sys
 
 
-from mixopt.evaluation import evaluator as evmod
 from mixopt.evaluation import model
 from mixopt.model import compiled
 from mixopt.problem import MixingArmProblem
+from mixopt.spec.provenance import source_files
 
 from mixopt.commands.common import best_time as best
 
@@ -34,7 +34,8 @@ def main(argv=None) -> int:
     problem = MixingArmProblem()
     ev = problem.evaluator
     S, N = ev.n_seg, ev.config.samples
-    dyn_lib = compiled.load_or_build("mixopt_eval_dyn", (S, N), evmod._SOURCES,
+    # the graph's sources, found from its module (not the evaluator's private list)
+    dyn_lib = compiled.load_or_build("mixopt_eval_dyn", (S, N), source_files(["mixopt.evaluation.model"]),
                                      lambda: {f.name(): f for f in [model.build_evaluation(S, N, dynamics_only=True)]})
     dyn_fn = dyn_lib[f"dynamics_{S}seg_{N}s"]
     sizes = {"full_n_instructions": model.build_evaluation(S, N).n_instructions(),
