@@ -13,7 +13,7 @@ import pytest
 from mixopt.problem import MixingArmProblem
 from mixopt.studies import surfaces as S
 from mixopt.studies import surfaces_report
-from mixopt.validation.cases import sized_design
+from mixopt.validation.cases import nominal_pose, sized_design
 
 pytest.importorskip("mujoco")
 
@@ -55,8 +55,8 @@ def test_workspace_band_edges(problem, baseline):
     band = S.workspace_band(problem, baseline)
     assert band["lo_deg"] < 30.0 < band["hi_deg"]
     cfg = problem.evaluator.config
-    t_lo = baseline.dynamics.forward_kinematics(S.nominal_pose(problem, math.radians(band["lo_deg"])))[:3, 3]
-    t_hi = baseline.dynamics.forward_kinematics(S.nominal_pose(problem, math.radians(band["hi_deg"])))[:3, 3]
+    t_lo = baseline.dynamics.forward_kinematics(nominal_pose(problem, math.radians(band["lo_deg"])))[:3, 3]
+    t_hi = baseline.dynamics.forward_kinematics(nominal_pose(problem, math.radians(band["hi_deg"])))[:3, 3]
     assert math.hypot(t_lo[0], t_lo[1]) == pytest.approx(cfg.required_reach_m, abs=1e-6)
     assert t_hi[2] == pytest.approx(cfg.max_tip_height_m, abs=1e-6)
 

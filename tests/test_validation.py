@@ -131,12 +131,12 @@ def test_closed_loop_is_stable_and_a_negative_gain_is_caught(problem, baseline):
     kp, kd = vmb.controller_gains(problem, baseline, vmb.JointPD())
     g = vmb.stability_grid(problem, baseline, (0.0, 60.0, 120.0, 180.0), (0.0, 90.0), kp=kp, kd=kd)
     assert g["all_left_half_plane"] and g["max_real_part"] < 0
-    q = vmb.nominal_pose(problem, math.radians(30))
+    q = V.nominal_pose(problem, math.radians(30))
     assert vmb.closed_loop_eigenvalues(baseline.arm, q, -kp, kd).real.max() > 0
     assert vmb.closed_loop_eigenvalues(baseline.arm, q, kp, -kd).real.max() > 0
     # the slew angle does not change the dynamics (gravity along the slew axis)
-    a = np.sort_complex(vmb.closed_loop_eigenvalues(baseline.arm, vmb.nominal_pose(problem, 0.5, 0.0), kp, kd))
-    b = np.sort_complex(vmb.closed_loop_eigenvalues(baseline.arm, vmb.nominal_pose(problem, 0.5, 1.3), kp, kd))
+    a = np.sort_complex(vmb.closed_loop_eigenvalues(baseline.arm, V.nominal_pose(problem, 0.5, 0.0), kp, kd))
+    b = np.sort_complex(vmb.closed_loop_eigenvalues(baseline.arm, V.nominal_pose(problem, 0.5, 1.3), kp, kd))
     assert np.allclose(a, b, rtol=1e-9, atol=1e-9)
 
 

@@ -50,7 +50,7 @@ import numpy as np
 from ..fitness.fitness import FEASIBILITY_TOL, OBJECTIVES, fitness as _fitness
 from ..problem import MixingArmProblem
 from ..spec.constants import STANDARD_GRAVITY_M_PER_S2
-from ..validation.cases import (CycleCase, DesignCase, cycle_constants, design_model_energy, grid_samples, optimised_x,
+from ..validation.cases import (CycleCase, DesignCase, design_model_energy, grid_samples, nominal_pose, optimised_x,
                                 resolve_cycle, sized_design, tool_force, tool_velocity, useful_work)
 from ..validation.loads import internal_wrenches, root_von_mises
 from ..validation.multibody import HighFidelityModel, simulate
@@ -162,15 +162,6 @@ class AsBuilt:
         bad = {k: v for k, v in g.items() if v > tol}
         out["violated"] = sorted(bad, key=bad.get, reverse=True)
         return out
-
-
-def nominal_pose(problem, boom_rad: float, slew_rad: float = 0.0) -> np.ndarray:
-    """The cycle's nominal pose at a boom angle (as :mod:`mixopt.evaluation.cycle`)."""
-    K = cycle_constants(problem)
-    n = problem.evaluator.n_seg + 1
-    q = [slew_rad, boom_rad] + [K[f"nominal_rad_{j}"] for j in range(2, n - 1)]
-    q.append(-math.pi / 2 - sum(q[1:]))
-    return np.array(q)
 
 
 def workspace_band(problem, design: DesignCase, lo_deg: float = 0.0, hi_deg: float = 180.0,
@@ -494,4 +485,4 @@ def _c14_ours(a: dict) -> dict:
 
 
 __all__ = ["AsBuilt", "BASES", "ResponseSurface", "SurfaceSettings", "c14_analysis", "condition_grid", "error_stats",
-           "fit_surface", "nominal_pose", "resized_grid", "run_surfaces", "simulated_samples", "workspace_band"]
+           "fit_surface", "resized_grid", "run_surfaces", "simulated_samples", "workspace_band"]

@@ -196,6 +196,16 @@ def cycle_constants(problem) -> dict:
     return dict(zip(evmodel.constant_names(ev.n_seg), ev.constants))
 
 
+def nominal_pose(problem, boom_rad: float, slew_rad: float = 0.0) -> np.ndarray:
+    """The cycle's nominal pose at a boom angle: middle pitch joints at their nominal angles,
+    the tool arm hanging vertical (as :mod:`mixopt.evaluation.cycle`)."""
+    K = cycle_constants(problem)
+    n = problem.evaluator.n_seg + 1
+    q = [slew_rad, boom_rad] + [K[f"nominal_rad_{j}"] for j in range(2, n - 1)]
+    q.append(-math.pi / 2 - sum(q[1:]))
+    return np.array(q)
+
+
 @dataclass(frozen=True)
 class CycleTrajectory:
     """The mixing cycle of :mod:`mixopt.evaluation.cycle` at any time, not only on its grid.
@@ -294,5 +304,5 @@ def useful_work(cond: CycleCondition, v_tool: np.ndarray, load_shape: np.ndarray
 
 
 __all__ = ["CycleCase", "CycleCondition", "CycleTrajectory", "DEFAULT_CYCLES", "DesignCase", "SIMULATION_NOTE",
-           "cycle_constants", "design_model_energy", "grid_samples", "optimised_x", "reference_motion",
+           "cycle_constants", "design_model_energy", "grid_samples", "nominal_pose", "optimised_x", "reference_motion",
            "resolve_cycle", "sized_design", "tool_force", "tool_velocity", "useful_work"]

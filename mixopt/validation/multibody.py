@@ -29,8 +29,8 @@ import numpy as np
 from ..interop.mujoco_engine import mujoco_model
 from ..model.dynamics import symbolic_functions
 from ..spec.arm import n_params
-from .cases import (DEFAULT_CYCLES, CycleCase, CycleTrajectory, DesignCase, cycle_constants, design_model_energy,
-                    grid_samples, reference_motion, resolve_cycle, tool_force, tool_velocity, useful_work)
+from .cases import (DEFAULT_CYCLES, CycleCase, CycleTrajectory, DesignCase, design_model_energy, grid_samples,
+                    nominal_pose, reference_motion, resolve_cycle, tool_force, tool_velocity, useful_work)
 
 #: The ideal MuJoCo model and ours are the same rigid-body model in double precision; they
 #: agree to ~1e-13. 1e-6 leaves room for round-off and fails on any modelling drift.
@@ -404,16 +404,6 @@ def closed_loop_jacobian_function(n: int) -> ca.Function:
     A = ca.jacobian(ca.vertcat(qd, qdd), x)
     return ca.Function("closed_loop_A", [x, p, kp, kd, qs, arm, damp], [A],
                        ["x", "p", "kp", "kd", "q_set", "armature", "damping"], ["A"])
-
-
-def nominal_pose(problem, boom_rad: float, slew_rad: float = 0.0) -> np.ndarray:
-    """The cycle's nominal pose at a boom angle: middle pitch joints at their nominal angles,
-    the tool arm hanging vertical (as :mod:`mixopt.evaluation.cycle`)."""
-    K = cycle_constants(problem)
-    n = problem.evaluator.n_seg + 1
-    q = [slew_rad, boom_rad] + [K[f"nominal_rad_{j}"] for j in range(2, n - 1)]
-    q.append(-math.pi / 2 - sum(q[1:]))
-    return np.array(q)
 
 
 def closed_loop_eigenvalues(arm, q_set, kp, kd, armature=None, damping=None) -> np.ndarray:
