@@ -175,7 +175,7 @@ def figures_from_results(results_dir: str | Path) -> list[Path]:
 
 def figures(doc: dict, out_dir: Path) -> list[Path]:
     plt = pyplot()
-    from matplotlib.ticker import MaxNLocator
+    from matplotlib.ticker import MaxNLocator  # lazy with pyplot (start-up cost)
 
     names = doc["objectives"]
     O = np.asarray(doc["merged"]["objectives"], float).reshape(-1, len(names))
@@ -235,7 +235,7 @@ def figures(doc: dict, out_dir: Path) -> list[Path]:
         lo, hi = min(a.get_ylim()[0] for a in row), max(a.get_ylim()[1] for a in row)
         for a in row:
             a.set_ylim(lo, hi)
-    from matplotlib.lines import Line2D
+    from matplotlib.lines import Line2D  # lazy with pyplot (start-up cost)
 
     handles = [Line2D([], [], marker="o", linestyle="none", color="#3b528b", markersize=5,
                       label=f"merged NSGA-II front ({len(O)} designs)"),

@@ -32,9 +32,14 @@ around it (random designs in a small box, exact model) document how settled it i
 
 from __future__ import annotations
 
+import itertools
+import json
 import time
+from pathlib import Path
 
+import casadi as ca
 import numpy as np
+
 from ..harness.io import atomic_write, markdown_table
 from ..optimisers.base import describe
 from ..problem import MixingArmProblem
@@ -51,8 +56,6 @@ class ParametricSolver:
 
     def __init__(self, problem, smooth: float, *, max_iter: int = 500, tol: float = 1e-8,
                  hessian: str = "limited-memory", constraint_margin: float = 1e-6):
-        import casadi as ca
-
         t0 = time.perf_counter()
         integ = np.asarray(problem.integrality, bool)
         self.lo, self.hi = np.asarray(problem.xl, float)[~integ], np.asarray(problem.xu, float)[~integ]
@@ -100,9 +103,6 @@ def best_known_optimum(problem=None, *, assignments=None, progress=None, **setti
     ``settings``: :data:`DEFAULTS`; ``assignments``: a subset of material assignments (tuples of
     catalogue indices; default all of them).
     """
-    import itertools
-
-
     st = {**DEFAULTS, **settings}
     unknown = set(st) - set(DEFAULTS)
     if unknown:
@@ -245,9 +245,6 @@ def local_check(problem, x_ref, f_ref: float, *, n: int, box: float, seed: int) 
 
 def load_reference(reference) -> dict | None:
     """A reference document from a path (None if it does not exist) or a dict (as is)."""
-    import json
-    from pathlib import Path
-
     if reference is None or isinstance(reference, dict):
         return reference
     p = Path(reference)
@@ -338,10 +335,6 @@ __all__ = ["DEFAULTS", "ParametricSolver", "QUICK", "QUICK_ASSIGNMENTS", "best_k
 
 def figures_from_results(results_dir) -> list:
     """Rebuild ``reference.md`` from ``<results_dir>/reference.json`` (the study has no figure)."""
-    import json
-    from pathlib import Path
-
-
     d = Path(results_dir)
     src = d / "reference.json"
     if not src.exists():

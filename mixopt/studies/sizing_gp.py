@@ -72,6 +72,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -359,8 +360,6 @@ class SizingGP:
         self.p_allow2.value = (s.safety_factor / p["yld"]) ** 2
 
     def _solve(self, prob):
-        import warnings
-
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # "Solution may be inaccurate": counted and verified instead
             try:

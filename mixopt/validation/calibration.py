@@ -27,6 +27,7 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import qr
 from scipy.optimize import least_squares
+from scipy.spatial.transform import Rotation
 
 from ..model.dynamics import symbolic_functions
 from ..spec.arm import GLOBAL_PARAMS, LINK_PARAMS, n_params
@@ -119,8 +120,6 @@ def pose_errors(arm, p, Q, pos_meas, R_meas, base=None) -> dict:
 
 
 def _noisy_rotation(rng, R, sigma):
-    from scipy.spatial.transform import Rotation
-
     return np.einsum("nij,njk->nik", R, Rotation.from_rotvec(rng.normal(0, sigma, (len(R), 3))).as_matrix())
 
 
