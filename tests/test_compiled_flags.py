@@ -6,7 +6,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from benchmarks.perf_eval import evaluation_function
+from benchmarks.perf_eval import condition_columns, evaluation_function
+from mixopt.evaluation.evaluator import condition_function
 from mixopt.model import compiled
 from mixopt.problem import MixingArmProblem
 
@@ -60,16 +61,16 @@ def test_fast_and_portable_builds_of_a_small_function_agree(tmp_path, monkeypatc
     np.testing.assert_allclose(a, b, rtol=1e-13, atol=0)
 
 
-@pytest.mark.slow  # compiles the evaluation model twice on a cold cache (about two minutes)
+@pytest.mark.slow  # compiles the per-condition graph twice on a cold cache (a few minutes)
 def test_fast_and_portable_evaluations_agree_on_1000_random_designs():
     problem = MixingArmProblem()
     ev = problem.evaluator
     fast, portable = evaluation_function(ev, portable=False), evaluation_function(ev, portable=True)
-    assert fast.path == ev._fn.path  # the fast build is the one evaluate() uses
+    assert fast.path == condition_function(ev.n_seg, ev.config.samples, ev.n_loads, None, True).path  # evaluate()'s
     assert portable.path != fast.path
     D = problem.space.to_evaluation(problem.space.latin_hypercube(1000, seed=2024))
-    cond = ev.default_condition()
-    for out_fast, out_port in zip(fast(D.T, cond, ev.constants), portable(D.T, cond, ev.constants)):
+    cols, n = condition_columns(ev, D)
+    for out_fast, out_port in zip(fast(*cols, N=n), portable(*cols, N=n)):
         assert np.all(np.isfinite(out_fast) == np.isfinite(out_port))
         ok = np.isfinite(out_fast)
         # Relative to each output's scale over the batch: an output that crosses zero (a

@@ -12,7 +12,8 @@ import pytest
 
 from mixopt.problem import MixingArmProblem
 from mixopt.studies import surfaces as S
-from mixopt.studies.validation import sized_design
+from mixopt.studies import surfaces_report
+from mixopt.validation.cases import nominal_pose, sized_design
 
 pytest.importorskip("mujoco")
 
@@ -54,8 +55,8 @@ def test_workspace_band_edges(problem, baseline):
     band = S.workspace_band(problem, baseline)
     assert band["lo_deg"] < 30.0 < band["hi_deg"]
     cfg = problem.evaluator.config
-    t_lo = baseline.dynamics.forward_kinematics(S.nominal_pose(problem, math.radians(band["lo_deg"])))[:3, 3]
-    t_hi = baseline.dynamics.forward_kinematics(S.nominal_pose(problem, math.radians(band["hi_deg"])))[:3, 3]
+    t_lo = baseline.dynamics.forward_kinematics(nominal_pose(problem, math.radians(band["lo_deg"])))[:3, 3]
+    t_hi = baseline.dynamics.forward_kinematics(nominal_pose(problem, math.radians(band["hi_deg"])))[:3, 3]
     assert math.hypot(t_lo[0], t_lo[1]) == pytest.approx(cfg.required_reach_m, abs=1e-6)
     assert t_hi[2] == pytest.approx(cfg.max_tip_height_m, abs=1e-6)
 
@@ -87,7 +88,7 @@ def test_error_stats_relative():
 
 
 def test_quick_command(tmp_path):
-    from benchmarks.surfaces import main
+    from mixopt.commands.surfaces import main
 
     assert main(["--quick", "--out", str(tmp_path), "--optimised", "lhs"]) == 0
     doc = json.loads((tmp_path / "surfaces.json").read_text())
@@ -104,5 +105,5 @@ def test_quick_command(tmp_path):
     assert doc["claims"]["C14"]["verdict"] in ("reproduced", "partly reproduced", "not reproduced")
     assert doc["claims"]["C15"]["ours"]["n"] == 4
     (tmp_path / "surfaces_fig5.png").unlink()
-    paths = S.figures_from_results(tmp_path)
+    paths = surfaces_report.figures_from_results(tmp_path)
     assert (tmp_path / "surfaces_fig5.png").exists() and len(paths) == 4

@@ -10,10 +10,8 @@ from importlib import resources
 from pathlib import Path
 
 from ..spec._checks import SpecError, finite, positive, vector
+from ..spec.constants import STANDARD_GRAVITY_M_PER_S2
 from .envelope import Envelope
-
-#: standard gravity (m/s^2), ISO 80000-3; the arm's own gravity vector comes from its spec
-STANDARD_GRAVITY_M_PER_S2 = 9.81
 
 _SECTIONS = ("cycle", "load", "envelope", "drive", "constraints", "calibration")
 #: sections whose keys carry the section name as a prefix in the record

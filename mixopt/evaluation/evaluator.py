@@ -18,39 +18,46 @@ from __future__ import annotations
 
 import math
 from functools import cache
-from pathlib import Path
 
 import numpy as np
 
 from ..model import compiled as _compiled
 from ..spec.config import reference_mixing_arm
+from ..spec.provenance import source_files
 from ..spec.mixing_arm import ACTUATOR_DENSITY_KG_PER_M3, MixingArmSpec
-from . import cycle, mechanics, model, structure
+from . import model
 from .config import EvaluationConfig, default_config
 from .envelope import Envelope, worst
 
-_SOURCES = [Path(model.__file__), Path(mechanics.__file__), Path(cycle.__file__), Path(structure.__file__),
-            Path(_compiled.__file__), Path(model.__file__).parents[1] / "model" / "symbolic.py"]
+#: the graphs' sources, found by following the imports of the graph module and the compiler
+GRAPH_SOURCES = source_files(["mixopt.evaluation.model", "mixopt.model.compiled"])
 
 
-def _load(name: str, topology: tuple, build, compiled: bool):
+def _load(name: str, topology: tuple, build, compiled: bool, portable: bool | None, what: str):
     if compiled:
-        return _compiled.load_or_build("mixopt_eval", topology, _SOURCES, lambda: {name: build()})[name]
+        return _compiled.load_or_build("mixopt_eval", topology, GRAPH_SOURCES, lambda: {name: build()},
+                                       flags=_compiled.compiler_flags(portable=portable), what=what)[name]
     return _compiled.InterpretedFunction(build())
 
 
 @cache
-def sizing_function(n_seg: int, samples: int, n_angles: int, smooth: float | None, compiled: bool):
+def sizing_function(n_seg: int, samples: int, n_angles: int, smooth: float | None, compiled: bool,
+                    portable: bool | None = None):
+    """The compiled drive-sizing graph (``portable``: the portable build; default: the environment's)."""
     name = model.sizing_function_name(n_seg, samples, n_angles, smooth)
     return _load(name, ("size", n_seg, samples, n_angles, smooth),
-                 lambda: model.build_sizing(n_seg, samples, n_angles, smooth=smooth), compiled)
+                 lambda: model.build_sizing(n_seg, samples, n_angles, smooth=smooth), compiled, portable,
+                 f"the drive-sizing graph over {n_angles} boom angles, a minute or two")
 
 
 @cache
-def condition_function(n_seg: int, samples: int, n_loads: int, smooth: float | None, compiled: bool):
+def condition_function(n_seg: int, samples: int, n_loads: int, smooth: float | None, compiled: bool,
+                       portable: bool | None = None):
+    """The compiled per-condition graph (``portable``: the portable build; default: the environment's)."""
     name = model.condition_function_name(n_seg, samples, n_loads, smooth)
     return _load(name, ("condition", n_seg, samples, n_loads, smooth),
-                 lambda: model.build_condition(n_seg, samples, n_loads, smooth=smooth), compiled)
+                 lambda: model.build_condition(n_seg, samples, n_loads, smooth=smooth), compiled, portable,
+                 f"the per-condition evaluation graph ({n_loads} loads), two or three minutes")
 
 
 def material_row(material) -> list[float]:

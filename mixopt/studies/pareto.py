@@ -20,13 +20,13 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from ..fitness.fitness import OBJECTIVES, SENSES
+from ..harness.io import atomic_write, fmt as _fmt, markdown_table, rebuild_from_json
+from ..harness.machine import machine
+from ..harness.plotting import DPI, LABELS, pyplot
+from ..harness.runner import Study, Task, code_version, task_seed
 from ..optimisers.base import DEFAULT_BUDGET, STATUS_ERROR
 from ..optimisers.nsga2 import NORMALISED_REFERENCE, hypervolume, nondominated
 from ..problem import MixingArmProblem
-from .io import atomic_write, markdown_table
-from .runner import Study, Task, code_version, task_seed
-from .io import fmt as _fmt
-from .io import rebuild_from_json
 
 DEFAULT_SEEDS = 4
 UNITS = {"mass_kg": "kg", "stiffness_n_per_mm": "N/mm", "strength_margin_mpa": "MPa", "efficiency_pct": "%"}
@@ -161,8 +161,6 @@ def analyse(records: list[dict], settings: dict, problem: MixingArmProblem, ga: 
 
 # -- outputs ------------------------------------------------------------------------------------
 def write_outputs(out_dir: str | Path, analysis: dict, extra: dict) -> list[Path]:
-    from .compare import machine
-
     out_dir = Path(out_dir)
     doc = {"code_version": code_version(), "machine": machine(), **extra, **analysis}
     paths = [atomic_write(out_dir / "pareto.json", json.dumps(doc, indent=1) + "\n"),
@@ -176,10 +174,8 @@ def figures_from_results(results_dir: str | Path) -> list[Path]:
 
 
 def figures(doc: dict, out_dir: Path) -> list[Path]:
-    from .figures import DPI, LABELS, _plt
-
-    plt = _plt()
-    from matplotlib.ticker import MaxNLocator
+    plt = pyplot()
+    from matplotlib.ticker import MaxNLocator  # lazy with pyplot (start-up cost)
 
     names = doc["objectives"]
     O = np.asarray(doc["merged"]["objectives"], float).reshape(-1, len(names))
@@ -239,7 +235,7 @@ def figures(doc: dict, out_dir: Path) -> list[Path]:
         lo, hi = min(a.get_ylim()[0] for a in row), max(a.get_ylim()[1] for a in row)
         for a in row:
             a.set_ylim(lo, hi)
-    from matplotlib.lines import Line2D
+    from matplotlib.lines import Line2D  # lazy with pyplot (start-up cost)
 
     handles = [Line2D([], [], marker="o", linestyle="none", color="#3b528b", markersize=5,
                       label=f"merged NSGA-II front ({len(O)} designs)"),

@@ -32,9 +32,17 @@ around it (random designs in a small box, exact model) document how settled it i
 
 from __future__ import annotations
 
+import itertools
+import json
 import time
+from pathlib import Path
 
+import casadi as ca
 import numpy as np
+
+from ..harness.io import atomic_write, markdown_table
+from ..optimisers.base import describe
+from ..problem import MixingArmProblem
 
 DEFAULTS = dict(starts=16, seed=2024, smooth=100.0, continuation=(1e3, 1e4), max_iter=500, tol=1e-8,
                 constraint_margin=1e-6, hessian="limited-memory", within=1e-4, local_samples=2000,
@@ -48,8 +56,6 @@ class ParametricSolver:
 
     def __init__(self, problem, smooth: float, *, max_iter: int = 500, tol: float = 1e-8,
                  hessian: str = "limited-memory", constraint_margin: float = 1e-6):
-        import casadi as ca
-
         t0 = time.perf_counter()
         integ = np.asarray(problem.integrality, bool)
         self.lo, self.hi = np.asarray(problem.xl, float)[~integ], np.asarray(problem.xu, float)[~integ]
@@ -97,11 +103,6 @@ def best_known_optimum(problem=None, *, assignments=None, progress=None, **setti
     ``settings``: :data:`DEFAULTS`; ``assignments``: a subset of material assignments (tuples of
     catalogue indices; default all of them).
     """
-    import itertools
-
-    from ..optimisers.base import describe
-    from ..problem import MixingArmProblem
-
     st = {**DEFAULTS, **settings}
     unknown = set(st) - set(DEFAULTS)
     if unknown:
@@ -244,9 +245,6 @@ def local_check(problem, x_ref, f_ref: float, *, n: int, box: float, seed: int) 
 
 def load_reference(reference) -> dict | None:
     """A reference document from a path (None if it does not exist) or a dict (as is)."""
-    import json
-    from pathlib import Path
-
     if reference is None or isinstance(reference, dict):
         return reference
     p = Path(reference)
@@ -257,8 +255,6 @@ def load_reference(reference) -> dict | None:
 
 def report(doc: dict) -> str:
     """``reference.md``."""
-    from .io import markdown_table
-
     r, p, s, e = doc["reference"], doc["provenance"], doc["settings"], doc["effort"]
     f = lambda v, nd=6: "-" if v is None else (f"{v:.{nd}g}" if isinstance(v, float) else str(v))  # noqa: E731
     d = r["design"]
@@ -339,11 +335,6 @@ __all__ = ["DEFAULTS", "ParametricSolver", "QUICK", "QUICK_ASSIGNMENTS", "best_k
 
 def figures_from_results(results_dir) -> list:
     """Rebuild ``reference.md`` from ``<results_dir>/reference.json`` (the study has no figure)."""
-    import json
-    from pathlib import Path
-
-    from .io import atomic_write
-
     d = Path(results_dir)
     src = d / "reference.json"
     if not src.exists():

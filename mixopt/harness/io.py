@@ -1,0 +1,58 @@
+"""Atomic writes and small Markdown tables for study outputs."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+
+def atomic_write(path: str | Path, text: str) -> Path:
+    """Write ``text`` to a temporary file beside ``path`` and rename it into place."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def write_json(path: str | Path, data, **kw) -> Path:
+    return atomic_write(path, json.dumps(data, **{"indent": 2, **kw}) + "\n")
+
+
+def fmt(v, nd: int = 4, *, truth: tuple[str, str] = ("yes", "no")) -> str:
+    """A report cell: ``-`` for None, ``truth`` for a truth value, floats to ``nd``
+    significant digits, integers exactly (counts are never rounded), anything else as is."""
+    if v is None:
+        return "-"
+    if isinstance(v, (bool, np.bool_)):
+        return truth[0] if v else truth[1]
+    if isinstance(v, (float, np.floating)):
+        return f"{v:.{nd}g}"
+    return str(v)
+
+
+def markdown_table(header: list[str], rows: list[list]) -> str:
+    """A Markdown table; each cell through :func:`fmt` (truth values as ``True``/``False``)."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(fmt(v, truth=("True", "False")) for v in r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def rebuild_from_json(results_dir: str | Path, name: str, build) -> list[Path]:
+    """``build(doc, results_dir)`` on the study document ``<results_dir>/<name>`` (the
+    ``figures_from_results`` of the studies); ``[]`` when the study has not been run."""
+    d = Path(results_dir)
+    p = d / name
+    if not p.exists():
+        return []
+    return build(json.loads(p.read_text()), d)
