@@ -297,7 +297,7 @@ def register(name: str):
 
 #: modules that register the built-in methods (imported on first use, so that importing
 #: mixopt does not import DEAP or build solver graphs)
-BUILTIN_MODULES = ("ga", "pso", "de", "sqp", "nsga2")
+BUILTIN_MODULES = ("ga", "pso", "de", "sqp", "nsga2", "ipopt_enum", "minlp", "memetic")
 
 
 def methods() -> tuple[str, ...]:

@@ -269,3 +269,156 @@ def zdt1(d: int = 5) -> ZDT1:
 
 #: the single-objective problems with a known optimum (name -> factory)
 KNOWN_OPTIMA = {"sphere": sphere, "rastrigin": rastrigin, "g04": g04, "mixed_integer": mixed_integer}
+
+
+# -- mixed-integer problems over a property catalogue (parametric CasADi models) --------------------
+class CatalogueProblem(TextbookProblem):
+    """Integer genes pick a row of a property ``catalogue``, as the mixing arm's material genes do.
+
+    Gene ``s`` (an integer in ``[xl_s, xu_s]``) stands for row ``m_s - xl_s`` of
+    ``catalogue`` (shape ``(K, n_prop)``). Subclasses write :meth:`prop_formulas` over the
+    continuous columns and the property columns of each integer gene; the problem then has the
+    mixing arm's gradient protocol too: :meth:`material_parameters` and
+    :meth:`casadi_model_parametric` (the properties as a parameter ``p``).
+    """
+
+    catalogue: np.ndarray = np.zeros((1, 1))
+
+    @property
+    def n_continuous(self) -> int:
+        return int((~self.integrality).sum())
+
+    def prop_formulas(self, xcols, props, lib):
+        """``(objectives, constraints)`` from the continuous columns and ``props[s][j]``, property
+        ``j`` of integer gene ``s``."""
+        raise NotImplementedError
+
+    def _rows(self, s: int, value):
+        return np.rint(np.asarray(value, float) - self.xl[self.n_continuous + s]).astype(int)
+
+    def formulas(self, cols, lib):
+        nc = self.n_continuous
+        props = [[self.catalogue[self._rows(s, v), j] for j in range(self.catalogue.shape[1])]
+                 for s, v in enumerate(cols[nc:])]
+        return self.prop_formulas(cols[:nc], props, lib)
+
+    def material_parameters(self, materials) -> np.ndarray:
+        m = np.atleast_1d(np.asarray(materials, float))
+        if m.shape != (self.n_var - self.n_continuous,):
+            raise ValueError(f"{self.name}: materials must hold {self.n_var - self.n_continuous} integers, "
+                             f"got {materials!r}")
+        return np.concatenate([self.catalogue[self._rows(s, v)] for s, v in enumerate(m)])
+
+    def casadi_model_parametric(self, *, smooth=None, condition=None):
+        """``(x, p, F, g)`` as :meth:`MixingArmProblem.casadi_model_parametric` (``smooth`` unused)."""
+        n_prop = self.catalogue.shape[1]
+        n_int = self.n_var - self.n_continuous
+        x = ca.SX.sym("x", self.n_continuous)
+        p = ca.SX.sym("p", n_int * n_prop)
+        props = [[p[s * n_prop + j] for j in range(n_prop)] for s in range(n_int)]
+        objs, cons = self.prop_formulas([x[i] for i in range(self.n_continuous)], props, ca)
+        return x, p, self.scalar(objs), ca.vertcat(*cons) if cons else ca.SX(0, 1)
+
+
+class IntegerSphere(CatalogueProblem):
+    """:class:`MixedInteger` with the parametric protocol: the catalogue holds the integer values."""
+
+    name = "integer_sphere"
+    optimum_x = MixedInteger.optimum_x
+    optimum_fitness = 0.0
+    fitness_floor = MixedInteger.fitness_floor
+    catalogue = np.arange(-3.0, 4.0)[:, None]
+
+    def __init__(self):
+        super().__init__([-5.0, -5.0, -5.0, -3.0, -3.0], [5.0, 5.0, 5.0, 3.0, 3.0], n_int=2,
+                         baseline_x=[3.0, 3.0, 3.0, 0.0, 0.0])
+
+    def prop_formulas(self, xcols, props, lib):
+        vals = list(xcols) + [pr[0] for pr in props]
+        return [sum((v - o) ** 2 for v, o in zip(vals, self.optimum_x))], []
+
+
+class MaterialTrap(CatalogueProblem):
+    """Two continuous and two categorical genes where the continuous relaxation misleads.
+
+    Each categorical gene picks one of three "materials" with properties ``(a, b)``:
+    ``(0, 0)``, ``(1, 0)``, ``(0, 1)``. Minimised::
+
+        f = d(m0) + (x0 - (a0 - b0))^2 + (x1 - (1 + b0 - a1/2))^2 - (0.3 b1 - 0.2 a1)
+        d = (v - t)' W (v - t),  v = (a0, b0),  t = (0.5, 0.4),  W = [[4, 1.5], [1.5, 1]]
+        subject to  x1 <= 1.8,   x in [-3, 3]^2
+
+    * Optimum (exhaustive over the 9 assignments; each is a convex QP in x): materials
+      (2, 2), x = (-1, 1.8) (the constraint active), f* = 0.46 + 0.04 - 0.3 = 0.20.
+    * Runner-up: materials (1, 2), x = (1, 1), f = 0.56 - 0.3 = 0.26.
+    * One-hot relaxation (material weights in the simplex, properties their combination; a
+      convex problem): gene 0's weights are (0.1, 0.5, 0.4) (``v = t``, f = -0.3), so rounding
+      to the largest weight gives material 1: the runner-up, not the optimum. ``W``'s cross
+      term makes ``(0, 1)`` nearer to ``t`` than ``(1, 0)`` although ``(1, 0)`` carries more
+      weight.
+    """
+
+    name = "material_trap"
+    constraint_names = ("x1_max",)
+    catalogue = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    target = np.array([0.5, 0.4])
+    metric = np.array([[4.0, 1.5], [1.5, 1.0]])
+    optimum_x = np.array([-1.0, 1.8, 2.0, 2.0])
+    optimum_fitness = -0.20
+    runner_up = (1.0, 2.0)
+    runner_up_fitness = -0.26
+    # f <= max d (1.76) + 4^2 + 5^2 + 0.2 over the box
+    fitness_floor = -44.0
+
+    def __init__(self):
+        super().__init__([-3.0, -3.0, 0.0, 0.0], [3.0, 3.0, 2.0, 2.0], n_int=2, baseline_x=[0.0, 0.0, 0.0, 0.0])
+
+    def _distance(self, a, b):
+        da, db = a - self.target[0], b - self.target[1]
+        W = self.metric
+        return W[0, 0] * da**2 + 2 * W[0, 1] * da * db + W[1, 1] * db**2
+
+    def prop_formulas(self, xcols, props, lib):
+        x0, x1 = xcols
+        (a0, b0), (a1, b1) = props
+        f = self._distance(a0, b0) + (x0 - (a0 - b0)) ** 2 + (x1 - (1 + b0 - a1 / 2)) ** 2 - (0.3 * b1 - 0.2 * a1)
+        return [f], [x1 - 1.8]
+
+    def fitness_upper_bound(self, materials) -> float:
+        """A sound bound on ``fitness_raw`` over every feasible design with these materials: the
+        constraint dropped (a larger set can only raise the maximum) and the squares at 0 (their
+        minimum), which the box allows since the centres lie in it."""
+        (a0, b0), (a1, b1) = self.material_parameters(materials).reshape(2, 2)
+        return -(self._distance(a0, b0) - (0.3 * b1 - 0.2 * a1))
+
+
+class InfeasibleMixed(CatalogueProblem):
+    """No feasible point for any category: ``x^2 + y^2 >= 2.5 + c`` on ``[-1, 1]^2``, ``c >= 0``."""
+
+    name = "infeasible_mixed"
+    constraint_names = ("outside_disc",)
+    catalogue = np.array([[0.0], [0.5]])
+    fitness_floor = -3.0
+
+    def __init__(self):
+        super().__init__([-1.0, -1.0, 0.0], [1.0, 1.0, 1.0], n_int=1, baseline_x=[0.5, 0.5, 0.0])
+
+    def prop_formulas(self, xcols, props, lib):
+        x1, x2 = xcols
+        return [x1**2 + x2**2], [2.5 + props[0][0] - x1**2 - x2**2]
+
+
+def integer_sphere() -> IntegerSphere:
+    return IntegerSphere()
+
+
+def material_trap() -> MaterialTrap:
+    return MaterialTrap()
+
+
+def infeasible_mixed() -> InfeasibleMixed:
+    return InfeasibleMixed()
+
+
+#: mixed-integer problems with the parametric (material-property) protocol and a known optimum
+MIXED_INTEGER_OPTIMA = {"integer_sphere": integer_sphere, "material_trap": material_trap}
