@@ -1,0 +1,276 @@
+"""Bonmin on the whole hybrid problem: materials one-hot, through CasADi's ``nlpsol("bonmin")``.
+
+The mixed-integer NLP::
+
+    maximise    F(z; p(b))
+    subject to  g(z; p(b)) <= -margin,   sum_k b[s, k] = 1  (each integer gene s),
+                0 <= z <= 1,  b[s, k] in {0, 1}
+    with        p(b) = p(m0) + sum_{s,k} b[s, k] * (p(m0 with gene s := value k) - p(m0))
+
+where ``p(m) = problem.material_parameters(m)`` and ``m0`` is the assignment of lowest
+values. The linear form is *exactly* ``p`` at every one-hot point when each entry of ``p``
+depends on one integer gene only (the mixing arm: each segment's five material properties);
+:func:`one_hot_encoding` verifies that on every assignment (a sample beyond 4,096) and
+refuses a problem where it fails. Between the vertices the model sees blended properties,
+which is the relaxation branch-and-bound works on.
+
+* **Bonmin** (Bonami et al. 2008), algorithm ``B-BB`` by default: NLP-based branch-and-bound,
+  each node a continuous relaxation solved by IPOPT (limited-memory Hessian). For a
+  non-convex NLP, such as the mixing arm's, Bonmin's bounds are local, so B-BB is a heuristic
+  there (it can fathom a node whose relaxation IPOPT solved to a local optimum only); its
+  result is re-evaluated exactly, like every method's. ``node_limit`` caps the tree.
+* **Nodes.** CasADi's ``stats()`` for Bonmin hold no node count, so Bonmin's own log is read
+  (captured from the C stdout): the ``Cbc0001I``/``Cbc0005I`` line "took N iterations and
+  M nodes" gives ``extra["nodes"]``; ``extra["nlp_solves"]`` counts its NLP solves
+  (``NLP0014I`` lines).
+* **Budget and counting** as :mod:`~mixopt.optimisers.ipopt_enum`: the model is called through
+  a counting callback that refuses evaluations beyond the budget (Bonmin then stops with a
+  failure; the record says so).
+* **Polish.** The assignment Bonmin returns is re-solved by ``ipopt-enum``'s parametric
+  solver through the smoothing ``continuation`` levels (warm-started), each stage exactly
+  re-evaluated; the best exactly-feasible design is the result.
+
+A failing Bonmin run (infeasible, node or budget limit without an integer solution, an
+exception) gives a non-success record with Bonmin's status; it never raises.
+
+Reference: Bonami et al., "An algorithmic framework for convex mixed integer nonlinear
+programs", Discrete Optimization 5 (2008).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import os
+import re
+import sys
+import tempfile
+
+import casadi as ca
+import numpy as np
+
+from .base import (STATUS_ERROR, STATUS_FAILED, STATUS_MAX_ITER, STATUS_STOPPED, STATUS_SUCCESS, History,
+                   Stopwatch, best_record, bounds, check_positive_int, generators, jsonable_options, register, resolve_options,
+                   seed_of)
+from .ipopt_enum import (CountedModel, Ledger, _lru, assemble, check_common, continuous_bounds, entry,
+                         ipopt_options, solve, starts)
+from .sqp import _c_flush
+
+DEFAULTS = dict(smooth=100.0, continuation=(1e3, 1e4), algorithm="B-BB", node_limit=1000, max_iter=500,
+                tol=1e-8, constraint_margin=1e-6, cost_ratio=None, start="baseline", bonmin_options=None)
+ALGORITHMS = ("B-BB", "B-OA", "B-QG", "B-Hyb", "B-Ecp", "B-iFP")
+FULL_CHECK = 4096
+
+
+# -- the one-hot encoding ------------------------------------------------------------------------------
+def one_hot_encoding(problem) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+    """``(values, p0, D)``: the values of each integer gene, ``p(m0)`` and the columns
+    ``D[:, j]`` of each (gene, value) pair, so that ``p = p0 + D @ b`` for one-hot ``b``.
+
+    Raises ValueError naming an assignment where the linear form is not exact.
+    """
+    xl, xu, integ = bounds(problem)
+    values = [np.arange(int(a), int(b) + 1, dtype=float) for a, b in zip(xl[integ], xu[integ])]
+    m0 = np.array([v[0] for v in values])
+    p0 = np.asarray(problem.material_parameters(m0), float)
+    cols = []
+    for s, vals in enumerate(values):
+        for v in vals:
+            m = m0.copy()
+            m[s] = v
+            cols.append(np.asarray(problem.material_parameters(m), float) - p0)
+    D = np.column_stack(cols) if cols else np.zeros((len(p0), 0))
+    combos = list(itertools.product(*[range(len(v)) for v in values]))
+    if len(combos) > FULL_CHECK:
+        pick = np.random.default_rng(0).choice(len(combos), FULL_CHECK, replace=False)
+        combos = [combos[i] for i in pick]
+    offsets = np.cumsum([0] + [len(v) for v in values])
+    for c in combos:
+        b = np.zeros(D.shape[1])
+        b[[offsets[s] + k for s, k in enumerate(c)]] = 1.0
+        m = [values[s][k] for s, k in enumerate(c)]
+        if not np.allclose(p0 + D @ b, problem.material_parameters(m), rtol=1e-12, atol=1e-12):
+            raise ValueError(f"minlp: material_parameters is not separable by integer gene (assignment {m}); the "
+                             "one-hot form p = p0 + D b would not be exact")
+    return values, p0, D
+
+
+def one_hot_functions(problem, smooth):
+    """``fn(w, []) -> (F, g)`` and its Jacobian for ``w = (z, b)`` (cached)."""
+
+    def build():
+        values, p0, D = one_hot_encoding(problem)
+        lo, hi = continuous_bounds(problem)
+        x, p, F, g = problem.casadi_model_parametric(smooth=smooth)
+        w = ca.SX.sym("w", len(lo) + D.shape[1])
+        z, b = w[:len(lo)], w[len(lo):]
+        Fw, gw = ca.Function("model", [x, p], [F, g])(lo + z * (hi - lo), ca.DM(p0) + ca.DM(D) @ b)
+        none = ca.SX.sym("none", 0)
+        fn = ca.Function("mixopt_minlp_fg", [w, none], [Fw, gw])
+        jac = ca.Function("mixopt_minlp_jac", [w, none], [ca.jacobian(Fw, w), ca.jacobian(gw, w)])
+        return values, fn, jac
+
+    return _lru(problem, ("one-hot", smooth), build)
+
+
+def _nlp(problem, smooth):
+    values, fn, jac = one_hot_functions(problem, smooth)
+    model = CountedModel("mixopt_minlp_model", fn, jac)
+    w = ca.MX.sym("w", model.nw)
+    F, g = model(w, ca.MX(0, 1))
+    nz = model.nw - sum(len(v) for v in values)
+    offsets = np.cumsum([nz] + [len(v) for v in values])
+    sums = [ca.sum1(w[int(offsets[s]):int(offsets[s + 1])]) for s in range(len(values))]
+    return values, model, {"x": w, "f": -F, "g": ca.vertcat(g, *sums)}, nz, model.ng
+
+
+def solve_relaxation(problem, *, smooth=100.0, max_iter: int = 500, tol: float = 1e-10) -> dict:
+    """The continuous relaxation of the one-hot MINLP (weights in the simplex), by IPOPT.
+
+    Returns the weights per integer gene, the assignment their rounding gives (the largest
+    weight of each gene) and the relaxed optimum ``F``. A local solve: the relaxation's global
+    optimum only when that relaxation is convex.
+    """
+    values, model, nlp, nz, ng = _nlp(problem, smooth)
+    solver = ca.nlpsol("mixopt_relaxation", "ipopt", nlp, ipopt_options(max_iter, tol))
+    nb = model.nw - nz
+    w0 = np.concatenate([np.full(nz, 0.5), np.concatenate([np.full(len(v), 1.0 / len(v)) for v in values])])
+    res = solver(x0=w0, lbx=0.0, ubx=1.0, lbg=np.r_[np.full(ng, -np.inf), np.ones(len(values))],
+                 ubg=np.r_[np.zeros(ng), np.ones(len(values))])
+    w = np.array(res["x"], float).ravel()
+    offsets = np.cumsum([nz] + [len(v) for v in values])
+    weights = [w[offsets[s]:offsets[s + 1]] for s in range(len(values))]
+    assert nb == offsets[-1] - nz
+    return {"weights": [x.tolist() for x in weights], "rounded": [float(values[s][int(np.argmax(x))])
+                                                                  for s, x in enumerate(weights)],
+            "fitness_model": -float(res["f"]), "return_status": str(solver.stats().get("return_status", ""))}
+
+
+# -- Bonmin's log -------------------------------------------------------------------------------------
+@contextlib.contextmanager
+def captured_stdout(sink: list):
+    """Send C-level stdout to a temporary file for the block; its text is appended to ``sink``."""
+    sys.stdout.flush()
+    _c_flush()
+    saved = os.dup(1)
+    with tempfile.TemporaryFile(mode="w+") as tmp:
+        try:
+            os.dup2(tmp.fileno(), 1)
+            yield
+        finally:
+            _c_flush()
+            sys.stdout.flush()
+            os.dup2(saved, 1)
+            os.close(saved)
+            tmp.seek(0)
+            sink.append(tmp.read())
+
+
+def parse_log(text: str) -> dict:
+    """Nodes and NLP solves from Bonmin's log (None where the log does not say)."""
+    m = re.findall(r"took (\d+) iterations and (\d+) nodes", text)
+    return {"nodes": int(m[-1][1]) if m else None, "lp_iterations": int(m[-1][0]) if m else None,
+            "nlp_solves": len(re.findall(r"NLP0014I", text))}
+
+
+# -- the run -------------------------------------------------------------------------------------------
+@register("minlp")
+def run_minlp(problem, *, budget: int, rng=None, callback=None, **options):
+    """Run Bonmin on the one-hot MINLP (see the module docstring); options: ``DEFAULTS``."""
+    clock = Stopwatch()
+    opts = check_common("minlp", problem, resolve_options("minlp", DEFAULTS, options))
+    if opts["algorithm"] not in ALGORITHMS:
+        raise ValueError(f"minlp: option 'algorithm' must be one of {list(ALGORITHMS)}, got {opts['algorithm']!r}")
+    opts["node_limit"] = check_positive_int("minlp", "node_limit", opts["node_limit"])
+    if not ca.has_nlpsol("bonmin"):
+        raise RuntimeError("minlp: this CasADi build has no Bonmin plugin (casadi.has_nlpsol('bonmin') is False)")
+    xl, _, integ = bounds(problem)
+    ledger = Ledger(budget, opts["cost_ratio"])
+    hist = History()
+    z0 = starts(problem, 1, opts["start"], generators(rng)[0])[0]
+    m_start = np.asarray(problem.baseline_x, float)[integ] if opts["start"] == "baseline" else xl[integ]
+    log: list[str] = []
+    bon = {"status": STATUS_ERROR, "return_status": "", "materials": [float(v) for v in m_start], "z": z0,
+           "fitness_model": None}
+    n0f, n0j = ledger.nfev, ledger.njev
+    model = None
+    try:
+        values, model, nlp, nz, ng = _nlp(problem, opts["smooth"])
+        b0 = np.concatenate([(v == m).astype(float) for v, m in zip(values, m_start)])
+        so = {"discrete": [False] * nz + [True] * (model.nw - nz), "print_time": False, "error_on_fail": False,
+              "bonmin.algorithm": opts["algorithm"], "bonmin.node_limit": opts["node_limit"],
+              "bonmin.hessian_approximation": "limited-memory", "bonmin.max_iter": opts["max_iter"],
+              "bonmin.tol": float(opts["tol"]), "bonmin.bb_log_level": 1, "bonmin.nlp_log_level": 1}
+        so.update({f"bonmin.{k}": v for k, v in (opts["bonmin_options"] or {}).items()})
+        with captured_stdout(log):
+            solver = ca.nlpsol("mixopt_bonmin", "bonmin", nlp, so)
+            model.start(ledger, reserve=1)
+            try:
+                res = solver(x0=np.r_[z0, b0], lbx=0.0, ubx=1.0, lbg=np.r_[np.full(ng, -np.inf), np.ones(len(values))],
+                             ubg=np.r_[np.full(ng, -float(opts["constraint_margin"])), np.ones(len(values))])
+            finally:
+                model.start(None, 0)
+        st = solver.stats()
+        w = np.array(res["x"], float).ravel()
+        bon["return_status"] = str(st.get("return_status", ""))
+        if st.get("success") and np.all(np.isfinite(w)):
+            offsets = np.cumsum([nz] + [len(v) for v in values])
+            bon["materials"] = [float(values[s][int(np.argmax(w[offsets[s]:offsets[s + 1]]))])
+                                for s in range(len(values))]
+            bon["z"], bon["fitness_model"], bon["status"] = np.clip(w[:nz], 0, 1), -float(res["f"]), STATUS_SUCCESS
+        else:
+            bon["status"] = STATUS_MAX_ITER if model.refused else STATUS_FAILED
+            if model.refused:
+                bon["return_status"] += " (budget exhausted)"
+    except Exception as e:  # noqa: BLE001 - a failing Bonmin run is a record, never an exception
+        bon["return_status"] = f"{type(e).__name__}: {e}"
+        if model is not None and model.refused:  # Bonmin gives up on the refused (NaN) evaluations
+            bon["status"], bon["return_status"] = STATUS_MAX_ITER, "budget exhausted: " + bon["return_status"]
+    parsed = parse_log("".join(log))
+    # Bonmin's own point, exactly re-evaluated (the slot held back above)
+    ledger.take(n_f=1)
+    lo, hi = continuous_bounds(problem)
+    x = assemble(problem, lo + bon["z"] * (hi - lo), bon["materials"])
+    ev = problem.evaluate(x[None, :])
+    first = dict(bon, smooth=opts["smooth"], x=x, fitness=float(ev.fitness[0]), feasible=bool(ev.feasible[0]),
+                 nit=0, nfev=ledger.nfev - n0f, njev=ledger.njev - n0j, stage=0)
+    results = [first]
+    stopped = False
+    hist.record(0, ledger.nfev, first["fitness"], first["fitness"], njev=ledger.njev, wall_s=clock.elapsed,
+                equivalents=np.nan if ledger.ratio is None else ledger.equivalents)
+    if callback is not None and callback(hist):
+        stopped = True
+    r = first
+    if bon["status"] == STATUS_SUCCESS:
+        for i, level in enumerate(opts["continuation"]):
+            if stopped:
+                break
+            nxt = solve(problem, bon["materials"], r["z"], smooth=level, max_iter=opts["max_iter"], tol=opts["tol"],
+                        margin=opts["constraint_margin"], ledger=ledger)
+            if nxt is None:
+                break
+            nxt["stage"] = i + 1
+            results.append(nxt)
+            r = nxt
+            hist.record(len(hist.gen), ledger.nfev, max(q["fitness"] for q in results), nxt["fitness"],
+                        njev=ledger.njev, wall_s=clock.elapsed,
+                        equivalents=np.nan if ledger.ratio is None else ledger.equivalents)
+            if callback is not None and callback(hist):
+                stopped = True
+    feas = [q for q in results if q["feasible"]]
+    b = max(feas or results, key=lambda q: q["fitness"])
+    status = STATUS_STOPPED if stopped else bon["status"]
+    if status == STATUS_SUCCESS and (not b["feasible"] or b["status"] not in (STATUS_SUCCESS, STATUS_MAX_ITER)):
+        status = STATUS_FAILED if not b["feasible"] else b["status"]
+    message = (f"bonmin {opts['algorithm']}: {bon['return_status'] or 'no solve'}; materials "
+               f"{'-'.join(f'{m:g}' for m in bon['materials'])}, {parsed['nodes']} nodes, {parsed['nlp_solves']} NLP "
+               f"solves; best design at KS rho {b['smooth']:g}, exact model: "
+               f"{'feasible' if b['feasible'] else 'INFEASIBLE'}, fitness {b['fitness']:.6g}")
+    extra = {"reevaluated": "exact model (problem.evaluate), counted in nfev", "materials": b["materials"],
+             "bonmin_status": bon["return_status"], "bonmin_fitness_model": bon["fitness_model"], **parsed,
+             "cost_ratio": ledger.ratio, "evaluation_equivalents": ledger.equivalents,
+             "stages": [entry(q) | {"stage": q["stage"]} for q in results]}
+    used = {**jsonable_options(opts), "budget": budget}
+    return best_record(problem, "minlp", seed_of(rng), b["x"], hist, nfev=ledger.nfev, njev=ledger.njev,
+                       nit=sum(q["nit"] for q in results), wall=clock.elapsed, status=status, message=message,
+                       options=used, extra=extra)
