@@ -40,6 +40,7 @@ programs", Discrete Optimization 5 (2008).
 from __future__ import annotations
 
 import contextlib
+import io
 import itertools
 import os
 import re
@@ -149,21 +150,27 @@ def solve_relaxation(problem, *, smooth=100.0, max_iter: int = 500, tol: float =
 # -- Bonmin's log -------------------------------------------------------------------------------------
 @contextlib.contextmanager
 def captured_stdout(sink: list):
-    """Send C-level stdout to a temporary file for the block; its text is appended to ``sink``."""
+    """Capture stdout for the block; its text is appended to ``sink``.
+
+    Both streams: CasADi sends its solvers' messages to Python's ``sys.stdout``, while a
+    plugin may write to the C-level stdout (file descriptor 1) directly.
+    """
     sys.stdout.flush()
     _c_flush()
     saved = os.dup(1)
+    text = io.StringIO()
     with tempfile.TemporaryFile(mode="w+") as tmp:
         try:
             os.dup2(tmp.fileno(), 1)
-            yield
+            with contextlib.redirect_stdout(text):
+                yield
         finally:
             _c_flush()
             sys.stdout.flush()
             os.dup2(saved, 1)
             os.close(saved)
             tmp.seek(0)
-            sink.append(tmp.read())
+            sink.append(text.getvalue() + tmp.read())
 
 
 def parse_log(text: str) -> dict:

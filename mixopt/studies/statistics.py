@@ -107,3 +107,66 @@ def fluctuation_pct(best: list[float], mean: list[float]) -> float:
     if not ok.any():
         return float("nan")
     return float(np.median(100 * (b[ok] - m[ok]) / np.abs(b[ok])))
+
+
+# -- COCO / IOHprofiler-style targets relative to a reference optimum -----------------------------------
+def gap_targets(f_ref: float, n: int = 13, largest: float = 0.30, smallest: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
+    """``(gaps, targets)``: ``n`` relative gaps log-spaced from ``largest`` (30 %) down to
+    ``smallest`` (0.01 %) and the fitness targets ``f_ref - gap * |f_ref|`` (maximised fitness).
+
+    Log spacing (as COCO's targets) separates methods that all come within a few per cent.
+    """
+    if not np.isfinite(f_ref):
+        raise ValueError(f"gap_targets: f_ref must be finite, got {f_ref!r}")
+    if not 0 < smallest < largest or n < 2:
+        raise ValueError(f"gap_targets: need 0 < smallest < largest and n >= 2, got smallest={smallest!r}, "
+                         f"largest={largest!r}, n={n!r}")
+    gaps = np.geomspace(largest, smallest, int(n))
+    return gaps, f_ref - gaps * abs(f_ref)
+
+
+def evaluation_equivalents(nfev, njev, cost_ratio: float) -> np.ndarray:
+    """``nfev + cost_ratio * njev``: function and gradient evaluations on one cost axis."""
+    if not (np.isfinite(cost_ratio) and cost_ratio >= 0):
+        raise ValueError(f"evaluation_equivalents: cost_ratio must be a finite number >= 0, got {cost_ratio!r}")
+    return np.asarray(nfev, float) + float(cost_ratio) * np.asarray(njev, float)
+
+
+def runtime_to_target(cost, best, target: float) -> float:
+    """The cost (evaluation-equivalents, wall seconds...) at which the best-so-far fitness first
+    reaches ``target``; ``inf`` if it never does. ``cost`` must be non-decreasing."""
+    cost, b = np.asarray(cost, float), np.maximum.accumulate(np.asarray(best, float))
+    if cost.shape != b.shape or np.any(np.diff(cost) < 0):
+        raise ValueError(f"runtime_to_target: cost and best must have one shape and cost must not decrease, got "
+                         f"shapes {cost.shape} and {b.shape}")
+    hit = np.nonzero(b >= target)[0]
+    return float(cost[hit[0]]) if len(hit) else float("inf")
+
+
+def ecdf_runtimes(runs: list[tuple], targets, grid) -> np.ndarray:
+    """The fraction of (run, target) pairs reached within each cost of ``grid``.
+
+    ``runs``: ``(cost, best)`` pairs, one per run (best-so-far fitness against a cost axis:
+    evaluation-equivalents or wall time). COCO's runtime ECDF aggregated over targets.
+    """
+    targets, grid = np.asarray(targets, float), np.asarray(grid, float)
+    if not runs or not len(targets):
+        return np.zeros(len(grid))
+    rt = np.array([[runtime_to_target(c, b, t) for t in targets] for c, b in runs])
+    return (rt[:, :, None] <= grid[None, None, :]).mean(axis=(0, 1))
+
+
+def ert(runtimes, totals) -> float:
+    """Expected running time to a target (Price 1997; Hansen et al., COCO 2021).
+
+    ``runtimes``: per run, the cost at which it reached the target (``inf`` if it did not);
+    ``totals``: per run, the cost it spent in all. ERT = (costs of all runs, a successful run
+    counted up to its hit) / (number of successful runs); ``inf`` if none succeeds.
+    """
+    rt, tot = np.asarray(runtimes, float), np.asarray(totals, float)
+    if rt.shape != tot.shape:
+        raise ValueError(f"ert: runtimes and totals must have one shape, got {rt.shape} and {tot.shape}")
+    ok = np.isfinite(rt)
+    if not ok.any():
+        return float("inf")
+    return float((rt[ok].sum() + tot[~ok].sum()) / ok.sum())

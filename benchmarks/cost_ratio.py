@@ -1,0 +1,78 @@
+"""Cost of one gradient evaluation in evaluation-equivalents: ``python -m benchmarks.cost_ratio``.
+
+On this machine, for the problem's CasADi model (the functions the gradient methods call,
+:func:`mixopt.optimisers.ipopt_enum.model_functions`, at KS ``--smooth``):
+
+* ``t_eval``: the per-design time of ``problem.evaluate`` on batches of ``--batch`` (100)
+  random designs (compiled C, the way the population methods evaluate);
+* ``t_fg``: one evaluation of ``(F, g)`` of the CasADi model at one design;
+* ``t_jac``: one gradient of ``F`` with the Jacobian of ``g`` (what a gradient method pays per
+  iterate).
+
+Each is the best of ``--repeats`` timings of a loop (the least disturbed measurement), in the
+same run. Printed and written to ``--out`` (JSON): ``cost_ratio = t_jac / t_eval`` (one
+gradient evaluation in evaluation-equivalents: the ``cost_ratio`` option of the gradient
+methods) and ``fg_ratio = t_fg / t_eval`` (what one model evaluation inside a solver costs,
+counted as one evaluation).
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mixopt.optimisers.ipopt_enum import model_functions
+from mixopt.problem import MixingArmProblem
+
+from ._io import OneLineParser, best_time, write_json
+
+
+def measure(problem, *, smooth: float = 100.0, batch: int = 100, repeats: int = 5, calls: int = 20,
+            seed: int = 0) -> dict:
+    """The timings and ratios (see the module docstring)."""
+    rng = np.random.default_rng(seed)
+    X = problem.space.latin_hypercube(batch, seed) if hasattr(problem, "space") else (
+        problem.xl + rng.random((batch, problem.n_var)) * (problem.xu - problem.xl))
+    t0 = time.perf_counter()
+    fn, jac = model_functions(problem, smooth)
+    build_s = time.perf_counter() - t0
+    integ = np.asarray(problem.integrality, bool)
+    z = rng.random((calls, fn.size1_in(0)))
+    P = [problem.material_parameters(x[integ]) for x in X[:calls]]
+    problem.evaluate(X)  # load the compiled library before timing
+    jac(z[0], P[0])
+    t_eval = best_time(lambda: problem.evaluate(X), repeats) / batch
+    t_fg = best_time(lambda: [fn(z[i], P[i]) for i in range(calls)], repeats) / calls
+    t_jac = best_time(lambda: [jac(z[i], P[i]) for i in range(calls)], repeats) / calls
+    return {"cost_ratio": t_jac / t_eval, "fg_ratio": t_fg / t_eval, "t_eval_per_design_s": t_eval,
+            "t_fg_s": t_fg, "t_jac_s": t_jac, "smooth": smooth, "batch": batch, "repeats": repeats, "calls": calls,
+            "model_functions_build_s": build_s, "casadi_functions": "SX virtual machine (not compiled C)",
+            "n_instructions": {"fg": int(fn.n_instructions()), "jac": int(jac.n_instructions())},
+            "machine": {"python": platform.python_version(), "platform": platform.platform(),
+                        "processor": platform.processor()}}
+
+
+def main(argv=None) -> int:
+    ap = OneLineParser(prog="benchmarks.cost_ratio", description=__doc__.splitlines()[0])
+    ap.add_argument("--smooth", type=float, default=100.0)
+    ap.add_argument("--batch", type=int, default=100)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--out", type=Path, default=Path("cost_ratio.json"), help="JSON to write (default ./cost_ratio.json)")
+    args = ap.parse_args(argv)
+    if args.batch < 1 or args.repeats < 1 or not args.smooth > 0:
+        ap.error(f"--batch and --repeats must be >= 1 and --smooth > 0, got {args.batch}, {args.repeats}, {args.smooth}")
+    doc = measure(MixingArmProblem(), smooth=args.smooth, batch=args.batch, repeats=args.repeats)
+    print(f"problem.evaluate: {doc['t_eval_per_design_s'] * 1e6:.1f} us per design (batches of {args.batch})")
+    print(f"CasADi (F, g):    {doc['t_fg_s'] * 1e6:.1f} us  -> {doc['fg_ratio']:.2f} evaluation-equivalents")
+    print(f"CasADi Jacobian:  {doc['t_jac_s'] * 1e6:.1f} us  -> cost_ratio {doc['cost_ratio']:.2f}")
+    print(f"wrote {write_json(args.out, doc)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

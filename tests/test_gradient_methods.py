@@ -1,0 +1,157 @@
+"""Gradient methods over the whole hybrid problem (ipopt-enum, minlp, memetic) on the shipped
+mixed-integer test problems, and the COCO-style target statistics."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mixopt.optimisers import methods, run
+from mixopt.optimisers.ipopt_enum import Ledger
+from mixopt.optimisers.minlp import one_hot_encoding, parse_log, solve_relaxation
+from mixopt.optimisers.testproblems import (MIXED_INTEGER_OPTIMA, IntegerSphere, MaterialTrap, infeasible_mixed,
+                                            material_trap)
+from mixopt.studies.statistics import ecdf_runtimes, ert, evaluation_equivalents, gap_targets, runtime_to_target
+
+GRADIENT = ("ipopt-enum", "minlp", "memetic")
+#: settings per method for the small test problems (memetic: polish often, three assignments)
+SETTINGS = {"ipopt-enum": dict(budget=5000), "minlp": dict(budget=5000),
+            "memetic": dict(budget=3000, polish_elites=3, polish_every=3)}
+
+
+def test_registered():
+    assert set(GRADIENT) <= set(methods())
+
+
+def test_trap_relaxation_rounds_to_the_wrong_assignment():
+    p = material_trap()
+    relax = solve_relaxation(p)
+    assert relax["return_status"] == "Solve_Succeeded"
+    np.testing.assert_allclose(relax["weights"][0], [0.1, 0.5, 0.4], atol=1e-6)
+    assert relax["rounded"] == list(p.runner_up) != list(p.optimum_x[2:])
+    # the rounded assignment's own optimum (IPOPT with those materials fixed) is worse
+    rounded = run(p, "sqp", solver="ipopt", materials=relax["rounded"], start="baseline")
+    assert rounded.feasible and rounded.fitness == pytest.approx(p.runner_up_fitness, abs=1e-5)
+    assert rounded.fitness < p.optimum_fitness - 0.05
+
+
+@pytest.mark.parametrize("name", sorted(MIXED_INTEGER_OPTIMA))
+@pytest.mark.parametrize("method", GRADIENT)
+def test_reaches_the_known_optimum(method, name):
+    p = MIXED_INTEGER_OPTIMA[name]()
+    r = run(p, method, rng=0, **SETTINGS[method])
+    assert r.feasible
+    assert r.fitness == pytest.approx(p.optimum_fitness, abs=1e-5)
+    assert r.x[-2:] == list(p.optimum_x[-2:])
+    assert r.njev > 0 and r.nfev > 0
+
+
+def _without_timing(rec) -> dict:
+    d = rec.to_json()
+    d.pop("wall_time_s")
+    d["history"]["extra"].pop("wall_s")
+    return d
+
+
+@pytest.mark.parametrize("method", GRADIENT)
+def test_same_seed_same_record(method):
+    p = material_trap()
+    kw = dict(SETTINGS[method], rng=3)
+    if method == "ipopt-enum":
+        kw["starts"] = 2  # the random start depends on the seed
+    if method == "minlp":
+        kw["start"] = "random"
+    a, b = run(p, method, **kw), run(p, method, **kw)
+    assert _without_timing(a) == _without_timing(b)
+
+
+@pytest.mark.parametrize("method", ("ipopt-enum", "minlp"))
+def test_failing_solver_gives_a_non_success_record(method):
+    cut = run(material_trap(), method, budget=5000, rng=0, max_iter=1, continuation=())
+    assert not cut.success and cut.status != 0 and cut.message
+    none = run(infeasible_mixed(), method, budget=5000, rng=0)
+    assert not none.success and not none.feasible
+    assert ("Infeasible" if method == "ipopt-enum" else "INFEASIBLE") in none.message
+
+
+@pytest.mark.parametrize("ratio", (None, 3.0))
+@pytest.mark.parametrize("budget", (60, 400))
+@pytest.mark.parametrize("method", GRADIENT)
+def test_budget_never_exceeded(method, budget, ratio):
+    kw = dict(SETTINGS[method], budget=budget, cost_ratio=ratio)
+    if method == "memetic":
+        kw.update(population=10)
+    r = run(material_trap(), method, rng=1, **kw)
+    if ratio is None:
+        assert r.nfev <= budget and r.njev <= budget
+    else:
+        assert r.nfev + ratio * r.njev <= budget
+        assert r.extra["evaluation_equivalents"] == pytest.approx(r.nfev + ratio * r.njev)
+    assert r.history.nfev[-1] <= r.nfev
+
+
+def test_budget_binds_and_refuses():
+    # the same run with a tighter budget stops early: the limit is what stops it
+    free = run(material_trap(), "ipopt-enum", budget=10_000, rng=1, cost_ratio=3.0)
+    tight = run(material_trap(), "ipopt-enum", budget=120, rng=1, cost_ratio=3.0)
+    assert not free.extra["budget_exhausted"] and tight.extra["budget_exhausted"]
+    assert free.nfev + 3 * free.njev > 120 >= tight.nfev + 3 * tight.njev
+    with pytest.raises(ValueError, match="cannot pay one solve"):
+        run(material_trap(), "ipopt-enum", budget=4, cost_ratio=3.0)
+    led = Ledger(10, 2.0)
+    assert led.take(n_f=4, n_j=3) and not led.take(n_f=1) and (led.nfev, led.njev) == (4, 3)
+    led = Ledger(10)
+    assert led.take(n_f=10, n_j=10) and not led.take(n_j=1) and not led.take(n_f=1)
+
+
+def test_pruning_is_as_sound_as_the_bound():
+    p = material_trap()
+    r = run(p, "ipopt-enum", budget=5000, rng=0, prune=True)
+    assert r.fitness == pytest.approx(p.optimum_fitness, abs=1e-5)
+    assert len(r.extra["pruned"]) == 8  # every other assignment's bound is below the optimum
+    assert r.nfev < run(p, "ipopt-enum", budget=5000, rng=0).nfev
+
+    class WrongBound(MaterialTrap):
+        def fitness_upper_bound(self, materials):  # not a bound for the optimum's assignment
+            return -10.0 if list(materials) == [2.0, 2.0] else super().fitness_upper_bound(materials)
+
+    wrong = run(WrongBound(), "ipopt-enum", budget=5000, rng=0, prune=True)
+    assert [2.0, 2.0] in wrong.extra["pruned"]
+    assert wrong.fitness == pytest.approx(p.runner_up_fitness, abs=1e-5)
+    with pytest.raises(TypeError, match="fitness_upper_bound"):
+        run(IntegerSphere(), "ipopt-enum", budget=100, prune=True)
+
+
+def test_minlp_reports_nodes_and_checks_its_encoding():
+    r = run(material_trap(), "minlp", budget=5000, rng=0)
+    assert isinstance(r.extra["nodes"], int) and r.extra["nlp_solves"] > 0
+    log = "NLP0014I 1 OPT\nNLP0014I 2 OPT\nCbc0001I Search completed - best objective 0.4, took 7 iterations and 5 nodes"
+    assert parse_log(log) == {"nodes": 5, "lp_iterations": 7, "nlp_solves": 2}
+    assert parse_log("nothing")["nodes"] is None
+
+    class Coupled(IntegerSphere):
+        def material_parameters(self, materials):  # gene 0's value depends on gene 1: not one-hot exact
+            m = np.asarray(materials, float)
+            return np.array([m[0] * (1 + abs(m[1])), m[1]])
+
+    with pytest.raises(ValueError, match="not separable"):
+        one_hot_encoding(Coupled())
+    values, p0, D = one_hot_encoding(IntegerSphere())
+    assert [len(v) for v in values] == [7, 7] and D.shape == (2, 14)
+
+
+def test_gap_targets_and_ert():
+    gaps, targets = gap_targets(0.8, n=13)
+    assert gaps[0] == pytest.approx(0.30) and gaps[-1] == pytest.approx(1e-4) and len(gaps) == 13
+    np.testing.assert_allclose(np.diff(np.log(gaps)), np.log(gaps[1] / gaps[0]))
+    np.testing.assert_allclose(targets, 0.8 * (1 - gaps))
+    with pytest.raises(ValueError, match="smallest"):
+        gap_targets(0.8, largest=1e-4, smallest=0.3)
+    assert runtime_to_target([1, 2, 5], [0.1, 0.5, 0.7], 0.5) == 2.0
+    assert runtime_to_target([1, 2, 5], [0.1, 0.5, 0.7], 0.9) == np.inf
+    # three runs, two reach the target (at 10 and 30), the third spends 200: ERT = 240 / 2
+    assert ert([10, np.inf, 30], [100, 200, 300]) == 120.0
+    assert ert([np.inf], [5]) == np.inf
+    runs = [([1, 2, 3], [0.1, 0.5, 0.9]), ([1, 2, 3], [0.1, 0.1, 0.1])]
+    np.testing.assert_allclose(ecdf_runtimes(runs, [0.5, 0.9], [1, 2, 3]), [0, 0.25, 0.5])
+    np.testing.assert_allclose(evaluation_equivalents([10, 20], [1, 2], 2.5), [12.5, 25])
