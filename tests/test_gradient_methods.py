@@ -10,7 +10,7 @@ from mixopt.optimisers import methods, run
 from mixopt.optimisers.ipopt_enum import Ledger
 from mixopt.optimisers.minlp import one_hot_encoding, parse_log, solve_relaxation
 from mixopt.optimisers.testproblems import (MIXED_INTEGER_OPTIMA, IntegerSphere, MaterialTrap, infeasible_mixed,
-                                            material_trap)
+                                            material_trap, sphere)
 from mixopt.studies.statistics import ecdf_runtimes, ert, evaluation_equivalents, gap_targets, runtime_to_target
 
 GRADIENT = ("ipopt-enum", "minlp", "memetic")
@@ -155,3 +155,13 @@ def test_gap_targets_and_ert():
     runs = [([1, 2, 3], [0.1, 0.5, 0.9]), ([1, 2, 3], [0.1, 0.1, 0.1])]
     np.testing.assert_allclose(ecdf_runtimes(runs, [0.5, 0.9], [1, 2, 3]), [0, 0.25, 0.5])
     np.testing.assert_allclose(evaluation_equivalents([10, 20], [1, 2], 2.5), [12.5, 25])
+
+
+@pytest.mark.parametrize("method", GRADIENT)
+def test_bad_options_are_named(method):
+    with pytest.raises(TypeError, match="unknown option.*'starts_typo'"):
+        run(material_trap(), method, budget=500, starts_typo=3)
+    with pytest.raises(ValueError, match="cost_ratio"):
+        run(material_trap(), method, budget=500, cost_ratio=-1.0)
+    with pytest.raises(TypeError, match="casadi_model_parametric"):
+        run(sphere(), method, budget=500)

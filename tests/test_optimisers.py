@@ -186,7 +186,7 @@ def test_infeasible_problem_stochastic(method):
 
 
 def test_unknown_method_lists_the_methods():
-    with pytest.raises(ValueError, match=r"unknown method 'nope'; available: \['de', 'ga', 'nsga2', 'pso', 'sqp'\]"):
+    with pytest.raises(ValueError, match=r"unknown method 'nope'; available: \['de', 'ga', 'ipopt-enum', 'memetic', 'minlp', 'nsga2', 'pso', 'sqp'\]"):
         run(tp.sphere(), "nope")
 
 
