@@ -98,6 +98,8 @@ def test_budget_binds_and_refuses():
     assert free.nfev + 3 * free.njev > 120 >= tight.nfev + 3 * tight.njev
     with pytest.raises(ValueError, match="cannot pay one solve"):
         run(material_trap(), "ipopt-enum", budget=4, cost_ratio=3.0)
+    cut = run(material_trap(), "minlp", budget=60, rng=1, cost_ratio=3.0)
+    assert not cut.success and "budget exhausted" in cut.message
     led = Ledger(10, 2.0)
     assert led.take(n_f=4, n_j=3) and not led.take(n_f=1) and (led.nfev, led.njev) == (4, 3)
     led = Ledger(10)

@@ -154,8 +154,11 @@ class CountedModel(ca.Callback):
         self.construct(name, {})
 
     def start(self, ledger: Ledger | None, reserve: int) -> None:
-        """Count on ``ledger`` from now on, with a clean cache (a new solve pays for its points)."""
-        self.ledger, self.reserve, self.refused = ledger, int(reserve), False
+        """Count on ``ledger`` from now on, with a clean cache (a new solve pays for its points);
+        ``ledger=None`` stops counting and keeps ``refused`` for the caller to read."""
+        self.ledger, self.reserve = ledger, int(reserve)
+        if ledger is not None:
+            self.refused = False
         self._key = None
         if self._jac is not None:
             self._jac._key = None
