@@ -10,7 +10,10 @@ On this machine, for the problem's CasADi model (the functions the gradient meth
   iterate).
 
 Each is the best of ``--repeats`` timings of a loop (the least disturbed measurement), in the
-same run. Printed and written to ``--out`` (JSON): ``cost_ratio = t_jac / t_eval`` (one
+same run. ``--compiled`` also times the same two functions compiled to C (CasADi code
+generation, :func:`mixopt.model.compiled.load_or_build`, cached by a hash of the serialised
+graph), the form the gradient methods will use once the compiled NLP lands. Printed and
+written to ``--out`` (JSON): ``cost_ratio = t_jac / t_eval`` (one
 gradient evaluation in evaluation-equivalents: the ``cost_ratio`` option of the gradient
 methods) and ``fg_ratio = t_fg / t_eval`` (what one model evaluation inside a solver costs,
 counted as one evaluation).
@@ -18,7 +21,7 @@ counted as one evaluation).
 
 from __future__ import annotations
 
-import argparse
+import hashlib
 import platform
 import sys
 import time
@@ -26,14 +29,24 @@ from pathlib import Path
 
 import numpy as np
 
+from mixopt.model import compiled as cmod
 from mixopt.optimisers.ipopt_enum import model_functions
 from mixopt.problem import MixingArmProblem
 
 from ._io import OneLineParser, best_time, write_json
 
 
+def compiled_pair(fn, jac):
+    """``fn`` and ``jac`` compiled to C (cached on disk, keyed by the serialised graph), and the
+    seconds it took (about zero on a cache hit)."""
+    t0 = time.perf_counter()
+    key = hashlib.sha256(fn.serialize().encode()).hexdigest()[:16]
+    lib = cmod.load_or_build("mixopt_cost_ratio", (key,), [], lambda: {f.name(): f for f in (fn, jac)})
+    return lib.external(fn.name()), lib.external(jac.name()), time.perf_counter() - t0
+
+
 def measure(problem, *, smooth: float = 100.0, batch: int = 100, repeats: int = 5, calls: int = 20,
-            seed: int = 0) -> dict:
+            seed: int = 0, compiled: bool = False) -> dict:
     """The timings and ratios (see the module docstring)."""
     rng = np.random.default_rng(seed)
     X = problem.space.latin_hypercube(batch, seed) if hasattr(problem, "space") else (
@@ -49,7 +62,15 @@ def measure(problem, *, smooth: float = 100.0, batch: int = 100, repeats: int = 
     t_eval = best_time(lambda: problem.evaluate(X), repeats) / batch
     t_fg = best_time(lambda: [fn(z[i], P[i]) for i in range(calls)], repeats) / calls
     t_jac = best_time(lambda: [jac(z[i], P[i]) for i in range(calls)], repeats) / calls
-    return {"cost_ratio": t_jac / t_eval, "fg_ratio": t_fg / t_eval, "t_eval_per_design_s": t_eval,
+    doc_c = {}
+    if compiled:
+        cfn, cjac, compile_s = compiled_pair(fn, jac)
+        cjac(z[0], P[0])
+        t_cfg = best_time(lambda: [cfn(z[i], P[i]) for i in range(calls)], repeats) / calls
+        t_cjac = best_time(lambda: [cjac(z[i], P[i]) for i in range(calls)], repeats) / calls
+        doc_c = {"compiled": {"cost_ratio": t_cjac / t_eval, "fg_ratio": t_cfg / t_eval, "t_fg_s": t_cfg,
+                              "t_jac_s": t_cjac, "compile_s": compile_s}}
+    return {**doc_c, "cost_ratio": t_jac / t_eval, "fg_ratio": t_fg / t_eval, "t_eval_per_design_s": t_eval,
             "t_fg_s": t_fg, "t_jac_s": t_jac, "smooth": smooth, "batch": batch, "repeats": repeats, "calls": calls,
             "model_functions_build_s": build_s, "casadi_functions": "SX virtual machine (not compiled C)",
             "n_instructions": {"fg": int(fn.n_instructions()), "jac": int(jac.n_instructions())},
@@ -62,14 +83,22 @@ def main(argv=None) -> int:
     ap.add_argument("--smooth", type=float, default=100.0)
     ap.add_argument("--batch", type=int, default=100)
     ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--out", type=Path, default=Path("cost_ratio.json"), help="JSON to write (default ./cost_ratio.json)")
+    ap.add_argument("--compiled", action="store_true", help="also time the functions compiled to C")
+    ap.add_argument("--out", type=Path, default=Path("cost_ratio.json"),
+                    help="JSON to write (default ./cost_ratio.json)")
     args = ap.parse_args(argv)
     if args.batch < 1 or args.repeats < 1 or not args.smooth > 0:
-        ap.error(f"--batch and --repeats must be >= 1 and --smooth > 0, got {args.batch}, {args.repeats}, {args.smooth}")
-    doc = measure(MixingArmProblem(), smooth=args.smooth, batch=args.batch, repeats=args.repeats)
+        ap.error(f"--batch and --repeats must be >= 1 and --smooth > 0, got {args.batch}, {args.repeats}, "
+                 f"{args.smooth}")
+    doc = measure(MixingArmProblem(), smooth=args.smooth, batch=args.batch, repeats=args.repeats,
+                  compiled=args.compiled)
     print(f"problem.evaluate: {doc['t_eval_per_design_s'] * 1e6:.1f} us per design (batches of {args.batch})")
     print(f"CasADi (F, g):    {doc['t_fg_s'] * 1e6:.1f} us  -> {doc['fg_ratio']:.2f} evaluation-equivalents")
     print(f"CasADi Jacobian:  {doc['t_jac_s'] * 1e6:.1f} us  -> cost_ratio {doc['cost_ratio']:.2f}")
+    if "compiled" in doc:
+        c = doc["compiled"]
+        print(f"compiled C (built in {c['compile_s']:.0f} s): (F, g) {c['t_fg_s'] * 1e6:.1f} us -> "
+              f"{c['fg_ratio']:.2f}; Jacobian {c['t_jac_s'] * 1e6:.1f} us -> cost_ratio {c['cost_ratio']:.2f}")
     print(f"wrote {write_json(args.out, doc)}")
     return 0
 

@@ -127,7 +127,8 @@ def test_pruning_is_as_sound_as_the_bound():
 def test_minlp_reports_nodes_and_checks_its_encoding():
     r = run(material_trap(), "minlp", budget=5000, rng=0)
     assert isinstance(r.extra["nodes"], int) and r.extra["nlp_solves"] > 0
-    log = "NLP0014I 1 OPT\nNLP0014I 2 OPT\nCbc0001I Search completed - best objective 0.4, took 7 iterations and 5 nodes"
+    log = ("NLP0014I 1 OPT\nNLP0014I 2 OPT\n"
+           "Cbc0001I Search completed - best objective 0.4, took 7 iterations and 5 nodes")
     assert parse_log(log) == {"nodes": 5, "lp_iterations": 7, "nlp_solves": 2}
     assert parse_log("nothing")["nodes"] is None
 

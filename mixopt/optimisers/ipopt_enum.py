@@ -392,7 +392,7 @@ def run_ipopt_enum(problem, *, budget: int, rng=None, callback=None, **options):
         if callback is not None and callback(hist):
             stop_flag[0] = True
 
-    exhausted = False
+    exhausted, r = False, {}
     for a in todo:
         if opts["prune"] and bound[a] <= incumbent:
             pruned.append(list(a))

@@ -51,8 +51,8 @@ import casadi as ca
 import numpy as np
 
 from .base import (STATUS_ERROR, STATUS_FAILED, STATUS_MAX_ITER, STATUS_STOPPED, STATUS_SUCCESS, History,
-                   Stopwatch, best_record, bounds, check_positive_int, generators, jsonable_options, register, resolve_options,
-                   seed_of)
+                   Stopwatch, best_record, bounds, check_positive_int, generators, jsonable_options, register,
+                   resolve_options, seed_of)
 from .ipopt_enum import (CountedModel, Ledger, _lru, assemble, check_common, continuous_bounds, entry,
                          ipopt_options, solve, starts)
 from .sqp import _c_flush
@@ -134,14 +134,12 @@ def solve_relaxation(problem, *, smooth=100.0, max_iter: int = 500, tol: float =
     """
     values, model, nlp, nz, ng = _nlp(problem, smooth)
     solver = ca.nlpsol("mixopt_relaxation", "ipopt", nlp, ipopt_options(max_iter, tol))
-    nb = model.nw - nz
     w0 = np.concatenate([np.full(nz, 0.5), np.concatenate([np.full(len(v), 1.0 / len(v)) for v in values])])
     res = solver(x0=w0, lbx=0.0, ubx=1.0, lbg=np.r_[np.full(ng, -np.inf), np.ones(len(values))],
                  ubg=np.r_[np.zeros(ng), np.ones(len(values))])
     w = np.array(res["x"], float).ravel()
     offsets = np.cumsum([nz] + [len(v) for v in values])
     weights = [w[offsets[s]:offsets[s + 1]] for s in range(len(values))]
-    assert nb == offsets[-1] - nz
     return {"weights": [x.tolist() for x in weights], "rounded": [float(values[s][int(np.argmax(x))])
                                                                   for s, x in enumerate(weights)],
             "fitness_model": -float(res["f"]), "return_status": str(solver.stats().get("return_status", ""))}

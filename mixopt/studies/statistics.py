@@ -110,7 +110,8 @@ def fluctuation_pct(best: list[float], mean: list[float]) -> float:
 
 
 # -- COCO / IOHprofiler-style targets relative to a reference optimum -----------------------------------
-def gap_targets(f_ref: float, n: int = 13, largest: float = 0.30, smallest: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
+def gap_targets(f_ref: float, n: int = 13, largest: float = 0.30,
+                smallest: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
     """``(gaps, targets)``: ``n`` relative gaps log-spaced from ``largest`` (30 %) down to
     ``smallest`` (0.01 %) and the fitness targets ``f_ref - gap * |f_ref|`` (maximised fitness).
 
