@@ -56,7 +56,7 @@ def main(argv=None) -> int:
     agree = float(np.abs(tau_c - tau_m).max() / np.abs(tau_m).max())
 
     # The portable build of the same library, called directly (ArmDynamics loads the fast one).
-    portable = cmod.load_or_build("mixopt_dyn", (n,), dmod._SOURCES, lambda: dmod.symbolic_functions(n),
+    portable = cmod.load_or_build("mixopt_dyn", (n,), dmod.SOURCES, lambda: dmod.symbolic_functions(n),
                                   flags=cmod.compiler_flags(portable=True))["inverse_dynamics"]
     fast = compiled.topology["inverse_dynamics"]
     assert fast.path != portable.path

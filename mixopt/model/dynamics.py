@@ -21,7 +21,7 @@ from . import symbolic
 FUNCTION_NAMES = ("forward_kinematics", "jacobian", "kinetic_energy", "potential_energy", "mass_matrix",
                   "mass_matrix_dot", "coriolis_matrix", "gravity", "inverse_dynamics",
                   "inverse_dynamics_lagrange", "forward_dynamics")
-_SOURCES = (Path(symbolic.__file__), Path(_compiled.__file__), Path(symbolic.__file__).parents[1] / "spec" / "arm.py")
+SOURCES = (Path(symbolic.__file__), Path(_compiled.__file__), Path(symbolic.__file__).parents[1] / "spec" / "arm.py")
 
 
 class TopologyFunctions:
@@ -42,7 +42,7 @@ class TopologyFunctions:
     def __init__(self, n: int, compiled: bool):
         self.n, self.compiled = n, compiled
         if compiled:
-            lib = _compiled.load_or_build("mixopt_dyn", (n,), _SOURCES, lambda: symbolic_functions(n))
+            lib = _compiled.load_or_build("mixopt_dyn", (n,), SOURCES, lambda: symbolic_functions(n))
             self._fns = {name: lib[name] for name in FUNCTION_NAMES}
         else:
             self._fns = {name: _compiled.InterpretedFunction(f) for name, f in symbolic_functions(n).items()}

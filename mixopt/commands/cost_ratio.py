@@ -33,7 +33,7 @@ from mixopt.model import compiled as cmod
 from mixopt.optimisers.ipopt_enum import model_functions
 from mixopt.problem import MixingArmProblem
 
-from ._io import OneLineParser, best_time, write_json
+from mixopt.commands.common import OneLineParser, best_time, write_json
 
 
 def compiled_pair(fn, jac):
