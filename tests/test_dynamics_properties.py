@@ -249,3 +249,60 @@ def test_free_motion_conserves_energy(n, seed):
     # the motion is not trivial: energy sloshes between T and V
     assert np.ptp(T) > 1e-2 * scale and np.ptp(V) > 1e-2 * scale
     assert np.abs(E - E[0]).max() <= RTOL_ENERGY * scale, (np.abs(E - E[0]).max() / scale)
+
+
+def _christoffel_coriolis(n: int):
+    """Reference: the n^3 Christoffel-symbol form of C that mixopt used before issue 13,
+    ``C_ij = sum_k 1/2 (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) qd_k``, built here on its own."""
+    import casadi as ca
+
+    from mixopt.model import symbolic
+
+    s = symbolic.symbols(n)
+    ch = symbolic.chain(s.q, s.p, n)
+    T, _ = symbolic.energies(ch, s.qd)
+    M = ca.hessian(T, s.qd)[0]
+    dM = [ca.jacobian(M[:, i], s.q) for i in range(n)]  # dM[i][j, k] = d M_ji / d q_k
+    C = ca.SX.zeros(n, n)
+    for i in range(n):
+        for j in range(n):
+            C[i, j] = sum(0.5 * (dM[j][i, k] + dM[k][i, j] - dM[j][k, i]) * s.qd[k] for k in range(n))
+    return ca.Function("christoffel_C", [s.q, s.qd, s.p], [C])
+
+
+@pytest.mark.parametrize("n", [4, 6])
+def test_coriolis_matrix_equals_the_christoffel_form(n):
+    ref = _christoffel_coriolis(n)
+    rng = np.random.default_rng([13, n])
+    for k in range(ARMS_PER_TOPOLOGY):
+        arm = arm_bank(n, k)
+        dyn = arm.dynamics(compiled=False)
+        for _ in range(5):
+            q, qd, _ = random_state(rng, n)
+            expected = np.array(ref(q, qd, arm.parameters()))
+            assert np.abs(expected).max() > 1e-3  # a real velocity term, not a zero matrix
+            assert_rel_close(dyn.C(q, qd), expected, 1e-12)
+
+
+def test_coriolis_matrix_is_not_its_transpose_or_half_mdot():
+    """The Christoffel reference can tell a wrong C: C^T and Mdot / 2 (both also make
+    Mdot - 2C skew or symmetric-looking) differ from it."""
+    n = 4
+    ref = _christoffel_coriolis(n)
+    arm = arm_bank(n, 0)
+    dyn = arm.dynamics(compiled=False)
+    q, qd, _ = random_state(np.random.default_rng(7), n)
+    expected = np.array(ref(q, qd, arm.parameters()))
+    assert rel_err(dyn.C(q, qd).T, expected) > 1e-3
+    assert rel_err(0.5 * dyn.M_dot(q, qd), expected) > 1e-3
+
+
+def test_functions_are_derived_only_when_asked_for():
+    from mixopt.model.dynamics import TopologyFunctions
+
+    topo = TopologyFunctions(3, compiled=False)
+    assert topo._fns == {}
+    topo["inverse_dynamics"]
+    assert set(topo._fns) == {"inverse_dynamics"}
+    with pytest.raises(KeyError, match="unknown dynamics function"):
+        topo["christoffel"]

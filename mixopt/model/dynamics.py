@@ -8,6 +8,7 @@ Batches go through ``Function.map`` in a single call, so Python costs one call p
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from functools import cache
 from pathlib import Path
 
@@ -18,46 +19,77 @@ from ..spec._checks import SpecError
 from . import compiled as _compiled
 from . import symbolic
 
-FUNCTION_NAMES = ("forward_kinematics", "jacobian", "kinetic_energy", "potential_energy", "mass_matrix",
-                  "mass_matrix_dot", "coriolis_matrix", "gravity", "inverse_dynamics",
-                  "inverse_dynamics_lagrange", "forward_dynamics")
+FUNCTION_NAMES = tuple(symbolic.SIGNATURES)
 _SOURCES = (Path(symbolic.__file__), Path(_compiled.__file__), Path(symbolic.__file__).parents[1] / "spec" / "arm.py")
 
 
 class TopologyFunctions:
-    """The named functions of an ``n``-joint revolute arm, built once per process.
+    """The named functions of an ``n``-joint revolute arm, each built on first use.
 
     Parameters
     ----------
     n : int
         Number of joints.
     compiled : bool
-        True: C code generated, compiled and cached on disk (see :mod:`mixopt.model.compiled`).
-        False: CasADi's SX virtual machine (no compiler needed, slower).
+        True: C code generated, compiled and cached on disk (see :mod:`mixopt.model.compiled`),
+        one library per function. False: CasADi's SX virtual machine (no compiler needed, slower).
 
     ``self[name]`` is a batched callable (see :class:`mixopt.model.compiled.BatchedFunction`);
-    :func:`symbolic_functions` gives the ``casadi.Function``s for use in other graphs.
+    :func:`symbolic_functions` gives the ``casadi.Function``s for use in other graphs. A
+    function is derived (and compiled) only when first asked for: the Lagrangian ones
+    (``coriolis_matrix``, ``inverse_dynamics_lagrange``) grow fastest with the number of joints,
+    and a user of the Newton-Euler inverse dynamics never pays for them.
     """
 
     def __init__(self, n: int, compiled: bool):
         self.n, self.compiled = n, compiled
-        if compiled:
-            lib = _compiled.load_or_build("mixopt_dyn", (n,), _SOURCES, lambda: symbolic_functions(n))
-            self._fns = {name: lib[name] for name in FUNCTION_NAMES}
-        else:
-            self._fns = {name: _compiled.InterpretedFunction(f) for name, f in symbolic_functions(n).items()}
+        self._fns: dict = {}
 
-    def __reduce__(self):  # workers reload the cached library instead of pickling functions
+    def __reduce__(self):  # workers reload the cached libraries instead of pickling functions
         return topology_functions, (self.n, self.compiled)
 
     def __getitem__(self, name: str):
+        if name not in self._fns:
+            if name not in FUNCTION_NAMES:
+                raise KeyError(f"unknown dynamics function {name!r}; known: {list(FUNCTION_NAMES)}")
+            if self.compiled:
+                lib = _compiled.load_or_build(f"mixopt_dyn_{name}", (self.n,), _SOURCES,
+                                              lambda: {name: symbolic_function(self.n, name)})
+                self._fns[name] = lib[name]
+            else:
+                self._fns[name] = _compiled.InterpretedFunction(symbolic_function(self.n, name))
         return self._fns[name]
 
 
 @cache
-def symbolic_functions(n: int) -> dict[str, ca.Function]:
-    """The SX ``casadi.Function``s of an ``n``-joint arm (derived once per process)."""
-    return symbolic.build_functions(n)
+def symbolic_function(n: int, name: str) -> ca.Function:
+    """The SX ``casadi.Function`` ``name`` of an ``n``-joint arm (derived once per process)."""
+    return symbolic.build_functions(n, [name])[name]
+
+
+class SymbolicFunctions(Mapping):
+    """Read-only mapping name -> ``casadi.Function`` of an ``n``-joint arm; a function is
+    derived on first access (iterating over ``items()`` derives them all)."""
+
+    def __init__(self, n: int):
+        self.n = n
+
+    def __getitem__(self, name: str) -> ca.Function:
+        if name not in FUNCTION_NAMES:
+            raise KeyError(name)
+        return symbolic_function(self.n, name)
+
+    def __iter__(self):
+        return iter(FUNCTION_NAMES)
+
+    def __len__(self) -> int:
+        return len(FUNCTION_NAMES)
+
+
+@cache
+def symbolic_functions(n: int) -> SymbolicFunctions:
+    """The SX ``casadi.Function``s of an ``n``-joint arm, derived lazily, once per process."""
+    return SymbolicFunctions(n)
 
 
 @cache
@@ -129,7 +161,7 @@ class ArmDynamics:
         return self._matrix("mass_matrix", self.n, self._state("q", q))
 
     def C(self, q, qd) -> np.ndarray:
-        """Coriolis/centrifugal matrix from the Christoffel symbols of M, ``(n, n)``."""
+        """Coriolis/centrifugal matrix of the Christoffel symbols of M, ``(n, n)``."""
         return self._matrix("coriolis_matrix", self.n, self._state("q", q), self._state("qd", qd))
 
     def M_dot(self, q, qd) -> np.ndarray:

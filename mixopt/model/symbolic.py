@@ -12,7 +12,8 @@ Quantities and the textbook route to each:
 * kinetic energy ``T = sum_i 1/2 m_i |v_ci|^2 + 1/2 w_i^T I_i w_i`` and potential
   ``V = -sum_i m_i g . p_ci`` (paper Eq. 2-3);
 * ``M = d^2 T / dqd^2`` (Hessian), ``G = dV/dq`` and ``C_ij = sum_k c_ijk qd_k`` with the
-  Christoffel symbols ``c_ijk = 1/2 (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i)`` (paper Eq. 1, 4);
+  Christoffel symbols ``c_ijk = 1/2 (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i)`` (paper Eq. 1, 4),
+  built as the equal ``1/2 (Mdot + K - K^T)``, ``K = d(M qd)/dq`` (see :func:`lagrangian_terms`);
 * inverse dynamics by the recursive Newton-Euler algorithm in link frames (Luh, Walker and
   Paul 1980; Craig, *Introduction to Robotics*, sec. 6.5, standard-D-H form as in Corke's
   ``rne_dh``): the same torques as ``M qdd + C qd + G`` with a far smaller graph, which the
@@ -134,17 +135,24 @@ def energies(ch: Chain, qd: ca.SX) -> tuple[ca.SX, ca.SX]:
 
 
 def lagrangian_terms(ch: Chain, q: ca.SX, qd: ca.SX) -> dict[str, ca.SX]:
-    """M (Hessian of T), G (gradient of V), C (Christoffel symbols of M), Mdot."""
+    """M (Hessian of T), G (gradient of V), C (Coriolis matrix of the Christoffel symbols), Mdot.
+
+    ``C`` is the Christoffel-symbol matrix written without the symbols: with
+    ``K = d(M qd)/dq`` (``K_ij = sum_k dM_ik/dq_j qd_k``) and ``Mdot_ij = sum_k dM_ij/dq_k qd_k``,
+    ``C_ij = sum_k 1/2 (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) qd_k = 1/2 (Mdot + K - K^T)_ij``
+    term by term, so ``Mdot - 2 C = K^T - K`` stays skew-symmetric. One Jacobian of the
+    vector ``M qd`` replaces the n^3 symbols (n Jacobians of the columns of M): at 12 joints
+    the graph of C is less than half as large (59 k instead of 135 k instructions).
+    """
     n = q.numel()
     T, V = energies(ch, qd)
     M = ca.hessian(T, qd)[0]
     G = ca.gradient(V, q)
-    dM = [ca.jacobian(M[:, i], q) for i in range(n)]  # dM[i][j, k] = d M_{j i} / d q_k
-    C = ca.SX.zeros(n, n)
-    for i in range(n):
-        for j in range(n):
-            C[i, j] = sum(0.5 * (dM[j][i, k] + dM[k][i, j] - dM[j][k, i]) * qd[k] for k in range(n))
     Mdot = ca.reshape(ca.jtimes(ca.vec(M), q, qd), n, n)
+    # M qd is the gradient of T in qd: differentiating T directly gives a graph about 3x
+    # smaller than multiplying out the Hessian M first
+    K = ca.jacobian(ca.gradient(T, qd), q)
+    C = 0.5 * (Mdot + K - K.T)
     return {"T": T, "V": V, "M": M, "G": G, "C": C, "Mdot": Mdot}
 
 
@@ -218,34 +226,68 @@ def symbols(n: int) -> Symbols:
                    ca.SX.sym("w", 6), ca.SX.sym("p", n_params(n)))
 
 
-def build_functions(n: int) -> dict[str, ca.Function]:
-    """All named ``casadi.Function``s of an ``n``-joint revolute arm (SX, common subexpressions merged)."""
+#: inputs and outputs of each named function, in the order the functions are listed
+SIGNATURES = {
+    "forward_kinematics": (("q", "p"), ("T",)),
+    "jacobian": (("q", "p"), ("J",)),
+    "kinetic_energy": (("q", "qd", "p"), ("T",)),
+    "potential_energy": (("q", "p"), ("V",)),
+    "mass_matrix": (("q", "p"), ("M",)),
+    "mass_matrix_dot": (("q", "qd", "p"), ("Mdot",)),
+    "coriolis_matrix": (("q", "qd", "p"), ("C",)),
+    "gravity": (("q", "p"), ("G",)),
+    "inverse_dynamics": (("q", "qd", "qdd", "w", "p"), ("tau",)),
+    "inverse_dynamics_lagrange": (("q", "qd", "qdd", "w", "p"), ("tau",)),
+    "forward_dynamics": (("q", "qd", "tau", "w", "p"), ("qdd",)),
+}
+
+
+def _expression(name: str, s: Symbols, ch: Chain, lag) -> ca.SX:
+    """The output of function ``name``; ``lag()`` gives the Lagrangian terms (derived on first use)."""
+    n = s.q.numel()
+    if name == "forward_kinematics":
+        return forward_kinematics(ch)
+    if name == "jacobian":
+        return geometric_jacobian(ch)
+    if name in ("kinetic_energy", "potential_energy", "mass_matrix", "mass_matrix_dot", "coriolis_matrix",
+                "gravity"):
+        key = {"kinetic_energy": "T", "potential_energy": "V", "mass_matrix": "M", "mass_matrix_dot": "Mdot",
+               "coriolis_matrix": "C", "gravity": "G"}[name]
+        return lag()[key]
+    Jtw = ca.mtimes(geometric_jacobian(ch).T, s.w)
+    if name == "inverse_dynamics":
+        return rnea(ch, s.qd, s.qdd) - Jtw
+    if name == "inverse_dynamics_lagrange":
+        L = lag()
+        return ca.mtimes(L["M"], s.qdd) + ca.mtimes(L["C"], s.qd) + L["G"] - Jtw
+    if name == "forward_dynamics":
+        bias = rnea(ch, s.qd, ca.SX.zeros(n))  # C qd + G
+        return ca.solve(lag()["M"], s.tau + Jtw - bias)
+    raise KeyError(f"unknown dynamics function {name!r}; known: {list(SIGNATURES)}")
+
+
+def build_functions(n: int, names=None) -> dict[str, ca.Function]:
+    """The named ``casadi.Function``s of an ``n``-joint revolute arm (SX, common
+    subexpressions merged): all of :data:`SIGNATURES`, or only ``names``. Only what the
+    requested functions need is derived (the Lagrangian terms only for the functions that
+    use them), so asking for the Newton-Euler inverse dynamics of a long arm stays cheap."""
+    names = list(SIGNATURES) if names is None else list(names)
+    unknown = [k for k in names if k not in SIGNATURES]
+    if unknown:
+        raise KeyError(f"unknown dynamics function(s) {unknown}; known: {list(SIGNATURES)}")
     s = symbols(n)
     ch = chain(s.q, s.p, n)
-    lag = lagrangian_terms(ch, s.q, s.qd)
-    J = geometric_jacobian(ch)
-    Jtw = ca.mtimes(J.T, s.w)
-    tau_rnea = rnea(ch, s.qd, s.qdd) - Jtw
-    tau_lagr = ca.mtimes(lag["M"], s.qdd) + ca.mtimes(lag["C"], s.qd) + lag["G"] - Jtw
-    bias = rnea(ch, s.qd, ca.SX.zeros(n))  # C qd + G
-    qdd = ca.solve(lag["M"], s.tau + Jtw - bias)
-    opts = {"cse": True}
-    q, qd, qdd_s, tau, w, p = s.q, s.qd, s.qdd, s.tau, s.w, s.p
-    def f(name, ins, outs, names_in, names_out, options):
-        return ca.Function(name, ins, [ca.densify(o) for o in outs], names_in, names_out, options)
+    terms: dict = {}
 
-    funcs = [
-        f("forward_kinematics", [q, p], [forward_kinematics(ch)], ["q", "p"], ["T"], opts),
-        f("jacobian", [q, p], [J], ["q", "p"], ["J"], opts),
-        f("kinetic_energy", [q, qd, p], [lag["T"]], ["q", "qd", "p"], ["T"], opts),
-        f("potential_energy", [q, p], [lag["V"]], ["q", "p"], ["V"], opts),
-        f("mass_matrix", [q, p], [lag["M"]], ["q", "p"], ["M"], opts),
-        f("mass_matrix_dot", [q, qd, p], [lag["Mdot"]], ["q", "qd", "p"], ["Mdot"], opts),
-        f("coriolis_matrix", [q, qd, p], [lag["C"]], ["q", "qd", "p"], ["C"], opts),
-        f("gravity", [q, p], [lag["G"]], ["q", "p"], ["G"], opts),
-        f("inverse_dynamics", [q, qd, qdd_s, w, p], [tau_rnea], ["q", "qd", "qdd", "w", "p"], ["tau"], opts),
-        f("inverse_dynamics_lagrange", [q, qd, qdd_s, w, p], [tau_lagr], ["q", "qd", "qdd", "w", "p"], ["tau"],
-          opts),
-        f("forward_dynamics", [q, qd, tau, w, p], [qdd], ["q", "qd", "tau", "w", "p"], ["qdd"], opts),
-    ]
-    return {fn.name(): fn for fn in funcs}
+    def lag():
+        if not terms:
+            terms.update(lagrangian_terms(ch, s.q, s.qd))
+        return terms
+
+    sym = {"q": s.q, "qd": s.qd, "qdd": s.qdd, "tau": s.tau, "w": s.w, "p": s.p}
+    out = {}
+    for name in names:
+        ins, outs = SIGNATURES[name]
+        out[name] = ca.Function(name, [sym[k] for k in ins], [ca.densify(_expression(name, s, ch, lag))],
+                                list(ins), list(outs), {"cse": True})
+    return out
