@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -11,9 +14,57 @@ from mixopt.studies.io import atomic_write, markdown_table, write_json
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "results"
+#: where ``--quick`` (smoke-test) studies go by default: never over the committed full studies
+QUICK_RESULTS = RESULTS / "quick"
 
-__all__ = ["RESULTS", "ROOT", "OneLineParser", "atomic_write", "best_time", "markdown_table", "input_file",
-           "run_study_command", "write_json"]
+__all__ = ["QUICK_RESULTS", "RESULTS", "ROOT", "OneLineParser", "atomic_write", "best_time", "check_out",
+           "default_jobs", "input_file", "markdown_table", "output_folder", "quick_input_error", "run_study_command",
+           "write_json"]
+
+
+def default_jobs() -> int:
+    """Worker processes by default: the CPUs this process may run on (its affinity mask), not
+    every CPU of the machine."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # no sched_getaffinity (macOS, Windows)
+        return os.cpu_count() or 1
+
+
+def output_folder(out: str | None, quick: bool) -> Path:
+    """``--out`` if given, else ``results/`` (``results/quick/`` for a ``--quick`` run)."""
+    return Path(out) if out else (QUICK_RESULTS if quick else RESULTS)
+
+
+def check_out(out: str | Path) -> str | None:
+    """Why ``out`` cannot take a study's outputs (one line), or None: it is created if
+    missing, must be a folder and must accept a file. Called before any run, so a bad
+    ``--out`` fails in a second, not after the study."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        return f"--out {str(out)!r} is a file, not a folder"
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as e:
+        return f"--out {str(out)!r} is not a writable folder ({e.strerror or type(e).__name__})"
+    return None
+
+
+def quick_input_error(path: Path, allow_quick: bool) -> str | None:
+    """One line if the study document ``path`` records a quick (smoke-test) study and
+    ``allow_quick`` is false; None if it is a full study, absent, or allowed."""
+    if allow_quick or not Path(path).is_file():
+        return None
+    try:
+        doc = json.loads(Path(path).read_text())
+    except ValueError as e:
+        return f"{path} is not valid JSON ({e})"
+    if isinstance(doc, dict) and doc.get("quick"):
+        return (f"{path} is a quick (smoke-test) study, not the full one; pass --allow-quick to use it anyway, "
+                "or run the full study")
+    return None
 
 
 class OneLineParser(argparse.ArgumentParser):

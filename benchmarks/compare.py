@@ -3,20 +3,30 @@
 Runs GA, PSO, DE and SQP (20 runs each by default, the paper's GA settings: population 100
 x 150 generations, the same evaluation budget for PSO and DE; SQP from the baseline and 19
 random starts) on the default design problem, and writes ``compare.json``, ``compare.csv``,
-``compare.md`` and figures to the output folder. Finished runs are kept in
-``<out>/runs/<study key>/`` and skipped on a rerun with the same settings and code version.
+``compare.md`` and figures to the output folder (default ``results/``; ``results/quick/`` for
+``--quick``). Finished runs are kept in ``<out>/runs/<study key>/`` and skipped on a rerun with
+the same settings and code version; failed runs are retried.
+
+A study smaller than the full one (``--quick``, fewer runs or a smaller budget) is marked
+``"quick": true`` in ``compare.json``; the commands that read ``compare.json`` refuse it unless
+given ``--allow-quick``, and this command refuses to write it over a full study. Exit status:
+0 done; 1 some runs failed (nothing is analysed, the missing runs are listed; rerun to retry
+them); 2 bad arguments; 130 interrupted (Ctrl-C: queued and in-flight runs are cancelled,
+finished runs are kept).
 """
 
 from __future__ import annotations
 
 import argparse
-import os
+import json
 import sys
 import time
+from pathlib import Path
 
-from benchmarks._io import OneLineParser
+from benchmarks._io import OneLineParser, check_out, default_jobs, output_folder
 
 QUICK = {"runs": 3, "budget": 1000}
+FULL = {"runs": 20, "budget": 15_000}
 #: the CI ranking check's study (tests/test_ranking.py): the full budget, fewer runs and an
 #: independent seed. --quick cannot serve: at 1,000 evaluations PSO still leads (it is faster
 #: early, claim C9), so the ranking of the full study does not hold there.
@@ -30,9 +40,9 @@ def parser() -> argparse.ArgumentParser:
                    help="evaluations per stochastic run (default 15000 = 100 x 150; --quick: 1000)")
     p.add_argument("--methods", default="ga,pso,de,sqp", help="comma-separated methods (default ga,pso,de,sqp)")
     p.add_argument("--seed", type=int, default=2024, help="study seed; per-run seeds derive from it (default 2024)")
-    p.add_argument("--out", default=None, help="output folder (default: results/)")
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
-                   help="worker processes (default: all cores)")
+    p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
+    p.add_argument("--jobs", type=int, default=default_jobs(),
+                   help="worker processes (default: the CPUs this process may use)")
     p.add_argument("--scheduler", default=None, help="address of a running Dask scheduler to run on instead")
     p.add_argument("--quick", action="store_true", help="a small study (3 runs, 1000 evaluations) for a smoke test")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -41,11 +51,11 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    from benchmarks._io import RESULTS
-
-    runs = args.runs if args.runs is not None else (QUICK["runs"] if args.quick else 20)
-    budget = args.budget if args.budget is not None else (QUICK["budget"] if args.quick else 15_000)
+    runs = args.runs if args.runs is not None else (QUICK["runs"] if args.quick else FULL["runs"])
+    budget = args.budget if args.budget is not None else (QUICK["budget"] if args.quick else FULL["budget"])
+    quick = args.quick or runs < FULL["runs"] or budget < FULL["budget"]
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    out = output_folder(args.out, args.quick)
     err = None
     if runs < 1:
         err = f"--runs must be >= 1, got {runs}"
@@ -53,14 +63,22 @@ def main(argv=None) -> int:
         err = f"--budget must be >= 100 evaluations, got {budget}"
     elif args.jobs < 1:
         err = f"--jobs must be >= 1, got {args.jobs}"
+    elif args.seed < 0:
+        err = f"--seed must be >= 0, got {args.seed}"
     elif not methods:
         err = "--methods is empty"
+    elif len(set(methods)) < len(methods):
+        err = f"--methods lists {sorted({m for m in methods if methods.count(m) > 1})} more than once"
     if err is None:
         from mixopt.optimisers import methods as available
 
         unknown = [m for m in methods if m not in available()]
         if unknown:
             err = f"unknown method(s) {unknown}; available: {list(available())}"
+    if err is None:
+        err = check_out(out)
+    if err is None and quick:
+        err = _full_study_error(out)
     if err is None and args.scheduler:
         err = _check_scheduler(args.scheduler)
     if err:
@@ -69,20 +87,26 @@ def main(argv=None) -> int:
 
     from mixopt.studies.compare import analyse, build_study, write_outputs
 
-    out = args.out or str(RESULTS)
-    study = build_study(os.path.join(out, "runs"), methods=methods, runs=runs, budget=budget, seed=args.seed)
+    study = build_study(out / "runs", methods=methods, runs=runs, budget=budget, seed=args.seed)
     t0 = time.perf_counter()
     try:
         records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
     except KeyboardInterrupt:
         done = len(study.tasks) - len(study.pending())
-        print(f"\ncompare: interrupted; {done} of {len(study.tasks)} runs are saved in {study.folder}; "
-              "rerun the same command to finish", file=sys.stderr)
+        print(f"\ncompare: interrupted; queued and in-flight runs cancelled; {done} of {len(study.tasks)} finished "
+              f"runs are saved in {study.folder}; rerun the same command to finish", file=sys.stderr)
         return 130
     wall = time.perf_counter() - t0
-    analysis = analyse(records, study.settings, reference=os.path.join(out, "reference.json"))
+    missing = study.missing()
+    if missing:
+        print(f"compare: {len(missing)} of {len(study.tasks)} runs have no result, so nothing is analysed "
+              f"(no statistic, no verdict); rerun the same command to retry them:", file=sys.stderr)
+        for name, why in missing.items():
+            print(f"  {name}: {why.splitlines()[0] if why else ''}", file=sys.stderr)
+        return 1
+    analysis = analyse(records, study.settings, reference=str(out / "reference.json"))
     paths = write_outputs(out, analysis, records, {"study_key": study.key, "study_wall_time_s": wall,
-                                                  "jobs": args.jobs, "scheduler": args.scheduler})
+                                                  "jobs": args.jobs, "scheduler": args.scheduler, "quick": quick})
     print(f"{len(records)} runs ({len(study.tasks)} in the study) in {wall:.1f} s; wrote:")
     for p in paths:
         print(f"  {p}")
@@ -92,6 +116,19 @@ def main(argv=None) -> int:
     for cid, c in analysis["paper"].items():
         print(f"  {cid}: {c['verdict']}")
     return 0
+
+
+def _full_study_error(out: Path) -> str | None:
+    """A reduced study must not replace a full one's outputs."""
+    p = out / "compare.json"
+    try:
+        doc = json.loads(p.read_text()) if p.is_file() else None
+    except ValueError:
+        return None  # a damaged document is no full study to protect
+    if isinstance(doc, dict) and not doc.get("quick", False):
+        return (f"{p} holds a full study; a quick or reduced study would overwrite it: give another --out "
+                f"(--quick alone writes to results/quick/)")
+    return None
 
 
 def _check_scheduler(address: str) -> str | None:

@@ -105,5 +105,5 @@ def test_a_raising_worker_is_recorded_and_the_study_goes_on(tmp_path):
     st = _study(tmp_path, methods=("ga",), options={"ga": {"no_such_option": 1}})
     recs = st.run(jobs=1, progress=False)
     assert len(recs) == 2 and all(r["status"] == 3 and "no_such_option" in r["message"] for r in recs)
-    out = analyse(recs, st.settings)
+    out = analyse(recs, st.settings, allow_missing=True)
     assert out["per_method"]["ga"]["failed"] == 2

@@ -17,6 +17,10 @@ class SpecError(ValueError):
 
 
 def finite(field: str, value) -> float:
+    # float() would turn True into 1.0 and "10" into 10.0: a config typo (``mass_kg = true``,
+    # a quoted number) must be an error, not a silent value
+    if isinstance(value, (bool, np.bool_, str, bytes)):
+        raise SpecError(f"{field} must be a number, got {value!r} ({type(value).__name__})")
     try:
         x = float(value)
     except (TypeError, ValueError):

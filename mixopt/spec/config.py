@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+from contextlib import contextmanager
 from functools import cache
 from importlib import resources
 from pathlib import Path
@@ -52,10 +53,24 @@ def load_arm(path: str | Path) -> ArmSpec:
 
 
 def arm_from_dict(data: dict, *, source: str = "<dict>", base: Path | None = None) -> ArmSpec:
-    kind = one_of(f"{source}: kind", data.get("kind", "dh"), ["dh", "mixing_arm"])
-    if kind == "dh":
-        return _dh_arm(data, source)
-    return mixing_arm_from_dict(data, source=source, base=base).to_arm()
+    """An arm from the parsed TOML ``data``; every :class:`SpecError` names ``source``."""
+    with _named(source):
+        kind = one_of("kind", data.get("kind", "dh"), ["dh", "mixing_arm"])
+        if kind == "dh":
+            return _dh_arm(data, source)
+        return mixing_arm_from_dict(data, source=source, base=base).to_arm()
+
+
+@contextmanager
+def _named(source: str):
+    """Prefix the file to a field error that does not name it yet (checks deep in the spec
+    classes know the field, not the file)."""
+    try:
+        yield
+    except SpecError as e:
+        if str(e).startswith(f"{source}: "):
+            raise
+        raise SpecError(f"{source}: {e}") from None
 
 
 def _check_keys(where: str, table: dict, allowed: set[str], required: set[str] = frozenset()):
@@ -84,6 +99,12 @@ def _dh_arm(data: dict, source: str) -> ArmSpec:
 
 
 def mixing_arm_from_dict(data: dict, *, source: str = "<dict>", base: Path | None = None) -> MixingArmSpec:
+    """The tube-level arm of ``data``; every :class:`SpecError` names ``source``."""
+    with _named(source):
+        return _mixing_arm(data, source, base)
+
+
+def _mixing_arm(data: dict, source: str, base: Path | None) -> MixingArmSpec:
     _check_keys(source, data, {"kind", "name", "gravity_m_per_s2", "materials", "turret", "head", "joint",
                                "segment", "working_range_deg"}, {"turret", "head", "joint", "segment"})
     catalogue: Catalogue = default_catalogue()

@@ -53,12 +53,45 @@ def _ok(rec: dict) -> bool:
     return rec.get("status") != STATUS_ERROR and "fitness" in rec
 
 
-def analyse(records: list[dict], settings: dict, reference=None) -> dict:
+class MissingRuns(ValueError):
+    """Some runs of a study have no finished result; ``missing`` maps run name -> why."""
+
+    def __init__(self, missing: dict[str, str]):
+        self.missing = missing
+        names = ", ".join(list(missing)[:10]) + (" ..." if len(missing) > 10 else "")
+        super().__init__(f"{len(missing)} runs have no finished result ({names}): no statistic is computed "
+                         "from missing data; rerun the study to retry them")
+
+
+def missing_runs(records: list[dict], settings: dict) -> dict[str, str]:
+    """Runs of the study (``settings``: methods x runs) without a finished record, name -> why
+    ("not run", or "failed: <message>")."""
+    have = {(r["method"], r["task"]["run"]): r for r in records}
+    out = {}
+    for m in settings["methods"]:
+        for i in range(settings["runs"]):
+            r = have.get((m, i))
+            if r is None:
+                out[f"{m}-{i:03d}"] = "not run"
+            elif not _ok(r):
+                out[f"{m}-{i:03d}"] = f"failed: {r.get('message', '')}".strip()
+    return out
+
+
+def analyse(records: list[dict], settings: dict, reference=None, *, allow_missing: bool = False) -> dict:
     """Statistics of the runs. ``reference``: a best-known optimum (the path of
     ``reference.json`` from ``python -m benchmarks.reference``, or its loaded document; a
     path that does not exist counts as none): with one, every method's optimality gaps are
-    reported and the ECDF targets are fitness levels relative to it."""
+    reported and the ECDF targets are fitness levels relative to it.
+
+    Raises :class:`MissingRuns` if any run of the study failed or is absent, unless
+    ``allow_missing`` (for diagnosing failures: the statistics then cover the finished runs
+    only and must not be reported as the study's)."""
     from .reference import load_reference
+
+    missing = missing_runs(records, settings)
+    if missing and not allow_missing:
+        raise MissingRuns(missing)
 
     ref_doc = load_reference(reference)
     f_ref = float(ref_doc["reference"]["fitness"]) if ref_doc else None

@@ -9,15 +9,31 @@ result of a run depends only on its task, so every schedule gives the same files
 
 A worker that raises is recorded as a failed run (status ``STATUS_ERROR`` with the error);
 a worker process that dies loses only the runs in flight, which are retried once in a new
-pool and otherwise recorded as failed; Ctrl-C loses only the runs in flight.
+pool and otherwise recorded as failed. A failed run is not finished: a rerun retries it. A
+damaged run file (empty, truncated, not a run record) is named in a warning, renamed aside
+to ``<name>.json.damaged-<time>`` (kept for inspection, never read again) and rerun.
+
+Ctrl-C (``KeyboardInterrupt``) cancels the queued runs at once and terminates the worker
+processes, so the runs in flight are cancelled too (their partial work is lost: an optimiser
+run cannot be checkpointed halfway); every finished run is already on disk and is kept. The
+workers ignore SIGINT themselves (the parent decides) and die with their parent: on Linux
+the kernel sends them SIGKILL when it exits (``PR_SET_PDEATHSIG``), elsewhere a watchdog
+thread polls the parent's pid.
 """
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import json
+import multiprocessing
+import os
+import signal
+import sys
+import threading
 import time
 import traceback
+import warnings
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -26,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..optimisers.base import STATUS_ERROR
 from .io import atomic_write
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]
@@ -85,7 +102,6 @@ _PROBLEMS: dict = {}
 def execute(task: Task, factory: Callable) -> dict:
     """Run one task in this process (the problem is built once per process and reused)."""
     from ..optimisers import run
-    from ..optimisers.base import STATUS_ERROR
 
     key = (factory.__module__, factory.__qualname__, json.dumps(task.problem, sort_keys=True))
     t0 = time.perf_counter()
@@ -101,6 +117,35 @@ def execute(task: Task, factory: Callable) -> dict:
     return rec
 
 
+def failed(rec: dict) -> bool:
+    """True for the record of a run that raised or whose worker died (not a finished run)."""
+    return rec.get("status") == STATUS_ERROR
+
+
+PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+def _worker_init(parent: int) -> None:
+    """Pool worker set-up: leave SIGINT to the parent, and die when the parent dies."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    armed = False
+    if sys.platform.startswith("linux"):
+        try:
+            armed = ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL) == 0
+        except (OSError, AttributeError):
+            armed = False
+    if not armed:
+        threading.Thread(target=_watch_parent, args=(parent,), daemon=True, name="parent-watchdog").start()
+    if os.getppid() != parent:  # the parent died before the signal was armed
+        os._exit(1)
+
+
+def _watch_parent(parent: int, interval: float = 1.0) -> None:
+    while os.getppid() == parent:
+        time.sleep(interval)
+    os._exit(1)
+
+
 class Study:
     """A folder of run files for one set of settings."""
 
@@ -110,26 +155,73 @@ class Study:
         self.folder = Path(root) / self.key
         self.tasks = list(tasks)
         self.factory = factory
+        names = [t.name for t in self.tasks]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"a study lists the same run twice: {dup}")
 
     def path(self, task: Task) -> Path:
         return self.folder / f"{task.name}.json"
 
-    def pending(self) -> list[Task]:
-        return [t for t in self.tasks if not self.path(t).exists()]
+    def load(self, task: Task) -> dict | None:
+        """The record of ``task``'s run file; None if there is none. A damaged file (not
+        JSON, not a run record, or another task's) is renamed aside with a warning naming
+        it, and counts as no file."""
+        p = self.path(task)
+        try:
+            text = p.read_text()
+        except FileNotFoundError:
+            return None
+        try:
+            rec = json.loads(text)
+            ok = isinstance(rec, dict) and isinstance(rec.get("task"), dict) and "status" in rec \
+                and Task(**rec["task"]).name == task.name
+            why = "" if ok else "not a run record of this task"
+        except (ValueError, TypeError) as e:
+            ok, why = False, f"{type(e).__name__}: {e}"
+        if ok:
+            return rec
+        aside = p.with_name(f"{p.name}.damaged-{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}")
+        try:
+            os.replace(p, aside)
+        except FileNotFoundError:  # another process moved it first
+            return None
+        warnings.warn(f"damaged run file {p} ({len(text)} bytes; {why}) moved to {aside.name}; the run will be redone",
+                      RuntimeWarning, stacklevel=2)
+        return None
 
-    def results(self) -> list[dict]:
+    def pending(self) -> list[Task]:
+        """Tasks without a finished run: no run file, a damaged one, or a failed run."""
         out = []
         for t in self.tasks:
-            p = self.path(t)
-            if p.exists():
-                out.append(json.loads(p.read_text()))
+            rec = self.load(t)
+            if rec is None or failed(rec):
+                out.append(t)
+        return out
+
+    def results(self) -> list[dict]:
+        """The records of every run on disk, finished or failed (damaged files set aside)."""
+        return [rec for t in self.tasks if (rec := self.load(t)) is not None]
+
+    def missing(self) -> dict[str, str]:
+        """Runs of the study with no finished result, name -> why (no file, or the error)."""
+        out = {}
+        for t in self.tasks:
+            rec = self.load(t)
+            if rec is None:
+                out[t.name] = "not run"
+            elif failed(rec):
+                out[t.name] = f"failed: {rec.get('message', '')}".strip()
         return out
 
     def _store(self, rec: dict) -> None:
         write_atomic(self.folder / f"{Task(**rec['task']).name}.json", rec)
 
     def run(self, *, jobs: int = 1, scheduler: str | None = None, progress: bool = True) -> list[dict]:
-        """Execute the pending tasks and return every result (finished before or now)."""
+        """Execute the pending tasks (failed runs included) and return every result on disk.
+
+        ``KeyboardInterrupt`` propagates after the queued and in-flight runs are cancelled;
+        the finished ones are on disk already."""
         self.folder.mkdir(parents=True, exist_ok=True)
         if not (self.folder / "settings.json").exists():
             write_atomic(self.folder / "settings.json", {"settings": self.settings, "code": code_version()})
@@ -152,7 +244,9 @@ class Study:
 
     def _run_pool(self, todo: list[Task], jobs: int, bar, retried: bool = False) -> None:
         lost: list[Task] = []
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
+        others = {p.pid for p in multiprocessing.active_children()}  # not ours to stop
+        pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=(os.getpid(),))
+        try:
             futures = {pool.submit(execute, t, self.factory): t for t in todo}
             pending = set(futures)
             while pending:
@@ -163,11 +257,16 @@ class Study:
                         bar.update(1)
                     except BrokenProcessPool:
                         lost.append(futures[f])
+        except BaseException:  # Ctrl-C (or a failure to store): cancel the queue, stop the workers
+            pool.shutdown(wait=False, cancel_futures=True)
+            for proc in multiprocessing.active_children():
+                if proc.pid not in others:
+                    proc.terminate()
+            raise
+        pool.shutdown(wait=True)
         if lost and not retried:
             self._run_pool(lost, jobs, bar, retried=True)
         elif lost:
-            from ..optimisers.base import STATUS_ERROR
-
             for t in lost:
                 self._store({"method": t.method, "seed": t.seed, "status": STATUS_ERROR, "success": False,
                              "message": "worker process died (twice)", "task": asdict(t)})
@@ -178,9 +277,13 @@ class Study:
 
         with Client(address, timeout="10s") as client:
             futures = client.map(execute, todo, factory=self.factory, pure=False)
-            for f in as_completed(futures):
-                self._store(f.result())
-                bar.update(1)
+            try:
+                for f in as_completed(futures):
+                    self._store(f.result())
+                    bar.update(1)
+            except BaseException:
+                client.cancel(futures)
+                raise
 
 
 class _NoBar:
