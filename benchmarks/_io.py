@@ -18,8 +18,8 @@ RESULTS = ROOT / "results"
 QUICK_RESULTS = RESULTS / "quick"
 
 __all__ = ["QUICK_RESULTS", "RESULTS", "ROOT", "OneLineParser", "atomic_write", "best_time", "check_out",
-           "default_jobs", "input_file", "markdown_table", "output_folder", "quick_input_error", "run_study_command",
-           "write_json"]
+           "default_jobs", "input_file", "markdown_table", "missing_runs_error", "output_folder", "quick_input_error",
+           "run_study_command", "study_input", "write_json"]
 
 
 def default_jobs() -> int:
@@ -61,7 +61,8 @@ def quick_input_error(path: Path, allow_quick: bool) -> str | None:
         doc = json.loads(Path(path).read_text())
     except ValueError as e:
         return f"{path} is not valid JSON ({e})"
-    if isinstance(doc, dict) and doc.get("quick"):
+    settings = doc.get("settings") if isinstance(doc, dict) else None
+    if isinstance(doc, dict) and (doc.get("quick") or (isinstance(settings, dict) and settings.get("quick"))):
         return (f"{path} is a quick (smoke-test) study, not the full one; pass --allow-quick to use it anyway, "
                 "or run the full study")
     return None
@@ -88,7 +89,12 @@ def best_time(fn, repeats: int) -> float:
 
 def run_study_command(name: str, run, write_outputs, out: Path) -> int:
     """Run a study (``run(progress) -> doc``), write its outputs, print what was written and
-    the claim verdicts; a missing input or a bad setting exits 2 with one line."""
+    the claim verdicts; a missing input, a bad setting or an unusable ``out`` exits 2 with one
+    line (``out`` is checked before the study runs)."""
+    err = check_out(out)
+    if err:
+        print(f"{name}: error: {err}", file=sys.stderr)
+        return 2
     t0 = time.perf_counter()
     try:
         doc = run(lambda m: print(m, flush=True))
@@ -108,3 +114,27 @@ def input_file(out: Path, name: str) -> Path:
     """An input a study reads (e.g. ``compare.json``): the one in the output folder if it
     exists, else the committed one in ``results/`` (which may not exist either)."""
     return next((p for p in (Path(out) / name, RESULTS / name) if p.exists()), RESULTS / name)
+
+
+def study_input(command: str, out: Path, name: str, allow_quick: bool) -> Path:
+    """:func:`input_file`, refusing a quick (smoke-test) study document unless
+    ``allow_quick``: one line on stderr and exit status 2."""
+    path = input_file(out, name)
+    err = quick_input_error(path, allow_quick)
+    if err:
+        print(f"{command}: error: {err}", file=sys.stderr)
+        sys.exit(2)
+    return path
+
+
+def missing_runs_error(command: str, study) -> bool:
+    """If some runs of ``study`` have no finished result, list them on stderr and return
+    True (the caller then exits 1 without analysing: no statistic from missing data)."""
+    missing = study.missing()
+    if not missing:
+        return False
+    print(f"{command}: {len(missing)} of {len(study.tasks)} runs have no result, so nothing is analysed (no "
+          "statistic, no verdict); rerun the same command to retry them:", file=sys.stderr)
+    for name, why in missing.items():
+        print(f"  {name}: {why.splitlines()[0] if why else ''}", file=sys.stderr)
+    return True

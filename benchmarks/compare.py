@@ -23,7 +23,7 @@ import sys
 import time
 from pathlib import Path
 
-from benchmarks._io import OneLineParser, check_out, default_jobs, output_folder
+from benchmarks._io import OneLineParser, check_out, default_jobs, missing_runs_error, output_folder
 
 QUICK = {"runs": 3, "budget": 1000}
 FULL = {"runs": 20, "budget": 15_000}
@@ -97,12 +97,7 @@ def main(argv=None) -> int:
               f"runs are saved in {study.folder}; rerun the same command to finish", file=sys.stderr)
         return 130
     wall = time.perf_counter() - t0
-    missing = study.missing()
-    if missing:
-        print(f"compare: {len(missing)} of {len(study.tasks)} runs have no result, so nothing is analysed "
-              f"(no statistic, no verdict); rerun the same command to retry them:", file=sys.stderr)
-        for name, why in missing.items():
-            print(f"  {name}: {why.splitlines()[0] if why else ''}", file=sys.stderr)
+    if missing_runs_error("compare", study):
         return 1
     analysis = analyse(records, study.settings, reference=str(out / "reference.json"))
     paths = write_outputs(out, analysis, records, {"study_key": study.key, "study_wall_time_s": wall,

@@ -6,6 +6,9 @@ file is missing are skipped with a note. Studies owned by other modules take par
 contract: a module-level ``figures_from_results(results_dir) -> list[Path]`` that reads its own
 JSON from ``results_dir``, writes its figures (and report) there, and returns the paths written
 (an empty list when its data file is absent). Modules without it are skipped with a note.
+
+A quick (smoke-test) comparison (``"quick": true`` in ``compare.json``) is refused, and counts
+as a failure, unless ``--allow-quick`` is given: its verdicts are not the full study's.
 """
 
 from __future__ import annotations
@@ -81,8 +84,9 @@ def contract(module: str):
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.figures", description=__doc__.splitlines()[0])
     p.add_argument("--results", default=None, help="results folder to read and write (default: results/)")
+    p.add_argument("--allow-quick", action="store_true", help="redraw a quick (smoke-test) comparison too")
     args = p.parse_args(argv)
-    from benchmarks._io import RESULTS
+    from benchmarks._io import RESULTS, quick_input_error
 
     results = Path(args.results) if args.results else RESULTS
     if not results.is_dir():
@@ -91,6 +95,11 @@ def main(argv=None) -> int:
     t_all = time.perf_counter()
     failed = 0
     jobs = [("comparison", comparison), ("validation", validation), ("sizing front (GP)", sizing_front)]
+    refused = quick_input_error(results / "compare.json", args.allow_quick)
+    if refused:
+        failed += 1
+        print(f"- comparison: refused: {refused}")
+        jobs.pop(0)
     for label, module in CONTRACT_STUDIES:
         fn, why = contract(module)
         if fn is None:

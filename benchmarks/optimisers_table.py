@@ -11,13 +11,12 @@ CasADi graph and solver (about 6 s) the first time a configuration is used in th
 
 from __future__ import annotations
 
-import argparse
 import time
 
 from mixopt.optimisers import DEFAULT_BUDGET, run
 from mixopt.problem import MixingArmProblem
 
-from ._io import RESULTS, atomic_write, markdown_table, write_json
+from ._io import RESULTS, OneLineParser, atomic_write, markdown_table, write_json
 
 #: row label -> (method, options)
 METHODS = {
@@ -35,11 +34,15 @@ HEADER = ["method", "fitness", "feasible", "mass kg", "stiffness N/mm", "nfev", 
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = OneLineParser(prog="python -m benchmarks.optimisers_table", description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--budget", type=int, default=DEFAULT_BUDGET)
     ap.add_argument("--write", action="store_true", help="write results/optimisers_table.{md,json}")
     args = ap.parse_args(argv)
+    if args.seed < 0:
+        ap.error(f"--seed must be >= 0, got {args.seed}")
+    if args.budget < 100:
+        ap.error(f"--budget must be >= 100 evaluations, got {args.budget}")
 
     problem = MixingArmProblem()
     t0 = time.perf_counter()

@@ -10,9 +10,10 @@ output folder. Finished runs are kept in ``<out>/runs/<study key>/``.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
+
+from benchmarks._io import default_jobs, missing_runs_error
 
 QUICK = {"seeds": 2, "budget": 400, "options": {"population": 20}}
 
@@ -31,17 +32,20 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=2024, help="study seed; per-run seeds derive from it (default 2024)")
     p.add_argument("--compare", default=None,
                    help="compare.json holding the GA runs (default: <out>/compare.json, else results/compare.json)")
-    p.add_argument("--out", default=None, help="output folder (default: results/)")
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
+    p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
+    p.add_argument("--jobs", type=int, default=default_jobs(),
+                   help="worker processes (default: the CPUs this process may use)")
     p.add_argument("--scheduler", default=None, help="address of a running Dask scheduler to run on instead")
     p.add_argument("--quick", action="store_true", help="2 runs of population 20 x 20 generations")
+    p.add_argument("--allow-quick", action="store_true",
+                   help="accept a quick (smoke-test) compare.json as input (implied by --quick)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    from benchmarks._io import RESULTS
+    from benchmarks._io import RESULTS, check_out, output_folder, quick_input_error
 
     from benchmarks.compare import _check_scheduler
 
@@ -57,6 +61,11 @@ def main(argv=None) -> int:
         err = f"--budget must allow at least 2 generations of {pop}, got {budget}"
     elif args.jobs < 1:
         err = f"--jobs must be >= 1, got {args.jobs}"
+    elif args.seed < 0:
+        err = f"--seed must be >= 0, got {args.seed}"
+    out = output_folder(args.out, args.quick)
+    if err is None:
+        err = check_out(out)
     if err is None and args.scheduler:
         err = _check_scheduler(args.scheduler)
     if err:
@@ -68,12 +77,15 @@ def main(argv=None) -> int:
     from mixopt.problem import MixingArmProblem
     from mixopt.studies.pareto import analyse, build_study, ga_optimum, write_outputs
 
-    out = Path(args.out or RESULTS)
     if args.compare:
         compare = Path(args.compare)
     else:
         compare = next((p for p in (out / "compare.json", RESULTS / "compare.json") if p.exists()),
                        out / "compare.json")
+    refused = quick_input_error(compare, args.allow_quick or args.quick)
+    if refused:
+        print(f"pareto: error: {refused}", file=sys.stderr)
+        return 2
     ga = ga_optimum(compare)
     if ga is None:
         print(f"pareto: warning: no GA runs in {compare}; the GA optimum is left out", file=sys.stderr)
@@ -88,6 +100,8 @@ def main(argv=None) -> int:
               "rerun the same command to finish", file=sys.stderr)
         return 130
     wall = time.perf_counter() - t0
+    if missing_runs_error("pareto", study):
+        return 1
     analysis = analyse(records, study.settings, MixingArmProblem(), ga)
     paths = write_outputs(out, analysis, {"study_key": study.key, "study_wall_time_s": wall, "jobs": args.jobs,
                                           "scheduler": args.scheduler, "runs_reused": reused})

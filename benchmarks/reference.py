@@ -32,7 +32,7 @@ def parser() -> argparse.ArgumentParser:
                    help=f"seed of the random starts (default {DEFAULTS['seed']})")
     p.add_argument("--no-continuation", action="store_true",
                    help="solve at KS rho = 100 only (no warm-started rho = 1e3, 1e4 stages)")
-    p.add_argument("--out", default=None, help="output folder (default: results/)")
+    p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
     p.add_argument("--quick", action="store_true",
                    help="a smoke test: 2 assignments (baseline Q345 and all-CFRP) x 1 start, no continuation")
     p.add_argument("--gaps", default=None, metavar="COMPARE_JSON",
@@ -67,9 +67,9 @@ def gaps_table(compare_path: str, reference_path: str) -> str:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    from benchmarks._io import RESULTS, write_json
+    from benchmarks._io import check_out, output_folder, write_json
 
-    out = args.out or str(RESULTS)
+    out = str(output_folder(args.out, args.quick))
     if args.gaps:
         try:
             print(gaps_table(args.gaps, os.path.join(out, "reference.json")))
@@ -77,8 +77,15 @@ def main(argv=None) -> int:
             print(f"reference: error: {e}", file=sys.stderr)
             return 2
         return 0
+    err = None
     if args.starts is not None and args.starts < 1:
-        print(f"reference: error: --starts must be >= 1, got {args.starts}", file=sys.stderr)
+        err = f"--starts must be >= 1, got {args.starts}"
+    elif args.seed < 0:
+        err = f"--seed must be >= 0, got {args.seed}"
+    else:
+        err = check_out(out)
+    if err:
+        print(f"reference: error: {err}", file=sys.stderr)
         return 2
 
     from mixopt.studies.compare import machine

@@ -21,7 +21,7 @@ from mixopt.fitness.fitness import OBJECTIVES, Normalisation, default_settings, 
 from mixopt.fitness.provenance import model_fingerprint
 from mixopt.problem import MixingArmProblem
 
-from ._io import RESULTS, atomic_write, markdown_table, write_json
+from ._io import RESULTS, atomic_write, check_out, markdown_table, write_json
 
 PAPER_TABLE3 = {"length_mm": (820, 1460, 1135, 182), "outer_diameter_mm": (110, 245, 176, 31),
                 "material_strength_mpa": (340, 815, 576, 129), "joint_range_deg": (25, 170, 102, 42)}
@@ -75,8 +75,15 @@ def main(argv=None) -> int:
     settings = default_settings()
     n = settings.samples if args.samples is None else args.samples
     seed = settings.seed if args.seed is None else args.seed
+    err = None
     if n < 2:
-        print("sampling: --samples must be >= 2", file=sys.stderr)
+        err = f"--samples must be >= 2, got {n}"
+    elif seed < 0:
+        err = f"--seed must be >= 0, got {seed}"
+    else:
+        err = check_out(args.out)
+    if err:
+        print(f"sampling: error: {err}", file=sys.stderr)
         return 2
     t0 = time.perf_counter()
     problem, X, metrics, constraints = sample(n, seed)

@@ -11,9 +11,10 @@ with the same settings and code version.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
+
+from benchmarks._io import default_jobs, missing_runs_error
 
 QUICK = {"pc": (0.75, 0.85), "pm": (0.03, 0.08), "seeds": 2, "budget": 400, "options": {"population": 20}}
 
@@ -39,8 +40,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--budget", type=int, default=None,
                    help="evaluations per run (default 15000 = 100 x 150; --quick: 400 = 20 x 20)")
     p.add_argument("--seed", type=int, default=2024, help="study seed; per-run seeds derive from it (default 2024)")
-    p.add_argument("--out", default=None, help="output folder (default: results/)")
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
+    p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
+    p.add_argument("--jobs", type=int, default=default_jobs(),
+                   help="worker processes (default: the CPUs this process may use)")
     p.add_argument("--scheduler", default=None, help="address of a running Dask scheduler to run on instead")
     p.add_argument("--quick", action="store_true", help="a 2 x 2 grid, 2 seeds, population 20 x 20 generations")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -49,7 +51,7 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    from benchmarks._io import RESULTS
+    from benchmarks._io import check_out, output_folder
 
     from benchmarks.compare import _check_scheduler
 
@@ -66,12 +68,17 @@ def main(argv=None) -> int:
         err = f"--budget must allow at least 2 generations of {options.get('population', 100)}, got {budget}"
     elif args.jobs < 1:
         err = f"--jobs must be >= 1, got {args.jobs}"
+    elif args.seed < 0:
+        err = f"--seed must be >= 0, got {args.seed}"
     elif not all(0 <= v <= 1 for v in (*pc, *pm)):
         err = f"--pc and --pm must be probabilities in [0, 1], got {list(pc)} and {list(pm)}"
     elif max(pm) > 0.14:
         err = f"--pm must stay <= 0.14 (the GA's pm_max, the top of the paper's range), got {max(pm)}"
     elif len(set(pc)) != len(pc) or len(set(pm)) != len(pm):
         err = "--pc and --pm must not repeat a value"
+    out = output_folder(args.out, args.quick)
+    if err is None:
+        err = check_out(out)
     if err is None and args.scheduler:
         err = _check_scheduler(args.scheduler)
     if err:
@@ -80,8 +87,7 @@ def main(argv=None) -> int:
 
     from mixopt.studies.sensitivity import analyse, build_study, write_outputs
 
-    out = args.out or str(RESULTS)
-    study = build_study(os.path.join(out, "runs"), pc=sorted(pc), pm=sorted(pm), seeds=seeds, budget=budget,
+    study = build_study(out / "runs", pc=sorted(pc), pm=sorted(pm), seeds=seeds, budget=budget,
                         seed=args.seed, options=options)
     reused = len(study.tasks) - len(study.pending())  # runs finished by an earlier invocation
     t0 = time.perf_counter()
@@ -93,6 +99,8 @@ def main(argv=None) -> int:
               "rerun the same command to finish", file=sys.stderr)
         return 130
     wall = time.perf_counter() - t0
+    if missing_runs_error("sensitivity", study):
+        return 1
     analysis = analyse(records, study.settings)
     paths = write_outputs(out, analysis, {"study_key": study.key, "study_wall_time_s": wall, "jobs": args.jobs,
                                           "scheduler": args.scheduler,

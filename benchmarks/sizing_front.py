@@ -31,7 +31,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--budget", type=int, default=None, help="evaluations per optimiser run (default 15000)")
     p.add_argument("--seeds", type=int, default=None, help="runs per optimiser and target (default 5)")
     p.add_argument("--targets", type=int, default=None, help="stiffness targets of the GP sweep (default 120)")
-    p.add_argument("--out", default=None, help="output folder (default: results/)")
+    p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
     p.add_argument("--quick", action="store_true", help="a smoke test: baseline materials only, small budgets")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     return p
@@ -175,13 +175,18 @@ def figure(doc: dict, path) -> None:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    from benchmarks._io import RESULTS, write_json
+    from benchmarks._io import check_out, output_folder, write_json
 
     for name in ("budget", "seeds", "targets"):
         v = getattr(args, name)
         if v is not None and v < (100 if name == "budget" else 2 if name == "targets" else 1):
             print(f"sizing_front: error: --{name} too small: {v}", file=sys.stderr)
             return 2
+    out = str(output_folder(args.out, args.quick))
+    err = check_out(out)
+    if err:
+        print(f"sizing_front: error: {err}", file=sys.stderr)
+        return 2
     from mixopt.studies.compare import machine
     from mixopt.studies.io import atomic_write
     from mixopt.studies.runner import code_version
@@ -208,7 +213,6 @@ def main(argv=None) -> int:
             for a in d["front"]["assignments"]:  # the envelope keeps the designs of the certified front
                 a.pop("designs", None)
     doc["wall_time_s"] = time.perf_counter() - t0
-    out = args.out or str(RESULTS)
     os.makedirs(out, exist_ok=True)
     paths = [write_json(os.path.join(out, "sizing_front.json"), doc, indent=1),
              atomic_write(os.path.join(out, "sizing_front.md"), report(doc))]

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 
 class _Parser(argparse.ArgumentParser):
@@ -23,7 +22,9 @@ class _Parser(argparse.ArgumentParser):
 def parser() -> argparse.ArgumentParser:
     p = _Parser(prog="python -m benchmarks.surfaces", description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="smoke-test size (4 x 4 grid, 4 coarse-step MuJoCo runs)")
-    p.add_argument("--out", default=None, help="output folder (default: results/)")
+    p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
+    p.add_argument("--allow-quick", action="store_true",
+                   help="accept a quick (smoke-test) compare.json / validation.json as input (implied by --quick)")
     p.add_argument("--optimised", default="auto", choices=("auto", "compare", "lhs"),
                    help="the optimised design: best GA run of compare.json ('compare'), the fittest feasible design of "
                         "a Latin hypercube sample ('lhs'), or compare if available else lhs ('auto', default)")
@@ -39,11 +40,13 @@ def main(argv=None) -> int:
     if args.timestep is not None and not 0 < args.timestep <= 0.01:
         print(f"surfaces: error: --timestep must be in (0, 0.01] s, got {args.timestep}", file=sys.stderr)
         return 2
-    from benchmarks._io import RESULTS, input_file, run_study_command
+    from benchmarks._io import output_folder, run_study_command, study_input
     from mixopt.studies.surfaces import SurfaceSettings, run_surfaces, write_outputs
 
-    out = Path(args.out) if args.out else RESULTS
-    compare, validation = input_file(out, "compare.json"), input_file(out, "validation.json")
+    out = output_folder(args.out, args.quick)
+    allow = args.allow_quick or args.quick  # a quick run writes to the quick folder
+    compare = study_input("surfaces", out, "compare.json", allow)
+    validation = study_input("surfaces", out, "validation.json", allow)
     kw = dict(optimised=args.optimised, compare_path=str(compare), validation_path=str(validation))
     if args.basis:
         kw["basis"] = args.basis

@@ -21,7 +21,9 @@ from benchmarks._io import OneLineParser
 def parser() -> argparse.ArgumentParser:
     p = OneLineParser(prog="python -m benchmarks.validate", description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="smoke-test size (two cycles, coarse steps, few designs)")
-    p.add_argument("--out", default=None, help="output folder (default: results/)")
+    p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
+    p.add_argument("--allow-quick", action="store_true",
+                   help="accept a quick (smoke-test) compare.json / validation.json as input (implied by --quick)")
     p.add_argument("--optimised", default="auto", choices=("auto", "compare", "lhs"),
                    help="the optimised design: best GA run of compare.json ('compare'), the fittest feasible design of "
                         "a Latin hypercube sample ('lhs'), or compare if available else lhs ('auto', default)")
@@ -52,12 +54,17 @@ def cycle_convergence(mode: str, quick: bool, sampling_path: Path) -> tuple[dict
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    from benchmarks._io import RESULTS, input_file, run_study_command
+    from benchmarks._io import RESULTS, check_out, output_folder, run_study_command, study_input
     from mixopt.studies.validation import ValidationSettings, run_validation
     from mixopt.studies.validation_report import write_outputs
 
-    out = Path(args.out) if args.out else RESULTS
-    compare = input_file(out, "compare.json")
+    out = output_folder(args.out, args.quick)
+    err = f"--seed must be >= 0, got {args.seed}" if args.seed < 0 else check_out(out)
+    if err:  # before the convergence study, which can take minutes
+        print(f"validate: error: {err}", file=sys.stderr)
+        return 2
+    allow = args.allow_quick or args.quick  # a quick run writes to the quick folder
+    compare = study_input("validate", out, "compare.json", allow)
     conv, conv_src = cycle_convergence(args.cycle_convergence, args.quick, RESULTS / "sampling.json")
     kw = dict(optimised=args.optimised, compare_path=str(compare), seed=args.seed, cycle_convergence=conv,
               cycle_convergence_source=conv_src)

@@ -249,6 +249,8 @@ def test_workers_die_with_a_killed_parent(tmp_path):
         assert _wait_for(lambda: not any(_alive(w) for w in workers), 5), [w for w in workers if _alive(w)]
     finally:
         proc.kill()
+        for w in _children(proc.pid):  # only if the check failed: leave no orphan behind
+            os.kill(w, signal.SIGKILL)
 
 
 def test_worker_init_arms_the_parent_death_signal():
