@@ -23,7 +23,7 @@ import sys
 import time
 from pathlib import Path
 
-from benchmarks._io import OneLineParser, check_out, default_jobs, missing_runs_error, output_folder
+from benchmarks._io import OneLineParser, check_out, default_jobs, input_file, missing_runs_error, output_folder
 
 QUICK = {"runs": 3, "budget": 1000}
 FULL = {"runs": 20, "budget": 15_000}
@@ -99,7 +99,9 @@ def main(argv=None) -> int:
     wall = time.perf_counter() - t0
     if missing_runs_error("compare", study):
         return 1
-    analysis = analyse(records, study.settings, reference=str(out / "reference.json"))
+    # the best-known optimum: the output folder's, else the committed one (a quick study in
+    # results/quick/ still measures its gaps against results/reference.json)
+    analysis = analyse(records, study.settings, reference=str(input_file(out, "reference.json")))
     paths = write_outputs(out, analysis, records, {"study_key": study.key, "study_wall_time_s": wall,
                                                   "jobs": args.jobs, "scheduler": args.scheduler, "quick": quick})
     print(f"{len(records)} runs ({len(study.tasks)} in the study) in {wall:.1f} s; wrote:")

@@ -4,9 +4,10 @@ For each number of joints asked for (default 6 and 12), a fresh Python process b
 random serial arm, calls ``arm.dynamics()`` and then every public function of it once (so
 each compiled function is derived and compiled), in an empty library cache. It prints the
 wall time of ``dynamics()`` alone, of ``dynamics()`` plus the Newton-Euler inverse dynamics
-(the common use), of everything, and the peak resident memory of the process and of its
-compiler runs; and the ratio of the longest arm's times to the shortest one's, measured in
-the same run. Target (issue 13): a 12-joint arm's full build under 60 s and under 1 GB.
+(the common use), of everything, the CPU time of it all (Python and compiler: what a loaded
+machine does not inflate), and the peak resident memory of the process and of its compiler
+runs; and the ratio of the longest arm's CPU time to the shortest one's, measured in the
+same run. Target (issue 13): a 12-joint arm's full build under 60 s and under 1 GB.
 """
 
 from __future__ import annotations
@@ -44,7 +45,9 @@ d.inverse_dynamics_lagrange(q, qd, qdd); d.forward_kinematics(q); d.jacobian(q)
 d.kinetic_energy(q, qd); d.potential_energy(q)
 t_all = time.perf_counter() - t0
 mb = lambda who: resource.getrusage(who).ru_maxrss / 1024  # Linux: kB
+cpu = lambda who: resource.getrusage(who).ru_utime + resource.getrusage(who).ru_stime
 print(json.dumps({"n": n, "dynamics_s": t_dyn, "with_inverse_dynamics_s": t_id, "all_functions_s": t_all,
+                  "cpu_s": cpu(resource.RUSAGE_SELF) + cpu(resource.RUSAGE_CHILDREN),
                   "peak_rss_mb": mb(resource.RUSAGE_SELF), "peak_compiler_rss_mb": mb(resource.RUSAGE_CHILDREN)}))
 """
 
@@ -71,14 +74,15 @@ def main(argv=None) -> int:
     if not joints or joints[0] < 1:
         ap.error(f"--joints must be integers >= 1, got {args.joints!r}")
     rows = [measure(n) for n in joints]
-    print("| joints | dynamics() s | + inverse_dynamics s | all functions s | peak RSS MB | compiler peak MB |")
-    print("|---|---|---|---|---|---|")
+    print("| joints | dynamics() s | + inverse_dynamics s | all functions s | CPU s (all, with compiler) | "
+          "peak RSS MB | compiler peak MB |")
+    print("|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['n']} | {r['dynamics_s']:.3g} | {r['with_inverse_dynamics_s']:.3g} | {r['all_functions_s']:.3g} | "
-              f"{r['peak_rss_mb']:.0f} | {r['peak_compiler_rss_mb']:.0f} |")
+              f"{r['cpu_s']:.3g} | {r['peak_rss_mb']:.0f} | {r['peak_compiler_rss_mb']:.0f} |")
     if len(rows) > 1:
         a, b = rows[0], rows[-1]
-        print(f"all functions, {b['n']} joints / {a['n']} joints: {b['all_functions_s'] / a['all_functions_s']:.3g}x")
+        print(f"CPU time, {b['n']} joints / {a['n']} joints: {b['cpu_s'] / a['cpu_s']:.3g}x")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=2)

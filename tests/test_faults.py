@@ -341,9 +341,9 @@ def test_jobs_default_follows_the_cpu_affinity():
             "from benchmarks.compare import parser; print(parser().get_default('jobs'), os.cpu_count())" % str(ROOT))
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     jobs, cpus = out.stdout.split()
-    assert jobs == "1", out.stderr
     if int(cpus) == 1:
         pytest.skip("one CPU: the affinity and the CPU count cannot differ here")
+    assert jobs == "1", out.stderr  # not os.cpu_count()
 
 
 def test_a_study_refuses_duplicate_tasks(tmp_path):
