@@ -135,7 +135,8 @@ def energies(ch: Chain, qd: ca.SX) -> tuple[ca.SX, ca.SX]:
 
 
 def lagrangian_terms(ch: Chain, q: ca.SX, qd: ca.SX) -> dict[str, ca.SX]:
-    """M (Hessian of T), G (gradient of V), C (Coriolis matrix of the Christoffel symbols), Mdot.
+    """M (Hessian of T), G (gradient of V), C (Coriolis matrix of the Christoffel symbols), Mdot,
+    and the vector ``Cqd = C qd`` (what the Lagrangian inverse dynamics needs).
 
     ``C`` is the Christoffel-symbol matrix written without the symbols: with
     ``K = d(M qd)/dq`` (``K_ij = sum_k dM_ik/dq_j qd_k``) and ``Mdot_ij = sum_k dM_ij/dq_k qd_k``,
@@ -151,9 +152,13 @@ def lagrangian_terms(ch: Chain, q: ca.SX, qd: ca.SX) -> dict[str, ca.SX]:
     Mdot = ca.reshape(ca.jtimes(ca.vec(M), q, qd), n, n)
     # M qd is the gradient of T in qd: differentiating T directly gives a graph about 3x
     # smaller than multiplying out the Hessian M first
-    K = ca.jacobian(ca.gradient(T, qd), q)
+    Mqd = ca.gradient(T, qd)
+    K = ca.jacobian(Mqd, q)
     C = 0.5 * (Mdot + K - K.T)
-    return {"T": T, "V": V, "M": M, "G": G, "C": C, "Mdot": Mdot}
+    # C qd straight from the Euler-Lagrange equations, d/dt (dT/dqd) - dT/dq - M qdd =
+    # K qd - dT/dq (equal to C qd term by term): a directional derivative, not a matrix
+    Cqd = ca.jtimes(Mqd, q, qd) - ca.gradient(T, q)
+    return {"T": T, "V": V, "M": M, "G": G, "C": C, "Mdot": Mdot, "Cqd": Cqd}
 
 
 @dataclass
@@ -259,7 +264,7 @@ def _expression(name: str, s: Symbols, ch: Chain, lag) -> ca.SX:
         return rnea(ch, s.qd, s.qdd) - Jtw
     if name == "inverse_dynamics_lagrange":
         L = lag()
-        return ca.mtimes(L["M"], s.qdd) + ca.mtimes(L["C"], s.qd) + L["G"] - Jtw
+        return ca.mtimes(L["M"], s.qdd) + L["Cqd"] + L["G"] - Jtw
     if name == "forward_dynamics":
         bias = rnea(ch, s.qd, ca.SX.zeros(n))  # C qd + G
         return ca.solve(lag()["M"], s.tau + Jtw - bias)
