@@ -13,7 +13,8 @@ Quantities and the textbook route to each:
   ``V = -sum_i m_i g . p_ci`` (paper Eq. 2-3);
 * ``M = d^2 T / dqd^2`` (Hessian), ``G = dV/dq`` and ``C_ij = sum_k c_ijk qd_k`` with the
   Christoffel symbols ``c_ijk = 1/2 (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i)`` (paper Eq. 1, 4),
-  built as the equal ``1/2 (Mdot + K - K^T)``, ``K = d(M qd)/dq`` (see :func:`lagrangian_terms`);
+  built as the equal ``1/2 d(C qd)/dqd`` of the Newton-Euler velocity torques (see
+  :func:`coriolis_matrix`; the symbols themselves are n^3 terms);
 * inverse dynamics by the recursive Newton-Euler algorithm in link frames (Luh, Walker and
   Paul 1980; Craig, *Introduction to Robotics*, sec. 6.5, standard-D-H form as in Corke's
   ``rne_dh``): the same torques as ``M qdd + C qd + G`` with a far smaller graph, which the
@@ -135,30 +136,32 @@ def energies(ch: Chain, qd: ca.SX) -> tuple[ca.SX, ca.SX]:
 
 
 def lagrangian_terms(ch: Chain, q: ca.SX, qd: ca.SX) -> dict[str, ca.SX]:
-    """M (Hessian of T), G (gradient of V), C (Coriolis matrix of the Christoffel symbols), Mdot,
-    and the vector ``Cqd = C qd`` (what the Lagrangian inverse dynamics needs).
-
-    ``C`` is the Christoffel-symbol matrix written without the symbols: with
-    ``K = d(M qd)/dq`` (``K_ij = sum_k dM_ik/dq_j qd_k``) and ``Mdot_ij = sum_k dM_ij/dq_k qd_k``,
-    ``C_ij = sum_k 1/2 (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) qd_k = 1/2 (Mdot + K - K^T)_ij``
-    term by term, so ``Mdot - 2 C = K^T - K`` stays skew-symmetric. One Jacobian of the
-    vector ``M qd`` replaces the n^3 symbols (n Jacobians of the columns of M): at 12 joints
-    the graph of C is less than half as large (59 k instead of 135 k instructions).
-    """
+    """M (Hessian of T), G (gradient of V), Mdot, and the vector ``Cqd = C qd`` (what the
+    Lagrangian inverse dynamics needs), all from the energies."""
     n = q.numel()
     T, V = energies(ch, qd)
     M = ca.hessian(T, qd)[0]
     G = ca.gradient(V, q)
     Mdot = ca.reshape(ca.jtimes(ca.vec(M), q, qd), n, n)
-    # M qd is the gradient of T in qd: differentiating T directly gives a graph about 3x
-    # smaller than multiplying out the Hessian M first
-    Mqd = ca.gradient(T, qd)
-    K = ca.jacobian(Mqd, q)
-    C = 0.5 * (Mdot + K - K.T)
-    # C qd straight from the Euler-Lagrange equations, d/dt (dT/dqd) - dT/dq - M qdd =
-    # K qd - dT/dq (equal to C qd term by term): a directional derivative, not a matrix
-    Cqd = ca.jtimes(Mqd, q, qd) - ca.gradient(T, q)
-    return {"T": T, "V": V, "M": M, "G": G, "C": C, "Mdot": Mdot, "Cqd": Cqd}
+    # C qd straight from the Euler-Lagrange equations: d/dt (dT/dqd) - dT/dq - M qdd =
+    # d(M qd)/dq qd - dT/dq, equal to C qd term by term; M qd is the gradient of T in qd, and
+    # the product a directional derivative: no n x n x n array, no matrix C
+    Cqd = ca.jtimes(ca.gradient(T, qd), q, qd) - ca.gradient(T, q)
+    return {"T": T, "V": V, "M": M, "G": G, "Mdot": Mdot, "Cqd": Cqd}
+
+
+def coriolis_matrix(ch: Chain, qd: ca.SX) -> ca.SX:
+    """The Coriolis matrix of the Christoffel symbols of M, ``C_ij = sum_k c_ijk qd_k`` with
+    ``c_ijk = 1/2 (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i)``, without the n^3 symbols.
+
+    The velocity torques ``h = C qd = sum_jk c_ijk qd_j qd_k`` are the Newton-Euler torques at
+    zero acceleration less gravity; ``c_ijk`` is symmetric in ``j, k`` (M is symmetric), so
+    ``dh_i/dqd_j = 2 sum_k c_ijk qd_k = 2 C_ij``: ``C = 1/2 dh/dqd``, the Christoffel C
+    exactly, and ``Mdot - 2 C`` is skew-symmetric. (Gravity does not depend on ``qd`` and
+    drops out of the Jacobian.) At 12 joints the graph has 21 k instructions instead of the
+    symbols' 135 k, and the compiler's time and memory fall with it.
+    """
+    return 0.5 * ca.jacobian(rnea(ch, qd, ca.SX.zeros(qd.numel())), qd)
 
 
 @dataclass
@@ -254,10 +257,11 @@ def _expression(name: str, s: Symbols, ch: Chain, lag) -> ca.SX:
         return forward_kinematics(ch)
     if name == "jacobian":
         return geometric_jacobian(ch)
-    if name in ("kinetic_energy", "potential_energy", "mass_matrix", "mass_matrix_dot", "coriolis_matrix",
-                "gravity"):
+    if name == "coriolis_matrix":
+        return coriolis_matrix(ch, s.qd)
+    if name in ("kinetic_energy", "potential_energy", "mass_matrix", "mass_matrix_dot", "gravity"):
         key = {"kinetic_energy": "T", "potential_energy": "V", "mass_matrix": "M", "mass_matrix_dot": "Mdot",
-               "coriolis_matrix": "C", "gravity": "G"}[name]
+               "gravity": "G"}[name]
         return lag()[key]
     Jtw = ca.mtimes(geometric_jacobian(ch).T, s.w)
     if name == "inverse_dynamics":
