@@ -285,8 +285,8 @@ def test_coriolis_matrix_equals_the_christoffel_form(n):
 
 
 def test_coriolis_matrix_is_not_its_transpose_or_half_mdot():
-    """The Christoffel reference can tell a wrong C: C^T and Mdot / 2 (both also make
-    Mdot - 2C skew or symmetric-looking) differ from it."""
+    """The Christoffel reference tells a wrong C that the skew-symmetry test lets through:
+    ``C^T`` and ``Mdot / 2`` both make ``Mdot - 2C`` skew-symmetric, and both differ from it."""
     n = 4
     ref = _christoffel_coriolis(n)
     arm = arm_bank(n, 0)
