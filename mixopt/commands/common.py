@@ -1,9 +1,12 @@
-"""Paths shared by the benchmark commands (the writers live in :mod:`mixopt.studies.io`)."""
+"""Paths shared by the benchmark commands (the writers live in :mod:`mixopt.harness.io`)."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -14,9 +17,58 @@ from mixopt.harness.io import atomic_write, markdown_table, write_json
 _CHECKOUT = Path(__file__).resolve().parents[2]
 ROOT = _CHECKOUT if (_CHECKOUT / "pyproject.toml").exists() else Path.cwd()
 RESULTS = ROOT / "results"
+#: where ``--quick`` (smoke-test) studies go by default: never over the committed full studies
+QUICK_RESULTS = RESULTS / "quick"
 
-__all__ = ["RESULTS", "ROOT", "OneLineParser", "atomic_write", "best_time", "markdown_table", "input_file",
-           "run_study_command", "write_json"]
+__all__ = ["QUICK_RESULTS", "RESULTS", "ROOT", "OneLineParser", "atomic_write", "best_time", "check_out",
+           "default_jobs", "input_file", "markdown_table", "missing_runs_error", "output_folder", "quick_input_error",
+           "run_study_command", "study_input", "write_json"]
+
+
+def default_jobs() -> int:
+    """Worker processes by default: the CPUs this process may run on (its affinity mask), not
+    every CPU of the machine."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # no sched_getaffinity (macOS, Windows)
+        return os.cpu_count() or 1
+
+
+def output_folder(out: str | None, quick: bool) -> Path:
+    """``--out`` if given, else ``results/`` (``results/quick/`` for a ``--quick`` run)."""
+    return Path(out) if out else (QUICK_RESULTS if quick else RESULTS)
+
+
+def check_out(out: str | Path) -> str | None:
+    """Why ``out`` cannot take a study's outputs (one line), or None: it is created if
+    missing, must be a folder and must accept a file. Called before any run, so a bad
+    ``--out`` fails in a second, not after the study."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        return f"--out {str(out)!r} is a file, not a folder"
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as e:
+        return f"--out {str(out)!r} is not a writable folder ({e.strerror or type(e).__name__})"
+    return None
+
+
+def quick_input_error(path: Path, allow_quick: bool) -> str | None:
+    """One line if the study document ``path`` records a quick (smoke-test) study and
+    ``allow_quick`` is false; None if it is a full study, absent, or allowed."""
+    if allow_quick or not Path(path).is_file():
+        return None
+    try:
+        doc = json.loads(Path(path).read_text())
+    except ValueError as e:
+        return f"{path} is not valid JSON ({e})"
+    settings = doc.get("settings") if isinstance(doc, dict) else None
+    if isinstance(doc, dict) and (doc.get("quick") or (isinstance(settings, dict) and settings.get("quick"))):
+        return (f"{path} is a quick (smoke-test) study, not the full one; pass --allow-quick to use it anyway, "
+                "or run the full study")
+    return None
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -40,7 +92,12 @@ def best_time(fn, repeats: int) -> float:
 
 def run_study_command(name: str, run, write_outputs, out: Path) -> int:
     """Run a study (``run(progress) -> doc``), write its outputs, print what was written and
-    the claim verdicts; a missing input or a bad setting exits 2 with one line."""
+    the claim verdicts; a missing input, a bad setting or an unusable ``out`` exits 2 with one
+    line (``out`` is checked before the study runs)."""
+    err = check_out(out)
+    if err:
+        print(f"{name}: error: {err}", file=sys.stderr)
+        return 2
     t0 = time.perf_counter()
     try:
         doc = run(lambda m: print(m, flush=True))
@@ -60,3 +117,27 @@ def input_file(out: Path, name: str) -> Path:
     """An input a study reads (e.g. ``compare.json``): the one in the output folder if it
     exists, else the committed one in ``results/`` (which may not exist either)."""
     return next((p for p in (Path(out) / name, RESULTS / name) if p.exists()), RESULTS / name)
+
+
+def study_input(command: str, out: Path, name: str, allow_quick: bool) -> Path:
+    """:func:`input_file`, refusing a quick (smoke-test) study document unless
+    ``allow_quick``: one line on stderr and exit status 2."""
+    path = input_file(out, name)
+    err = quick_input_error(path, allow_quick)
+    if err:
+        print(f"{command}: error: {err}", file=sys.stderr)
+        sys.exit(2)
+    return path
+
+
+def missing_runs_error(command: str, study) -> bool:
+    """If some runs of ``study`` have no finished result, list them on stderr and return
+    True (the caller then exits 1 without analysing: no statistic from missing data)."""
+    missing = study.missing()
+    if not missing:
+        return False
+    print(f"{command}: {len(missing)} of {len(study.tasks)} runs have no result, so nothing is analysed (no "
+          "statistic, no verdict); rerun the same command to retry them:", file=sys.stderr)
+    for name, why in missing.items():
+        print(f"  {name}: {why.splitlines()[0] if why else ''}", file=sys.stderr)
+    return True

@@ -31,7 +31,7 @@ from mixopt.model import compiled, compiled_nlp
 from mixopt.problem import MixingArmProblem
 from mixopt.problem import problem as probmod
 
-SOURCES = [*evmod._SOURCES, Path(probmod.__file__), Path(fitmod.__file__), Path(compiled_nlp.__file__)]
+SOURCES = [*evmod.GRAPH_SOURCES, Path(probmod.__file__), Path(fitmod.__file__), Path(compiled_nlp.__file__)]
 
 
 def scaled_nlp(problem, smooth: float) -> dict:

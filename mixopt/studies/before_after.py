@@ -10,10 +10,10 @@
   change of the condition-averaged value, signed so that positive is better).
 * **Prototype rows** (C6-C8): the paper's physical prototype cannot be built here. Mass is our
   model's; the static stiffness is also measured on the independent 3-D frame finite-element model
-  (PyNite, :mod:`mixopt.studies.validation_structure`), the peak stress under the maximum load is
+  (PyNite, :mod:`mixopt.validation.structure`), the peak stress under the maximum load is
   our model's root stress (which the FE model reproduces, see ``validation.json``), and the energy
   per cycle comes from the MuJoCo high-fidelity tracking simulation
-  (:mod:`mixopt.studies.validation_multibody`). Each is a *simulation, not a physical test*.
+  (:mod:`mixopt.validation.multibody`). Each is a *simulation, not a physical test*.
 * **Energy and cycle time** (C19): energy per cycle in our model and in the simulation; the
   cycle time is defined as the *shortest period* at which the design still meets its speed, torque
   and frequency constraints, found by bisection on the evaluation config's ``period_s`` (the task

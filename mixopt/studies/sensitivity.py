@@ -10,7 +10,7 @@ from the same initial populations and differ only through their operators (commo
 numbers). ``analyse`` summarises each cell (mean final fitness, mean convergence generation:
 the first generation within 1 % of the run's final fitness) and ``check_c12`` turns the cells
 into a verdict per part of the claim, with two-sided Mann-Whitney U tests, Vargha-Delaney A12
-and Holm's correction over the family of tests (:mod:`mixopt.studies.statistics`).
+and Holm's correction over the family of tests (:mod:`mixopt.harness.statistics`).
 """
 
 from __future__ import annotations

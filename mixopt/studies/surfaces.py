@@ -29,7 +29,7 @@ workspace test is not a mixing condition at all (the tool is out of the pan); th
 is still computed (the mechanics are defined), and the figures and statistics mark it.
 
 Figure 5 compares points *sampled from the independent engine* - the MuJoCo high-fidelity
-tracking simulation of :mod:`mixopt.studies.validation_multibody` (joint friction, rotor
+tracking simulation of :mod:`mixopt.validation.multibody` (joint friction, rotor
 inertia, its own drive-loss model) run at a subset of the grid - with a least-squares response
 surface fitted to our model's fitness grid. A sampled point's fitness uses the same weights and
 normalisation, with the simulation's energy efficiency (useful work on the concrete over the

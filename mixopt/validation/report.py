@@ -46,7 +46,7 @@ def report(doc: dict) -> str:
          "drive-loss model unlike ours). Every row labelled *high fidelity* or *prototype stand-in* below is that "
          "simulation, **not a physical test**.", "",
          f"Run: {'quick (smoke-test size)' if st['quick'] else 'full'}; total {doc['timings_s']['total']:.0f} s. "
-         f"Produced by `python -m benchmarks.validate`; the logic is in `mixopt/studies/validation*.py`.", ""]
+         f"Produced by `python -m benchmarks.validate`; the logic is in `mixopt/validation/`.", ""]
     L += ["## Claims", "", markdown_table(["claim", "paper", "ours", "verdict"], [
         ["C8", "energy per mixing cycle -9.8 % vs baseline (prototype)",
          _c8_text(c["C8"]) + " (prototype stand-in: an independent simulation, not a physical test)",
