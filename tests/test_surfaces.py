@@ -28,27 +28,36 @@ def baseline(problem):
     return sized_design(problem, problem.baseline_x, "baseline")
 
 
-def test_as_built_reproduces_the_evaluation_at_the_design_condition(problem, baseline):
-    cfg = problem.evaluator.config
-    m = S.AsBuilt(problem, baseline).evaluate(cfg.mixing_resistance_mean_n, cfg.nominal_pose_deg[1])
-    for k in ("mass_kg", "stiffness_n_per_mm", "strength_margin_mpa", "efficiency_pct", "energy_j", "f1_hz",
-              "deflection_mm", "min_safety_factor", "reach_m", "tip_height_m", "max_joint_speed_rad_per_s"):
-        assert m[k] == pytest.approx(baseline.metrics[k], rel=1e-9, abs=1e-9), k
-    assert m["fitness"] == pytest.approx(baseline.metrics["fitness_raw"], rel=1e-9)
-    # drives sized at this very condition: every peak torque is rated / margin
-    assert all(v == pytest.approx(1 / cfg.sizing_margin - 1) for k, v in m["constraints"].items()
-               if k.startswith("drive_overload_"))
+def test_as_built_reproduces_the_envelope_grid(problem, baseline):
+    """At the envelope's own conditions the as-built reading is the envelope evaluation's, and
+    each drive runs at exactly 1 / margin of its rating at the condition that sized it."""
+    cfg, env = problem.evaluator.config, problem.envelope
+    built = S.AsBuilt(problem, baseline)
+    rows = built.points([L for _ in env.angles_rad for L in env.loads_n],
+                        [math.degrees(a) for a in env.angles_rad for _ in env.loads_n])
+    grid = problem.evaluate_grid(baseline.x[None], env.loads_n, env.angles_rad)
+    for k, row in enumerate(rows):
+        a, l = divmod(k, len(env.loads_n))
+        for name in ("mass_kg", "stiffness_n_per_mm", "strength_margin_mpa", "efficiency_pct", "energy_j", "f1_hz"):
+            assert row[name] == pytest.approx(grid.metric(name)[0, a, l], rel=1e-12), name
+    for j in range(4):
+        worst = max(r["constraints"][f"overload_{j}"] for r in rows)
+        assert worst == pytest.approx(1 / cfg.sizing_margin - 1, abs=1e-12)
+    m = built.evaluate(cfg.mixing_resistance_mean_n, cfg.nominal_pose_deg[1])
     assert m["feasible"] and m["workspace_ok"]
 
 
 def test_as_built_keeps_the_hardware(problem, baseline):
     b = S.AsBuilt(problem, baseline)
     lo, hi = b.evaluate(0.0, 30.0), b.evaluate(600.0, 30.0)
-    assert lo["mass_kg"] == hi["mass_kg"] == baseline.metrics["mass_kg"]
+    assert lo["mass_kg"] == hi["mass_kg"] == pytest.approx(baseline.metrics["mass_kg"], rel=1e-13)  # same drives
     assert lo["stiffness_n_per_mm"] == pytest.approx(hi["stiffness_n_per_mm"], rel=1e-12)  # linear elastic, same poses
     assert lo["efficiency_pct"] == pytest.approx(0.0, abs=1e-9)  # no drag: no useful work
     assert hi["strength_margin_mpa"] < lo["strength_margin_mpa"]
-    assert max(hi["constraints"][f"drive_overload_{j}"] for j in range(4)) > 0  # 600 N overloads a drive
+    over = b.evaluate(1500.0, 30.0)  # three times the envelope's top load overloads a drive
+    assert max(over["constraints"][f"overload_{j}"] for j in range(4)) > 0
+    assert max(hi["constraints"][f"overload_{j}"] for j in range(4)) < max(
+        over["constraints"][f"overload_{j}"] for j in range(4))
 
 
 def test_workspace_band_edges(problem, baseline):

@@ -42,7 +42,7 @@ class Evaluation:
     constraint_names: tuple[str, ...]
 
     def metric(self, name: str) -> np.ndarray:
-        return self.metrics[:, self.metric_names.index(name)]
+        return self.metrics[..., self.metric_names.index(name)]
 
     def row(self, i: int) -> dict:
         d = {"fitness": float(self.fitness[i]), "fitness_raw": float(self.fitness_raw[i]),
@@ -137,14 +137,18 @@ class MixingArmProblem:
         """The working envelope (:class:`~mixopt.evaluation.envelope.Envelope`) every design must serve."""
         return self.evaluator.envelope
 
-    def evaluate_metrics(self, X, condition=None) -> tuple[np.ndarray, np.ndarray]:
+    def evaluate_metrics(self, X, condition=None, *, rated=None) -> tuple[np.ndarray, np.ndarray]:
         """Raw metrics and constraints, ``(n_pop, n_metrics)`` and ``(n_pop, n_constr)``:
         over the envelope, or as built at ``condition`` (see :meth:`evaluate`)."""
         D = self.space.to_evaluation(X)
         cond = self.condition if condition is None else condition
-        return self.evaluator.evaluate(D, cond)
+        if cond is None:
+            if rated is not None:
+                raise ValueError("rated (drives as built) needs a condition: over the envelope the drives are sized")
+            return self.evaluator.evaluate(D)
+        return self.evaluator.evaluate_conditions(D, cond, rated=rated)
 
-    def _record(self, X, metrics, constraints) -> Evaluation:
+    def record(self, X, metrics, constraints) -> Evaluation:
         names = self.evaluator.metric_names
         objectives = metrics[..., [names.index(k) for k in OBJECTIVES]]
         shape = objectives.shape[:-1]
@@ -154,18 +158,19 @@ class MixingArmProblem:
         return Evaluation(X, objectives, constraints, pen.reshape(shape), raw.reshape(shape), feas.reshape(shape),
                           viol.reshape(shape), metrics, names, self.constraint_names)
 
-    def evaluate(self, X, condition=None) -> Evaluation:
+    def evaluate(self, X, condition=None, *, rated=None) -> Evaluation:
         """Evaluate a population ``X`` of shape ``(n_pop, n_var)``.
 
         Without ``condition`` (the design problem): over the working envelope, objectives
         aggregated (``model.toml`` ``[envelope]``), every constraint at every condition of its
         grid. With ``condition`` ``(resistance N, concrete weight N, boom angle rad)``, ``(3,)``
         or ``(n_pop, 3)``: the designs as built (drives sized over the envelope) at that one
-        condition.
+        condition; ``rated`` (rated torque per joint, ``(n_joints,)`` or ``(n_pop, n_joints)``)
+        gives the drives instead.
         """
         X = self.space.check(X)
-        metrics, constraints = self.evaluate_metrics(X, condition)
-        return self._record(X, metrics, constraints)
+        metrics, constraints = self.evaluate_metrics(X, condition, rated=rated)
+        return self.record(X, metrics, constraints)
 
     def evaluate_grid(self, X, loads_n, angles_rad, *, rated=None) -> Evaluation:
         """The designs as built at every condition of ``angles_rad x loads_n``: every array of
@@ -173,7 +178,7 @@ class MixingArmProblem:
         to the ones sized over the envelope."""
         X = self.space.check(X)
         m, g = self.evaluator.evaluate_grid(self.space.to_evaluation(X), loads_n, angles_rad, rated=rated)
-        return self._record(X, m, g)
+        return self.record(X, m, g)
 
     def envelope_check(self, X, density: int = 4) -> list[dict]:
         """Check designs on a grid ``density`` times denser than the optimisation grid, per axis.

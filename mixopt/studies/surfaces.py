@@ -1,16 +1,14 @@
 """Working-condition surfaces: fitness over tool load x boom angle (paper 3.1.3, Figures 4-5, C14-C15).
 
 A design is evaluated *as built* at a working condition: its tubes and the drives the
-evaluation sized for it at the design condition (300 N mean drag, boom 30 deg, 6 s stroke) are
-kept, and the mixing cycle is run at another condition. The evaluation itself
-(``MixingArmProblem.evaluate(X, condition=...)``) would re-size every actuator for each
-condition, so a lighter load would make the same arm lighter and stiffer; that reading is kept
-alongside (``resized``) for comparison, but the surfaces are of the machine as built.
+evaluation sized for it over the working envelope (0-500 N, boom 13-36 deg) are kept, and the
+mixing cycle is run at the condition (``MixingArmProblem.evaluate(X, condition=...,
+rated=...)``: the evaluation's own compiled per-condition graph, not a copy). Re-sizing the
+drives for every single condition, so that a lighter load makes a lighter arm, is kept
+alongside (``resized``) for comparison; the surfaces are of the machine as built.
 
-:class:`AsBuilt` recomputes the evaluation's metrics in numpy from the validation module's
-pieces (cycle samples, Newton-Euler internal wrenches, the unit-load compliance, the drive
-energy model, Dunkerley's bound) with the sized arm fixed; at the design condition it
-reproduces the evaluation to round-off (a test checks it).
+Only conditions at which the tool is in the pan are *mixing conditions*; the claims' figures
+are read there only (the surface is drawn everywhere, the rest marked).
 
 Working condition ``(L, beta)``:
 
@@ -42,19 +40,17 @@ from __future__ import annotations
 import json
 import math
 import time
+import warnings
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..fitness.fitness import FEASIBILITY_TOL, OBJECTIVES, fitness as _fitness
+from ..evaluation.envelope import Envelope
+from ..fitness.fitness import FEASIBILITY_TOL, OBJECTIVES
 from ..problem import MixingArmProblem
-from ..spec.constants import STANDARD_GRAVITY_M_PER_S2
-from ..validation.cases import (CycleCase, DesignCase, design_model_energy, grid_samples, nominal_pose, optimised_x,
-                                resolve_cycle, sized_design, tool_force, tool_velocity, useful_work)
-from ..validation.loads import internal_wrenches, root_von_mises
+from ..validation.cases import CycleCase, DesignCase, nominal_pose, optimised_x, sized_design
 from ..validation.multibody import HighFidelityModel, simulate
-from ..validation.structure import analytic_compliance, working_directions
 from .claims import claim, rules
 from .response_surface import BASES, ResponseSurface, error_stats, fit_surface
 
@@ -78,18 +74,21 @@ ANGLE_NOTE = ("joint angle = boom angle of the cycle's nominal pose (deg); the s
 WORKSPACE_NOTE = ("the tool reaches the pan only where, at the nominal pose, it is >= 1.8 m from the slew axis and at "
                   "or below base level: elsewhere the condition is not a mixing condition (tool out of the pan); its "
                   "fitness is computed (the mechanics are defined) but marked")
-AS_BUILT_NOTE = ("as built: tubes and the drives the evaluation sized at the design condition are kept; the cycle is "
-                 "run at the condition (the evaluation itself would re-size the drives for every condition: the "
-                 "'resized' reading, kept for comparison)")
+AS_BUILT_NOTE = ("as built: tubes and the drives the evaluation sized over the working envelope are kept; the cycle "
+                 "is run at the condition with the evaluation's own compiled per-condition graph (re-sizing the drives "
+                 "for each single condition is the 'resized' reading, kept for comparison)")
 
 
 # -- a design as built, at any working condition ----------------------------------------------------
 class AsBuilt:
-    """The evaluation's metrics of a sized design at a working condition, drives fixed as built.
+    """The evaluation's metrics of a sized design at working conditions, drives fixed as built.
 
-    ``evaluate(load_n, boom_deg)`` returns the objectives, the other metrics and the constraint
-    values (``<= 0`` met, relative as in the evaluation) of the condition; ``problem`` (default:
-    the one the design was sized with) supplies the cycle constants, e.g. another ``period_s``.
+    The compiled per-condition graph of the evaluation (:mod:`mixopt.evaluation.model`) with
+    the design's rated torques given: the same model as the design problem, not a copy.
+    ``evaluate(load_n, boom_deg)`` returns one condition's objectives, other metrics and
+    constraint values (``<= 0`` met, relative as in the evaluation); :meth:`grid` a whole grid
+    in one call. ``problem`` (default: the one the design was sized with) supplies the cycle
+    constants, e.g. another ``period_s``.
     """
 
     def __init__(self, problem, design: DesignCase):
@@ -97,71 +96,60 @@ class AsBuilt:
         self.rated = design.rated_torque_nm
         self.yield_pa = np.array([t.material.yield_strength_pa for t in design.mixing_arm.tubes])
 
-    def condition(self, load_n: float, boom_deg: float, joint_range_deg="own", problem=None):
-        cyc = CycleCase("condition", "working condition", joint_range_deg=joint_range_deg,
-                        boom_angle_deg=float(boom_deg), mixing_resistance_mean_n=float(load_n))
-        return resolve_cycle(problem or self.problem, self.design, cyc)
+    def _genes(self, joint_range_deg, problem) -> np.ndarray:
+        x = np.asarray(self.design.x, float).copy()
+        i = problem.var_names.index("joint_range_deg")
+        if joint_range_deg == "baseline":
+            x[i] = math.degrees(problem.base.working_range_rad)
+        elif joint_range_deg != "own":
+            x[i] = float(joint_range_deg)
+        return x
+
+    def _rows(self, ev, problem, loads, angles) -> list[dict]:
+        cfg, names = problem.evaluator.config, ev.metric_names
+        tol = FEASIBILITY_TOL  # the fitness's own: feasible here means feasible there
+        n_t = len(self.yield_pa)
+        out = []
+        for i, (L, b) in enumerate(zip(loads, angles)):
+            m = dict(zip(names, ev.metrics[i]))
+            g = dict(zip(problem.constraint_names, ev.constraints[i]))
+            peak_stress = np.array([m[f"peak_stress_mpa_{t}"] for t in range(n_t)])
+            row = {"load_n": float(L), "boom_deg": float(b), "period_s": cfg.period_s,
+                   "joint_range_deg": float(ev.X[i, problem.var_names.index("joint_range_deg")]),
+                   **{k: float(m[k]) for k in ("mass_kg", "stiffness_n_per_mm", "strength_margin_mpa",
+                                               "efficiency_pct", "energy_j", "useful_work_j", "min_safety_factor",
+                                               "f1_hz", "deflection_mm", "max_joint_speed_rad_per_s", "reach_m",
+                                               "tip_height_m")},
+                   "peak_stress_mpa": peak_stress.tolist(),
+                   "stress_to_yield": (1e6 * peak_stress / self.yield_pa).tolist(),
+                   "peak_torque_nm": [float(m[f"peak_torque_nm_{j}"]) for j in range(len(self.rated))],
+                   "rated_torque_nm": self.rated.tolist(),
+                   "constraints": {k: float(v) for k, v in g.items()},
+                   "scores": problem.normalisation.scores(ev.objectives[i:i + 1])[0].tolist(),
+                   "fitness": float(ev.fitness_raw[i]), "feasible": bool(ev.feasible[i])}
+            row["workspace_ok"] = bool(g["reach"] <= tol and g["tip_height"] <= tol)
+            row["mechanics_ok"] = bool(all(v <= tol for k, v in g.items() if k not in ("reach", "tip_height")))
+            bad = {k: v for k, v in g.items() if v > tol}
+            row["violated"] = sorted(bad, key=bad.get, reverse=True)
+            out.append(row)
+        return out
 
     def evaluate(self, load_n: float, boom_deg: float, *, joint_range_deg="own", problem=None) -> dict:
+        return self.points([load_n], [boom_deg], joint_range_deg=joint_range_deg, problem=problem)[0]
+
+    def points(self, loads_n, angles_deg, *, joint_range_deg="own", problem=None) -> list[dict]:
+        """Conditions ``(loads_n[i], angles_deg[i])``, in one compiled call."""
         pb = problem or self.problem
-        d, cfg = self.design, pb.evaluator.config
-        cond = self.condition(load_n, boom_deg, joint_range_deg, pb)
-        N = cfg.samples
-        q, qd, qdd, shape = grid_samples(pb, cond, N)
-        dyn = d.dynamics
-        v = tool_velocity(dyn, q, qd)
-        f = tool_force(cond, v, shape)
-        w = internal_wrenches(d.arm, q, qd, qdd, f)
-        tau = w["tau"]
-        peak_stress = root_von_mises(d.mixing_arm, w).max(1)
-        margins = (self.yield_pa - peak_stress) / 1e6
-        sf = float((self.yield_pa / peak_stress).min())
-        C = analytic_compliance(d, q, cfg)
-        stiffness = 1e-3 / C[:, 2, 2].max()
-        worst = max(float(u @ C[k] @ u) for k in range(N) for u in working_directions(q[0, k]).values())
-        dt = cond.period_s / N
-        energy = design_model_energy(tau, qd, dt, self.rated, cfg)
-        useful = useful_work(cond, v, shape, dt)
-        inv_w2 = []
-        for k in range(0, N, max(1, N // 4)):
-            M = dyn.M(q[:, k])
-            Jv = dyn.jacobian(q[:, k])[:3, :]
-            A = Jv @ np.linalg.solve(M, Jv.T)
-            inv_w2.append(np.trace(np.linalg.solve(A, C[k])))
-        f1 = 1 / (2 * math.pi * math.sqrt(max(inv_w2)))
-        peak_tau = np.abs(tau).max(1)
-        max_speed = float(np.abs(qd).max())
-        tool = dyn.forward_kinematics(nominal_pose(pb, math.radians(boom_deg)))[:3, 3]
-        reach, tip = float(math.hypot(tool[0], tool[1])), float(tool[2])
-        out = {"load_n": float(load_n), "boom_deg": float(boom_deg), "period_s": cond.period_s,
-               "joint_range_deg": math.degrees(cond.joint_range_rad),
-               "mass_kg": float(d.metrics["mass_kg"]), "stiffness_n_per_mm": float(stiffness),
-               "strength_margin_mpa": float(margins[1:].min()), "efficiency_pct": float(100 * useful / (energy + 1e-9)),
-               "energy_j": float(energy), "useful_work_j": float(useful), "min_safety_factor": sf,
-               "peak_stress_mpa": (peak_stress / 1e6).tolist(),
-               "stress_to_yield": (peak_stress / self.yield_pa).tolist(),
-               "f1_hz": float(f1), "deflection_mm": float(cfg.max_tool_load_n * worst * 1e3),
-               "max_joint_speed_rad_per_s": max_speed, "peak_torque_nm": peak_tau.tolist(),
-               "rated_torque_nm": self.rated.tolist(), "reach_m": reach, "tip_height_m": tip}
-        g = {f"drive_overload_{j}": float(peak_tau[j] / self.rated[j] - 1) for j in range(len(peak_tau))}
-        g.update({"joint_speed": max_speed / cfg.max_joint_speed_rad_per_s - 1,
-                  "safety_factor": 1 - sf / cfg.min_safety_factor,
-                  "deflection": out["deflection_mm"] / cfg.max_deflection_mm - 1,
-                  "natural_frequency": 1 - f1 / (cfg.frequency_ratio * 3.0 / cond.period_s),
-                  "reach": 1 - reach / cfg.required_reach_m, "tip_height": tip - cfg.max_tip_height_m})
-        out["constraints"] = g
-        obj = np.array([[out[k] for k in OBJECTIVES]])
-        gv = np.array([list(g.values())])
-        raw, pen, feas, viol = _fitness(obj, gv, self.problem.normalisation, self.problem.weights)
-        out["scores"] = self.problem.normalisation.scores(obj)[0].tolist()
-        out["fitness"] = float(raw[0])
-        out["feasible"] = bool(feas[0])
-        tol = FEASIBILITY_TOL  # the fitness's own: feasible here means feasible there
-        out["workspace_ok"] = bool(g["reach"] <= tol and g["tip_height"] <= tol)
-        out["mechanics_ok"] = bool(all(v <= tol for k, v in g.items() if k not in ("reach", "tip_height")))
-        bad = {k: v for k, v in g.items() if v > tol}
-        out["violated"] = sorted(bad, key=bad.get, reverse=True)
-        return out
+        loads, angles = np.asarray(loads_n, float).ravel(), np.asarray(angles_deg, float).ravel()
+        cond = np.column_stack([loads, np.full(len(loads), pb.evaluator.config.concrete_weight_n), np.radians(angles)])
+        X = np.repeat(self._genes(joint_range_deg, pb)[None], len(loads), 0)
+        return self._rows(pb.evaluate(X, condition=cond, rated=self.rated), pb, loads, angles)
+
+    def grid(self, loads_n, angles_deg) -> list[list[dict]]:
+        """``[load][angle]`` rows of the whole grid."""
+        LL, AA = np.meshgrid(np.asarray(loads_n, float), np.asarray(angles_deg, float), indexing="ij")
+        rows = self.points(LL.ravel(), AA.ravel())
+        return [rows[i * LL.shape[1]:(i + 1) * LL.shape[1]] for i in range(LL.shape[0])]
 
 
 def workspace_band(problem, design: DesignCase, lo_deg: float = 0.0, hi_deg: float = 180.0,
@@ -210,9 +198,10 @@ def condition_grid(built: AsBuilt, loads, angles) -> dict:
     out = {k: np.full((len(loads), len(angles)), np.nan) for k in GRID_KEYS}
     flags = {k: np.zeros((len(loads), len(angles)), bool) for k in ("feasible", "workspace_ok", "mechanics_ok")}
     violated = [[None] * len(angles) for _ in loads]
-    for i, L in enumerate(loads):
-        for j, b in enumerate(angles):
-            m = built.evaluate(L, b)
+    rows = built.grid(loads, angles)
+    for i in range(len(loads)):
+        for j in range(len(angles)):
+            m = rows[i][j]
             for k in GRID_KEYS:
                 out[k][i, j] = m[k]
             for k in flags:
@@ -226,16 +215,22 @@ def condition_grid(built: AsBuilt, loads, angles) -> dict:
 
 
 def resized_grid(problem, x, loads, angles) -> dict:
-    """The evaluation's own reading: the same genes, drives re-sized for every condition."""
-    cfg = problem.evaluator.config
-    LL, BB = np.meshgrid(np.asarray(loads, float), np.radians(np.asarray(angles, float)), indexing="ij")
-    cond = np.column_stack([LL.ravel(), np.full(LL.size, cfg.concrete_mass_kg * STANDARD_GRAVITY_M_PER_S2), BB.ravel()])
-    ev = problem.evaluate(np.repeat(np.asarray(x, float)[None], LL.size, 0), condition=cond)
-    shape = LL.shape
-    work = (ev.constraints[:, [problem.constraint_names.index("reach"), problem.constraint_names.index("tip_height")]]
-            <= FEASIBILITY_TOL).all(1)
-    return {"fitness": ev.fitness_raw.reshape(shape).tolist(), "feasible": ev.feasible.reshape(shape).tolist(),
-            "mass_kg": ev.metric("mass_kg").reshape(shape).tolist(), "workspace_ok": work.reshape(shape).tolist()}
+    """Another reading, for comparison: the same genes with the drives re-sized for every single
+    condition (a one-point envelope), so a lighter load makes a lighter machine."""
+    ev = problem.evaluator
+    D = problem.space.to_evaluation(np.asarray(x, float)[None])
+    shape = (len(loads), len(angles))
+    F, feas, mass, work = (np.zeros(shape) for _ in range(4))
+    i_r, i_t = problem.constraint_names.index("reach"), problem.constraint_names.index("tip_height")
+    for i, L in enumerate(loads):
+        for j, b in enumerate(angles):
+            point = Envelope((float(L),), (math.radians(float(b)),), ev.config.concrete_weight_n)
+            m, g = ev.evaluate(D, envelope=point)
+            rec = problem.record(np.asarray(x, float)[None], m, g)
+            F[i, j], feas[i, j], mass[i, j] = rec.fitness_raw[0], rec.feasible[0], rec.metric("mass_kg")[0]
+            work[i, j] = g[0, i_r] <= FEASIBILITY_TOL and g[0, i_t] <= FEASIBILITY_TOL
+    return {"fitness": F.tolist(), "feasible": feas.astype(bool).tolist(), "mass_kg": mass.tolist(),
+            "workspace_ok": work.astype(bool).tolist()}
 
 
 # -- the independent engine's samples ----------------------------------------------------------------
@@ -266,13 +261,37 @@ def simulated_samples(problem, built: AsBuilt, loads, angles, *, timestep: float
 
 
 # -- C14 / C15 ------------------------------------------------------------------------------------------
+def _finite_or_none(v):
+    """JSON-safe: NaN (a statistic over no mixing condition) becomes None, recursively."""
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {k: _finite_or_none(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return type(v)(_finite_or_none(x) for x in v)
+    return v
+
+
 def c14_analysis(grid: dict, loads, angles) -> dict:
-    """The paper's Figure 4 statements read on one design's fitness grid (see :data:`PAPER_C14`)."""
-    F = np.array(grid["fitness"], float)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # means/maxima over angles with no mixing condition
+        return _finite_or_none(_c14_analysis(grid, loads, angles))
+
+
+def _c14_analysis(grid: dict, loads, angles) -> dict:
+    """The paper's Figure 4 statements read on one design's fitness grid (see :data:`PAPER_C14`),
+    at its mixing conditions only (tool in the pan): elsewhere the arm is not mixing, and its
+    fitness there says nothing about the machine's performance."""
+    F_all = np.array(grid["fitness"], float)
     work = np.array(grid["workspace_ok"], bool)
     mech = np.array(grid["mechanics_ok"], bool)
     L, A = np.asarray(loads, float), np.asarray(angles, float)
     thr = PAPER_C14["threshold"]
+    if not work.any():
+        return {"max_fitness": None, "argmax": None, "mixing_conditions": 0, "parts": {k: False for k in (
+            "peak_near_0.9_at_low_load_moderate_angle", "low_load_moderate_angle_is_the_peak_region",
+            "below_0.7_above_400N_only", "attenuation_outside_60_120deg")}, "fraction_workspace_ok": 0.0}
+    F = np.where(work, F_all, np.nan)
     i, j = np.unravel_index(int(np.nanargmax(F)), F.shape)
     low = L <= LOW_LOAD_N
     mod = (A >= PAPER_C14["band_deg"][0]) & (A <= PAPER_C14["band_deg"][1])
@@ -311,6 +330,7 @@ def c14_analysis(grid: dict, loads, angles) -> dict:
                                               and np.nanmean(profile[mod]) > np.nanmean(profile[outside])),
     }
     return {"max_fitness": float(F[i, j]), "argmax": {"load_n": float(L[i]), "boom_deg": float(A[j])},
+            "mixing_conditions": int(work.sum()), "max_fitness_all_conditions": float(np.nanmax(F_all)),
             "max_fitness_workspace_ok": float(np.nanmax(np.where(work, F, np.nan))) if work.any() else None,
             "low_load_moderate_angle": {"max": float(np.nanmax(region)) if region.size else None,
                                         "mean": float(np.nanmean(region)) if region.size else None,
@@ -375,7 +395,7 @@ def c15_claim(stats: dict) -> dict:
 @dataclass
 class SurfaceSettings:
     loads_n: tuple = tuple(float(v) for v in range(0, 601, 50))
-    angles_deg: tuple = tuple(float(v) for v in range(0, 181, 10))
+    angles_deg: tuple = tuple(float(v) for v in range(0, 181, 5))
     sample_loads_n: tuple = (100.0, 200.0, 300.0, 400.0, 500.0, 600.0)
     sample_angles_deg: tuple = (0.0, 30.0, 60.0, 90.0, 120.0, 150.0, 180.0)
     sample_designs: tuple = ("baseline", "optimised")
