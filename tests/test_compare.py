@@ -11,7 +11,7 @@ from mixopt.studies.compare import analyse, build_study, write_outputs
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = dict(methods=("ga", "pso", "de"), runs=2, budget=300, seed=7)
-TIMING_KEYS = {"wall_time_s", "study_wall_time_s", "machine", "jobs", "scheduler"}
+TIMING_KEYS = {"wall_time_s", "eval_time_s", "study_wall_time_s", "machine", "jobs", "scheduler"}
 
 
 def _strip(d):

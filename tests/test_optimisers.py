@@ -129,7 +129,8 @@ def test_nsga2_on_the_arm_carries_a_feasible_front(arm):
 # -- reproducibility ------------------------------------------------------------------------------------
 def comparable(r: RunRecord) -> str:
     d = r.to_json()
-    d.pop("wall_time_s")
+    for k in RunRecord.TIMING_FIELDS:
+        d.pop(k)
     return json.dumps(d, sort_keys=True)
 
 
@@ -153,7 +154,7 @@ def test_serial_and_mapped_evaluation_agree(method):
     b = run(problem, method, budget=1_000, rng=3, map=map, chunks=4)
     da, db = a.to_json(), b.to_json()
     for d in (da, db):
-        d.pop("wall_time_s"), d.pop("options")
+        d.pop("wall_time_s"), d.pop("eval_time_s"), d.pop("options")
     assert da == db and b.options["map"] == "builtins.map"
 
 
@@ -186,7 +187,7 @@ def test_infeasible_problem_stochastic(method):
 
 
 def test_unknown_method_lists_the_methods():
-    with pytest.raises(ValueError, match=r"unknown method 'nope'; available: \['de', 'ga', 'nsga2', 'pso', 'sqp'\]"):
+    with pytest.raises(ValueError, match=r"unknown method 'nope'; available: \[.*'de', 'ga'.*'nsga2', 'pso'.*'sqp'"):
         run(tp.sphere(), "nope")
 
 

@@ -1,5 +1,12 @@
-"""Layer 6: optimisers as thin adapters over real libraries, behind one ``run`` interface."""
+"""Layer 6: optimisers as thin adapters over real libraries, behind one ``run`` interface.
 
-from .base import DEFAULT_BUDGET, History, RunRecord, methods, run
+The problem protocol and the optimiser signature: :mod:`mixopt.optimisers.protocol`.
+"""
 
-__all__ = ["DEFAULT_BUDGET", "History", "RunRecord", "methods", "run"]
+from .base import DEFAULT_BUDGET, PEER_METHODS, History, RunRecord, methods, register, resolve, run
+from .protocol import (CATEGORICAL, CONTINUOUS, INTEGER, BudgetedProblem, BudgetExhausted, EvaluationLike, Problem,
+                       check_problem, repair_box)
+
+__all__ = ["CATEGORICAL", "CONTINUOUS", "DEFAULT_BUDGET", "INTEGER", "PEER_METHODS", "BudgetExhausted",
+           "BudgetedProblem", "EvaluationLike", "History", "Problem", "RunRecord", "check_problem", "methods",
+           "register", "repair_box", "resolve", "run"]

@@ -1,15 +1,16 @@
-"""Layer 6 contract: the problem protocol every optimiser sees, one run record, one entry point.
+"""Layer 6 contract: one run record, one history, one entry point, helpers for the adapters.
 
-An optimiser knows only the *problem protocol* (never the arm):
+The problem protocol and the optimiser signature are in :mod:`mixopt.optimisers.protocol`.
+:func:`run` checks the problem against the protocol, wraps it in a
+:class:`~mixopt.optimisers.protocol.BudgetedProblem` (every evaluation counted, never beyond
+the budget, the time inside ``evaluate`` measured) and calls the method. A method is named
 
-* ``n_var``, ``xl``, ``xu`` (arrays), ``integrality`` (bool array: categorical genes),
-  ``var_names``;
-* ``evaluate(X)`` for ``X`` of shape ``(n_pop, n_var)``, returning an object with arrays
-  ``fitness`` (penalised, to be **maximised**; feasible designs always above infeasible ones),
-  ``fitness_raw``, ``feasible``, ``violation``, ``objectives`` and ``constraints``
-  (``<= 0`` feasible);
-* for gradient solvers, ``casadi_model(materials, smooth=...) -> (x, F, g)`` over the
-  continuous genes, and ``baseline_x``.
+* as registered with :func:`register` (the built-in ``ga``, ``pso``, ``de``, ``sqp``,
+  ``nsga2``; the adapters ``pymoo:GA`` ... of :data:`PEER_METHODS`), or
+* ``"package.module:function"``: the module is imported when the method is first used, in
+  whichever process runs it (a process pool or a Dask worker receives only the name), and
+  either registers that name on import or holds ``function``, an optimiser with the
+  protocol's signature.
 
 Every run returns a :class:`RunRecord` whose field names follow ``scipy.optimize`` where one
 exists (``x``, ``fun``, ``success``, ``status``, ``message``, ``nfev``, ``njev``, ``nit``).
@@ -17,12 +18,17 @@ exists (``x``, ``fun``, ``success``, ``status``, ``message``, ``nfev``, ``njev``
 
 from __future__ import annotations
 
+import importlib
 import json
 import random
+import time
+import types
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
+
+from .protocol import BudgetedProblem, Decodable, check_problem
 
 #: Default budget of every stochastic optimiser: population 100 x 150 generations (paper).
 DEFAULT_BUDGET = 15_000
@@ -77,6 +83,10 @@ class RunRecord:
     message: str
     options: dict
     extra: dict = field(default_factory=dict)  # method-specific results (e.g. a Pareto front)
+    eval_time_s: float = float("nan")  # time spent inside problem.evaluate (of wall_time_s)
+
+    #: fields that depend on the machine's speed, not on the seed
+    TIMING_FIELDS = ("wall_time_s", "eval_time_s")
 
     @property
     def fun(self) -> float:
@@ -112,22 +122,42 @@ def generators(rng: int | np.random.Generator | None) -> tuple[np.random.Generat
 
 def best_record(problem, method: str, seed, x_best: np.ndarray, history: History, *, nfev: int, njev: int,
                 nit: int, wall: float, status: int, message: str, options: dict, extra: dict | None = None) -> RunRecord:
-    """Evaluate ``x_best`` once more (not counted) and fill a :class:`RunRecord`."""
-    ev = problem.evaluate(np.asarray(x_best, float)[None, :])
-    obj_names = getattr(problem, "objective_names", tuple(f"f{i}" for i in range(ev.objectives.shape[1])))
-    con_names = getattr(problem, "constraint_names", tuple(f"g{i}" for i in range(ev.constraints.shape[1])))
+    """Fill a :class:`RunRecord` for ``x_best``.
+
+    On a :class:`BudgetedProblem` (what :func:`run` hands every method) the evaluation of
+    ``x_best`` comes from the counter's cache when the method evaluated it (always, for the
+    built-in methods and the adapters), and is counted otherwise; ``nfev`` and
+    ``eval_time_s`` are the counter's. A record whose ``nfev`` is below the budget says so
+    in its ``message``. ``nfev`` given by a gradient method counts its solver's calls of the
+    CasADi graph and is kept (its ``problem.evaluate`` calls are in ``extra["n_evaluate"]``).
+    """
+    x_best = np.asarray(x_best, float)
+    extra = dict(extra or {})
+    counted = isinstance(problem, BudgetedProblem)
+    ev = problem.lookup(x_best) if counted else None
+    if ev is None:
+        ev = problem.evaluate(x_best[None, :])
+    eval_time = float("nan")
+    if counted:
+        eval_time = problem.eval_time_s
+        if njev == 0:  # derivative-free: every design the method evaluated, the counter's count
+            nfev = problem.nfev
+        else:
+            extra["n_evaluate"] = problem.nfev
+        if nfev < problem.budget and status == STATUS_SUCCESS:
+            message = f"{message}; used {nfev} of the budget of {problem.budget} evaluations"
     design = {}
-    if hasattr(problem, "decode"):
+    if isinstance(problem, Decodable):
         try:
             design = describe(problem.decode(x_best))
-        except Exception:  # a textbook problem has nothing to decode
+        except Exception:  # a problem's decode that does not give an arm: nothing to describe
             design = {}
     return RunRecord(method, None if seed is None else int(seed), [float(v) for v in x_best],
                      float(ev.fitness[0]), float(ev.fitness_raw[0]), bool(ev.feasible[0]), float(ev.violation[0]),
-                     {k: float(v) for k, v in zip(obj_names, ev.objectives[0])},
-                     {k: float(v) for k, v in zip(con_names, ev.constraints[0])}, design, history, int(nfev),
-                     int(njev), int(nit), float(wall), int(status), status in (STATUS_SUCCESS,), message, options,
-                     dict(extra or {}))
+                     {k: float(v) for k, v in zip(problem.objective_names, np.atleast_2d(ev.objectives)[0])},
+                     {k: float(v) for k, v in zip(problem.constraint_names, np.atleast_2d(ev.constraints)[0])},
+                     design, history, int(nfev), int(njev), int(nit), float(wall), int(status),
+                     status in (STATUS_SUCCESS,), message, options, extra, eval_time)
 
 
 def describe(arm) -> dict:
@@ -186,7 +216,7 @@ def jsonable_options(opts: dict) -> dict:
 def bounds(problem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(xl, xu, integrality)`` as float, float and bool arrays, checked."""
     xl, xu = np.asarray(problem.xl, float), np.asarray(problem.xu, float)
-    integ = np.asarray(getattr(problem, "integrality", np.zeros(len(xl), bool)), bool)
+    integ = np.asarray(problem.integrality, bool)
     if xl.shape != xu.shape or xl.shape != integ.shape or np.any(xl > xu):
         raise ValueError(f"problem bounds must be two arrays of the same length with xl <= xu "
                          f"(did you swap the lower and upper bounds?), got xl={xl!r}, xu={xu!r}")
@@ -194,16 +224,9 @@ def bounds(problem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def repair(problem, X) -> np.ndarray:
-    """Clip a population to the bounds and round the integer (categorical) genes.
-
-    ``problem.evaluate`` raises on out-of-bound or non-integral material genes, so every
-    adapter passes candidates through here first.
-    """
-    xl, xu, integ = bounds(problem)
-    X = np.clip(np.asarray(X, float), xl, xu)
-    if integ.any():
-        X[..., integ] = np.clip(np.rint(X[..., integ]), xl[integ], xu[integ])
-    return X
+    """``problem.repair(X)``: clip to the bounds and round the integer and categorical genes
+    (``evaluate`` raises on out-of-bound or non-integral ones)."""
+    return problem.repair(X)
 
 
 def uniform_population(problem, n: int, gen: np.random.Generator) -> np.ndarray:
@@ -249,6 +272,8 @@ def evaluate_population(problem, X: np.ndarray, map_fn=None, chunks: int = 1) ->
     X = np.asarray(X, float)
     if map_fn is None or chunks <= 1 or len(X) <= 1:
         return Batch.of(problem.evaluate(X))
+    if isinstance(problem, BudgetedProblem):  # count here; the wrapped problem goes to the workers
+        return Batch.concat(Batch.of(ev) for ev in problem.evaluate_blocks(X, map_fn, chunks))
     blocks = [b for b in np.array_split(X, min(int(chunks), len(X))) if len(b)]
     return Batch.concat(Batch.of(ev) for ev in map_fn(problem.evaluate, blocks))
 
@@ -261,8 +286,6 @@ def with_random(fn: Callable, rnd: random.Random) -> Callable:
     ``random.Random``: the library's code runs unchanged, nothing global is touched, and two
     runs with the same seed (in threads or processes) draw the same numbers.
     """
-    import types
-
     g = dict(fn.__globals__)
     g["random"] = rnd
     out = types.FunctionType(fn.__code__, g, fn.__name__, fn.__defaults__, fn.__closure__)
@@ -275,8 +298,6 @@ class Stopwatch:
     """Wall time of a run (``time.perf_counter``)."""
 
     def __init__(self):
-        import time
-
         self._clock = time.perf_counter
         self.t0 = self._clock()
 
@@ -289,6 +310,13 @@ _METHODS: dict[str, Callable] = {}
 
 
 def register(name: str):
+    """Decorator: register an optimiser (the signature of :mod:`~mixopt.optimisers.protocol`)
+    under ``name``. For a method that must run in other processes too, name it
+    ``"package.module:anything"`` after the module that registers it, or pass
+    ``"package.module:function"`` without registering (see :func:`resolve`)."""
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"register: the method name must be a non-empty string, got {name!r}")
+
     def deco(fn):
         _METHODS[name] = fn
         return fn
@@ -299,29 +327,71 @@ def register(name: str):
 #: mixopt does not import DEAP or build solver graphs)
 BUILTIN_MODULES = ("ga", "pso", "de", "sqp", "nsga2")
 
+#: library prefix of an adapter name -> the module that registers its adapters
+PEER_MODULES = {"pymoo": "peers.with_pymoo", "pygmo": "peers.with_pygmo", "cma": "peers.with_cma",
+                "nevergrad": "peers.with_nevergrad"}
 
-def methods() -> tuple[str, ...]:
-    import importlib
+#: the adapters to other libraries (install with ``pip install 'mixopt[peers]'``)
+PEER_METHODS = ("pymoo:GA", "pymoo:DE", "pymoo:PSO", "pymoo:MixedVariableGA", "pymoo:CMAES", "pygmo:sade",
+                "pygmo:pso_gen", "pygmo:ihs", "pygmo:gaco", "cma:bipop", "nevergrad:NGOpt")
 
+
+def _load_builtins() -> None:
     for mod in BUILTIN_MODULES:
         try:
             importlib.import_module(f"{__package__}.{mod}")
         except ModuleNotFoundError as e:
             if e.name != f"{__package__}.{mod}":
                 raise
-    return tuple(sorted(_METHODS))
+
+
+def methods() -> tuple[str, ...]:
+    """The built-in methods, the adapters (:data:`PEER_METHODS`) and every registered name."""
+    _load_builtins()
+    return tuple(sorted(set(_METHODS) | set(PEER_METHODS)))
+
+
+def resolve(method: str) -> Callable:
+    """The optimiser function named ``method`` (importing its module first if need be).
+
+    ``"lib:Name"`` with ``lib`` in :data:`PEER_MODULES` imports that adapter module;
+    ``"package.module:function"`` imports ``package.module`` (which may register the name)
+    and otherwise takes its attribute ``function``. Raises ValueError for an unknown name.
+    """
+    if not isinstance(method, str):
+        raise ValueError(f"method must be a string, got {type(method).__name__}")
+    _load_builtins()
+    if method in _METHODS:
+        return _METHODS[method]
+    if ":" in method:
+        prefix, _, attr = method.partition(":")
+        target = f"{__package__}.{PEER_MODULES[prefix]}" if prefix in PEER_MODULES else prefix
+        try:
+            module = importlib.import_module(target)
+        except ModuleNotFoundError as e:
+            hint = " (pip install 'mixopt[peers]')" if prefix in PEER_MODULES else ""
+            raise ValueError(f"method {method!r}: cannot import {e.name!r}{hint}") from e
+        if method in _METHODS:
+            return _METHODS[method]
+        fn = vars(module).get(attr)
+        if isinstance(fn, types.FunctionType) or (callable(fn) and not isinstance(fn, type)):
+            return fn
+        raise ValueError(f"method {method!r}: module {target!r} neither registers {method!r} nor defines a "
+                         f"function {attr!r}")
+    raise ValueError(f"unknown method {method!r}; available: {list(methods())}, or 'package.module:function'")
 
 
 def run(problem, method: str, *, budget: int = DEFAULT_BUDGET, rng=None, callback=None, **options) -> RunRecord:
     """Run ``method`` on ``problem`` with an evaluation ``budget`` and randomness from ``rng``.
 
+    ``problem``: follows :class:`~mixopt.optimisers.protocol.Problem` (checked).
+    ``method``: a registered name or ``"package.module:function"`` (see :func:`resolve`).
     ``rng``: an int seed or a ``numpy.random.Generator`` (no global seeding anywhere).
     ``callback(history) -> bool``: called once per generation; returning True stops the run.
     ``options``: method settings (see each method's docstring); unknown ones raise.
     """
-    names = methods()
-    if method not in _METHODS:
-        raise ValueError(f"unknown method {method!r}; available: {list(names)}")
-    if int(budget) != budget or budget < 1:
+    fn = resolve(method)
+    if isinstance(budget, bool) or int(budget) != budget or budget < 1:
         raise ValueError(f"budget must be a positive integer, got {budget!r}")
-    return _METHODS[method](problem, budget=int(budget), rng=rng, callback=callback, **options)
+    counted = BudgetedProblem(check_problem(problem), int(budget))
+    return fn(counted, budget=int(budget), rng=rng, callback=callback, **options)

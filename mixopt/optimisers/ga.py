@@ -18,7 +18,10 @@ Interpretations of the paper (which gives the operators' names and rates, not th
   (15,000 = 100 x 150 at the paper's settings). Only changed individuals are evaluated (the
   DEAP convention), and the ``elite`` copies are never re-evaluated, so ``nfev`` is below the
   budget (about 13,000-13,900 of 15,000 at the defaults, depending on the problem) and never
-  above it.
+  above it; the record's message says how much was used. ``exact_budget=True`` (the extended
+  suite, where every method gets the same evaluations) runs generations until the budget is
+  spent exactly: the last generation evaluates only the children that fit (the others are
+  dropped), and the mutation schedule's progress ``t / G`` becomes ``nfev / budget``.
 * **Elitism.** The best ``elite`` (2) designs pass unchanged into the next generation; the
   other ``N - elite`` places are filled by selection and variation.
 * **Hybrid selection, "selection rate 0.74".** Half of the ``N - elite`` parents come from a
@@ -76,7 +79,7 @@ from .base import (STATUS_STOPPED, STATUS_SUCCESS, History, Stopwatch, best_reco
                    check_probability, evaluate_population, generators, jsonable_options, register, resolve_options,
                    seed_of, uniform_population, with_random)
 
-DEFAULTS = dict(population=100, generations=None, elite=2, selection_rate=0.74, roulette_share=0.5, pc=0.82,
+DEFAULTS = dict(population=100, generations=None, exact_budget=False, elite=2, selection_rate=0.74, roulette_share=0.5, pc=0.82,
                 cx_uniform_share=0.5, cx_indpb=0.5, pm=0.08, pm_max=0.14, pm_factor=1.5, b=5.0,
                 variance_threshold=1e-4, stall_generations=5, map=None, chunks=1)
 
@@ -206,10 +209,19 @@ def _clone(cls, ind):
 def _check(opts: dict, budget: int) -> dict:
     m = "ga"
     opts["population"] = check_positive_int(m, "population", opts["population"], 2)
-    if opts["generations"] is None:
+    if not isinstance(opts["exact_budget"], bool):
+        raise ValueError(f"ga: option 'exact_budget' must be True or False, got {opts['exact_budget']!r}")
+    if opts["exact_budget"] and opts["generations"] is not None:
+        raise ValueError(f"ga: give either 'generations' ({opts['generations']}) or exact_budget=True, not both")
+    if opts["population"] > budget:
+        raise ValueError(f"ga: the budget {budget} is smaller than one population of {opts['population']}")
+    if opts["exact_budget"]:
+        pass  # generations follow from the budget as the run goes
+    elif opts["generations"] is None:
         opts["generations"] = budget // opts["population"]
-    opts["generations"] = check_positive_int(m, "generations", opts["generations"])
-    if opts["population"] * opts["generations"] > budget:
+    if not opts["exact_budget"]:
+        opts["generations"] = check_positive_int(m, "generations", opts["generations"])
+    if not opts["exact_budget"] and opts["population"] * opts["generations"] > budget:
         raise ValueError(f"ga: population x generations = {opts['population'] * opts['generations']} exceeds the "
                          f"budget {budget}")
     opts["elite"] = check_positive_int(m, "elite", opts["elite"], 0)
@@ -242,7 +254,7 @@ def run_ga(problem, *, budget: int, rng=None, callback=None, **options):
     tb.register("select", sel_hybrid, rng=gen, elite=E, rate=opts["selection_rate"],
                 roulette_share=opts["roulette_share"])
     tb.register("mate", cx_hybrid, rnd=rnd, uniform_share=opts["cx_uniform_share"], indpb=opts["cx_indpb"])
-    tb.register("mutate", mut_nonuniform_reset, rng=gen, T=G, xl=xl, xu=xu, integrality=integ, b=opts["b"])
+    tb.register("mutate", mut_nonuniform_reset, rng=gen, xl=xl, xu=xu, integrality=integ, b=opts["b"])
     tb.register("clone", _clone, Individual)
 
     def evaluate(inds):
@@ -258,8 +270,12 @@ def run_ga(problem, *, budget: int, rng=None, callback=None, **options):
     hist = History()
     pm, stall = opts["pm"], 0
     best = tb.clone(max(pop, key=_fit))
+    exact = opts["exact_budget"]
+    # exact budget: generations until it is spent (at most one per evaluation, so that a run
+    # whose variation changes nothing still ends)
+    n_gen = budget if exact else G
     status, message, t = STATUS_SUCCESS, f"completed {G} generations", 0
-    for t in range(G):
+    for t in range(n_gen):
         if t > 0:
             chosen = tb.select(pop, N)
             pop = [tb.clone(ind) for ind in chosen]  # elite first, unchanged
@@ -268,8 +284,16 @@ def run_ga(problem, *, budget: int, rng=None, callback=None, **options):
                 if rnd.random() < opts["pc"]:
                     tb.mate(children[i], children[i + 1])
             for c in children:
-                tb.mutate(c, t=t, pm=pm)
-            nfev += evaluate([c for c in children if not c.fitness.valid])
+                if exact:
+                    tb.mutate(c, t=nfev, T=budget, pm=pm)
+                else:
+                    tb.mutate(c, t=t, T=G, pm=pm)
+            changed = [c for c in children if not c.fitness.valid]
+            if exact and len(changed) > budget - nfev:  # the last generation: what fits
+                changed = changed[:budget - nfev]
+            nfev += evaluate(changed)
+            if exact:
+                pop = [ind for ind in pop if ind.fitness.valid]
             cand = max(pop, key=_fit)
             if _fit(cand) > _fit(best):
                 best = tb.clone(cand)
@@ -286,6 +310,12 @@ def run_ga(problem, *, budget: int, rng=None, callback=None, **options):
         if callback is not None and callback(hist):
             status, message = STATUS_STOPPED, f"stopped by the callback after generation {t}"
             break
+        if exact and nfev >= budget:
+            message = f"spent the budget of {budget} evaluations in {t + 1} generations"
+            break
+    else:
+        if exact:
+            message = f"stopped after {n_gen} generations with {nfev} of {budget} evaluations (variation changed too few designs)"
     used = {**jsonable_options(opts), "budget": budget}
     return best_record(problem, "ga", seed_of(rng), np.array(best, float), hist, nfev=nfev, njev=0, nit=t + 1,
                        wall=clock.elapsed, status=status, message=message, options=used)

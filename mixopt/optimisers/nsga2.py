@@ -150,10 +150,7 @@ def run_nsga2(problem, *, budget: int, rng=None, callback=None, **options):
     cat = np.flatnonzero(integ)
     lo, hi = xl[cont].tolist(), xu[cont].tolist()
 
-    names = getattr(problem, "objective_names", None)
-    # without names, one design (not counted in nfev) tells the number of objectives
-    n_obj = len(names) if names is not None else np.asarray(
-        problem.evaluate(uniform_population(problem, 1, np.random.default_rng(0))).objectives).shape[1]
+    n_obj = len(problem.objective_names)
     senses = senses_of(problem, n_obj)
     to_hv, hv_ref, hv_space = _hv_space(problem, opts, senses)
     Individual = individual_class(n_obj)

@@ -1,7 +1,9 @@
 """Textbook problems with known optima, behind the same protocol as ``MixingArmProblem``.
 
-Each problem declares ``n_var, xl, xu, integrality, var_names, objective_names,
-objective_senses, constraint_names, baseline_x`` and evaluates a whole population at once
+Each problem follows :class:`mixopt.optimisers.protocol.Problem`: it declares ``n_var, xl,
+xu, integrality, var_names, kinds`` (its integer genes are ordered: ``"integer"``),
+``choices, objective_names, objective_senses, constraint_names, baseline_x``, repairs
+(:meth:`TextbookProblem.repair`) and evaluates a whole population at once
 (``evaluate(X)`` for ``X`` of shape ``(n_pop, n_var)``); ``casadi_model(materials,
 smooth=None)`` gives the same formulas as CasADi expressions over the continuous genes with
 the integer genes fixed, so the gradient adapter runs on them too. Integer genes always
@@ -40,6 +42,8 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+
+from ..problem.design_space import CONTINUOUS, INTEGER, repair_box
 
 
 @dataclass(frozen=True)
@@ -96,6 +100,18 @@ class TextbookProblem:
     @property
     def var_names(self) -> tuple[str, ...]:
         return tuple(f"{'z' if i else 'x'}{k}" for k, i in enumerate(self.integrality))
+
+    @property
+    def kinds(self) -> tuple[str, ...]:
+        return tuple(INTEGER if i else CONTINUOUS for i in self.integrality)
+
+    @property
+    def choices(self) -> tuple[None, ...]:
+        return (None,) * self.n_var
+
+    def repair(self, X) -> np.ndarray:
+        """Clip to the bounds and round the integer genes."""
+        return repair_box(X, self.xl, self.xu, self.integrality)
 
     def formulas(self, cols, lib):
         raise NotImplementedError

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -34,6 +35,27 @@ LENGTH_MM = (820.0, 1460.0)
 DIAMETER_MM = (110.0, 245.0)
 WALL_MM = (4.0, 20.0)
 JOINT_RANGE_DEG = (25.0, 170.0)
+
+#: the kinds of gene a problem declares: real-valued, ordered integer, unordered category
+CONTINUOUS, INTEGER, CATEGORICAL = "continuous", "integer", "categorical"
+KINDS = (CONTINUOUS, INTEGER, CATEGORICAL)
+
+
+def repair_box(X, xl, xu, integrality) -> np.ndarray:
+    """The nearest evaluable population: ``X`` clipped to ``[xl, xu]``, integer and
+    categorical genes (``integrality``) rounded to the nearest value (half to even).
+
+    What a library that proposes continuous values needs before ``evaluate``: categorical
+    values ``k`` stand for ``choices[k - xl]``, so each category owns the interval
+    ``[k - 0.5, k + 0.5]`` (widen an integer gene's box by 0.5 a side, a hair inside, to give
+    the end categories full-width intervals).
+    """
+    xl, xu = np.asarray(xl, float), np.asarray(xu, float)
+    integ = np.asarray(integrality, bool)
+    X = np.clip(np.asarray(X, float), xl, xu)
+    if integ.any():
+        X[..., integ] = np.clip(np.rint(X[..., integ]), xl[integ], xu[integ])
+    return X
 
 
 @dataclass(frozen=True)
@@ -70,7 +92,39 @@ class DesignSpace:
 
     @property
     def kinds(self) -> tuple[str, ...]:
-        return tuple("categorical" if i else "continuous" for i in self.integrality)
+        """Per gene: ``"continuous"`` (geometry, joint range) or ``"categorical"`` (materials)."""
+        return tuple(CATEGORICAL if i else CONTINUOUS for i in self.integrality)
+
+    @property
+    def choices(self) -> tuple[tuple[str, ...] | None, ...]:
+        """Per gene: the material keys a categorical gene chooses from (value k: ``keys[k]``), else None."""
+        keys = tuple(self.catalogue.keys)
+        return tuple(keys if i else None for i in self.integrality)
+
+    def repair(self, X) -> np.ndarray:
+        """Clip to the bounds and round the material genes (:func:`repair_box`)."""
+        return repair_box(X, self._xl, self._xu, self._integrality)
+
+    # the bounds as read-only arrays built once: check() runs on every evaluate call
+    @cached_property
+    def _xl(self) -> np.ndarray:
+        return _frozen(self.xl)
+
+    @cached_property
+    def _xu(self) -> np.ndarray:
+        return _frozen(self.xu)
+
+    @cached_property
+    def _integrality(self) -> np.ndarray:
+        return _frozen(self.integrality)
+
+    @cached_property
+    def _tol(self) -> np.ndarray:
+        return _frozen(1e-9 * np.maximum(1.0, np.abs(self.xu)))
+
+    @cached_property
+    def _material_table(self) -> np.ndarray:
+        return _frozen(np.array([material_row(m) for m in self.catalogue]))
 
     @property
     def xl(self) -> np.ndarray:
@@ -93,13 +147,13 @@ class DesignSpace:
         if bad.any():
             r, c = np.argwhere(bad)[0]
             raise SpecError(f"gene {self.names[c]!r} (column {c}) of design {r} must be finite, got {X[r, c]:g}")
-        tol = 1e-9 * np.maximum(1.0, np.abs(self.xu))
-        for mask, word, bound in ((X < self.xl - tol, "below its lower", self.xl), (X > self.xu + tol, "above its upper", self.xu)):
+        xl, xu, tol = self._xl, self._xu, self._tol
+        for mask, word, bound in ((X < xl - tol, "below its lower", xl), (X > xu + tol, "above its upper", xu)):
             if mask.any():
                 r, c = np.argwhere(mask)[0]
                 raise SpecError(f"gene {self.names[c]!r} (column {c}) of design {r} is {word} bound "
                                 f"{bound[c]:g}: got {X[r, c]:g}")
-        mats = X[:, self.integrality]
+        mats = X[:, self._integrality]
         frac = np.abs(mats - np.round(mats)) > 1e-9
         if frac.any():
             r, c = np.argwhere(frac)[0]
@@ -109,13 +163,16 @@ class DesignSpace:
         return X
 
     # -- mapping -------------------------------------------------------------------------
-    def to_evaluation(self, X: np.ndarray) -> np.ndarray:
-        """Gene rows -> evaluation-layer design rows (SI units, material properties)."""
-        X = self.check(X)
+    def to_evaluation(self, X: np.ndarray, *, checked: bool = False) -> np.ndarray:
+        """Gene rows -> evaluation-layer design rows (SI units, material properties).
+
+        ``checked=True``: ``X`` has passed :meth:`check` already (skip the second check).
+        """
+        X = X if checked else self.check(X)
         S = self.n_seg
         geo = X[:, :3 * S] / 1e3
         rng = np.radians(X[:, 3 * S:3 * S + 1])
-        table = np.array([material_row(m) for m in self.catalogue])
+        table = self._material_table
         idx = np.round(X[:, 3 * S + 1:]).astype(int)
         mats = table[idx].reshape(len(X), -1)
         return np.hstack([geo, rng, mats])
@@ -147,3 +204,9 @@ class DesignSpace:
         k = len(self.catalogue)
         X[:, self.integrality] = np.minimum(np.floor(u[:, self.integrality] * k), k - 1)
         return X
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = np.array(a)
+    a.flags.writeable = False
+    return a

@@ -108,6 +108,22 @@ class MixingArmProblem:
         return self.space.names
 
     @property
+    def kinds(self) -> tuple[str, ...]:
+        """Per gene: ``"continuous"`` or ``"categorical"`` (the material genes)."""
+        return self.space.kinds
+
+    @property
+    def choices(self) -> tuple[tuple[str, ...] | None, ...]:
+        """Per gene: the material keys of a categorical gene (value k is ``choices[i][k]``), else None."""
+        return self.space.choices
+
+    def repair(self, X) -> np.ndarray:
+        """The nearest evaluable population: genes clipped to the bounds, material genes
+        rounded to the nearest catalogue index. For adapters whose library proposes
+        continuous values (see :mod:`mixopt.optimisers.protocol`)."""
+        return self.space.repair(X)
+
+    @property
     def n_obj(self) -> int:
         return len(OBJECTIVES)
 
@@ -130,16 +146,17 @@ class MixingArmProblem:
         return self.encode(self.base)
 
     # -- evaluation -------------------------------------------------------------------------
-    def evaluate_metrics(self, X, condition=None) -> tuple[np.ndarray, np.ndarray]:
-        """Raw metrics and constraints, ``(n_pop, n_metrics)`` and ``(n_pop, n_constr)``."""
-        D = self.space.to_evaluation(X)
+    def evaluate_metrics(self, X, condition=None, *, checked: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Raw metrics and constraints, ``(n_pop, n_metrics)`` and ``(n_pop, n_constr)``;
+        ``checked=True``: ``X`` has passed ``space.check`` already."""
+        D = self.space.to_evaluation(X, checked=checked)
         cond = self.condition if condition is None else condition
         return self.evaluator.evaluate(D, cond)
 
     def evaluate(self, X, condition=None) -> Evaluation:
         """Evaluate a population ``X`` of shape ``(n_pop, n_var)``."""
-        X = self.space.check(X)
-        metrics, constraints = self.evaluate_metrics(X, condition)
+        X = self.space.check(X)  # once per call: to_evaluation is told not to check again
+        metrics, constraints = self.evaluate_metrics(X, condition, checked=True)
         names = self.evaluator.metric_names
         objectives = metrics[:, [names.index(k) for k in OBJECTIVES]]
         raw, pen, feas, viol = fitness(objectives, constraints, self.normalisation, self.weights)
