@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import random
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from contextlib import contextmanager
 from typing import Protocol, runtime_checkable
 
@@ -144,7 +144,14 @@ def check_problem(problem) -> Problem:
 
 
 class BudgetExhausted(Exception):
-    """Raised by :class:`BudgetedProblem` when a method asks for evaluations beyond its budget."""
+    """Raised by :class:`BudgetedProblem` when a method asks for evaluations beyond its budget.
+
+    ``evaluation``: the evaluation of the designs that still fitted (None if none did).
+    """
+
+    def __init__(self, message: str, evaluation=None):
+        super().__init__(message)
+        self.evaluation = evaluation
 
 
 class _Batch:
@@ -249,7 +256,7 @@ class BudgetedProblem:
         self._note(part, ev, time.perf_counter() - t0)
         if k < len(X):
             raise BudgetExhausted(f"budget of {self.budget} evaluations spent: evaluated {k} of a population "
-                                  f"of {len(X)}")
+                                  f"of {len(X)}", ev)
         return ev
 
     def evaluate_blocks(self, X, map_fn: Callable, chunks: int) -> list:
@@ -289,8 +296,3 @@ def preserved_global_rng():
     finally:
         random.setstate(py)
         np.random.set_state(npy)
-
-
-def gene_labels(problem, i: int) -> Sequence:
-    """The values a library may choose for integer or categorical gene ``i`` (as floats)."""
-    return tuple(float(v) for v in np.arange(problem.xl[i], problem.xu[i] + 1))
