@@ -28,7 +28,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .protocol import BudgetedProblem, Decodable, check_problem
+from .protocol import BudgetedProblem, Decodable, check_problem, preserved_global_rng
 
 #: Default budget of every stochastic optimiser: population 100 x 150 generations (paper).
 DEFAULT_BUDGET = 15_000
@@ -367,7 +367,8 @@ def resolve(method: str) -> Callable:
         prefix, _, attr = method.partition(":")
         target = f"{__package__}.{PEER_MODULES[prefix]}" if prefix in PEER_MODULES else prefix
         try:
-            module = importlib.import_module(target)
+            with preserved_global_rng():  # some libraries draw from or seed the global streams on import
+                module = importlib.import_module(target)
         except ModuleNotFoundError as e:
             hint = " (pip install 'mixopt[peers]')" if prefix in PEER_MODULES else ""
             raise ValueError(f"method {method!r}: cannot import {e.name!r}{hint}") from e
