@@ -28,7 +28,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--runs", type=int, default=None, help="runs per method (default 20; --quick: 3)")
     p.add_argument("--budget", type=int, default=None,
                    help="evaluations per stochastic run (default 15000 = 100 x 150; --quick: 1000)")
-    p.add_argument("--methods", default="ga,pso,de,sqp", help="comma-separated methods (default ga,pso,de,sqp)")
+    p.add_argument("--methods", default="ga,pso,de,sqp",
+                   help="comma-separated methods (default ga,pso,de,sqp); also adapters such as pymoo:DE, "
+                        "pygmo:sade, and any package.module:function")
     p.add_argument("--seed", type=int, default=2024, help="study seed; per-run seeds derive from it (default 2024)")
     p.add_argument("--out", default=None, help="output folder (default: results/)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
@@ -57,8 +59,14 @@ def main(argv=None) -> int:
         err = "--methods is empty"
     if err is None:
         from mixopt.optimisers import methods as available
+        from mixopt.optimisers import resolve
 
-        unknown = [m for m in methods if m not in available()]
+        unknown = []
+        for m in methods:  # "lib:Name" adapters and "package.module:function" load here
+            try:
+                resolve(m)
+            except ValueError as e:
+                unknown.append(m if str(e).startswith("unknown method") else f"{m} ({e})")
         if unknown:
             err = f"unknown method(s) {unknown}; available: {list(available())}"
     if err is None and args.scheduler:

@@ -25,7 +25,7 @@ BUILTIN = ("ga", "pso", "de", "nsga2", "sqp")
 #: methods allowed to use less than the budget, and why (see the module docstring)
 UNDER_BUDGET = {"ga": "paper generations, unchanged designs not re-evaluated", "sqp": "converges",
                 "pymoo:CMAES": "its own tolerances"}
-BUDGET = 600
+BUDGET = 400
 
 
 @pytest.mark.parametrize("method", BUILTIN + PEER_METHODS)

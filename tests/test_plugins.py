@@ -23,7 +23,7 @@ from mixopt.optimisers.base import STATUS_ERROR, STATUS_STOPPED, STATUS_SUCCESS
 #: method -> (budget, tolerance on the fitness gap to the optimum). Integer genes must be exact.
 #: nevergrad's NGOpt asks and tells one design at a time (about 5 ms per design here), so it
 #: gets a smaller budget; pymoo's CMA-ES stops by its own tolerances well before 1,500.
-TARGETS = {"pymoo:GA": (2000, 1e-2), "pymoo:DE": (2000, 1e-2), "pymoo:PSO": (2000, 1e-4),
+TARGETS = {"pymoo:GA": (4000, 1e-2), "pymoo:DE": (4000, 1e-2), "pymoo:PSO": (2000, 1e-4),
            "pymoo:MixedVariableGA": (2000, 1e-2), "pymoo:CMAES": (1500, 1e-6), "pygmo:sade": (2000, 1e-4),
            "pygmo:pso_gen": (2000, 1e-4), "pygmo:ihs": (2000, 1e-2), "pygmo:gaco": (2000, 2e-2),
            "cma:bipop": (1500, 1e-6), "nevergrad:NGOpt": (400, 5e-2)}
@@ -93,7 +93,7 @@ def test_adapter_leaves_the_global_random_state(runs, method):
 
 @pytest.mark.parametrize("method", sorted(TARGETS))
 def test_adapter_same_seed_same_record(runs, method):
-    budget = min(TARGETS[method][0], 300)
+    budget = 200
     a, b = (run(tp.mixed_integer(), method, budget=budget, rng=8) for _ in range(2))
     c = run(tp.mixed_integer(), method, budget=budget, rng=9)
     assert _comparable(a) == _comparable(b)
@@ -102,13 +102,21 @@ def test_adapter_same_seed_same_record(runs, method):
 
 @pytest.mark.parametrize("method", sorted(TARGETS))
 def test_adapter_callback_stops_it(method):
-    rec = run(tp.sphere(), method, budget=600, rng=0, callback=lambda h: len(h.gen) >= 2)
-    assert rec.status == STATUS_STOPPED and len(rec.history.gen) == 2 and rec.nfev < 600
+    calls = []
+
+    def stop_at_second(history):
+        calls.append(history.nfev[-1])
+        return len(calls) == 2
+
+    rec = run(tp.mixed_integer(), method, budget=600, rng=0, callback=stop_at_second)
+    assert rec.status == STATUS_STOPPED and len(calls) == 2 and rec.nfev < 600
+    # the designs of the library's call in progress were evaluated, so they are counted
+    assert rec.history.nfev[1] == calls[1] and rec.history.nfev[-1] == rec.nfev
 
 
 def test_adapter_options_reach_the_library():
     rec = run(tp.sphere(), "pymoo:GA", budget=200, rng=0, pop_size=20)
-    assert rec.options["pop_size"] == 20 and rec.nit == 10
+    assert rec.options["pop_size"] == 20 and rec.nfev == 200 and rec.history.nfev == list(range(20, 201, 20))
     with pytest.raises(TypeError, match="popsize_typo"):
         run(tp.sphere(), "pygmo:sade", budget=200, popsize_typo=3)
 

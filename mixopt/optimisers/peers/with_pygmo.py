@@ -78,9 +78,9 @@ def _runner(name: str):
         gen = max(budget - n_pop, 1) if name == "ihs" else max(-(-(budget - n_pop) // n_pop), 1)
         settings = {"gen": gen, "seed": seed, **({"ftol": 0.0, "xtol": 0.0} if name == "sade" else {}),
                     **opts["algorithm"]}
-        algo = pg.algorithm(algorithm_class(**settings))
         outcome = None
         try:
+            algo = pg.algorithm(algorithm_class(**settings))
             prob = pg.problem(UDP(objective, lo, hi, nix))
             if batched:
                 algo.extract(algorithm_class).set_bfe(pg.bfe())

@@ -88,7 +88,8 @@ def _runner(name: str):
     def run_pymoo(problem, *, budget: int, rng=None, callback=None, **options):
         clock = Stopwatch()
         algorithm = algorithm_class(**options)  # pymoo names an unknown option itself
-        step = getattr(algorithm, "pop_size", None) or 100
+        # one history entry per generation: pymoo's population size (CMA-ES: pycma's default)
+        step = getattr(algorithm, "pop_size", None) or 4 + int(3 * np.log(problem.n_var))
         objective = Objective(problem, step, callback)
         pp = MixedProblem(objective, problem) if name == "MixedVariableGA" else BoxProblem(objective,
                                                                                             *widened_bounds(problem))
