@@ -138,3 +138,12 @@ def test_arm_bounds_cannot_be_changed_by_a_caller(arm):
 def test_adapter_with_choices_on_the_arm(arm):
     rec = run(arm, "pymoo:MixedVariableGA", budget=100, rng=0)
     assert rec.nfev == 100 and rec.design["segments"][0]["material"] in arm.choices[-1]
+
+
+def test_arm_fitness_does_not_depend_on_the_batch(arm):
+    """Run records serve the final design's evaluation from the population it was evaluated
+    in, so a design's fitness must be the same alone and in any batch (bit for bit)."""
+    X = arm.space.latin_hypercube(97, seed=97)
+    together = arm.evaluate(X).fitness_raw
+    alone = np.array([arm.evaluate(X[i:i + 1]).fitness_raw[0] for i in range(len(X))])
+    assert np.array_equal(together, alone)

@@ -125,7 +125,11 @@ def violation(constraints: np.ndarray) -> np.ndarray:
 
 def fitness(objectives: np.ndarray, constraints: np.ndarray, norm: Normalisation, weights: np.ndarray):
     """``(raw F, penalised F, feasible, violation)`` for a population, never NaN."""
-    raw = norm.scores(objectives) @ np.asarray(weights)
+    # an elementwise weighted sum, not ``scores @ weights``: BLAS rounds a matrix-vector
+    # product differently for 1 and for n rows, and a design's fitness must not depend on
+    # the batch it was evaluated in (run records serve it from the evaluated population)
+    s, w = norm.scores(objectives), np.asarray(weights, float)
+    raw = sum(s[:, k] * w[k] for k in range(s.shape[1]))
     v = violation(constraints)
     bad = ~np.all(np.isfinite(objectives), axis=1)
     v = v + np.where(bad, NAN_VIOLATION, 0.0)
