@@ -76,6 +76,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..problem.design_space import CATEGORICAL, CONTINUOUS, repair_box
+
 G_ACC = 9.81
 SEG = 3
 #: the sweep's last target sits this far (relative) below an assignment's maximum stiffness,
@@ -460,6 +462,17 @@ class SizingProblem:
     @property
     def n_var(self) -> int:
         return len(self.xl)
+
+    @property
+    def kinds(self) -> tuple[str, ...]:
+        return tuple(CATEGORICAL if i else CONTINUOUS for i in self.integrality)
+
+    @property
+    def choices(self) -> tuple:
+        return tuple(tuple(self.spec.materials) if i else None for i in self.integrality)
+
+    def repair(self, X) -> np.ndarray:
+        return repair_box(X, self.xl, self.xu, self.integrality)
 
     @property
     def n_obj(self) -> int:
