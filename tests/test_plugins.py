@@ -217,3 +217,23 @@ def test_register_and_module_function_names(tmp_path, monkeypatch):
         resolve("my_optimiser:nothing")
     with pytest.raises(ValueError, match="cannot import 'no_such_module_xyz'"):
         resolve("no_such_module_xyz:fn")
+
+
+def test_gradient_method_needs_the_gradient_protocol():
+    class NoGraph:  # the problem protocol, no casadi_model
+        def __init__(self):
+            self.inner = tp.sphere(2)
+            for k in ("n_var", "xl", "xu", "integrality", "var_names", "kinds", "choices", "objective_names",
+                      "constraint_names", "baseline_x"):
+                setattr(self, k, getattr(self.inner, k))
+
+        def evaluate(self, X):
+            return self.inner.evaluate(X)
+
+        def repair(self, X):
+            return self.inner.repair(X)
+
+    assert isinstance(NoGraph(), Problem)
+    with pytest.raises(TypeError, match="sqp: the problem NoGraph has no casadi_model"):
+        run(NoGraph(), "sqp", budget=100)
+    assert run(NoGraph(), "pso", budget=100, rng=0).nfev == 100

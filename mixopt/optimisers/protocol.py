@@ -54,7 +54,7 @@ import numpy as np
 from ..problem.design_space import CATEGORICAL, CONTINUOUS, INTEGER, KINDS, repair_box
 
 __all__ = ["CATEGORICAL", "CONTINUOUS", "INTEGER", "KINDS", "BudgetExhausted", "BudgetedProblem", "Decodable",
-           "EvaluationLike", "Problem", "check_problem", "preserved_global_rng", "repair_box"]
+           "EvaluationLike", "GradientProblem", "Problem", "check_problem", "preserved_global_rng", "repair_box"]
 
 
 @runtime_checkable
@@ -103,6 +103,16 @@ class Problem(Protocol):
     def evaluate(self, X) -> EvaluationLike: ...
 
     def repair(self, X) -> np.ndarray: ...
+
+
+@runtime_checkable
+class GradientProblem(Protocol):
+    """A problem a gradient solver can use: the model as a CasADi graph and a start."""
+
+    def casadi_model(self, materials, *, smooth=None): ...
+
+    @property
+    def baseline_x(self) -> np.ndarray: ...
 
 
 @runtime_checkable

@@ -84,6 +84,7 @@ import numpy as np
 from .base import (STATUS_ERROR, STATUS_FAILED, STATUS_MAX_ITER, STATUS_STOPPED, STATUS_SUCCESS, History,
                    Stopwatch, best_record, bounds, check_positive_int, generators, jsonable_options, register,
                    repair, resolve_options, seed_of)
+from .protocol import BudgetedProblem, GradientProblem
 
 DEFAULTS = dict(solver="sqpmethod", qpsol="qpoases", hessian="limited-memory", max_iter=100, smooth=100.0,
                 materials="baseline", start="random", constraint_margin=1e-6, solver_options=None)
@@ -300,8 +301,9 @@ def _solve(problem, materials: tuple, x0_cont: np.ndarray, opts: dict, hist: His
 
 # -- the run --------------------------------------------------------------------------------------
 def _check(problem, opts: dict) -> dict:
-    if not hasattr(problem, "casadi_model"):
-        raise TypeError(f"sqp: the problem {type(problem).__name__} has no casadi_model(materials, smooth=...)")
+    if not isinstance(problem, GradientProblem):
+        named = problem.problem if isinstance(problem, BudgetedProblem) else problem
+        raise TypeError(f"sqp: the problem {type(named).__name__} has no casadi_model(materials, smooth=...)")
     if opts["solver"] not in SOLVERS:
         raise ValueError(f"sqp: option 'solver' must be one of {list(SOLVERS)}, got {opts['solver']!r}")
     if opts["hessian"] not in HESSIANS:
