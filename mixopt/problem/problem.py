@@ -110,6 +110,22 @@ class MixingArmProblem:
         return self.space.names
 
     @property
+    def kinds(self) -> tuple[str, ...]:
+        """Per gene: ``"continuous"`` or ``"categorical"`` (the material genes)."""
+        return self.space.kinds
+
+    @property
+    def choices(self) -> tuple[tuple[str, ...] | None, ...]:
+        """Per gene: the material keys of a categorical gene (value k is ``choices[i][k]``), else None."""
+        return self.space.choices
+
+    def repair(self, X) -> np.ndarray:
+        """The nearest evaluable population: genes clipped to the bounds, material genes
+        rounded to the nearest catalogue index. For adapters whose library proposes
+        continuous values (see :mod:`mixopt.optimisers.protocol`)."""
+        return self.space.repair(X)
+
+    @property
     def n_obj(self) -> int:
         return len(OBJECTIVES)
 
@@ -137,10 +153,11 @@ class MixingArmProblem:
         """The working envelope (:class:`~mixopt.evaluation.envelope.Envelope`) every design must serve."""
         return self.evaluator.envelope
 
-    def evaluate_metrics(self, X, condition=None, *, rated=None) -> tuple[np.ndarray, np.ndarray]:
+    def evaluate_metrics(self, X, condition=None, *, rated=None, checked: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Raw metrics and constraints, ``(n_pop, n_metrics)`` and ``(n_pop, n_constr)``:
-        over the envelope, or as built at ``condition`` (see :meth:`evaluate`)."""
-        D = self.space.to_evaluation(X)
+        over the envelope, or as built at ``condition`` (see :meth:`evaluate`); ``checked=True``:
+        ``X`` has passed ``space.check`` already."""
+        D = self.space.to_evaluation(X, checked=checked)
         cond = self.condition if condition is None else condition
         if cond is None:
             if rated is not None:
@@ -168,8 +185,8 @@ class MixingArmProblem:
         condition; ``rated`` (rated torque per joint, ``(n_joints,)`` or ``(n_pop, n_joints)``)
         gives the drives instead.
         """
-        X = self.space.check(X)
-        metrics, constraints = self.evaluate_metrics(X, condition, rated=rated)
+        X = self.space.check(X)  # once per call: to_evaluation is told not to check again
+        metrics, constraints = self.evaluate_metrics(X, condition, rated=rated, checked=True)
         return self.record(X, metrics, constraints)
 
     def evaluate_grid(self, X, loads_n, angles_rad, *, rated=None) -> Evaluation:
@@ -177,7 +194,7 @@ class MixingArmProblem:
         the record has shape ``(n_pop, n_angles, n_loads, ...)``. ``rated`` (drives) defaults
         to the ones sized over the envelope."""
         X = self.space.check(X)
-        m, g = self.evaluator.evaluate_grid(self.space.to_evaluation(X), loads_n, angles_rad, rated=rated)
+        m, g = self.evaluator.evaluate_grid(self.space.to_evaluation(X, checked=True), loads_n, angles_rad, rated=rated)
         return self.record(X, m, g)
 
     def envelope_check(self, X, density: int = 4) -> list[dict]:

@@ -79,6 +79,7 @@ import numpy as np
 
 from ..fitness.fitness import violation
 from ..problem import MixingArmProblem
+from ..problem.design_space import CATEGORICAL, CONTINUOUS, repair_box
 from ..spec.constants import STANDARD_GRAVITY_M_PER_S2
 
 G_ACC = STANDARD_GRAVITY_M_PER_S2
@@ -458,6 +459,17 @@ class SizingProblem:
     @property
     def n_var(self) -> int:
         return len(self.xl)
+
+    @property
+    def kinds(self) -> tuple[str, ...]:
+        return tuple(CATEGORICAL if i else CONTINUOUS for i in self.integrality)
+
+    @property
+    def choices(self) -> tuple:
+        return tuple(tuple(self.spec.materials) if i else None for i in self.integrality)
+
+    def repair(self, X) -> np.ndarray:
+        return repair_box(X, self.xl, self.xu, self.integrality)
 
     @property
     def n_obj(self) -> int:
