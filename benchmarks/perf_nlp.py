@@ -27,7 +27,7 @@ import numpy as np
 
 from mixopt.evaluation import evaluator as evmod
 from mixopt.fitness import fitness as fitmod
-from mixopt.model import compiled, compiled_nlp
+from mixopt.model import compiled_nlp
 from mixopt.problem import MixingArmProblem
 from mixopt.problem import problem as probmod
 
@@ -58,12 +58,15 @@ def main(argv=None) -> int:
     ap.add_argument("--assignments", type=int, default=16, help="material assignments solved (default 16)")
     ap.add_argument("--smooth", type=float, default=100.0)
     ap.add_argument("--hessian", default="limited-memory", choices=["limited-memory", "exact"])
+    ap.add_argument("--flags", help="compiler flags of the NLP library, e.g. '-O0' (default: nlp_flags(), -O1; "
+                                    "a cold build of this model takes tens of minutes)")
     ap.add_argument("--json", help="also write the figures to this JSON file")
     args = ap.parse_args(argv)
     if args.assignments < 1:
         print("perf_nlp: --assignments must be >= 1", file=sys.stderr)
         return 2
     problem = MixingArmProblem()
+    flags = tuple(args.flags.split()) if args.flags else compiled_nlp.nlp_flags()
     dopts = {"ipopt.hessian_approximation": args.hessian}
     opts = {"print_time": False, "error_on_fail": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
             "ipopt.max_iter": 500, "ipopt.tol": 1e-8}
@@ -78,7 +81,7 @@ def main(argv=None) -> int:
     def build_compiled():
         return compiled_nlp.load_or_build_nlpsol("perf_mixing_arm", "ipopt", fingerprint(problem, args.smooth),
                                                  SOURCES, lambda: scaled_nlp(problem, args.smooth), opts,
-                                                 derivative_options=dopts)
+                                                 derivative_options=dopts, flags=flags)
 
     t0 = time.perf_counter()
     build_compiled()  # cold cache: graph, codegen, compiler; warm: just the load
@@ -103,12 +106,13 @@ def main(argv=None) -> int:
             fails += not s.stats()["success"]
         diffs.append(abs(res["sx"] - res["compiled"]) / max(abs(res["sx"]), 1e-12))
     n = len(mats)
-    out = {"flags": list(compiled.compiler_flags()), "hessian": args.hessian, "assignments": n,
+    out = {"flags": list(flags), "hessian": args.hessian, "assignments": n,
            "graph_build_s": t_graph, "sx_solver_build_s": t_sx_build, "compiled_first_build_s": t_first,
            "compiled_cached_build_s": t_cached, "sx_s_per_solve": t_solve["sx"] / n,
            "compiled_s_per_solve": t_solve["compiled"] / n, "max_relative_optimum_difference": max(diffs),
            "unsuccessful_solves": fails}
-    print(f"IPOPT ({args.hessian} Hessian) on the parametric mixing-arm model, {n} material assignments")
+    print(f"IPOPT ({args.hessian} Hessian) on the parametric mixing-arm model, {n} material assignments, "
+          f"library compiled with {' '.join(flags)}")
     print(f"  SX graph:  build {t_graph:.2f} s (graph) + {t_sx_build:.2f} s (solver) = {t_graph + t_sx_build:.2f} s")
     print(f"  compiled:  first build {t_first:.2f} s ({'cold' if t_first > 5 * t_cached else 'warm'} cache), "
           f"cached build {t_cached:.3f} s")

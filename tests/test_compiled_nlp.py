@@ -90,3 +90,11 @@ def test_a_corrupt_nlp_library_is_rebuilt(cache):
         s = compiled_nlp.load_or_build_nlpsol("tiny3", "ipopt", (1,), [], builder, QUIET)
     assert len(calls) == 2 and libcache.check(so) is None
     assert _solve(s, [1.5, 2.0])[2]["success"]
+
+
+def test_nlp_libraries_compile_at_o1_native_unless_portable(monkeypatch):
+    monkeypatch.delenv("MIXOPT_PORTABLE", raising=False)
+    assert compiled_nlp.nlp_flags()[0] == "-O1"
+    assert ("-march=native" in compiled_nlp.nlp_flags()) == ("-march=native" in compiled_nlp.compiler_flags())
+    monkeypatch.setenv("MIXOPT_PORTABLE", "1")
+    assert compiled_nlp.nlp_flags() == ("-O1",)

@@ -14,6 +14,12 @@ The cache key is made of what the caller names (``topology``: every number baked
 graph, e.g. weights, normalisation, working condition, model constants; ``sources``: the
 files that derive it), the plugin, the ``derivative_options`` and the compiler flags, so the
 graph itself is built only on a miss.
+
+NLP libraries are compiled at ``-O1`` (with ``-march=native`` unless the build is portable),
+not ``-O3``: the mixing-arm NLP's functions are about 40 MB of C (the constraint Jacobian alone
+18 MB), which gcc 12 compiled at ``-O1`` in 33 min and 5.3 GB on the loaded 2-core machine,
+while ``-O3`` had not finished after 44 min; at ``-O1`` IPOPT's per-solve time equals that on
+the SX virtual machine, so what the library saves is the solver's build time.
 """
 
 from __future__ import annotations
@@ -26,7 +32,12 @@ import casadi as ca
 from . import libcache
 from .compiled import compile_c, compiler_flags, library_key
 
-__all__ = ["load_or_build_nlpsol", "nlp_source"]
+__all__ = ["load_or_build_nlpsol", "nlp_flags", "nlp_source"]
+
+
+def nlp_flags() -> tuple[str, ...]:
+    """Compiler flags of NLP libraries: ``-O1``, plus ``-march=native`` where the fast build uses it."""
+    return ("-O1", *(f for f in compiler_flags() if f.startswith("-march")))
 
 
 def nlp_source(solver: ca.Function) -> str:
@@ -56,14 +67,14 @@ def load_or_build_nlpsol(name: str, plugin: str, topology: Iterable, sources: It
         solver builds, e.g. ``{"ipopt.hessian_approximation": "limited-memory"}`` (no Hessian)
         or ``{"hessian_approximation": "exact"}`` for ``sqpmethod``; in the key, and given to
         both the building and the returned solver
-    flags : sequence of str, optional - compiler flags (default :func:`compiler_flags`)
+    flags : sequence of str, optional - compiler flags (default :func:`nlp_flags`)
 
     Returns
     -------
     casadi.Function - the solver, called like any ``nlpsol``
     """
     dopts = dict(derivative_options or {})
-    flags = tuple(compiler_flags() if flags is None else flags)
+    flags = tuple(nlp_flags() if flags is None else flags)
     key = library_key(f"{name}_nlp", (plugin, repr(sorted(dopts.items())), *topology), sources, flags)
 
     def build(out: Path) -> None:
