@@ -25,13 +25,13 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+import mixopt
 from mixopt.evaluation import evaluator as evmod
-from mixopt.fitness import fitness as fitmod
 from mixopt.model import compiled_nlp
 from mixopt.problem import MixingArmProblem
-from mixopt.problem import problem as probmod
 
-SOURCES = [*evmod._SOURCES, Path(probmod.__file__), Path(fitmod.__file__), Path(compiled_nlp.__file__)]
+PKG = Path(mixopt.__file__).parent
+SOURCES = [*evmod._SOURCES, PKG / "problem" / "problem.py", PKG / "fitness" / "fitness.py", Path(__file__)]
 
 
 def scaled_nlp(problem, smooth: float) -> dict:
