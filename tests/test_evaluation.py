@@ -92,7 +92,8 @@ def test_cycle_respects_the_validity_limits():
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_sized_newton_euler_matches_the_rigid_body_dynamics(problem, seed):
-    """The evaluation's inward recursion (sizing on the way) against ArmDynamics of the sized arm."""
+    """The evaluation's inward recursion (drives sized over the envelope, then the arm as built at
+    the design condition) against ArmDynamics of the sized arm."""
     from mixopt.validation.cases import DEFAULT_CYCLES, grid_samples, resolve_cycle, sized_design, tool_force, tool_velocity
 
     x = problem.baseline_x if seed == 0 else problem.space.latin_hypercube(1, seed)[0]
@@ -101,7 +102,7 @@ def test_sized_newton_euler_matches_the_rigid_body_dynamics(problem, seed):
     q, qd, qdd, shape = grid_samples(problem, cond, problem.evaluator.config.samples)
     f = tool_force(cond, tool_velocity(design.dynamics, q, qd), shape)
     tau = design.dynamics.inverse_dynamics(q, qd, qdd, f)
-    got = [design.metrics[f"peak_torque_nm_{j}"] for j in range(4)]
+    got = [design.condition_metrics[f"peak_torque_nm_{j}"] for j in range(4)]  # as built, the design condition
     assert got == pytest.approx(np.abs(tau).max(axis=1), rel=1e-9)
 
 

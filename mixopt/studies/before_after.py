@@ -1,13 +1,15 @@
 """Before / after: the best GA design of the comparison against the baseline (paper 2.4, 3.1.1-3.1.4).
 
 * **Headline** (C1-C5): mass, stiffness, strength margin, energy efficiency and fitness of both
-  designs at the design condition (the evaluation's own metrics), and the changes.
+  designs over the working envelope (the evaluation's own metrics: envelope means), and the
+  changes.
 * **Table 6** (C13): the ranges of the same indices over a set of working conditions - tool load
   0-500 N (the mean mixing resistance, :data:`mixopt.studies.surfaces.LOAD_NOTE`) x boom angles
   across the baseline's working range (the boom angles at which its tool reaches the pan) - with
-  both designs *as built* (:class:`mixopt.studies.surfaces.AsBuilt`: drives as sized at the
-  design condition; mass is then a constant of the hardware), and the mean improvement (the
-  change of the condition-averaged value, signed so that positive is better).
+  both designs *as built* (:class:`mixopt.studies.surfaces.AsBuilt`: drives as sized over the
+  working envelope; mass is then a constant of the hardware), and the mean improvement (the
+  change of the condition-averaged value, signed so that positive is better), read at the
+  mixing conditions only (both tools in the pan).
 * **Prototype rows** (C6-C8): the paper's physical prototype cannot be built here. Mass is our
   model's; the static stiffness is also measured on the independent 3-D frame finite-element model
   (PyNite, :mod:`mixopt.validation.structure`), the peak stress under the maximum load is
@@ -18,7 +20,7 @@
   cycle time is defined as the *shortest period* at which the design still meets its speed, torque
   and frequency constraints, found by bisection on the evaluation config's ``period_s`` (the task
   fixes the cycle at 6 s, so a "time to complete the operation" has to be defined). Two readings:
-  ``as_built`` (the arm with its drives as sized for the 6 s cycle: peak torque <= rated torque,
+  ``as_built`` (the arm with its drives as sized for the 6 s cycle over the envelope: peak torque <= rated torque,
   joint speed <= 1.5 rad/s, first natural frequency >= 5 x the third harmonic 3 / T) - the primary
   one - and ``resized`` (the evaluation at ``period_s = T``, drives re-sized: the catalogue torque
   limit, speed and frequency constraints). Each on the design's own stroke and on the standard
@@ -28,7 +30,6 @@
 from __future__ import annotations
 
 import json
-import math
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -38,12 +39,11 @@ import numpy as np
 
 from ..fitness.fitness import FEASIBILITY_TOL, OBJECTIVES
 from ..problem import MixingArmProblem
-from ..spec.constants import STANDARD_GRAVITY_M_PER_S2
 from ..validation.cases import DEFAULT_CYCLES, SIMULATION_NOTE, optimised_x, sized_design
 from ..validation.multibody import HighFidelityModel, simulate
 from ..validation.structure import fe_design_check
 from .claims import claim, rules
-from .surfaces import AS_BUILT_NOTE, LOAD_NOTE, AsBuilt, simulation_timestep, workspace_band
+from .surfaces import AS_BUILT_NOTE, LOAD_NOTE, AsBuilt, resized_points, simulation_timestep, workspace_band
 
 INDICES = (*OBJECTIVES, "fitness")
 SHORT = {"mass_kg": "mass", "stiffness_n_per_mm": "stiffness", "strength_margin_mpa": "strength",
@@ -145,7 +145,7 @@ def period_constraints(problem, design, T: float, *, mode: str = "as_built", str
         m = AsBuilt(problem, design).evaluate(cfg.mixing_resistance_mean_n, cfg.nominal_pose_deg[1],
                                               joint_range_deg=stroke, problem=pT)
         g = m["constraints"]
-        drives = {k: v for k, v in g.items() if k.startswith("drive_overload_")}
+        drives = {k: v for k, v in g.items() if k.startswith("overload_")}
     elif mode == "resized":
         if stroke != "own":
             raise ValueError("the resized reading runs the design's own stroke only (the stroke is a gene)")
@@ -238,23 +238,19 @@ def _rows(designs, per) -> dict:
     return rows
 
 
-def resized_points(problem, design, loads, angles) -> list[dict]:
-    """The evaluation's own reading of the same conditions: drives re-sized for each one."""
-    cfg = problem.evaluator.config
-    weight = cfg.concrete_mass_kg * STANDARD_GRAVITY_M_PER_S2
-    cond = np.array([[L, weight, math.radians(a)] for L in loads for a in angles], float)
-    ev = problem.evaluate(np.repeat(np.asarray(design.x, float)[None], len(cond), 0), condition=cond)
-    return [{**{k: float(ev.metric(k)[i]) for k in OBJECTIVES}, "fitness": float(ev.fitness_raw[i]),
-             "feasible": bool(ev.feasible[i])} for i in range(len(cond))]
-
-
 def table6(problem, designs, loads, angles) -> dict:
+    """Both designs as built over the Table-6 grid. The rows report performance at the *mixing
+    conditions* only: the grid points at which both designs' tools are in the pan."""
     per = {}
     for d in designs:
-        built = AsBuilt(problem, d)
-        per[d.name] = [built.evaluate(L, a) for L in loads for a in angles]
-    rows = _rows(designs, per)
-    resized = {d.name: resized_points(problem, d, loads, angles) for d in designs}
+        rows = AsBuilt(problem, d).grid(loads, angles)
+        per[d.name] = [q for row in rows for q in row]
+    mixing = [all(per[d.name][i]["workspace_ok"] for d in designs) for i in range(len(per[designs[0].name]))]
+    rows = _rows(designs, {n: [q for q, ok in zip(p, mixing) if ok] for n, p in per.items()}) if any(mixing) else {}
+    resized = {d.name: resized_points(problem, d.x, loads, angles) for d in designs}
+    r_mix = [all(resized[d.name][i]["workspace_ok"] for d in designs) for i in range(len(mixing))]
+    resized_rows = (_rows(designs, {n: [q for q, ok in zip(p, r_mix) if ok] for n, p in resized.items()})
+                    if any(r_mix) else {})
     feas = {n: {"conditions": len(p), "tool_in_pan": int(sum(q["workspace_ok"] for q in p)),
                 "no_overload_etc": int(sum(q["mechanics_ok"] for q in p)),
                 "feasible": int(sum(q["feasible"] for q in p))} for n, p in per.items()}
@@ -262,8 +258,9 @@ def table6(problem, designs, loads, angles) -> dict:
                                       "mechanics_ok", "violated", "stress_to_yield", "peak_stress_mpa")}
                    for q in p] for n, p in per.items()}
     return {"loads_n": list(map(float, loads)), "angles_deg": list(map(float, angles)), "rows": rows,
-            "resized_rows": _rows(designs, resized), "feasibility": feas, "conditions": compact,
-            "verdict": _combine(r["verdict"] for r in rows.values())}
+            "mixing_conditions": int(sum(mixing)), "resized_rows": resized_rows, "feasibility": feas,
+            "conditions": compact,
+            "verdict": _combine(r["verdict"] for r in rows.values()) if rows else "not measured"}
 
 
 def c7_stress(problem, designs, t6: dict) -> dict:

@@ -214,23 +214,36 @@ def condition_grid(built: AsBuilt, loads, angles) -> dict:
     return doc
 
 
-def resized_grid(problem, x, loads, angles) -> dict:
+def resized_points(problem, x, loads, angles) -> list[dict]:
     """Another reading, for comparison: the same genes with the drives re-sized for every single
-    condition (a one-point envelope), so a lighter load makes a lighter machine."""
+    condition (a one-point envelope), so a lighter load makes a lighter machine. One dict per
+    ``(load, angle)`` pair, load-major."""
     ev = problem.evaluator
-    D = problem.space.to_evaluation(np.asarray(x, float)[None])
-    shape = (len(loads), len(angles))
-    F, feas, mass, work = (np.zeros(shape) for _ in range(4))
+    X = np.asarray(x, float)[None]
+    D = problem.space.to_evaluation(X)
     i_r, i_t = problem.constraint_names.index("reach"), problem.constraint_names.index("tip_height")
-    for i, L in enumerate(loads):
-        for j, b in enumerate(angles):
+    out = []
+    for L in loads:
+        for b in angles:
             point = Envelope((float(L),), (math.radians(float(b)),), ev.config.concrete_weight_n)
             m, g = ev.evaluate(D, envelope=point)
-            rec = problem.record(np.asarray(x, float)[None], m, g)
-            F[i, j], feas[i, j], mass[i, j] = rec.fitness_raw[0], rec.feasible[0], rec.metric("mass_kg")[0]
-            work[i, j] = g[0, i_r] <= FEASIBILITY_TOL and g[0, i_t] <= FEASIBILITY_TOL
-    return {"fitness": F.tolist(), "feasible": feas.astype(bool).tolist(), "mass_kg": mass.tolist(),
-            "workspace_ok": work.astype(bool).tolist()}
+            rec = problem.record(X, m, g)
+            out.append({**{k: float(rec.metric(k)[0]) for k in OBJECTIVES}, "fitness": float(rec.fitness_raw[0]),
+                        "feasible": bool(rec.feasible[0]),
+                        "workspace_ok": bool(g[0, i_r] <= FEASIBILITY_TOL and g[0, i_t] <= FEASIBILITY_TOL)})
+    return out
+
+
+def resized_grid(problem, x, loads, angles) -> dict:
+    """:func:`resized_points` as ``(n_load, n_angle)`` lists."""
+    pts = resized_points(problem, x, loads, angles)
+    shape = (len(loads), len(angles))
+
+    def grid(k):
+        return np.array([q[k] for q in pts]).reshape(shape).tolist()
+
+    return {"fitness": grid("fitness"), "feasible": grid("feasible"), "mass_kg": grid("mass_kg"),
+            "workspace_ok": grid("workspace_ok")}
 
 
 # -- the independent engine's samples ----------------------------------------------------------------
@@ -505,4 +518,4 @@ def _c14_ours(a: dict) -> dict:
 
 
 __all__ = ["AsBuilt", "BASES", "ResponseSurface", "SurfaceSettings", "c14_analysis", "condition_grid", "error_stats",
-           "fit_surface", "resized_grid", "run_surfaces", "simulated_samples", "workspace_band"]
+           "fit_surface", "resized_grid", "resized_points", "run_surfaces", "simulated_samples", "workspace_band"]

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
 
@@ -52,13 +52,15 @@ _FOURIER_SAMPLES = 16
 @dataclass(frozen=True)
 class DesignCase:
     """One design as hardware: genes, the tube-level arm with the actuators the evaluation sized
-    for it, and its evaluation metrics (by name)."""
+    for it over the working envelope, its evaluation metrics (by name: the envelope's) and its
+    metrics as built at the paper's design condition (the cycle the validation simulates)."""
 
     name: str
     x: np.ndarray
     mixing_arm: MixingArmSpec
     metrics: dict
     source: str = ""
+    condition_metrics: dict = field(default_factory=dict)
 
     @cached_property
     def arm(self) -> ArmSpec:
@@ -83,15 +85,16 @@ class DesignCase:
 
 
 def sized_design(problem, x, name: str = "design", source: str = "") -> DesignCase:
-    """The design ``x`` with the actuator masses its evaluation sized (exact: the evaluation's
-    inward Newton-Euler places each sized actuator before moving in, see
-    :mod:`mixopt.evaluation.model`)."""
+    """The design ``x`` with the actuator masses its evaluation sized over the envelope (exact:
+    the inward Newton-Euler places each sized actuator before moving in, see
+    :mod:`mixopt.evaluation.mechanics`)."""
     x = np.asarray(x, dtype=float)
     e = problem.evaluate(x[None])
+    at = problem.evaluate(x[None], condition=problem.evaluator.default_condition())
     arm = problem.decode(x)
     joints = tuple(replace(j, actuator_mass_kg=float(e.metric(f"actuator_mass_kg_{i}")[0]))
                    for i, j in enumerate(arm.joints))
-    return DesignCase(name, x, replace(arm, joints=joints), e.row(0), source)
+    return DesignCase(name, x, replace(arm, joints=joints), e.row(0), source, at.row(0))
 
 
 def optimised_x(problem, source: str = "auto", *, compare_path: str | Path | None = None,

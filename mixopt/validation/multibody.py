@@ -328,9 +328,10 @@ def energy_claim(designs, runs) -> dict:
                     "high_fidelity_pct": 100 * (b["energy_sim_j"] / a["energy_sim_j"] - 1),
                     "baseline_j": {"model": a["energy_model_j"], "high_fidelity": a["energy_sim_j"]},
                     "optimised_j": {"model": b["energy_model_j"], "high_fidelity": b["energy_sim_j"]}}
-    out["evaluation_metric"] = {"model_pct": 100 * (opt.metrics["energy_j"] / base.metrics["energy_j"] - 1),
-                                "efficiency_change_pct": 100 * (opt.metrics["efficiency_pct"]
-                                                                / base.metrics["efficiency_pct"] - 1),
+    out["evaluation_metric"] = {"model_pct": 100 * (opt.condition_metrics["energy_j"]
+                                                    / base.condition_metrics["energy_j"] - 1),
+                                "efficiency_change_pct": 100 * (opt.condition_metrics["efficiency_pct"]
+                                                                / base.condition_metrics["efficiency_pct"] - 1),
                                 "note": "the evaluation's energy_j (64 samples, each design's own cycle)"}
     return out
 

@@ -254,11 +254,11 @@ def fe_design_check(problem, design: DesignCase, *, options: FrameOptions = Fram
         r = out[key]
         r["relative_error_no_shear"] = r["stiffness_fe_n_per_mm"] / r["stiffness_analytic_no_shear_n_per_mm"] - 1
         r["relative_error_vs_evaluation"] = r["stiffness_fe_n_per_mm"] / r["stiffness_analytic_n_per_mm"] - 1
-    out["evaluation_stiffness_n_per_mm"] = design.metrics["stiffness_n_per_mm"]
-    out["evaluation_worst_direction_stiffness_n_per_mm"] = design.metrics["worst_direction_stiffness_n_per_mm"]
+    out["evaluation_stiffness_n_per_mm"] = design.condition_metrics["stiffness_n_per_mm"]
+    out["evaluation_worst_direction_stiffness_n_per_mm"] = design.condition_metrics["worst_direction_stiffness_n_per_mm"]
     out["reproduces_evaluation"] = bool(
-        np.isclose(wp["stiffness_n_per_mm"], design.metrics["stiffness_n_per_mm"], rtol=1e-9)
-        and np.isclose(wp["worst_direction_stiffness_n_per_mm"], design.metrics["worst_direction_stiffness_n_per_mm"],
+        np.isclose(wp["stiffness_n_per_mm"], design.condition_metrics["stiffness_n_per_mm"], rtol=1e-9)
+        and np.isclose(wp["worst_direction_stiffness_n_per_mm"], design.condition_metrics["worst_direction_stiffness_n_per_mm"],
                        rtol=1e-9))
     # stress: each tube at the sample of its peak root stress over the cycle
     cond = resolve_cycle(problem, design, DEFAULT_CYCLES[0])
@@ -271,7 +271,7 @@ def fe_design_check(problem, design: DesignCase, *, options: FrameOptions = Fram
         peak_fe.append(fe_root_stress(design, q[:, k], qd[:, k], qdd[:, k], f[:, k], cfg, options=options)[i] / 1e6)
         peak_an.append(vm[i, k] / 1e6)
     out["stress"] = {"peak_fe_mpa": peak_fe, "peak_analytic_mpa": peak_an,
-                     "evaluation_peak_mpa": [design.metrics[f"peak_stress_mpa_{i}"] for i in range(vm.shape[0])],
+                     "evaluation_peak_mpa": [design.condition_metrics[f"peak_stress_mpa_{i}"] for i in range(vm.shape[0])],
                      "relative_error": [a / b - 1 for a, b in zip(peak_fe, peak_an)]}
     return out
 
