@@ -68,7 +68,12 @@ SHARED_PRIVATE: dict[str, str] = {
 
 MAX_LINES = 500
 #: modules allowed over MAX_LINES lines (path inside mixopt/ -> reason).
-LONG_MODULES: dict[str, str] = {}
+LONG_MODULES: dict[str, str] = {
+    "studies/surfaces.py": "the surface study and its C14/C15 readings (about 520 lines since the as-built grid and "
+                           "the mixing-condition reading moved in); its C14 reading belongs in its own module next",
+    "studies/sizing_gp.py": "the GP sub-problem and its declared gene kinds for the optimisers (about 510 lines); the "
+                            "SizingProblem wrapper belongs in its own module next",
+}
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import mixopt.studies.runner as runner
+import mixopt.harness.runner as runner
 from benchmarks import compare as compare_cli
 from benchmarks._io import QUICK_RESULTS, RESULTS, check_out, output_folder, quick_input_error
 from mixopt.optimisers.base import STATUS_ERROR
@@ -29,7 +29,7 @@ from mixopt.optimisers.testproblems import sphere
 from mixopt.spec import SpecError
 from mixopt.spec.config import load_arm
 from mixopt.studies.compare import MissingRuns, analyse
-from mixopt.studies.runner import Study, Task, task_seed
+from mixopt.harness.runner import Study, Task, task_seed
 
 ROOT = Path(__file__).resolve().parents[1]
 TESTS = Path(__file__).resolve().parent
@@ -194,7 +194,7 @@ def test_compare_exits_1_and_names_missing_runs_then_a_rerun_finishes(tmp_path, 
 _CHILD = """
 import sys
 sys.path[:0] = [{tests!r}, {root!r}]
-import test_faults, mixopt.studies.runner as runner
+import test_faults, mixopt.harness.runner as runner
 runner.execute = test_faults.slow_execute
 from benchmarks.compare import main
 sys.exit(main({argv!r}))
@@ -256,7 +256,7 @@ def test_workers_die_with_a_killed_parent(tmp_path):
 def test_worker_init_arms_the_parent_death_signal():
     """The kernel's record of the signal (``/proc/<pid>/status`` has no field for it, so ask
     ``prctl(PR_GET_PDEATHSIG)`` in a child that ran the initializer)."""
-    code = ("import ctypes, os, signal, sys; sys.path.insert(0, %r); import mixopt.studies.runner as r; "
+    code = ("import ctypes, os, signal, sys; sys.path.insert(0, %r); import mixopt.harness.runner as r; "
             "r._worker_init(os.getppid()); libc = ctypes.CDLL(None); v = ctypes.c_int(0); "
             "libc.prctl(2, ctypes.byref(v)); print(v.value, signal.getsignal(signal.SIGINT) == signal.SIG_IGN)"
             % str(ROOT))

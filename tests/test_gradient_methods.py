@@ -11,7 +11,7 @@ from mixopt.optimisers.ipopt_enum import Ledger
 from mixopt.optimisers.minlp import one_hot_encoding, parse_log, solve_relaxation
 from mixopt.optimisers.testproblems import (MIXED_INTEGER_OPTIMA, IntegerSphere, MaterialTrap, infeasible_mixed,
                                             material_trap, sphere)
-from mixopt.studies.statistics import ecdf_runtimes, ert, evaluation_equivalents, gap_targets, runtime_to_target
+from mixopt.harness.statistics import ecdf_runtimes, ert, evaluation_equivalents, gap_targets, runtime_to_target
 
 GRADIENT = ("ipopt-enum", "minlp", "memetic")
 #: settings per method for the small test problems (memetic: polish often, three assignments)

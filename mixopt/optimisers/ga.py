@@ -206,7 +206,7 @@ def _clone(cls, ind):
     return c
 
 
-def _check(opts: dict, budget: int) -> dict:
+def check_options(opts: dict, budget: int) -> dict:
     m = "ga"
     opts["population"] = check_positive_int(m, "population", opts["population"], 2)
     if not isinstance(opts["exact_budget"], bool):
@@ -243,7 +243,7 @@ def _check(opts: dict, budget: int) -> dict:
 def run_ga(problem, *, budget: int, rng=None, callback=None, **options):
     """Run the paper's GA (see the module docstring); options: ``DEFAULTS``."""
     clock = Stopwatch()
-    opts = _check(resolve_options("ga", DEFAULTS, options), budget)
+    opts = check_options(resolve_options("ga", DEFAULTS, options), budget)
     gen, rnd = generators(rng)
     xl, xu, integ = bounds(problem)
     N, G, E = opts["population"], opts["generations"], opts["elite"]

@@ -53,7 +53,7 @@ import numpy as np
 from .base import (STATUS_ERROR, STATUS_FAILED, STATUS_MAX_ITER, STATUS_STOPPED, STATUS_SUCCESS, History,
                    Stopwatch, best_record, bounds, check_positive_int, generators, jsonable_options, register,
                    resolve_options, seed_of)
-from .sqp import _IterationCallback, _status
+from .sqp import IterationCallback, solver_status
 
 DEFAULTS = dict(starts=1, start="baseline", smooth=100.0, continuation=(1e3, 1e4), refine=4, max_iter=200, tol=1e-8,
                 constraint_margin=1e-6, cost_ratio=None, prune=False)
@@ -61,7 +61,7 @@ CACHE_SIZE = 8
 _CACHE: "weakref.WeakKeyDictionary[object, OrderedDict]" = weakref.WeakKeyDictionary()
 
 
-def _lru(problem, key, build):
+def solver_cache(problem, key, build):
     cache = _CACHE.setdefault(problem, OrderedDict())
     if key in cache:
         cache.move_to_end(key)
@@ -217,7 +217,7 @@ def model_functions(problem, smooth) -> tuple[ca.Function, ca.Function]:
         jac = ca.Function("mixopt_nlp_jac", [z, p], [ca.jacobian(Fz, z), ca.jacobian(gz, z)])
         return fn, jac
 
-    return _lru(problem, ("functions", smooth), build)
+    return solver_cache(problem, ("functions", smooth), build)
 
 
 def ipopt_options(max_iter: int, tol: float, extra: dict | None = None) -> dict:
@@ -236,14 +236,14 @@ def parametric_solver(problem, smooth, *, max_iter: int, tol: float):
         model = CountedModel("mixopt_counted_model", fn, jac)
         z, p = ca.MX.sym("z", model.nw), ca.MX.sym("p", model.np)
         F, g = model(z, p)
-        it = _IterationCallback(model.nw, model.ng)
+        it = IterationCallback(model.nw, model.ng)
         opts = ipopt_options(max_iter, tol, {"iteration_callback": it})
         solver = ca.nlpsol("mixopt_ipopt_enum", "ipopt", {"x": z, "p": p, "f": -F, "g": g}, opts)
         # the callbacks first: a tuple releases its items last to first, and the solver must go
         # before the callbacks it calls
         return it, model, solver
 
-    return _lru(problem, ("solver", smooth, int(max_iter), float(tol)), build)
+    return solver_cache(problem, ("solver", smooth, int(max_iter), float(tol)), build)
 
 
 # -- one solve ---------------------------------------------------------------------------------------
@@ -294,7 +294,7 @@ def solve(problem, materials, z0, *, smooth, max_iter: int, tol: float, margin: 
         out["return_status"] = str(st.get("return_status", ""))
         out["budget_stop"] = model.refused or not ledger.affords(1, 1, 1)
         out["status"] = STATUS_STOPPED if stopped[0] else STATUS_MAX_ITER if out["budget_stop"] and not st.get(
-            "success") else _status(st, False)
+            "success") else solver_status(st, False)
         if out["budget_stop"] and not st.get("success"):
             out["return_status"] += " (budget exhausted)"
     except Exception as e:  # noqa: BLE001 - a failing solver yields a status, never an exception

@@ -64,7 +64,7 @@ def _copy(cls, ind):
 
 def _check(problem, opts: dict, budget: int) -> dict:
     # the GA's checks on the GA's options, then the polishing ones
-    ga_opts = ga._check({k: opts[k] for k in ga.DEFAULTS}, budget)  # noqa: SLF001 - the GA's own validation
+    ga_opts = ga.check_options({k: opts[k] for k in ga.DEFAULTS}, budget)
     opts.update(ga_opts)
     opts["max_iter"] = opts["polish_iter"]
     check_common("memetic", problem, opts)

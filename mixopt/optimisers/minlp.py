@@ -53,9 +53,9 @@ import numpy as np
 from .base import (STATUS_ERROR, STATUS_FAILED, STATUS_MAX_ITER, STATUS_STOPPED, STATUS_SUCCESS, History,
                    Stopwatch, best_record, bounds, check_positive_int, generators, jsonable_options, register,
                    resolve_options, seed_of)
-from .ipopt_enum import (CountedModel, Ledger, _lru, assemble, check_common, continuous_bounds, entry,
+from .ipopt_enum import (CountedModel, Ledger, solver_cache, assemble, check_common, continuous_bounds, entry,
                          ipopt_options, solve, starts)
-from .sqp import _c_flush
+from .sqp import c_flush
 
 DEFAULTS = dict(smooth=100.0, continuation=(1e3, 1e4), algorithm="B-BB", node_limit=1000, max_iter=500,
                 tol=1e-8, constraint_margin=1e-6, cost_ratio=None, start="baseline", bonmin_options=None)
@@ -111,7 +111,7 @@ def one_hot_functions(problem, smooth):
         jac = ca.Function("mixopt_minlp_jac", [w, none], [ca.jacobian(Fw, w), ca.jacobian(gw, w)])
         return values, fn, jac
 
-    return _lru(problem, ("one-hot", smooth), build)
+    return solver_cache(problem, ("one-hot", smooth), build)
 
 
 def _nlp(problem, smooth):
@@ -154,7 +154,7 @@ def captured_stdout(sink: list):
     plugin may write to the C-level stdout (file descriptor 1) directly.
     """
     sys.stdout.flush()
-    _c_flush()
+    c_flush()
     saved = os.dup(1)
     text = io.StringIO()
     with tempfile.TemporaryFile(mode="w+") as tmp:
@@ -163,7 +163,7 @@ def captured_stdout(sink: list):
             with contextlib.redirect_stdout(text):
                 yield
         finally:
-            _c_flush()
+            c_flush()
             sys.stdout.flush()
             os.dup2(saved, 1)
             os.close(saved)

@@ -97,7 +97,7 @@ _CACHE: "weakref.WeakKeyDictionary[object, OrderedDict]" = weakref.WeakKeyDictio
 
 
 # -- building (cached) --------------------------------------------------------------------------
-def _c_flush():
+def c_flush():
     try:
         import ctypes
 
@@ -110,20 +110,20 @@ def _c_flush():
 def _quiet_stdout():
     """Silence C-level stdout (qpOASES prints a licence banner when it is built)."""
     sys.stdout.flush()
-    _c_flush()
+    c_flush()
     saved = os.dup(1)
     try:
         with open(os.devnull, "w") as null:
             os.dup2(null.fileno(), 1)
         yield
     finally:
-        _c_flush()  # what C buffered goes to /dev/null, not to the restored stdout
+        c_flush()  # what C buffered goes to /dev/null, not to the restored stdout
         sys.stdout.flush()
         os.dup2(saved, 1)
         os.close(saved)
 
 
-class _IterationCallback(ca.Callback):
+class IterationCallback(ca.Callback):
     """CasADi's ``iteration_callback``: hands each iterate to ``sink``; a True return stops."""
 
     def __init__(self, nx: int, ng: int):
@@ -215,7 +215,7 @@ def _bundle(problem, materials: tuple, smooth, opts: dict):
 
     def build():
         z, Fz, gz, lo, hi = _model(problem, materials, smooth, qrqp)
-        cb = _IterationCallback(z.shape[0], gz.shape[0])
+        cb = IterationCallback(z.shape[0], gz.shape[0])
         so = _solver_options(opts["solver"], opts["qpsol"], opts["hessian"], opts["max_iter"], opts["solver_options"])
         so["iteration_callback"] = cb
         with _quiet_stdout():
@@ -232,7 +232,7 @@ def _bundle(problem, materials: tuple, smooth, opts: dict):
 
 
 # -- one solve ------------------------------------------------------------------------------------
-def _status(stats: dict, stopped: bool) -> int:
+def solver_status(stats: dict, stopped: bool) -> int:
     if stopped:
         return STATUS_STOPPED
     if stats.get("success"):
@@ -285,7 +285,7 @@ def _solve(problem, materials: tuple, x0_cont: np.ndarray, opts: dict, hist: His
         out["njev"] = int(stats.get("n_call_nlp_grad_f", stats.get("n_call_nlp_jac_fg", 0)))
         out["nit"] = int(stats.get("iter_count", 0))
         out["return_status"] = str(stats.get("return_status", ""))
-        out["status"] = _status(stats, stopped[0])
+        out["status"] = solver_status(stats, stopped[0])
     except Exception as e:  # noqa: BLE001 - a failing solver yields a record, never an exception
         out["return_status"] = f"{type(e).__name__}: {e}"
         out["status"] = STATUS_ERROR
