@@ -48,7 +48,8 @@ def test_reaches_the_known_optimum(method, name):
 
 def _without_timing(rec) -> dict:
     d = rec.to_json()
-    d.pop("wall_time_s")
+    for k in rec.TIMING_FIELDS:
+        d.pop(k)
     d["history"]["extra"].pop("wall_s")
     return d
 

@@ -87,7 +87,13 @@ def test_casadi_model_matches_evaluate_without_smoothing(problem):
     Fv, gv = ca.Function("f", [x], [F, g])(problem.baseline_x[:n])
     e = problem.evaluate(problem.baseline_x[None])
     assert float(Fv) == pytest.approx(e.fitness_raw[0], rel=1e-10)
-    assert np.array(gv).ravel() == pytest.approx(e.constraints[0], rel=1e-10, abs=1e-12)
+    # each gradient row is one constraint at one condition; its worst case over the envelope is
+    # the evaluation's constraint (the drive-overload rows hold by construction and are left out)
+    rows = np.array([j for j, _, _ in problem.gradient_constraint_rows()])
+    gv = np.array(gv).ravel()
+    used = sorted(set(rows))
+    worst = np.array([gv[rows == j].max() for j in used])
+    assert worst == pytest.approx(e.constraints[0][used], rel=1e-10, abs=1e-12)
 
 
 def test_bad_weights_are_rejected():
