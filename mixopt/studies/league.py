@@ -1,0 +1,275 @@
+"""The extended suite: every method family and the outside libraries on one problem (the league).
+
+``python -m benchmarks.compare --suite extended`` runs, through the resumable runner of
+:mod:`mixopt.harness.runner`, the project's methods (``ga`` with ``exact_budget=True`` so that
+it spends the whole budget, ``pso``, ``de``, ``sqp``, ``ipopt-enum``, ``minlp``, ``memetic``)
+and the library adapters of :data:`mixopt.optimisers.PEER_METHODS`, each at the same budget of
+evaluation-equivalents: a gradient (Jacobian) evaluation counts ``cost_ratio`` function
+evaluations, the ratio measured on the machine (``benchmarks.cost_ratio``) and stored in the
+study's settings.
+
+``analyse`` measures every run against the best-known optimum ``F_ref``
+(``results/reference.json``): optimality gaps, COCO-style gap targets log-spaced from 30 %
+to 0.01 % (:func:`mixopt.harness.statistics.gap_targets`), ERT and ECDFs against
+evaluation-equivalents and against wall time, the best fitness each run had reached at the
+paper GA's median wall time, and the gradient-vs-evolutionary answer
+(:func:`family_answer`). :mod:`.league_report` writes ``league.json`` / ``league.md``,
+:mod:`.league_figures` the figures.
+
+Wall-time axis: the gradient methods record the wall time of each history entry
+(``history.extra["wall_s"]``); the other methods' histories have no time column, so their
+time is interpolated linearly in ``nfev`` from 0 to the run's wall time (evaluation cost
+dominates and is the same per design all run long; a library's start-up cost is spread
+over the run).
+
+Default runs (measured, see :data:`DEFAULT_RUNS`): the full study must finish within 15
+minutes on the 2-core machine.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata as md
+
+import numpy as np
+
+from ..harness import statistics as S
+from ..harness.runner import Study, Task, task_seed
+from ..optimisers.base import DEFAULT_BUDGET, PEER_METHODS, STATUS_ERROR
+from ..problem import MixingArmProblem
+from .reference import load_reference
+
+#: the project's methods in the extended suite
+CORE_METHODS = ("ga", "pso", "de", "sqp", "ipopt-enum", "minlp", "memetic")
+EXTENDED_METHODS = CORE_METHODS + tuple(PEER_METHODS)
+#: methods that take ``cost_ratio`` (gradient evaluations converted to evaluation-equivalents)
+GRADIENT_OPTION_METHODS = ("ipopt-enum", "minlp", "memetic")
+#: the method families of the answer; ``memetic`` (a GA with gradient polishing) is neither
+FAMILIES = {"gradient": ("sqp", "ipopt-enum", "minlp"), "hybrid": ("memetic",)}
+#: runs per method by default (module docstring of :mod:`mixopt.commands.compare` for the
+#: measurement behind them)
+DEFAULT_RUNS = 20
+DEFAULT_PEER_RUNS = 10
+#: ``--suite extended --quick``: a smoke test (written to results/quick/)
+QUICK = {"methods": ("ga", "sqp", "ipopt-enum", "pymoo:DE"), "runs": 2, "peer_runs": 2, "budget": 1000}
+#: gap targets of the ECDF and ERT (fractions of |F_ref|): 13 log-spaced, 30 % -> 0.01 %
+N_TARGETS, LARGEST_GAP, SMALLEST_GAP = 13, 0.30, 1e-4
+#: the gaps whose ERT the report tabulates
+ERT_GAPS = (0.01, 0.001)
+#: the method whose median wall time sets the equal-wall-time comparison (the paper's GA)
+WALL_REFERENCE = "ga"
+
+
+def family(method: str) -> str:
+    for fam, ms in FAMILIES.items():
+        if method in ms:
+            return fam
+    return "evolutionary"
+
+
+def library_of(method: str) -> tuple[str, str]:
+    """``(library, version)``: the adapter's package for ``lib:Name``, else mixopt itself."""
+    lib = method.split(":", 1)[0] if ":" in method and "." not in method.split(":", 1)[0] else "mixopt"
+    try:
+        return lib, md.version(lib)
+    except md.PackageNotFoundError:
+        return lib, "unknown"
+
+
+def method_options(method: str, run: int, cost_ratio: float) -> dict:
+    """Per-run options: the GA spends the whole budget; SQP as in the paper suite (baseline
+    start in run 0, random starts after); the gradient methods convert Jacobians with the
+    machine's ``cost_ratio``."""
+    if method == "ga":
+        return {"exact_budget": True}
+    if method == "sqp":
+        return {"start": "baseline" if run == 0 else "random"}
+    if method in GRADIENT_OPTION_METHODS:
+        return {"cost_ratio": float(cost_ratio)}
+    return {}
+
+
+def build_study(root, *, cost_ratio: float, methods=EXTENDED_METHODS, runs: int = DEFAULT_RUNS,
+                peer_runs: int = DEFAULT_PEER_RUNS, budget: int = DEFAULT_BUDGET, seed: int = 2024,
+                options: dict | None = None, factory=MixingArmProblem) -> Study:
+    """The extended study: ``runs`` runs of each project method, ``peer_runs`` of each library
+    adapter (any ``lib:Name`` method), all at ``budget`` evaluation-equivalents."""
+    if not (np.isfinite(cost_ratio) and cost_ratio > 0):
+        raise ValueError(f"league: cost_ratio must be a positive number, got {cost_ratio!r}")
+    for name, v in (("runs", runs), ("peer_runs", peer_runs), ("budget", budget)):
+        if isinstance(v, bool) or int(v) != v or v < 1:
+            raise ValueError(f"league: {name} must be an integer >= 1, got {v!r}")
+    options = options or {}
+    n_runs = {m: int(peer_runs if ":" in m else runs) for m in methods}
+    settings = {"study": "league", "methods": list(methods), "runs": n_runs, "budget": int(budget), "seed": seed,
+                "cost_ratio": float(cost_ratio), "options": options,
+                "problem": f"{factory.__module__}.{factory.__qualname__}"}
+    tasks = [Task(m, r, task_seed(seed, m, r), int(budget), {**method_options(m, r, cost_ratio), **options.get(m, {})})
+             for m in methods for r in range(n_runs[m])]
+    return Study(root, settings, tasks, factory)
+
+
+# -- analysis -------------------------------------------------------------------------------------
+def _ok(rec: dict) -> bool:
+    return rec.get("status") != STATUS_ERROR and "fitness" in rec
+
+
+def missing_runs(records: list[dict], settings: dict) -> dict[str, str]:
+    have = {(r["method"], r["task"]["run"]): r for r in records}
+    out = {}
+    for m in settings["methods"]:
+        for i in range(settings["runs"][m]):
+            r = have.get((m, i))
+            if r is None or not _ok(r):
+                out[f"{m}-{i:03d}"] = "not run" if r is None else f"failed: {r.get('message', '')}".strip()
+    return out
+
+
+def cost_axes(rec: dict, cost_ratio: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(evaluation-equivalents, wall seconds, best-so-far)`` along a run's history, with the
+    run's final point appended (its totals and final fitness)."""
+    h = rec["history"]
+    nfev = np.asarray(h["nfev"], float)
+    njev = np.asarray(h.get("extra", {}).get("njev", np.zeros(len(nfev))), float)
+    best = np.asarray(h["best"], float)
+    total_nfev, total_njev = float(rec["nfev"]), float(rec.get("njev") or 0)
+    eq = S.evaluation_equivalents(nfev, njev, cost_ratio)
+    total_eq = float(S.evaluation_equivalents(total_nfev, total_njev, cost_ratio))
+    wall_total = float(rec["wall_time_s"])
+    if "wall_s" in h.get("extra", {}):
+        wall = np.asarray(h["extra"]["wall_s"], float)
+    else:  # no time column: linear in nfev (module docstring)
+        wall = wall_total * nfev / max(total_nfev, 1.0)
+    eq = np.append(eq, max(total_eq, eq[-1] if len(eq) else 0.0))
+    wall = np.append(wall, max(wall_total, wall[-1] if len(wall) else 0.0))
+    best = np.append(best, max(float(rec["fitness"]), best.max() if len(best) else -np.inf))
+    # one order for both axes (a history's clock and counters never run backwards; the
+    # appended totals are at least the last entry)
+    return np.maximum.accumulate(eq), np.maximum.accumulate(wall), np.maximum.accumulate(best)
+
+
+def best_within(cost, best, limit: float) -> float:
+    """Best-so-far fitness reached at cost ``limit`` (-inf if the run had nothing by then)."""
+    i = np.searchsorted(np.asarray(cost, float), limit, side="right") - 1
+    return float(best[i]) if i >= 0 else -np.inf
+
+
+def _summary(v) -> dict:
+    v = np.asarray(v, float)
+    v = v[np.isfinite(v)]
+    if not len(v):
+        return {"n": 0}
+    return {"n": int(len(v)), "median": float(np.median(v)), "mean": float(v.mean()), "best": float(v.max()),
+            "worst": float(v.min())}
+
+
+def _gap(f, f_ref: float) -> np.ndarray:
+    return 100 * (f_ref - np.asarray(f, float)) / abs(f_ref)
+
+
+def analyse(records: list[dict], settings: dict, reference, *, allow_missing: bool = False) -> dict:
+    """Statistics of the league (module docstring). ``reference``: the path of
+    ``reference.json`` or its loaded document (required: every measure is a gap to F_ref)."""
+    missing = missing_runs(records, settings)
+    if missing and not allow_missing:
+        raise ValueError(f"{len(missing)} runs have no finished result ({', '.join(list(missing)[:10])}); rerun "
+                         "the study to retry them")
+    doc = load_reference(reference)
+    if not doc:
+        raise ValueError(f"league: no reference optimum at {reference!r}: run python -m benchmarks.reference first")
+    f_ref = float(doc["reference"]["fitness"])
+    if f_ref == 0 or not np.isfinite(f_ref):
+        raise ValueError(f"league: the reference fitness must be finite and non-zero (gaps are relative), got {f_ref}")
+    ratio, budget = float(settings["cost_ratio"]), float(settings["budget"])
+    gaps, targets = S.gap_targets(f_ref, N_TARGETS, LARGEST_GAP, SMALLEST_GAP)
+    by_m = {m: [r for r in records if r["method"] == m and _ok(r)] for m in settings["methods"]}
+    axes = {m: [cost_axes(r, ratio) for r in rs] for m, rs in by_m.items()}
+    walls = [float(r["wall_time_s"]) for rs in by_m.values() for r in rs]
+    ref_runs = by_m.get(WALL_REFERENCE) or []
+    t_equal = float(np.median([r["wall_time_s"] for r in ref_runs])) if ref_runs else float(np.median(walls))
+    eq_grid = np.geomspace(1.0, budget * 1.001, 200)
+    lo = max(min(walls) / 100, 1e-4) if walls else 1e-4
+    wall_grid = np.geomspace(lo, max(walls) * 1.001 if walls else 1.0, 200)
+    per, finals, ecdf_eq, ecdf_wall = {}, {}, {}, {}
+    for m, rs in by_m.items():
+        fit = np.array([r["fitness"] for r in rs], float)
+        finals[m] = fit
+        g = _gap(fit, f_ref)
+        totals_eq = np.array([a[0][-1] for a in axes[m]])
+        totals_wall = np.array([a[1][-1] for a in axes[m]])
+        at_t = np.array([best_within(a[1], a[2], t_equal) for a in axes[m]])
+        ert = {}
+        for gap in ERT_GAPS:
+            tgt = f_ref - gap * abs(f_ref)
+            ert[f"{100 * gap:g}"] = {
+                "eq": S.ert([S.runtime_to_target(a[0], a[2], tgt) for a in axes[m]], totals_eq) if rs else None,
+                "wall_s": S.ert([S.runtime_to_target(a[1], a[2], tgt) for a in axes[m]], totals_wall) if rs else None}
+        wall = np.array([r["wall_time_s"] for r in rs], float)
+        evt = np.array([r.get("eval_time_s", np.nan) for r in rs], float)
+        nfev = np.array([r["nfev"] for r in rs], float)
+        lib, ver = library_of(m)
+        per[m] = {"family": family(m), "library": lib, "library_version": ver, "runs": len(rs),
+                  "failed": settings["runs"][m] - len(rs), "feasible": int(sum(bool(r["feasible"]) for r in rs)),
+                  "fitness": _summary(fit), "gap_pct": {"median": _med(g), "best": _min(g), "worst": _max(g)},
+                  "within": {f"{100 * t:g}": float(np.mean(g <= 100 * t)) if len(g) else None for t in ERT_GAPS},
+                  "ert": ert, "wall_s": _summary(wall), "eval_time_s": _summary(evt),
+                  "evaluation_equivalents": _summary(totals_eq),
+                  "overhead_per_eval_s": _med((wall - evt) / np.maximum(nfev, 1)),
+                  "at_equal_wall": {"fitness": _summary(at_t), "gap_pct_median": _med(_gap(at_t, f_ref))}}
+        ecdf_eq[m] = S.ecdf_runtimes([(a[0], a[2]) for a in axes[m]], targets, eq_grid).tolist()
+        ecdf_wall[m] = S.ecdf_runtimes([(a[1], a[2]) for a in axes[m]], targets, wall_grid).tolist()
+    rows = S.pairwise(finals)
+    out = {"settings": settings, "reference_fitness": f_ref, "cost_ratio": ratio, "equal_wall_s": t_equal,
+           "per_method": per, "pairwise": rows,
+           "ecdf": {"target_gaps_pct": (100 * gaps).tolist(), "targets": targets.tolist(),
+                    "eq": {"grid": eq_grid.tolist(), "fraction": ecdf_eq},
+                    "wall": {"grid": wall_grid.tolist(), "fraction": ecdf_wall}}}
+    out["answer"] = family_answer(out, by_m, axes, f_ref, t_equal)
+    return out
+
+
+def _med(v):
+    v = np.asarray(v, float)
+    v = v[~np.isnan(v)]
+    return float(np.median(v)) if len(v) else None
+
+
+def _min(v):
+    return float(np.min(v)) if len(v) else None
+
+
+def _max(v):
+    return float(np.max(v)) if len(v) else None
+
+
+def family_answer(out: dict, by_m: dict, axes: dict, f_ref: float, t_equal: float) -> dict:
+    """Which family wins, at equal evaluation-equivalents (final fitness: every run spends at
+    most the budget) and at equal wall time (best fitness reached by ``t_equal``): each
+    family's champion is its method with the smallest median gap; the champions are compared
+    by median gap (percentage points) and a two-sided Mann-Whitney U test on the runs."""
+    res = {}
+    for axis in ("equal_evaluations", "equal_wall_time"):
+        samples = {}
+        for m, rs in by_m.items():
+            if not rs:
+                continue
+            if axis == "equal_evaluations":
+                samples[m] = np.array([r["fitness"] for r in rs], float)
+            else:
+                samples[m] = np.array([best_within(a[1], a[2], t_equal) for a in axes[m]], float)
+        champs = {}
+        for fam in ("gradient", "evolutionary", "hybrid"):
+            ms = [m for m in samples if family(m) == fam]
+            if ms:
+                champ = min(ms, key=lambda m: _med(_gap(samples[m], f_ref)))
+                champs[fam] = {"method": champ, "median_gap_pct": _med(_gap(samples[champ], f_ref)),
+                               "within_0.1": float(np.mean(_gap(samples[champ], f_ref) <= 0.1))}
+        r = {"champions": champs, "winner": None, "margin_pct_points": None, "p": None}
+        if "gradient" in champs and "evolutionary" in champs:
+            g, e = champs["gradient"], champs["evolutionary"]
+            d = e["median_gap_pct"] - g["median_gap_pct"]
+            x, y = samples[g["method"]], samples[e["method"]]
+            p = S.pairwise({"g": np.where(np.isfinite(x), x, -1e300), "e": np.where(np.isfinite(y), y, -1e300)})[0]
+            r.update(winner="tie" if d == 0 else ("gradient" if d > 0 else "evolutionary"), margin_pct_points=abs(d),
+                     p=p["p"], a12_gradient=p["A12"] if p["a"] == "g" else 1 - p["A12"])
+        res[axis] = r
+    return res

@@ -1,0 +1,144 @@
+"""Outputs of the league (:mod:`.league`): ``league.json`` (one record per run) and ``league.md``.
+
+``league.md`` opens with the answer in plain words, every number and the winner taken from
+the analysis (:func:`mixopt.studies.league.family_answer`).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..harness.io import atomic_write, fmt as _f, markdown_table
+from ..harness.machine import machine
+from ..harness.runner import code_version
+from .league import ERT_GAPS, WALL_REFERENCE, family, library_of
+from .league_figures import league_figures
+
+#: the per-run fields of league.json (besides the run's whole record under "record")
+RUN_FIELDS = ("method", "run", "seed", "family", "fitness", "feasible", "nfev", "njev", "evaluation_equivalents",
+              "wall_s", "eval_time_s", "materials", "library", "library_version", "reference_fitness", "status",
+              "message")
+
+
+def run_row(rec: dict, f_ref: float, cost_ratio: float) -> dict:
+    """The league.json record of one run."""
+    lib, ver = library_of(rec["method"])
+    segs = (rec.get("design") or {}).get("segments")
+    mats = [s["material"] for s in segs] if segs else None
+    njev = int(rec.get("njev") or 0)
+    return {"method": rec["method"], "run": rec["task"]["run"], "seed": rec["task"]["seed"],
+            "family": family(rec["method"]), "fitness": rec.get("fitness"), "feasible": rec.get("feasible"),
+            "nfev": rec.get("nfev"), "njev": njev,
+            "evaluation_equivalents": None if rec.get("nfev") is None else rec["nfev"] + cost_ratio * njev,
+            "wall_s": rec.get("wall_time_s"), "eval_time_s": rec.get("eval_time_s"), "materials": mats,
+            "library": lib, "library_version": ver, "reference_fitness": f_ref, "status": rec.get("status"),
+            "message": rec.get("message", ""),
+            # the history, for re-analysis and the figures (fitness against nfev, njev, wall)
+            "history": rec.get("history"), "x": rec.get("x"), "options": rec.get("options")}
+
+
+def write_outputs(out_dir, analysis: dict, records: list[dict], extra: dict) -> list[Path]:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    f_ref, ratio = analysis["reference_fitness"], analysis["cost_ratio"]
+    runs = [run_row(r, f_ref, ratio) for r in sorted(records, key=lambda r: (r["method"], r["task"]["run"]))]
+    doc = {"code_version": code_version(), "machine": machine(), **extra, **analysis, "runs": runs}
+    paths = [atomic_write(out_dir / "league.json", json.dumps(doc, indent=1, default=_json) + "\n")]
+    paths.append(atomic_write(out_dir / "league.md", report(doc)))
+    paths += league_figures(doc, out_dir)
+    return paths
+
+
+def _json(v):
+    if isinstance(v, (np.floating, np.integer)):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, np.bool_):
+        return bool(v)
+    raise TypeError(type(v).__name__)
+
+
+def _champ(c: dict) -> str:
+    return f"{c['method']} (median gap {_f(c['median_gap_pct'], 3)} %, {_f(100 * c['within_0.1'], 3)} % of runs within 0.1 %)"
+
+
+def answer_sentences(doc: dict) -> list[str]:
+    """The opening paragraph: the winning family at equal evaluation-equivalents and at equal
+    wall time, with the champions' median gaps and the test behind the verdict."""
+    a, st = doc["answer"], doc["settings"]
+    L = []
+    for axis, what in (("equal_evaluations", f"at equal cost ({st['budget']} evaluation-equivalents per run)"),
+                       ("equal_wall_time", f"at equal wall time ({_f(doc['equal_wall_s'], 3)} s per run, the "
+                                           f"median wall time of the paper GA `{WALL_REFERENCE}`)")):
+        r = a[axis]
+        ch = r["champions"]
+        if r["winner"] is None:
+            L.append(f"- {what.capitalize()}: no answer, the study lacks a "
+                     f"{'gradient' if 'gradient' not in ch else 'evolutionary'} method.")
+            continue
+        g, e = ch["gradient"], ch["evolutionary"]
+        sig = "significant" if r["p"] < 0.05 else "not significant"
+        if r["winner"] == "tie":
+            head = "the gradient and evolutionary families tie"
+        else:
+            head = (f"the **{r['winner']}** family wins by {_f(r['margin_pct_points'], 3)} percentage points of "
+                    f"median gap to F_ref")
+        L.append(f"- {what.capitalize()}: {head}. Best gradient method: {_champ(g)}; best evolutionary method: "
+                 f"{_champ(e)}. Mann-Whitney p = {_f(r['p'], 3)} ({sig} at 5 %), A12(gradient over evolutionary) "
+                 f"= {_f(r['a12_gradient'], 3)}.")
+        if "hybrid" in ch:
+            L.append(f"  The hybrid (GA with gradient polishing): {_champ(ch['hybrid'])}.")
+    return L
+
+
+def report(doc: dict) -> str:
+    st, per = doc["settings"], doc["per_method"]
+    L = ["# League: gradient vs evolutionary on the design problem", "",
+         "**Answer.** On this problem (F_ref = "
+         f"{doc['reference_fitness']:.6f}, gap = (F_ref - F) / |F_ref|):", "", *answer_sentences(doc), "",
+         f"Budget {st['budget']} evaluation-equivalents per run; one gradient evaluation = {_f(doc['cost_ratio'], 4)} "
+         "evaluation-equivalents (measured on this machine, `benchmarks.cost_ratio`). Study seed "
+         f"{st['seed']}; code `{doc['code_version']}`; {doc['machine'].get('cpus')} CPUs; study wall time "
+         f"{_f(doc.get('study_wall_time_s'), 3)} s with {doc.get('jobs')} jobs"
+         f"{'; a QUICK study (smoke test), not the full league' if doc.get('quick') else ''}.", "",
+         "Families: gradient = sqp (baseline materials), ipopt-enum, minlp; hybrid = memetic; evolutionary = every "
+         "other method (population-based, derivative-free). Each family's champion is its method with the smallest "
+         "median gap.", "", "## Per method", ""]
+    e1, e2 = (f"{100 * g:g}" for g in ERT_GAPS)
+    hdr = ["method", "family", "library", "version", "runs", "feasible", "median gap %", "best gap %", "worst gap %",
+           f"ERT {e1} % (eq.)", f"ERT {e2} % (eq.)", f"ERT {e2} % (s)", "median wall s",
+           "overhead per eval (us)", "median gap % at equal wall"]
+    order = sorted(st["methods"], key=lambda m: (per[m]["gap_pct"]["median"] is None, per[m]["gap_pct"]["median"] or 0))
+    rows = []
+    for m in order:
+        p = per[m]
+        ov = p["overhead_per_eval_s"]
+        rows.append([m, p["family"], p["library"], p["library_version"], p["runs"], p["feasible"],
+                     _f(p["gap_pct"]["median"], 3), _f(p["gap_pct"]["best"], 3), _f(p["gap_pct"]["worst"], 3),
+                     _ert(p["ert"][e1]["eq"]), _ert(p["ert"][e2]["eq"]), _ert(p["ert"][e2]["wall_s"], 3),
+                     _f(p["wall_s"].get("median"), 3), _f(None if ov is None else 1e6 * ov, 3),
+                     _f(p["at_equal_wall"]["gap_pct_median"], 3)])
+    L += [markdown_table(hdr, rows), "",
+          "ERT (expected running time, COCO): the cost of all runs (a successful run counted to its first hit) over "
+          "the number of runs that reach the target; `inf`: no run reached it. Columns (eq.) in "
+          "evaluation-equivalents, (s) in wall seconds. Overhead per evaluation: (wall time - time inside "
+          "`problem.evaluate`) / nfev; for the gradient methods nfev counts the CasADi model calls, which run "
+          "outside `problem.evaluate`, so their overhead includes the model. Median gap at equal wall: the best "
+          "fitness each run had reached at the equal wall time above (a run with nothing by then counts as "
+          "unreached). Wall-time axis: the gradient methods' histories record wall time; the others' are "
+          "interpolated linearly in nfev.", "",
+          "## Figures", "",
+          f"- `league_ecdf.png`: fraction of (run, target) pairs reached, {len(doc['ecdf']['targets'])} gap targets "
+          f"log-spaced {doc['ecdf']['target_gaps_pct'][0]:g} % -> {doc['ecdf']['target_gaps_pct'][-1]:g} %, against "
+          "evaluation-equivalents and against wall time.",
+          "- `league_boxplot.png`: gap to F_ref of the feasible runs per method (infeasible runs counted in the "
+          "labels).", ""]
+    return "\n".join(L)
+
+
+def _ert(v, nd: int = 4) -> str:
+    return "-" if v is None else ("inf" if not np.isfinite(v) else _f(float(v), nd))
