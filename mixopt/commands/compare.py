@@ -23,7 +23,8 @@ import sys
 import time
 from pathlib import Path
 
-from mixopt.commands.common import OneLineParser, check_out, default_jobs, input_file, missing_runs_error, output_folder
+from mixopt.commands.common import (OneLineParser, check_out, default_jobs, input_file, missing_runs_error,
+                                    output_folder, write_json)
 
 QUICK = {"runs": 3, "budget": 1000}
 FULL = {"runs": 20, "budget": 15_000}
@@ -38,9 +39,14 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--runs", type=int, default=None, help="runs per method (default 20; --quick: 3)")
     p.add_argument("--budget", type=int, default=None,
                    help="evaluations per stochastic run (default 15000 = 100 x 150; --quick: 1000)")
-    p.add_argument("--methods", default="ga,pso,de,sqp",
-                   help="comma-separated methods (default ga,pso,de,sqp); also adapters such as pymoo:DE, "
-                        "pygmo:sade, and any package.module:function")
+    p.add_argument("--methods", default=None,
+                   help="comma-separated methods (default ga,pso,de,sqp; --suite extended: its 18 methods); also "
+                        "adapters such as pymoo:DE, pygmo:sade, and any package.module:function")
+    p.add_argument("--suite", choices=("paper", "extended"), default="paper",
+                   help="paper (default): the paper's GA/PSO/DE/SQP comparison; extended: the league of every "
+                        "method family and library adapter (mixopt/studies/league.py)")
+    p.add_argument("--peer-runs", type=int, default=None,
+                   help="--suite extended: runs per library adapter (default 10; --quick: 2)")
     p.add_argument("--seed", type=int, default=2024, help="study seed; per-run seeds derive from it (default 2024)")
     p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
     p.add_argument("--jobs", type=int, default=default_jobs(),
@@ -53,6 +59,12 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
+    if args.suite == "extended":
+        return main_extended(args)
+    if args.peer_runs is not None:
+        print("compare: error: --peer-runs applies to --suite extended only", file=sys.stderr)
+        return 2
+    args.methods = "ga,pso,de,sqp" if args.methods is None else args.methods
     runs = args.runs if args.runs is not None else (QUICK["runs"] if args.quick else FULL["runs"])
     budget = args.budget if args.budget is not None else (QUICK["budget"] if args.quick else FULL["budget"])
     quick = args.quick or runs < FULL["runs"] or budget < FULL["budget"]
@@ -123,9 +135,116 @@ def main(argv=None) -> int:
     return 0
 
 
-def _full_study_error(out: Path) -> str | None:
+# -- --suite extended: the league (mixopt/studies/league.py) -------------------------------------
+def league_cost_ratio(folder: Path, remeasure: bool = False) -> tuple[float, dict]:
+    """The machine's cost ratio (a gradient evaluation in evaluation-equivalents), measured
+    once by :func:`mixopt.commands.cost_ratio.measure` and kept in ``folder`` per code version.
+
+    Kept, not re-measured on every call: the ratio is one of the study's settings, and a
+    timing that moves by a per cent would otherwise give a new study key, and a rerun would
+    start the study again instead of resuming it."""
+    from mixopt.commands.cost_ratio import measure
+    from mixopt.harness.runner import code_version
+    from mixopt.problem import MixingArmProblem
+
+    p = folder / "league_cost_ratio.json"
+    code = code_version()
+    try:
+        doc = json.loads(p.read_text()) if p.is_file() and not remeasure else None
+    except ValueError:
+        doc = None
+    if not (isinstance(doc, dict) and doc.get("code") == code and doc.get("cost_ratio", 0) > 0):
+        doc = {"code": code, **measure(MixingArmProblem())}
+        write_json(p, doc)
+    return float(doc["cost_ratio"]), doc
+
+
+def main_extended(args) -> int:
+    """``--suite extended``: every method family and the library adapters at one budget."""
+    from mixopt.studies import league as L
+
+    q = L.QUICK
+    runs = args.runs if args.runs is not None else (q["runs"] if args.quick else L.DEFAULT_RUNS)
+    peer_runs = args.peer_runs if args.peer_runs is not None else (q["peer_runs"] if args.quick else L.DEFAULT_PEER_RUNS)
+    budget = args.budget if args.budget is not None else (q["budget"] if args.quick else FULL["budget"])
+    methods = ([m.strip() for m in args.methods.split(",") if m.strip()] if args.methods is not None else
+               list(q["methods"] if args.quick else L.EXTENDED_METHODS))
+    quick = (args.quick or runs < L.DEFAULT_RUNS or peer_runs < L.DEFAULT_PEER_RUNS or budget < FULL["budget"]
+             or set(L.EXTENDED_METHODS) - set(methods) != set())
+    out = output_folder(args.out, args.quick)
+    err = _common_errors(runs, budget, args, methods)
+    if err is None and peer_runs < 1:
+        err = f"--peer-runs must be >= 1, got {peer_runs}"
+    if err is None:
+        err = check_out(out)
+    if err is None and quick:
+        err = _full_study_error(out, "league.json")
+    if err is None and args.scheduler:
+        err = check_scheduler(args.scheduler)
+    if err:
+        print(f"compare: error: {err}", file=sys.stderr)
+        return 2
+    from mixopt.studies.league_report import write_outputs
+
+    ratio, ratio_doc = league_cost_ratio(out / "runs")
+    print(f"cost ratio: one gradient evaluation = {ratio:.3f} evaluation-equivalents "
+          f"({out / 'runs' / 'league_cost_ratio.json'})")
+    study = L.build_study(out / "runs", cost_ratio=ratio, methods=methods, runs=runs, peer_runs=peer_runs,
+                          budget=budget, seed=args.seed)
+    t0 = time.perf_counter()
+    try:
+        records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
+    except KeyboardInterrupt:
+        done = len(study.tasks) - len(study.pending())
+        print(f"\ncompare: interrupted; {done} of {len(study.tasks)} finished runs are saved in {study.folder}; "
+              "rerun the same command to finish", file=sys.stderr)
+        return 130
+    wall = time.perf_counter() - t0
+    if missing_runs_error("compare", study):
+        return 1
+    analysis = L.analyse(records, study.settings, reference=str(input_file(out, "reference.json")))
+    paths = write_outputs(out, analysis, records, {"study_key": study.key, "study_wall_time_s": wall,
+                                                  "jobs": args.jobs, "scheduler": args.scheduler, "quick": quick,
+                                                  "cost_ratio_measurement": ratio_doc})
+    print(f"{len(records)} runs ({len(study.tasks)} in the study) in {wall:.1f} s; wrote:")
+    for p in paths:
+        print(f"  {p}")
+    for axis, r in analysis["answer"].items():
+        print(f"  {axis}: winner {r['winner']} (margin {r['margin_pct_points']} percentage points of median gap)")
+    return 0
+
+
+def _common_errors(runs: int, budget: int, args, methods: list[str]) -> str | None:
+    """The argument checks shared by both suites (one line, or None)."""
+    if runs < 1:
+        return f"--runs must be >= 1, got {runs}"
+    if budget < 100:
+        return f"--budget must be >= 100 evaluations, got {budget}"
+    if args.jobs < 1:
+        return f"--jobs must be >= 1, got {args.jobs}"
+    if args.seed < 0:
+        return f"--seed must be >= 0, got {args.seed}"
+    if not methods:
+        return "--methods is empty"
+    if len(set(methods)) < len(methods):
+        return f"--methods lists {sorted({m for m in methods if methods.count(m) > 1})} more than once"
+    from mixopt.optimisers import methods as available
+    from mixopt.optimisers import resolve
+
+    unknown = []
+    for m in methods:  # "lib:Name" adapters and "package.module:function" load here
+        try:
+            resolve(m)
+        except ValueError as e:
+            unknown.append(m if str(e).startswith("unknown method") else f"{m} ({e})")
+    if unknown:
+        return f"unknown method(s) {unknown}; available: {list(available())}"
+    return None
+
+
+def _full_study_error(out: Path, name: str = "compare.json") -> str | None:
     """A reduced study must not replace a full one's outputs."""
-    p = out / "compare.json"
+    p = out / name
     try:
         doc = json.loads(p.read_text()) if p.is_file() else None
     except ValueError:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..harness.plotting import COLORS, DPI, pyplot
+from ..harness.plotting import DPI, pyplot
 
 #: line styles by family, so that 18 methods stay apart in two panels
 STYLES = {"gradient": "-", "hybrid": "-.", "evolutionary": "--"}
@@ -16,7 +16,7 @@ def league_figures(doc: dict, out_dir: Path) -> list[Path]:
     plt = pyplot()
     methods, per = doc["settings"]["methods"], doc["per_method"]
     cmap = plt.get_cmap("tab20")
-    colour = {m: COLORS.get(m, cmap(i % 20)) for i, m in enumerate(methods)}
+    colour = {m: cmap(i % 20) for i, m in enumerate(methods)}  # one palette: 18 distinct colours
     e = doc["ecdf"]
     paths = []
 

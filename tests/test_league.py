@@ -1,0 +1,165 @@
+"""The extended suite (the league): tasks, accounting axes, the computed answer, outputs."""
+
+from __future__ import annotations
+
+import importlib.metadata as md
+import json
+
+import numpy as np
+import pytest
+
+from mixopt.commands.compare import main as compare_main
+from mixopt.optimisers.testproblems import MaterialTrap, material_trap
+from mixopt.studies import league as L
+from mixopt.studies.league_figures import league_figures
+from mixopt.studies.league_report import RUN_FIELDS, write_outputs
+
+F_REF = MaterialTrap.optimum_fitness  # -0.2: a non-zero optimum, so relative gaps are defined
+REF = {"reference": {"fitness": F_REF}}
+TINY = dict(methods=("ga", "sqp", "ipopt-enum", "pymoo:DE"), runs=3, peer_runs=2, budget=400, cost_ratio=2.0,
+            factory=material_trap)
+
+
+def fake(method, run, finals, *, nfev=1000, njev=0, wall=1.0, wall_column=False, feasible=True):
+    """A finished run record whose best-so-far climbs linearly to ``finals`` over ``nfev``."""
+    steps = np.linspace(0, 1, 5)
+    h = {"gen": list(range(5)), "nfev": [int(v) for v in steps * nfev], "best": [F_REF * 3 + (finals - 3 * F_REF) * s
+                                                                                 for s in steps],
+         "mean": [0.0] * 5, "extra": {"njev": [int(v) for v in steps * njev]}}
+    if wall_column:
+        h["extra"]["wall_s"] = [wall * s ** 2 for s in steps]
+    return {"method": method, "task": {"run": run, "seed": run}, "status": 0, "fitness": finals, "feasible": feasible,
+            "nfev": nfev, "njev": njev, "wall_time_s": wall, "eval_time_s": 0.5 * wall, "history": h, "design": {}}
+
+
+def settings(methods, runs=4, budget=1000, ratio=2.0):
+    return {"methods": list(methods), "runs": {m: runs for m in methods}, "budget": budget, "cost_ratio": ratio,
+            "seed": 0}
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    root = tmp_path_factory.mktemp("league")
+    st = L.build_study(root / "runs", **TINY)
+    recs = st.run(jobs=1, progress=False)
+    analysis = L.analyse(recs, st.settings, REF)
+    paths = write_outputs(root / "out", analysis, recs, {"study_wall_time_s": 1.0, "jobs": 1, "quick": True})
+    return st, recs, analysis, paths, root / "out"
+
+
+def test_tasks_follow_the_suite_rules():
+    st = L.build_study("/nonexistent", cost_ratio=3.5, methods=("ga", "sqp", "ipopt-enum", "memetic", "pygmo:sade"),
+                       runs=3, peer_runs=2)
+    by = {(t.method, t.run): t for t in st.tasks}
+    assert by[("ga", 0)].options == {"exact_budget": True}
+    assert by[("sqp", 0)].options == {"start": "baseline"} and by[("sqp", 1)].options == {"start": "random"}
+    assert by[("ipopt-enum", 2)].options["cost_ratio"] == 3.5 and by[("memetic", 0)].options["cost_ratio"] == 3.5
+    assert len([t for t in st.tasks if t.method == "pygmo:sade"]) == 2
+    assert len([t for t in st.tasks if t.method == "ga"]) == 3
+    assert st.settings["cost_ratio"] == 3.5
+    # the ratio is a setting: another ratio is another study
+    assert L.build_study("/nonexistent", cost_ratio=3.6, methods=("ga",), runs=1).key != \
+        L.build_study("/nonexistent", cost_ratio=3.5, methods=("ga",), runs=1).key
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="cost_ratio"):
+            L.build_study("/nonexistent", cost_ratio=bad)
+    with pytest.raises(ValueError, match="peer_runs"):
+        L.build_study("/nonexistent", cost_ratio=1.0, peer_runs=0)
+
+
+def test_cost_axes_convert_gradients_and_interpolate_time():
+    r = fake("ipopt-enum", 0, F_REF, nfev=100, njev=50, wall=2.0)
+    eq, wall, best = L.cost_axes(r, 3.0)
+    assert eq[-1] == pytest.approx(100 + 3 * 50)
+    # no wall column: linear in nfev
+    np.testing.assert_allclose(wall[:-1], 2.0 * np.asarray(r["history"]["nfev"]) / 100)
+    r2 = fake("ipopt-enum", 0, F_REF, nfev=100, njev=50, wall=2.0, wall_column=True)
+    _, wall2, _ = L.cost_axes(r2, 3.0)
+    np.testing.assert_allclose(wall2[:-1], r2["history"]["extra"]["wall_s"])
+    assert best[-1] == F_REF
+
+
+@pytest.mark.parametrize("gradient_wins", (True, False))
+def test_the_answer_is_computed_from_the_runs(gradient_wins):
+    good, poor = F_REF * 1.0001, F_REF * 1.2  # gaps 0.01 % and 20 %
+    recs = [fake("ipopt-enum", i, good if gradient_wins else poor, wall=5.0) for i in range(4)]
+    recs += [fake("ga", i, poor if gradient_wins else good, wall=1.0) for i in range(4)]
+    a = L.analyse(recs, settings(("ipopt-enum", "ga")), REF)
+    r = a["answer"]["equal_evaluations"]
+    assert r["winner"] == ("gradient" if gradient_wins else "evolutionary")
+    assert r["margin_pct_points"] == pytest.approx(20 - 0.01, rel=1e-6)
+    assert r["champions"]["gradient"]["method"] == "ipopt-enum" and r["champions"]["evolutionary"]["method"] == "ga"
+    # at the GA's median wall time (1 s) the 5 s gradient runs have climbed a fifth of the way
+    w = a["answer"]["equal_wall_time"]
+    assert a["equal_wall_s"] == 1.0
+    assert w["champions"]["gradient"]["median_gap_pct"] > r["champions"]["gradient"]["median_gap_pct"]
+    assert w["winner"] == "evolutionary"
+
+
+def test_ert_and_gaps_per_method():
+    recs = [fake("ga", 0, F_REF, nfev=1000), fake("ga", 1, F_REF * 1.5, nfev=1000)]
+    a = L.analyse(recs, settings(("ga",), runs=2), REF)
+    p = a["per_method"]["ga"]
+    assert p["gap_pct"]["best"] == pytest.approx(0) and p["gap_pct"]["worst"] == pytest.approx(50)
+    # run 0 reaches 0.1 % at its last history point (1000), run 1 never: (1000 + 1000) / 1
+    assert p["ert"]["0.1"]["eq"] == pytest.approx(2000)
+    assert p["overhead_per_eval_s"] == pytest.approx(0.5 / 1000)
+    with pytest.raises(ValueError, match="no finished result"):
+        L.analyse(recs, settings(("ga",), runs=3), REF)
+    with pytest.raises(ValueError, match="reference"):
+        L.analyse(recs, settings(("ga",), runs=2), None)
+
+
+def test_league_json_holds_one_record_per_run(tiny):
+    st, recs, analysis, paths, out = tiny
+    doc = json.loads((out / "league.json").read_text())
+    assert len(doc["runs"]) == len(st.tasks) == 3 * 3 + 2
+    for r in doc["runs"]:
+        assert set(RUN_FIELDS) <= set(r), set(RUN_FIELDS) - set(r)
+        assert r["reference_fitness"] == F_REF
+        assert r["evaluation_equivalents"] <= TINY["budget"] + 1e-9
+    de = [r for r in doc["runs"] if r["method"] == "pymoo:DE"]
+    assert {(r["library"], r["library_version"]) for r in de} == {("pymoo", md.version("pymoo"))}
+    assert doc["cost_ratio"] == TINY["cost_ratio"] and doc["settings"]["cost_ratio"] == TINY["cost_ratio"]
+    assert any(r["njev"] > 0 for r in doc["runs"] if r["method"] == "ipopt-enum")
+
+
+def test_league_md_opens_with_the_computed_answer(tiny):
+    _, _, analysis, _, out = tiny
+    text = (out / "league.md").read_text().splitlines()
+    assert text[0].startswith("# League") and text[2].startswith("**Answer.**")
+    opening = "\n".join(text[:8])
+    for axis in ("equal_evaluations", "equal_wall_time"):
+        r = analysis["answer"][axis]
+        assert r["winner"] is not None
+        word = "tie" if r["winner"] == "tie" else f"**{r['winner']}** family wins"
+        assert word in opening
+        assert r["champions"]["gradient"]["method"] in opening and r["champions"]["evolutionary"]["method"] in opening
+
+
+def test_ecdf_figure_has_data(tiny):
+    _, _, analysis, paths, out = tiny
+    assert (out / "league_ecdf.png").stat().st_size > 10_000 and (out / "league_boxplot.png").is_file()
+    e = analysis["ecdf"]
+    assert len(e["targets"]) == L.N_TARGETS and e["target_gaps_pct"][0] == pytest.approx(30)
+    assert e["target_gaps_pct"][-1] == pytest.approx(0.01)
+    assert max(max(f) for f in e["eq"]["fraction"].values()) > 0
+    assert max(max(f) for f in e["wall"]["fraction"].values()) > 0
+
+
+def test_an_empty_ecdf_is_refused(tiny, tmp_path):
+    _, _, analysis, _, out = tiny
+    doc = json.loads((out / "league.json").read_text())
+    for key in ("eq", "wall"):
+        doc["ecdf"][key]["fraction"] = {m: [0.0] * len(f) for m, f in doc["ecdf"][key]["fraction"].items()}
+    with pytest.raises(ValueError, match="empty"):
+        league_figures(doc, tmp_path)
+
+
+@pytest.mark.parametrize("argv, msg", [(["--peer-runs", "3"], "--suite extended only"),
+                                       (["--suite", "extended", "--peer-runs", "0"], "--peer-runs must be >= 1"),
+                                       (["--suite", "extended", "--methods", "ga,nope"], "unknown method"),
+                                       (["--suite", "extended", "--runs", "0"], "--runs must be >= 1")])
+def test_cli_rejects_bad_arguments(argv, msg, capsys, tmp_path):
+    assert compare_main([*argv, "--out", str(tmp_path), "--no-progress"]) == 2
+    assert msg in capsys.readouterr().err
