@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from mixopt.commands.compare import main as compare_main
+from mixopt.harness.ranking_check import ranking_violations
 from mixopt.optimisers.testproblems import MaterialTrap, material_trap
 from mixopt.studies import league as L
 from mixopt.studies.league_figures import league_figures
@@ -163,3 +164,21 @@ def test_an_empty_ecdf_is_refused(tiny, tmp_path):
 def test_cli_rejects_bad_arguments(argv, msg, capsys, tmp_path):
     assert compare_main([*argv, "--out", str(tmp_path), "--no-progress"]) == 2
     assert msg in capsys.readouterr().err
+
+
+def test_the_ranking_check_covers_the_league_and_catches_a_crippled_method(tmp_path):
+    """The CI ranking check on league analyses (tests/test_ranking.py runs it against the
+    committed league): a "committed" tiny league and a fresh one with another seed agree; the
+    fresh one with ipopt-enum crippled (:data:`mixopt.studies.league.CRIPPLED`) is caught."""
+    kw = dict(TINY, methods=("ga", "ipopt-enum"), runs=6, budget=300)
+    committed = L.build_study(tmp_path / "a", **kw, seed=11)
+    committed = L.analyse(committed.run(jobs=1, progress=False), committed.settings, REF)
+    assert any(r["better"] == "ipopt-enum" and r["p_holm"] < 0.01 for r in committed["pairwise"])
+    fresh = L.build_study(tmp_path / "b", **dict(kw, runs=3), seed=12)
+    recs = fresh.run(jobs=1, progress=False)
+    assert ranking_violations(committed, L.analyse(recs, fresh.settings, REF)) == []
+    bad = L.build_study(tmp_path / "b", **dict(kw, runs=3, methods=("ipopt-enum",)), seed=12,
+                        options={"ipopt-enum": L.CRIPPLED["ipopt-enum"]})
+    mixed = bad.run(jobs=1, progress=False) + [r for r in recs if r["method"] != "ipopt-enum"]
+    problems = ranking_violations(committed, L.analyse(mixed, fresh.settings, REF))
+    assert any(p.startswith("ipopt-enum beat ga") for p in problems), problems

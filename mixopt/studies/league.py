@@ -51,6 +51,13 @@ DEFAULT_RUNS = 20
 DEFAULT_PEER_RUNS = 10
 #: ``--suite extended --quick``: a smoke test (written to results/quick/)
 QUICK = {"methods": ("ga", "sqp", "ipopt-enum", "pymoo:DE"), "runs": 2, "peer_runs": 2, "budget": 1000}
+#: the CI ranking check of the extended suite (tests/test_ranking.py): a quick variant (four
+#: methods of the three families that the committed league separates, fewer runs, an
+#: independent seed) at the full budget, checked against the committed results/league.json
+CI_CHECK = {"methods": ("ga", "sqp", "ipopt-enum", "pymoo:DE"), "runs": 4, "peer_runs": 4, "budget": DEFAULT_BUDGET,
+            "seed": 1}
+#: options that cripple a method (its search switched off), for the sabotage test of the CI check
+CRIPPLED = {"ipopt-enum": {"max_iter": 1, "continuation": ()}, "ga": {"pc": 0.0, "pm": 0.0}}
 #: gap targets of the ECDF and ERT (fractions of |F_ref|): 13 log-spaced, 30 % -> 0.01 %
 N_TARGETS, LARGEST_GAP, SMALLEST_GAP = 13, 0.30, 1e-4
 #: the gaps whose ERT the report tabulates
