@@ -1,5 +1,14 @@
 """The paper's optimiser comparison: ``python -m benchmarks.compare``.
 
+``--suite extended`` runs the league instead (:mod:`mixopt.studies.league`: the project's
+gradient, hybrid and evolutionary methods and the library adapters, ``--runs`` each for the
+project's methods and ``--peer-runs`` each for the adapters, at ``--budget``
+evaluation-equivalents) and writes ``league.json``, ``league.md``, ``league_ecdf.png`` and
+``league_boxplot.png``; the machine's cost ratio is measured once per code version and kept in
+``<out>/runs/league_cost_ratio.json``. ``--suite extended --quick``: four methods, 2 runs,
+1,000 evaluation-equivalents, into ``results/quick/``. The rest of this docstring is the
+paper suite (the default).
+
 Runs GA, PSO, DE and SQP (20 runs each by default, the paper's GA settings: population 100
 x 150 generations, the same evaluation budget for PSO and DE; SQP from the baseline and 19
 random starts) on the default design problem, and writes ``compare.json``, ``compare.csv``,
