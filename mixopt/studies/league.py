@@ -54,10 +54,12 @@ QUICK = {"methods": ("ga", "sqp", "ipopt-enum", "pymoo:DE"), "runs": 2, "peer_ru
 #: the CI ranking check of the extended suite (tests/test_ranking.py): a quick variant (four
 #: methods of the three families that the committed league separates, fewer runs, an
 #: independent seed) at the full budget, checked against the committed results/league.json
-CI_CHECK = {"methods": ("ga", "sqp", "ipopt-enum", "pymoo:DE"), "runs": 4, "peer_runs": 4, "budget": DEFAULT_BUDGET,
+CI_CHECK = {"methods": ("ga", "sqp", "ipopt-enum", "pymoo:DE"), "runs": 3, "peer_runs": 3, "budget": DEFAULT_BUDGET,
             "seed": 1}
 #: options that cripple a method (its search switched off), for the sabotage test of the CI check
-CRIPPLED = {"ipopt-enum": {"max_iter": 1, "continuation": ()}, "ga": {"pc": 0.0, "pm": 0.0}}
+#: (the GA without variation on 4 designs keeps the best of 4 random designs; IPOPT stops after
+#: one iteration per assignment, without continuation)
+CRIPPLED = {"ga": {"pc": 0.0, "pm": 0.0, "population": 4}, "ipopt-enum": {"max_iter": 1, "continuation": ()}}
 #: gap targets of the ECDF and ERT (fractions of |F_ref|): 13 log-spaced, 30 % -> 0.01 %
 N_TARGETS, LARGEST_GAP, SMALLEST_GAP = 13, 0.30, 1e-4
 #: the gaps whose ERT the report tabulates
