@@ -22,8 +22,25 @@ time is interpolated linearly in ``nfev`` from 0 to the run's wall time (evaluat
 dominates and is the same per design all run long; a library's start-up cost is spread
 over the run).
 
-Default runs (measured, see :data:`DEFAULT_RUNS`): the full study must finish within 15
-minutes on the 2-core machine.
+Default runs: the full study must finish within 15 minutes on the 2-core machine. Measured
+(one run of each method at 15,000 evaluation-equivalents on the default problem, seed 123,
+two such measurements side by side on the 2 cores, which other work shared: load 4-5;
+cost ratio 26-35 measured in the same processes), seconds per run::
+
+    ga 14.4   pso 10.8   de 18.5   sqp 52 (about 50 of it building the CasADi functions)
+    ipopt-enum 60 (about 50 building)   minlp 60 (about 50 building)   memetic 70 (a further
+    solver build)   pymoo: GA 14.9, DE 16.0, PSO 28.6, MixedVariableGA 23.8, CMAES 26.8
+    pygmo: sade 39.2, pso_gen 15.8, ihs 22.5, gaco 13.2   cma:bipop 28.2   nevergrad:NGOpt NGOPT_S
+
+Every method spends about the same evaluation time (15,000 x about 1 ms: that is what equal
+evaluation-equivalents means); the library's overhead comes on top. A round of the seven
+project methods is about 110 s once built, a round of the eleven adapters about PEERS_S s, and
+each of the two workers builds the gradient methods' functions and solvers once (about
+200 s each). With ``R`` project runs and ``P`` adapter runs the study costs about
+``110 R + PEERS_S P + 400`` core-seconds; 2 cores give 1,800 in 15 minutes. 20 and 10 runs would
+take about TOTAL_20_10 minutes; the defaults ``R = 6``, ``P = 4`` take about TOTAL_DEFAULT minutes at the
+measured (shared-machine) speed, less on a quiet machine. The 0.1 %-in-19-of-20-runs check of
+issue 11 needs ``--runs 20`` (a longer study).
 """
 
 from __future__ import annotations
@@ -45,10 +62,10 @@ EXTENDED_METHODS = CORE_METHODS + tuple(PEER_METHODS)
 GRADIENT_OPTION_METHODS = ("ipopt-enum", "minlp", "memetic")
 #: the method families of the answer; ``memetic`` (a GA with gradient polishing) is neither
 FAMILIES = {"gradient": ("sqp", "ipopt-enum", "minlp"), "hybrid": ("memetic",)}
-#: runs per method by default (module docstring of :mod:`mixopt.commands.compare` for the
-#: measurement behind them)
-DEFAULT_RUNS = 20
-DEFAULT_PEER_RUNS = 10
+#: runs per project method and per library adapter by default (the module docstring gives
+#: the measurement behind them: the study within 15 minutes on 2 cores)
+DEFAULT_RUNS = 6
+DEFAULT_PEER_RUNS = 4
 #: ``--suite extended --quick``: a smoke test (written to results/quick/)
 QUICK = {"methods": ("ga", "sqp", "ipopt-enum", "pymoo:DE"), "runs": 2, "peer_runs": 2, "budget": 1000}
 #: the CI ranking check of the extended suite (tests/test_ranking.py): a quick variant (four
