@@ -3,12 +3,14 @@
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mixopt.commands.compare import CI_CHECK
 from mixopt.studies.compare import analyse, build_study
 from mixopt.harness.ranking_check import ranking_violations
 from mixopt.studies import league
+from mixopt.harness.statistics import pairwise
 
 COMMITTED = Path(__file__).resolve().parents[1] / "results" / "compare.json"
 pytestmark = pytest.mark.slow  # two studies at the full budget: about a minute on 2 cores
@@ -52,7 +54,11 @@ def committed_league():
     if not LEAGUE.is_file():  # the lead commits it with the full extended study
         pytest.skip(f"{LEAGUE} is not committed yet: run python -m benchmarks.compare --suite extended")
     doc = json.loads(LEAGUE.read_text())
-    return {k: doc[k] for k in ("per_method", "pairwise", "settings", "reference_fitness")}
+    # the pairs among the quick variant's methods, Holm-corrected within that family (the
+    # league's own table corrects over every pair of its 18 methods)
+    ci = league.CI_CHECK["methods"]
+    finals = {m: np.array([r["fitness"] for r in doc["runs"] if r["method"] == m], float) for m in ci}
+    return {"pairwise": pairwise(finals), "settings": doc["settings"], "reference_fitness": doc["reference_fitness"]}
 
 
 @pytest.fixture(scope="module")

@@ -46,7 +46,7 @@ CI_CHECK = {"runs": 6, "budget": 15_000, "seed": 1}
 def parser() -> argparse.ArgumentParser:
     p = OneLineParser(prog="python -m benchmarks.compare", description=__doc__.splitlines()[0])
     p.add_argument("--runs", type=int, default=None,
-                   help="runs per method (default 20; --quick: 3); --suite extended: per project method (default 6; "
+                   help="runs per method (default 20; --quick: 3); --suite extended: per project method (default 10; "
                         "--quick: 2)")
     p.add_argument("--budget", type=int, default=None,
                    help="evaluations per stochastic run (default 15000 = 100 x 150; --quick: 1000)")
@@ -57,7 +57,7 @@ def parser() -> argparse.ArgumentParser:
                    help="paper (default): the paper's GA/PSO/DE/SQP comparison; extended: the league of every "
                         "method family and library adapter (mixopt/studies/league.py)")
     p.add_argument("--peer-runs", type=int, default=None,
-                   help="--suite extended: runs per library adapter (default 4; --quick: 2)")
+                   help="--suite extended: runs per library adapter (default 2, NGOpt 1; --quick: 2)")
     p.add_argument("--seed", type=int, default=2024, help="study seed; per-run seeds derive from it (default 2024)")
     p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
     p.add_argument("--jobs", type=int, default=default_jobs(),

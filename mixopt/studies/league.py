@@ -30,17 +30,19 @@ cost ratio 26-35 measured in the same processes), seconds per run::
     ga 14.4   pso 10.8   de 18.5   sqp 52 (about 50 of it building the CasADi functions)
     ipopt-enum 60 (about 50 building)   minlp 60 (about 50 building)   memetic 70 (a further
     solver build)   pymoo: GA 14.9, DE 16.0, PSO 28.6, MixedVariableGA 23.8, CMAES 26.8
-    pygmo: sade 39.2, pso_gen 15.8, ihs 22.5, gaco 13.2   cma:bipop 28.2   nevergrad:NGOpt NGOPT_S
+    pygmo: sade 39.2, pso_gen 15.8, ihs 22.5, gaco 13.2   cma:bipop 28.2   nevergrad:NGOpt 537 (38 of them evaluating)
 
 Every method spends about the same evaluation time (15,000 x about 1 ms: that is what equal
 evaluation-equivalents means); the library's overhead comes on top. A round of the seven
-project methods is about 110 s once built, a round of the eleven adapters about PEERS_S s, and
-each of the two workers builds the gradient methods' functions and solvers once (about
-200 s each). With ``R`` project runs and ``P`` adapter runs the study costs about
-``110 R + PEERS_S P + 400`` core-seconds; 2 cores give 1,800 in 15 minutes. 20 and 10 runs would
-take about TOTAL_20_10 minutes; the defaults ``R = 6``, ``P = 4`` take about TOTAL_DEFAULT minutes at the
-measured (shared-machine) speed, less on a quiet machine. The 0.1 %-in-19-of-20-runs check of
-issue 11 needs ``--runs 20`` (a longer study).
+project methods is about 110 s once built, a round of the ten adapters other than NGOpt about
+230 s, NGOpt 537 s, and each of the two workers builds the gradient methods' functions and
+solvers once (about 200 s each). With ``R`` project runs, ``P`` adapter runs and one NGOpt run
+the study costs about ``110 R + 230 P + 537 + 400`` core-seconds; 2 cores give 1,800 in 15
+minutes. 20 and 10 runs (NGOpt 10) would take about 110 minutes; the defaults ``R = 10``,
+``P = 2``, NGOpt 1 (:data:`RUN_CAPS`) about 2,500 core-seconds, 21 minutes at the measured
+speed of the shared machine (two measurements and other work on its 2 cores, so about half
+the speed of a quiet one): about 11-13 minutes on a quiet machine. The 0.1 %-in-19-of-20-runs
+check of issue 11 needs ``--runs 20`` (about 10 minutes more).
 """
 
 from __future__ import annotations
@@ -64,8 +66,12 @@ GRADIENT_OPTION_METHODS = ("ipopt-enum", "minlp", "memetic")
 FAMILIES = {"gradient": ("sqp", "ipopt-enum", "minlp"), "hybrid": ("memetic",)}
 #: runs per project method and per library adapter by default (the module docstring gives
 #: the measurement behind them: the study within 15 minutes on 2 cores)
-DEFAULT_RUNS = 6
-DEFAULT_PEER_RUNS = 4
+DEFAULT_RUNS = 10
+DEFAULT_PEER_RUNS = 2
+#: at most this many runs of an adapter whose own overhead dwarfs the evaluations (NGOpt:
+#: about 500 s of its own per run at 15,000 evaluations, measured); its runs start first so
+#: that the other core works through the rest meanwhile
+RUN_CAPS = {"nevergrad:NGOpt": 1}
 #: ``--suite extended --quick``: a smoke test (written to results/quick/)
 QUICK = {"methods": ("ga", "sqp", "ipopt-enum", "pymoo:DE"), "runs": 2, "peer_runs": 2, "budget": 1000}
 #: the CI ranking check of the extended suite (tests/test_ranking.py): a quick variant (four
@@ -125,12 +131,12 @@ def build_study(root, *, cost_ratio: float, methods=EXTENDED_METHODS, runs: int 
         if isinstance(v, bool) or int(v) != v or v < 1:
             raise ValueError(f"league: {name} must be an integer >= 1, got {v!r}")
     options = options or {}
-    n_runs = {m: int(peer_runs if ":" in m else runs) for m in methods}
+    n_runs = {m: min(int(peer_runs if ":" in m else runs), RUN_CAPS.get(m, 10**9)) for m in methods}
     settings = {"study": "league", "methods": list(methods), "runs": n_runs, "budget": int(budget), "seed": seed,
                 "cost_ratio": float(cost_ratio), "options": options,
                 "problem": f"{factory.__module__}.{factory.__qualname__}"}
     tasks = [Task(m, r, task_seed(seed, m, r), int(budget), {**method_options(m, r, cost_ratio), **options.get(m, {})})
-             for m in methods for r in range(n_runs[m])]
+             for m in sorted(methods, key=lambda m: m not in RUN_CAPS) for r in range(n_runs[m])]
     return Study(root, settings, tasks, factory)
 
 

@@ -73,7 +73,7 @@ def answer_sentences(doc: dict) -> list[str]:
     L = []
     for axis, what in (("equal_evaluations", f"at equal cost ({st['budget']} evaluation-equivalents per run)"),
                        ("equal_wall_time", f"at equal wall time ({_f(doc['equal_wall_s'], 3)} s per run, the "
-                                           f"median wall time of the paper GA `{WALL_REFERENCE}`)")):
+                                           f"median wall time of the paper's GA, `{WALL_REFERENCE}`)")):
         r = a[axis]
         ch = r["champions"]
         if r["winner"] is None:
@@ -84,6 +84,10 @@ def answer_sentences(doc: dict) -> list[str]:
         sig = "significant" if r["p"] < 0.05 else "not significant"
         if r["winner"] == "tie":
             head = "the gradient and evolutionary families tie"
+        elif not np.isfinite(r["margin_pct_points"]):
+            loser = "evolutionary" if r["winner"] == "gradient" else "gradient"
+            head = (f"the **{r['winner']}** family wins: the {loser} family's best method had no design yet in at "
+                    "least half of its runs")
         else:
             head = (f"the **{r['winner']}** family wins by {_f(r['margin_pct_points'], 3)} percentage points of "
                     f"median gap to F_ref")
