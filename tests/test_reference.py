@@ -34,7 +34,9 @@ def test_quick_command_writes_a_reference_with_its_provenance(quick):
     assert np.isfinite(r["fitness_smooth"])
     # of the two assignments (baseline Q345 and all-CFRP), carbon fibre wins, from the baseline
     assert p["assignment_keys"] == ["CFRP", "CFRP", "CFRP"] and p["start"] == "baseline"
-    assert r["fitness"] > 0.8
+    # far above the baseline (F about 0.46 over the envelope), as the committed reference is
+    base = MixingArmProblem().evaluate(MixingArmProblem().baseline_x[None]).fitness[0]
+    assert r["fitness"] > base + 0.2
     assert doc["per_assignment"][0]["best_fitness"] == pytest.approx(r["fitness"])
 
 

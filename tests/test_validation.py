@@ -62,11 +62,11 @@ def test_internal_wrenches_reproduce_the_evaluation(problem, baseline):
     tau = baseline.dynamics.inverse_dynamics(q, qd, qdd, f)
     assert np.allclose(w["tau"], tau, rtol=1e-12, atol=1e-9)
     assert np.max(np.abs(tau), axis=1) == pytest.approx(
-        [baseline.metrics[f"peak_torque_nm_{j}"] for j in range(4)], rel=1e-9)
+        [baseline.condition_metrics[f"peak_torque_nm_{j}"] for j in range(4)], rel=1e-9)
     vm = vld.root_von_mises(baseline.mixing_arm, w).max(axis=1) / 1e6
-    assert vm == pytest.approx([baseline.metrics[f"peak_stress_mpa_{i}"] for i in range(4)], rel=1e-9)
+    assert vm == pytest.approx([baseline.condition_metrics[f"peak_stress_mpa_{i}"] for i in range(4)], rel=1e-9)
     energy = V.design_model_energy(tau, qd, cond.period_s / cfg.samples, baseline.rated_torque_nm, cfg)
-    assert energy == pytest.approx(baseline.metrics["energy_j"], rel=1e-9)
+    assert energy == pytest.approx(baseline.condition_metrics["energy_j"], rel=1e-9)
 
 
 def test_optimised_design_choice(problem, tmp_path):
@@ -115,7 +115,7 @@ def test_fe_straight_tube_is_beam_theory(problem, length, diameter, wall, materi
 def test_fe_frame_matches_the_analytic_compliance(problem, baseline):
     cfg = problem.evaluator.config
     wp = vst.worst_poses(problem, baseline)
-    assert wp["stiffness_n_per_mm"] == pytest.approx(baseline.metrics["stiffness_n_per_mm"], rel=1e-9)
+    assert wp["stiffness_n_per_mm"] == pytest.approx(baseline.condition_metrics["stiffness_n_per_mm"], rel=1e-9)
     q = wp["q"][:, wp["vertical_sample"]]
     C_fe = vst.fe_compliance(baseline, q, cfg)
     C_eb = vst.analytic_compliance(baseline, q, cfg, shear=False)[0]
@@ -180,7 +180,7 @@ def test_fatigue_assessment_of_the_baseline(problem, baseline):
     a = vfat.fatigue_assessment(problem, baseline, V.DEFAULT_CYCLES[0], samples=64)
     assert a["cycles_per_year"] == pytest.approx(8 * 3600 * 250 / 6)
     vm = [t["peak_von_mises_mpa"] for t in a["tubes"]]
-    assert vm == pytest.approx([baseline.metrics[f"peak_stress_mpa_{i}"] for i in range(4)], rel=0.05)
+    assert vm == pytest.approx([baseline.condition_metrics[f"peak_stress_mpa_{i}"] for i in range(4)], rel=0.05)
     assert all(t["max_range_mpa"] > 0 for t in a["tubes"])
 
 

@@ -303,7 +303,10 @@ def _c14_analysis(grid: dict, loads, angles) -> dict:
     if not work.any():
         return {"max_fitness": None, "argmax": None, "mixing_conditions": 0, "parts": {k: False for k in (
             "peak_near_0.9_at_low_load_moderate_angle", "low_load_moderate_angle_is_the_peak_region",
-            "below_0.7_above_400N_only", "attenuation_outside_60_120deg")}, "fraction_workspace_ok": 0.0}
+            "below_0.7_above_400N_only", "attenuation_outside_60_120deg")}, "fraction_workspace_ok": 0.0,
+            "low_load_moderate_angle": {"max": None, "mean": None}, "above_400n": {"max": None},
+            "fraction_below_0.7": None, "fitness_rises_with_load": None, "best_band_deg": None,
+            "best_angle_deg": None}
     F = np.where(work, F_all, np.nan)
     i, j = np.unravel_index(int(np.nanargmax(F)), F.shape)
     low = L <= LOW_LOAD_N
@@ -423,7 +426,7 @@ class SurfaceSettings:
 
     @classmethod
     def quick_settings(cls, **kw) -> "SurfaceSettings":
-        base = dict(loads_n=(0.0, 200.0, 400.0, 600.0), angles_deg=(0.0, 60.0, 120.0, 180.0),
+        base = dict(loads_n=(0.0, 200.0, 400.0, 600.0), angles_deg=(0.0, 20.0, 30.0, 120.0),
                     sample_loads_n=(200.0, 400.0), sample_angles_deg=(30.0, 120.0), sample_designs=("optimised",),
                     timestep_s=0.004, basis="quadratic", quick=True)
         base.update(kw)
