@@ -23,7 +23,7 @@ import pytest
 
 import mixopt.harness.runner as runner
 from benchmarks import compare as compare_cli
-from benchmarks._io import QUICK_RESULTS, RESULTS, check_out, output_folder, quick_input_error
+from mixopt.commands.common import QUICK_RESULTS, RESULTS, check_out, output_folder, quick_input_error
 from mixopt.optimisers.base import STATUS_ERROR
 from mixopt.optimisers.testproblems import sphere
 from mixopt.spec import SpecError
@@ -84,7 +84,7 @@ def slow_execute(task: Task, factory) -> dict:
 
 
 def _strip_times(rec: dict) -> dict:
-    return {k: v for k, v in rec.items() if "wall_time" not in k}
+    return {k: v for k, v in rec.items() if "wall_time" not in k and k != "eval_time_s"}
 
 
 def _children(pid: int) -> list[int]:
@@ -470,3 +470,23 @@ def test_load_arm_still_accepts_integers(tmp_path):
     p = tmp_path / "arm.toml"
     p.write_text(ARM.format(mass="10"))
     assert load_arm(p).links[0].inertial.mass_kg == 10.0
+
+
+# -- bad working conditions and batches (the evaluation layer) ---------------------------------------
+@pytest.mark.parametrize("bad", [float("nan"), float("inf")])
+def test_non_finite_working_condition_is_refused_with_its_name(bad):
+    """Before: a NaN condition gave F = -8e6 silently. After: one error naming the field."""
+    from mixopt.problem import MixingArmProblem
+
+    p = MixingArmProblem()
+    with pytest.raises(ValueError, match="mixing_resistance_mean_n"):
+        p.evaluate(p.baseline_x[None], condition=[bad, 147.0, 0.5])
+
+
+def test_empty_batch_gives_an_empty_record():
+    """Before: a (0 x 13) batch raised a cryptic reshape error. After: an empty record."""
+    from mixopt.problem import MixingArmProblem
+
+    p = MixingArmProblem()
+    e = p.evaluate(np.empty((0, p.n_var)))
+    assert e.fitness.shape == (0,) and e.metrics.shape == (0, len(e.metric_names))

@@ -51,13 +51,19 @@ def report(doc: dict) -> str:
          "Our model is not the paper's: absolute values are on our scale (the fitness normalisation comes from our "
          "own design-space sample), so the comparisons are of directions and sizes of change. Prototype rows "
          f"(C6-C8) are simulations: {doc['notes']['simulation']}", "",
-         "## Headline changes at the design condition (C1-C5)", ""]
+         "## Headline changes over the working envelope (C1-C5)", "",
+         "Each index is the design problem's own: its mean over the working envelope (0-500 N x boom 13-36 deg), "
+         "drives sized over it. Fitness above 1 on an objective's score would mean better than every sampled "
+         "design.", ""]
     rows = []
     for k, r in doc["headline"].items():
         rows.append([r["claim"], INDEX_LABELS[k], _f(r["baseline"]), _f(r["optimised"]), f"{r['change_pct']:+.1f}",
                      f"{r['paper_change_pct']:+.1f}", r["verdict"]])
     L += [markdown_table(["claim", "index", "baseline", "optimised", "ours %", "paper %", "verdict"], rows), "",
           f"Verdict rule: {VERDICT_RULE}.", "", "## Table 6: ranges over working conditions (C13)", "",
+          f"Performance is read at the mixing conditions only (both tools in the pan): "
+          f"{doc['table6'].get('mixing_conditions', '-')} of {len(doc['table6']['loads_n']) * len(doc['table6']['angles_deg'])} "
+          "grid conditions.", "",
           f"Conditions: tool load {_rng([min(doc['table6']['loads_n']), max(doc['table6']['loads_n'])], 3)} N "
           f"({len(doc['table6']['loads_n'])} values) x {doc['table6']['angle_rule']}: "
           f"{', '.join(f'{a:.1f}' for a in doc['table6']['angles_deg'])} deg. Load: {doc['notes']['load']}. "
