@@ -169,3 +169,22 @@ def test_bad_options_are_named(method):
         run(material_trap(), method, budget=500, cost_ratio=-1.0)
     with pytest.raises(TypeError, match="casadi_model_parametric"):
         run(sphere(), method, budget=500)
+
+
+def test_order_is_an_ordering_not_a_pruning():
+    p = material_trap()
+    kw = dict(budget=5000, rng=0, cost_ratio=3.0)
+    model, lex = run(p, "ipopt-enum", order="model", **kw), run(p, "ipopt-enum", order="lexicographic", **kw)
+    screened = model.extra["screened"]
+    # solved best screened value first, and the screening paid one counted evaluation per assignment
+    first = [s["materials"] for s in model.extra["solves"] if s["stage"] == 0]
+    values = [screened["-".join(f"{m:g}" for m in a)] for a in first]
+    assert values == sorted(values, reverse=True) and len(first) == len(screened) == 9
+    assert model.nfev - lex.nfev == 9 and lex.extra["screened"] == {}
+    assert [s["materials"] for s in lex.extra["solves"] if s["stage"] == 0] == sorted(first)
+    # the trap's optimum screens near last (its start is poor), yet every assignment is still solved
+    assert first.index([2.0, 2.0]) >= 6
+    for r in (model, lex):
+        assert r.fitness == pytest.approx(p.optimum_fitness, abs=1e-5) and r.x[-2:] == [2.0, 2.0]
+    with pytest.raises(ValueError, match="'order'.*'lexicographic'"):
+        run(p, "ipopt-enum", budget=100, order="random")

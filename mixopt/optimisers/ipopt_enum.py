@@ -2,7 +2,9 @@
 
 One run of ``ipopt-enum``::
 
-    for every material assignment a (best bound first when pruning):
+    order the assignments: best bound first when pruning, else (order="model") by the exact
+        model's fitness at the first start, best first (one counted evaluation each)
+    for every material assignment a in that order:
         if prune and bound(a) <= incumbent: skip a                  # sound: see below
         for every start z0 (the same starts for every assignment):
             z <- IPOPT(max F(z; p(a)) s.t. g(z; p(a)) <= -margin, 0 <= z <= 1) at KS rho_0
@@ -33,6 +35,15 @@ One run of ``ipopt-enum``::
   pruning is as sound as the bound. No bound is computed here: a local solve of a relaxation
   of a non-convex NLP (the mixing arm's) may stop below the relaxation's maximum, so it is
   not a bound, and pruning on it could skip the optimum.
+* **Order** (``order="model"``, the default): the assignments are solved most promising
+  first, ranked by the exact model's unpenalised fitness ``fitness_raw`` at the first start
+  point (one batch of counted evaluations, one per assignment). This is an ordering, not a
+  pruning: every assignment is still solved while the budget lasts, so it decides only what
+  a run that stops early has already seen (best-first node selection, as in branch and
+  bound). The unpenalised value is used because each solve starts there and repairs
+  feasibility itself: an assignment whose designs are infeasible at the start may hold the
+  optimum (on the mixing arm, all-CFRP: it ranks first unpenalised and last penalised at the
+  baseline's geometry). ``order="lexicographic"`` keeps the enumeration order.
 * **Smoothing continuation** as :mod:`mixopt.studies.reference`: KS ``smooth`` for every
   assignment, then ``continuation`` levels for the ``refine`` best.
 
@@ -56,7 +67,8 @@ from .base import (STATUS_ERROR, STATUS_FAILED, STATUS_MAX_ITER, STATUS_STOPPED,
 from .sqp import IterationCallback, solver_status
 
 DEFAULTS = dict(starts=1, start="baseline", smooth=100.0, continuation=(1e3, 1e4), refine=4, max_iter=200, tol=1e-8,
-                constraint_margin=1e-6, cost_ratio=None, prune=False)
+                constraint_margin=1e-6, cost_ratio=None, prune=False, order="model")
+ORDERS = ("model", "lexicographic")
 CACHE_SIZE = 8
 _CACHE: "weakref.WeakKeyDictionary[object, OrderedDict]" = weakref.WeakKeyDictionary()
 
@@ -352,6 +364,14 @@ def starts(problem, n: int, start, gen: np.random.Generator) -> list[np.ndarray]
     return out
 
 
+def screen(problem, todo: list[tuple], z0: np.ndarray) -> dict:
+    """``{assignment: fitness_raw}`` of the exact model at the scaled start ``z0`` (one batch)."""
+    lo, hi = continuous_bounds(problem)
+    X = np.array([assemble(problem, lo + z0 * (hi - lo), a) for a in todo])
+    raw = np.asarray(problem.evaluate(X).fitness_raw, float)
+    return {a: float(v) if np.isfinite(v) else -np.inf for a, v in zip(todo, raw)}
+
+
 def entry(r: dict, keys=("materials", "smooth", "fitness", "feasible", "fitness_model", "status", "return_status",
                          "nit", "nfev", "njev")) -> dict:
     return {k: r[k] for k in keys}
@@ -364,6 +384,8 @@ def run_ipopt_enum(problem, *, budget: int, rng=None, callback=None, **options):
     opts = check_common("ipopt-enum", problem, resolve_options("ipopt-enum", DEFAULTS, options))
     opts["starts"] = check_positive_int("ipopt-enum", "starts", opts["starts"])
     opts["refine"] = check_positive_int("ipopt-enum", "refine", opts["refine"], 0)
+    if opts["order"] not in ORDERS:
+        raise ValueError(f"ipopt-enum: option 'order' must be one of {ORDERS}, got {opts['order']!r}")
     gen, _ = generators(rng)
     ledger = Ledger(budget, opts["cost_ratio"])
     hist = History()
@@ -377,6 +399,10 @@ def run_ipopt_enum(problem, *, budget: int, rng=None, callback=None, **options):
         bound = {a: float(problem.fitness_upper_bound(a)) for a in todo}
         todo.sort(key=lambda a: -bound[a])  # best bound first: the incumbent rises early
     z0s = starts(problem, opts["starts"], opts["start"], gen)
+    screened = {}
+    if not opts["prune"] and opts["order"] == "model" and ledger.take(n_f=len(todo)):
+        screened = screen(problem, todo, z0s[0])
+        todo.sort(key=lambda a: -screened[a])  # stable: ties keep the enumeration order
     common = dict(max_iter=opts["max_iter"], tol=opts["tol"], margin=opts["constraint_margin"], ledger=ledger,
                   stop=lambda: stop_flag[0])
     results, pruned, incumbent = [], [], -np.inf
@@ -445,6 +471,7 @@ def run_ipopt_enum(problem, *, budget: int, rng=None, callback=None, **options):
     extra = {"reevaluated": "exact model (problem.evaluate), counted in nfev", "materials": b["materials"],
              "fitness_model": b["fitness_model"], "cost_ratio": ledger.ratio,
              "evaluation_equivalents": ledger.equivalents, "budget_exhausted": exhausted, "pruned": pruned,
+             "order": [list(a) for a in todo], "screened": {"-".join(f"{m:g}" for m in a): v for a, v in screened.items()},
              "solves": [entry(r) | {"stage": r["stage"]} for r in results]}
     used = {**jsonable_options(opts), "budget": budget}
     return best_record(problem, "ipopt-enum", seed_of(rng), b["x"], hist, nfev=ledger.nfev, njev=ledger.njev,
