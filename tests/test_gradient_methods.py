@@ -188,3 +188,11 @@ def test_order_is_an_ordering_not_a_pruning():
         assert r.fitness == pytest.approx(p.optimum_fitness, abs=1e-5) and r.x[-2:] == [2.0, 2.0]
     with pytest.raises(ValueError, match="'order'.*'lexicographic'"):
         run(p, "ipopt-enum", budget=100, order="random")
+
+
+def test_ledger_deadline_refuses_new_work_only():
+    import time
+
+    led = Ledger(100, 2.0, deadline=time.perf_counter() - 1.0)
+    assert led.out_of_time() and not led.affords(1) and not led.affords(n_j=1) and led.affords(0, 0)
+    assert Ledger(100, 2.0, deadline=time.perf_counter() + 60).affords(1, 1)

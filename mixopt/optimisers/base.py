@@ -382,11 +382,18 @@ def resolve(method: str) -> Callable:
     raise ValueError(f"unknown method {method!r}; available: {list(methods())}, or 'package.module:function'")
 
 
-def run(problem, method: str, *, budget: int = DEFAULT_BUDGET, rng=None, callback=None, **options) -> RunRecord:
+def run(problem, method: str, *, budget: int = DEFAULT_BUDGET, seconds: float | None = None, rng=None,
+        callback=None, **options) -> RunRecord:
     """Run ``method`` on ``problem`` with an evaluation ``budget`` and randomness from ``rng``.
 
     ``problem``: follows :class:`~mixopt.optimisers.protocol.Problem` (checked).
     ``method``: a registered name or ``"package.module:function"`` (see :func:`resolve`).
+    ``budget``: evaluations, or evaluation-equivalents for the gradient methods given a
+    ``cost_ratio``.
+    ``seconds``: a wall-time budget as well (None: none). The run ends at the first check after
+    it runs out: the callback point of every method (once per generation or solve) and, for the
+    gradient methods, each model evaluation inside a solve. Such a run ends with the status of
+    a spent budget, and ``extra["wall_budget"]`` says the clock ended it.
     ``rng``: an int seed or a ``numpy.random.Generator`` (no global seeding anywhere).
     ``callback(history) -> bool``: called once per generation; returning True stops the run.
     ``options``: method settings (see each method's docstring); unknown ones raise.
@@ -394,5 +401,24 @@ def run(problem, method: str, *, budget: int = DEFAULT_BUDGET, rng=None, callbac
     fn = resolve(method)
     if isinstance(budget, bool) or int(budget) != budget or budget < 1:
         raise ValueError(f"budget must be a positive integer, got {budget!r}")
+    if seconds is not None and not (isinstance(seconds, (int, float)) and not isinstance(seconds, bool)
+                                    and np.isfinite(seconds) and seconds > 0):
+        raise ValueError(f"seconds must be a positive number of wall seconds or None, got {seconds!r}")
     counted = BudgetedProblem(check_problem(problem), int(budget))
-    return fn(counted, budget=int(budget), rng=rng, callback=callback, **options)
+    if seconds is None:
+        return fn(counted, budget=int(budget), rng=rng, callback=callback, **options)
+    counted.deadline = time.perf_counter() + float(seconds)
+    asked = [False]
+
+    def timed(history) -> bool:
+        asked[0] = asked[0] or bool(callback is not None and callback(history))
+        return asked[0] or counted.out_of_time
+
+    rec = fn(counted, budget=int(budget), rng=rng, callback=timed, **options)
+    if counted.out_of_time and not asked[0]:
+        rec.extra["wall_budget"] = {"seconds": float(seconds), "spent": True}
+        if rec.status == STATUS_STOPPED:  # stopped by the clock: a spent budget, not a user's stop
+            rec.status = STATUS_SUCCESS if rec.feasible else STATUS_FAILED
+            rec.success = rec.status == STATUS_SUCCESS
+        rec.message = f"{rec.message}; wall budget of {seconds:g} s spent"
+    return rec

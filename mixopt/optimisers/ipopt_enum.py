@@ -55,6 +55,7 @@ success when that design is infeasible in the exact model.
 from __future__ import annotations
 
 import itertools
+import time
 import weakref
 from collections import OrderedDict
 
@@ -89,18 +90,26 @@ class Ledger:
     """Evaluations and gradient evaluations spent against a budget.
 
     ``cost_ratio=r``: the budget caps ``nfev + r * njev`` (evaluation-equivalents);
-    ``cost_ratio=None``: it caps ``nfev`` and ``njev`` separately.
+    ``cost_ratio=None``: it caps ``nfev`` and ``njev`` separately. ``deadline``: a
+    ``time.perf_counter()`` value after which nothing more is afforded (a wall-time budget,
+    see :func:`mixopt.optimisers.run`) except the exact re-evaluation held in reserve.
     """
 
-    def __init__(self, budget: int, cost_ratio: float | None = None):
+    def __init__(self, budget: int, cost_ratio: float | None = None, deadline: float | None = None):
         self.budget, self.ratio = int(budget), None if cost_ratio is None else float(cost_ratio)
+        self.deadline = deadline
         self.nfev = self.njev = 0
+
+    def out_of_time(self) -> bool:
+        return self.deadline is not None and time.perf_counter() >= self.deadline
 
     @property
     def equivalents(self) -> float | None:
         return None if self.ratio is None else self.nfev + self.ratio * self.njev
 
     def affords(self, n_f: int = 0, n_j: int = 0, reserve: int = 0) -> bool:
+        if (n_f > 0 or n_j > 0) and self.out_of_time():
+            return False
         if self.ratio is None:
             return self.nfev + n_f + reserve <= self.budget and self.njev + n_j <= self.budget
         return self.nfev + n_f + reserve + self.ratio * (self.njev + n_j) <= self.budget + 1e-9
@@ -312,7 +321,7 @@ def solve(problem, materials, z0, *, smooth, max_iter: int, tol: float, margin: 
     except Exception as e:  # noqa: BLE001 - a failing solver yields a status, never an exception
         out["return_status"] = f"{type(e).__name__}: {e}"
     out["stopped"] = stopped[0]
-    ledger.take(n_f=1)  # the exact re-evaluation, held back above
+    ledger.nfev += 1  # the exact re-evaluation, held back above (paid even past a wall deadline)
     out["x"] = assemble(problem, lo + out["z"] * (hi - lo), materials)
     ev = problem.evaluate(out["x"][None, :])
     out["fitness"], out["feasible"] = float(ev.fitness[0]), bool(ev.feasible[0])
@@ -387,7 +396,7 @@ def run_ipopt_enum(problem, *, budget: int, rng=None, callback=None, **options):
     if opts["order"] not in ORDERS:
         raise ValueError(f"ipopt-enum: option 'order' must be one of {ORDERS}, got {opts['order']!r}")
     gen, _ = generators(rng)
-    ledger = Ledger(budget, opts["cost_ratio"])
+    ledger = Ledger(budget, opts["cost_ratio"], getattr(problem, "deadline", None))
     hist = History()
     stop_flag = [False]
     todo = assignments(problem)
@@ -449,6 +458,15 @@ def run_ipopt_enum(problem, *, budget: int, rng=None, callback=None, **options):
             nxt["stage"] = 1 + opts["continuation"].index(level)
             record(nxt)
             r = nxt
+    if not results and ledger.out_of_time():  # a wall budget spent before the first solve: the start, as is
+        lo, hi = continuous_bounds(problem)
+        x0 = assemble(problem, lo + z0s[0] * (hi - lo), todo[0])
+        ledger.nfev += 1
+        ev = problem.evaluate(x0[None, :])
+        results.append({"materials": list(todo[0]), "smooth": opts["smooth"], "x": x0, "fitness": float(ev.fitness[0]),
+                        "feasible": bool(ev.feasible[0]), "fitness_model": None, "status": STATUS_MAX_ITER,
+                        "return_status": "wall budget spent before the first solve", "nit": 0, "nfev": 1, "njev": 0,
+                        "stage": 0})
     if not results:
         raise ValueError(f"ipopt-enum: budget {budget} cannot pay one solve (an evaluation, a gradient and the exact "
                          f"re-evaluation at cost_ratio {opts['cost_ratio']})")

@@ -85,7 +85,7 @@ def run_memetic(problem, *, budget: int, rng=None, callback=None, **options):
     lo, hi = continuous_bounds(problem)
     N, G, E = opts["population"], opts["generations"], opts["elite"]
     Individual = individual_class()
-    ledger = Ledger(budget, opts["cost_ratio"])
+    ledger = Ledger(budget, opts["cost_ratio"], getattr(problem, "deadline", None))
 
     tb = deap_base.Toolbox()
     tb.register("map", opts["map"] or map)

@@ -190,7 +190,7 @@ def run_minlp(problem, *, budget: int, rng=None, callback=None, **options):
     if not ca.has_nlpsol("bonmin"):
         raise RuntimeError("minlp: this CasADi build has no Bonmin plugin (casadi.has_nlpsol('bonmin') is False)")
     xl, _, integ = bounds(problem)
-    ledger = Ledger(budget, opts["cost_ratio"])
+    ledger = Ledger(budget, opts["cost_ratio"], getattr(problem, "deadline", None))
     hist = History()
     z0 = starts(problem, 1, opts["start"], generators(rng)[0])[0]
     m_start = np.asarray(problem.baseline_x, float)[integ] if opts["start"] == "baseline" else xl[integ]

@@ -204,6 +204,13 @@ class BudgetedProblem:
         self.best_x: np.ndarray | None = None
         self.best_fitness = -np.inf
         self._cache: dict[bytes, tuple[_Batch, int]] = {}
+        #: ``time.perf_counter()`` at which a wall-time budget runs out (None: no wall budget)
+        self.deadline: float | None = None
+
+    @property
+    def out_of_time(self) -> bool:
+        """True once the wall-time budget (if any) is spent."""
+        return self.deadline is not None and time.perf_counter() >= self.deadline
 
     def __getattr__(self, name):  # only reached for attributes not defined here
         if name == "problem":
