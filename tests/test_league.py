@@ -182,3 +182,29 @@ def test_the_ranking_check_covers_the_league_and_catches_a_crippled_method(tmp_p
     mixed = bad.run(jobs=1, progress=False) + [r for r in recs if r["method"] != "ipopt-enum"]
     problems = ranking_violations(committed, L.analyse(mixed, fresh.settings, REF))
     assert any(p.startswith("ipopt-enum beat ga") for p in problems), problems
+
+
+def test_time_to_target_is_the_median_first_hit():
+    # best climbs linearly from 3 F_ref to F_ref over 5 history points (F_ref < 0): the 1 % and
+    # 0.1 % targets are first met at the last history point, at the run's wall time
+    runs = [fake("ipopt-enum", i, F_REF, wall=w, wall_column=True) for i, w in enumerate((1.0, 2.0, 4.0))]
+    t = L.time_to_target([L.cost_axes(r, 2.0) for r in runs], F_REF)
+    assert t["0.1"]["median_wall_s"] == pytest.approx(2.0) and t["0.1"]["reached"] == 1.0
+    assert t["0.1"]["median_eq"] == pytest.approx(1000.0)
+    # two of three runs stop 10 % short: the median is unreached
+    short = [fake("ga", i, F_REF * 1.1, wall=1.0) for i in range(2)] + runs[:1]
+    t = L.time_to_target([L.cost_axes(r, 2.0) for r in short], F_REF)
+    assert t["1"]["median_wall_s"] == np.inf and t["1"]["reached"] == pytest.approx(1 / 3)
+
+
+def test_time_to_target_command_reads_the_league(tiny, capsys, tmp_path):
+    from mixopt.commands import time_to_target as T
+
+    _, _, analysis, paths, out = tiny
+    assert T.main(["--league", str(out / "league.json"), "--json", str(tmp_path / "t.json")]) == 0
+    printed = capsys.readouterr().out
+    assert "| ipopt-enum |" in printed and "median s to 0.1 %" in printed
+    got = json.loads((tmp_path / "t.json").read_text())["per_method"]
+    for m in TINY["methods"]:
+        assert got[m]["time_to_target"] == analysis["per_method"][m]["time_to_target"]
+    assert T.main(["--league", str(tmp_path / "none.json")]) == 2

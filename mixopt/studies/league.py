@@ -72,6 +72,10 @@ DEFAULT_PEER_RUNS = 2
 #: about 500 s of its own per run at 15,000 evaluations, measured); its runs start first so
 #: that the other core works through the rest meanwhile
 RUN_CAPS = {"nevergrad:NGOpt": 1}
+#: more runs than the default for a method whose claim needs them: issue 11's acceptance is
+#: "within 0.1 % of F_ref in at least 19 of 20 runs", checked on ipopt-enum, the method that
+#: reaches F_ref (20 runs of 10-25 s each, about 2.5 minutes more on 2 cores)
+RUN_FLOORS = {"ipopt-enum": 20}
 #: ``--suite extended --quick``: a smoke test (written to results/quick/)
 QUICK = {"methods": ("ga", "sqp", "ipopt-enum", "pymoo:DE"), "runs": 2, "peer_runs": 2, "budget": 1000}
 #: the CI ranking check of the extended suite (tests/test_ranking.py): a quick variant (four
@@ -109,12 +113,15 @@ def library_of(method: str) -> tuple[str, str]:
 
 def method_options(method: str, run: int, cost_ratio: float) -> dict:
     """Per-run options: the GA spends the whole budget; SQP as in the paper suite (baseline
-    start in run 0, random starts after); the gradient methods convert Jacobians with the
+    start in run 0, random starts after), and so ``ipopt-enum`` and ``minlp`` (their runs would
+    otherwise repeat one deterministic run); the gradient methods convert Jacobians with the
     machine's ``cost_ratio``."""
     if method == "ga":
         return {"exact_budget": True}
     if method == "sqp":
         return {"start": "baseline" if run == 0 else "random"}
+    if method in ("ipopt-enum", "minlp"):  # like SQP: the baseline's geometry in run 0, random starts after
+        return {"cost_ratio": float(cost_ratio), "start": "baseline" if run == 0 else "random"}
     if method in GRADIENT_OPTION_METHODS:
         return {"cost_ratio": float(cost_ratio)}
     return {}
@@ -131,7 +138,8 @@ def build_study(root, *, cost_ratio: float, methods=EXTENDED_METHODS, runs: int 
         if isinstance(v, bool) or int(v) != v or v < 1:
             raise ValueError(f"league: {name} must be an integer >= 1, got {v!r}")
     options = options or {}
-    n_runs = {m: min(int(peer_runs if ":" in m else runs), RUN_CAPS.get(m, 10**9)) for m in methods}
+    n_runs = {m: min(max(int(peer_runs if ":" in m else runs), RUN_FLOORS.get(m, 0) if runs >= DEFAULT_RUNS else 0),
+                     RUN_CAPS.get(m, 10**9)) for m in methods}
     settings = {"study": "league", "methods": list(methods), "runs": n_runs, "budget": int(budget), "seed": seed,
                 "cost_ratio": float(cost_ratio), "options": options,
                 "problem": f"{factory.__module__}.{factory.__qualname__}"}
@@ -235,6 +243,7 @@ def analyse(records: list[dict], settings: dict, reference, *, allow_missing: bo
             ert[f"{100 * gap:g}"] = {
                 "eq": S.ert([S.runtime_to_target(a[0], a[2], tgt) for a in axes[m]], totals_eq) if rs else None,
                 "wall_s": S.ert([S.runtime_to_target(a[1], a[2], tgt) for a in axes[m]], totals_wall) if rs else None}
+        ttt = time_to_target(axes[m], f_ref)
         wall = np.array([r["wall_time_s"] for r in rs], float)
         evt = np.array([r.get("eval_time_s", np.nan) for r in rs], float)
         nfev = np.array([r["nfev"] for r in rs], float)
@@ -243,7 +252,7 @@ def analyse(records: list[dict], settings: dict, reference, *, allow_missing: bo
                   "failed": settings["runs"][m] - len(rs), "feasible": int(sum(bool(r["feasible"]) for r in rs)),
                   "fitness": _summary(fit), "gap_pct": {"median": _med(g), "best": _min(g), "worst": _max(g)},
                   "within": {f"{100 * t:g}": float(np.mean(g <= 100 * t)) if len(g) else None for t in ERT_GAPS},
-                  "ert": ert, "wall_s": _summary(wall), "eval_time_s": _summary(evt),
+                  "ert": ert, "time_to_target": ttt, "wall_s": _summary(wall), "eval_time_s": _summary(evt),
                   "evaluation_equivalents": _summary(totals_eq),
                   "overhead_per_eval_s": _med((wall - evt) / np.maximum(nfev, 1)),
                   "at_equal_wall": {"fitness": _summary(at_t), "gap_pct_median": _med(_gap(at_t, f_ref))}}
@@ -256,6 +265,25 @@ def analyse(records: list[dict], settings: dict, reference, *, allow_missing: bo
                     "eq": {"grid": eq_grid.tolist(), "fraction": ecdf_eq},
                     "wall": {"grid": wall_grid.tolist(), "fraction": ecdf_wall}}}
     out["answer"] = family_answer(out, by_m, axes, f_ref, t_equal)
+    return out
+
+
+def time_to_target(run_axes: list[tuple], f_ref: float, gaps=ERT_GAPS) -> dict:
+    """Per gap target: the median over runs of the wall seconds and evaluation-equivalents at
+    which a run first came within ``gap`` of F_ref (``inf`` for a run that never did, so the
+    median is ``inf`` when half the runs miss), and the fraction of runs that got there.
+
+    ``run_axes``: :func:`cost_axes` of each run. Every run of a study is one process on one
+    core, so its wall time is single-core time."""
+    out = {}
+    for gap in gaps:
+        tgt = f_ref - gap * abs(f_ref)
+        wall = np.array([S.runtime_to_target(a[1], a[2], tgt) for a in run_axes], float)
+        eq = np.array([S.runtime_to_target(a[0], a[2], tgt) for a in run_axes], float)
+        out[f"{100 * gap:g}"] = {"median_wall_s": float(np.median(wall)) if len(wall) else None,
+                                 "median_eq": float(np.median(eq)) if len(eq) else None,
+                                 "reached": float(np.mean(np.isfinite(wall))) if len(wall) else None,
+                                 "runs": int(len(wall))}
     return out
 
 

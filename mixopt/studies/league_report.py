@@ -135,6 +135,12 @@ def report(doc: dict) -> str:
           "fitness each run had reached at the equal wall time above (a run with nothing by then counts as "
           "unreached). Wall-time axis: the gradient methods' histories record wall time; the others' are "
           "interpolated linearly in nfev.", "",
+          "## Time to target (one core)", "",
+          time_to_target_table(doc), "",
+          "Median over runs of the wall seconds (and evaluation-equivalents) at which a run first came within the "
+          "gap of F_ref; `inf` when half the runs or more never did. Each run is one process on one core; a "
+          "gradient method's first run in a worker includes building its CasADi functions. "
+          "`python -m benchmarks.time_to_target` prints this table from `league.json`.", "",
           "## Figures", "",
           f"- `league_ecdf.png`: fraction of (run, target) pairs reached, {len(doc['ecdf']['targets'])} gap targets "
           f"log-spaced {doc['ecdf']['target_gaps_pct'][0]:g} % -> {doc['ecdf']['target_gaps_pct'][-1]:g} %, against "
@@ -142,6 +148,24 @@ def report(doc: dict) -> str:
           "- `league_boxplot.png`: gap to F_ref of the feasible runs per method (infeasible runs counted in the "
           "labels).", ""]
     return "\n".join(L)
+
+
+def time_to_target_table(doc: dict) -> str:
+    """Markdown table of ``per_method[m]["time_to_target"]``, the fastest 0.1 % first."""
+    per = doc["per_method"]
+    e1, e2 = (f"{100 * g:g}" for g in ERT_GAPS)
+    rows = []
+    for m, p in per.items():
+        t = p.get("time_to_target")
+        if not t:
+            continue
+        rows.append([m, p["runs"], *(v for e in (e1, e2) for v in (
+            f"{t[e]['reached'] * t[e]['runs']:.0f}/{t[e]['runs']}", _ert(t[e]["median_wall_s"], 3),
+            _ert(t[e]["median_eq"])))])
+    rows.sort(key=lambda r: (float(r[6]) if r[6] != "inf" else np.inf, float(r[3]) if r[3] != "inf" else np.inf))
+    hdr = ["method", "runs", f"within {e1} %", f"median s to {e1} %", f"median eq. to {e1} %", f"within {e2} %",
+           f"median s to {e2} %", f"median eq. to {e2} %"]
+    return markdown_table(hdr, rows)
 
 
 def _ert(v, nd: int = 4) -> str:
