@@ -145,3 +145,25 @@ def test_compiled_and_interpreted_agree_on_the_envelope(problem):
     m1, g1 = problem.evaluator.evaluate(D)
     m2, g2 = Evaluator(compiled=False).evaluate(D)
     assert np.allclose(m1, m2, rtol=1e-10, atol=1e-12) and np.allclose(g1, g2, rtol=1e-10, atol=1e-12)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(1, 40), st.sampled_from(((3, 3), (1, 1), (5, 2), (2, 4))), st.sampled_from(("mean", "worst")),
+       st.integers(0, 2**31))
+def test_aggregate_metrics_is_bitwise_one_metric_at_a_time(n_pop, shape, how, seed):
+    # the reference: each metric on its own (numpy's einsum per metric, max, min), the form the
+    # committed results were computed with; the batched form must not change a single bit
+    names = ("mass_kg", "stiffness_n_per_mm", "deflection_mm", "f1_hz", "peak_torque_nm_1", "energy_j", "reach_m")
+    env = Envelope(tuple(np.linspace(0, 500, shape[1])), tuple(np.linspace(0.2, 0.6, shape[0])), 1000.0, how)
+    rng = np.random.default_rng(seed)
+    v = rng.standard_normal((n_pop, *shape, len(names))) * 10.0 ** rng.uniform(-3, 5, len(names))
+    w = np.outer(grid_weights(shape[0]), grid_weights(shape[1]))
+    ref = np.empty((n_pop, len(names)))
+    for m, name in enumerate(names):
+        k = aggregation(name, how)
+        ref[:, m] = (np.einsum("pal,al->p", v[..., m], w) if k == "mean" else
+                     v[..., m].max(axis=(1, 2)) if k == "max" else v[..., m].min(axis=(1, 2)))
+    got = env.aggregate_metrics(v, names)
+    assert np.array_equal(got, ref)
+    # and a design's row does not depend on the batch it came in
+    assert np.array_equal(env.aggregate_metrics(v[:1], names), ref[:1])

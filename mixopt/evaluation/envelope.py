@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 
@@ -146,18 +147,29 @@ class Envelope:
 
     def aggregate_metrics(self, values: np.ndarray, names) -> np.ndarray:
         """``values (n_pop, n_angles, n_loads, n_metrics)`` -> ``(n_pop, n_metrics)``."""
-        w = self.weights
+        mean, top, bottom = _partition(tuple(names), self.aggregate)
         out = np.empty((values.shape[0], values.shape[-1]))
-        for m, name in enumerate(names):
-            how = aggregation(name, self.aggregate)
-            v = values[..., m]
-            if how == "mean":
-                out[:, m] = np.einsum("pal,al->p", v, w)
-            elif how == "max":
-                out[:, m] = v.max(axis=(1, 2))
-            else:
-                out[:, m] = v.min(axis=(1, 2))
+        # one einsum over the mean metrics: bit-identical to one per metric (the sum over the
+        # grid runs in the same order for every metric and every row; tests/test_envelope.py)
+        out[:, mean] = np.einsum("palm,al->pm", values[..., mean], _weights(self.shape))
+        out[:, top] = values[..., top].max(axis=(1, 2))
+        out[:, bottom] = values[..., bottom].min(axis=(1, 2))
         return out
+
+
+@cache
+def _partition(names: tuple[str, ...], how: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Indices of the metrics that aggregate by the mean, the maximum and the minimum."""
+    kinds = [aggregation(n, how) for n in names]
+    return tuple(np.array([i for i, k in enumerate(kinds) if k == want], dtype=np.intp)
+                 for want in ("mean", "max", "min"))
+
+
+@cache
+def _weights(shape: tuple[int, int]) -> np.ndarray:
+    w = np.outer(grid_weights(shape[0]), grid_weights(shape[1]))
+    w.setflags(write=False)
+    return w
 
 
 def worst(values: np.ndarray) -> np.ndarray:
