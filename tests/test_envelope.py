@@ -165,5 +165,8 @@ def test_aggregate_metrics_is_bitwise_one_metric_at_a_time(n_pop, shape, how, se
                      v[..., m].max(axis=(1, 2)) if k == "max" else v[..., m].min(axis=(1, 2)))
     got = env.aggregate_metrics(v, names)
     assert np.array_equal(got, ref)
-    # and a design's row does not depend on the batch it came in
+    # and a design's row does not depend on the batch it came in, nor on the memory layout
+    # (the evaluator hands over a slice when it pads the loads)
     assert np.array_equal(env.aggregate_metrics(v[:1], names), ref[:1])
+    strided = np.concatenate([v, v], axis=2)[:, :, :shape[1]]
+    assert not strided.flags.c_contiguous and np.array_equal(env.aggregate_metrics(strided, names), ref)

@@ -2,9 +2,11 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mixopt.fitness import ahp, default_settings, fitness, from_upper_triangle, load_normalisation
-from mixopt.fitness.fitness import SCORE_CLIP, Normalisation, settings_from_dict
+from mixopt.fitness.fitness import SCORE_CLIP, SENSES, Normalisation, settings_from_dict
 from mixopt.fitness.provenance import model_fingerprint
 from mixopt.spec import SpecError
 
@@ -100,3 +102,17 @@ def test_stored_normalisation_is_reproducible():
     n = load_normalisation()
     assert obj.min(0) == pytest.approx(n.minimum, rel=1e-12)
     assert obj.max(0) == pytest.approx(n.maximum, rel=1e-12)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.sampled_from((0.0, 1.0, -3.5, 1e300, -1e300, float("inf"), float("-inf"), float("nan"), 0.25,
+                                 7.0)), min_size=4, max_size=4))
+def test_scores_equal_the_nan_to_num_form_bitwise(row):
+    # the form the committed results were computed with: NaN -> the clip's bottom via nan_to_num
+    # (which also maps +-inf to +-max float), then the clip
+    norm = Normalisation(np.array([0.0, 1.0, -2.0, 3.0]), np.array([2.0, 5.0, 2.0, 4.0]), np.zeros(4), np.ones(4), {})
+    o = np.array([row, row[::-1]], float)
+    raw = (o - norm.minimum) / (norm.maximum - norm.minimum)
+    raw = np.where(np.array(SENSES) < 0, 1.0 - raw, raw)
+    ref = np.clip(np.nan_to_num(raw, nan=SCORE_CLIP[0]), *SCORE_CLIP)
+    assert np.array_equal(norm.scores(o), ref)

@@ -237,3 +237,18 @@ def test_gradient_method_needs_the_gradient_protocol():
     with pytest.raises(TypeError, match="sqp: the problem NoGraph has no casadi_model"):
         run(NoGraph(), "sqp", budget=100)
     assert run(NoGraph(), "pso", budget=100, rng=0).nfev == 100
+
+
+def test_the_record_describes_a_design_only_through_the_problem():
+    from mixopt.optimisers import run
+    from mixopt.optimisers.testproblems import sphere
+
+    plain = run(sphere(), "de", budget=200, rng=0)
+    assert plain.design == {}  # the optimiser layer has no idea what a design is
+
+    class Worded(type(sphere())):
+        def describe(self, x):
+            return {"first_gene": float(x[0])}
+
+    worded = run(Worded(), "de", budget=200, rng=0)
+    assert worded.design == {"first_gene": worded.x[0]}

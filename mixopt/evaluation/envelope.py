@@ -149,9 +149,10 @@ class Envelope:
         """``values (n_pop, n_angles, n_loads, n_metrics)`` -> ``(n_pop, n_metrics)``."""
         mean, top, bottom = _partition(tuple(names), self.aggregate)
         out = np.empty((values.shape[0], values.shape[-1]))
-        # one einsum over the mean metrics: bit-identical to one per metric (the sum over the
-        # grid runs in the same order for every metric and every row; tests/test_envelope.py)
-        out[:, mean] = np.einsum("palm,al->pm", values[..., mean], _weights(self.shape))
+        # one einsum over the mean metrics, on a C-ordered copy: then its sum over the grid runs
+        # in the order of one einsum per metric, bit for bit (on a strided copy it need not:
+        # einsum's loop order follows the memory layout); tests/test_envelope.py checks it
+        out[:, mean] = np.einsum("palm,al->pm", np.ascontiguousarray(values[..., mean]), _weights(self.shape))
         out[:, top] = values[..., top].max(axis=(1, 2))
         out[:, bottom] = values[..., bottom].min(axis=(1, 2))
         return out

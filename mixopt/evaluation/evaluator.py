@@ -17,7 +17,7 @@ lighter.
 from __future__ import annotations
 
 import math
-from functools import cache
+from functools import cache, lru_cache
 
 import numpy as np
 
@@ -31,6 +31,21 @@ from .envelope import Envelope, worst
 
 #: the graphs' sources, found by following the imports of the graph module and the compiler
 GRAPH_SOURCES = source_files(["mixopt.evaluation.model", "mixopt.model.compiled"])
+
+
+@lru_cache(maxsize=64)
+def _condition_block(loads: tuple[float, ...], angles: tuple[float, ...], weight: float, L: int) -> np.ndarray:
+    """One design's condition columns ``(n_angles * n_groups, 2 + L)``: ``(boom angle, concrete
+    weight, L loads)`` per angle and group of ``L`` loads (the last group padded with the last
+    load). Cached: a population re-uses it, and a single design pays no set-up."""
+    n_groups = -(-len(loads) // L)
+    lv = np.asarray(loads, float)
+    padded = np.concatenate([lv, np.full(n_groups * L - len(lv), lv[-1])]).reshape(n_groups, L)
+    A = len(angles)
+    block = np.column_stack([np.repeat(np.asarray(angles, float), n_groups), np.full(A * n_groups, weight),
+                             np.tile(padded, (A, 1))])
+    block.setflags(write=False)
+    return block
 
 
 def _load(name: str, topology: tuple, build, compiled: bool, portable: bool | None, what: str):
@@ -197,12 +212,10 @@ class Evaluator:
         if len(D) == 0:
             return np.empty((0, len(angles), len(loads), n_m)), np.empty((0, len(angles), len(loads), n_c))
         n_groups = -(-len(loads) // L)
-        padded = np.concatenate([loads, np.full(n_groups * L - len(loads), loads[-1])]).reshape(n_groups, L)
         P, A = len(D), len(angles)
-        # columns: design-major, then angle, then load group
+        # columns: design-major, then angle, then load group (one design's block, repeated)
         idx_d = np.repeat(np.arange(P), A * n_groups)
-        cond = np.column_stack([np.tile(np.repeat(angles, n_groups), P), np.full(P * A * n_groups, weight),
-                                np.tile(padded, (P * A, 1))])
+        cond = np.tile(_condition_block(tuple(loads), tuple(angles), weight, L), (P, 1))
         fn = condition_function(self.n_seg, self.config.samples, L, self.smooth, self.compiled)
         metrics, constraints = fn(np.ascontiguousarray(D[idx_d].T), np.ascontiguousarray(R[idx_d].T),
                                   np.ascontiguousarray(cond.T), self.constants, N=len(idx_d))

@@ -39,6 +39,10 @@ FEASIBILITY_TOL = 1e-9
 NORMALISATION_FILE = "normalisation.json"
 
 
+#: objectives scored as 1 - the normalised value (minimised)
+_MINIMISED = np.array(SENSES) < 0
+
+
 @dataclass(frozen=True)
 class Normalisation:
     """Per-objective min and max (plus the sample's mean and std, for reports)."""
@@ -52,8 +56,9 @@ class Normalisation:
     def scores(self, objectives: np.ndarray) -> np.ndarray:
         span = self.maximum - self.minimum
         raw = (objectives - self.minimum) / span
-        raw = np.where(np.array(SENSES) < 0, 1.0 - raw, raw)
-        return np.clip(np.nan_to_num(raw, nan=SCORE_CLIP[0]), *SCORE_CLIP)
+        raw = np.where(_MINIMISED, 1.0 - raw, raw)
+        # NaN scores the bottom of the clip; +-inf clip to its ends (as nan_to_num then clip did)
+        return np.clip(np.where(np.isnan(raw), SCORE_CLIP[0], raw), *SCORE_CLIP)
 
     @classmethod
     def from_sample(cls, objectives: np.ndarray, provenance: dict) -> "Normalisation":

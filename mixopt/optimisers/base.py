@@ -28,7 +28,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .protocol import BudgetedProblem, Decodable, check_problem, preserved_global_rng
+from .protocol import BudgetedProblem, Describable, check_problem, preserved_global_rng
 
 #: Default budget of every stochastic optimiser: population 100 x 150 generations (paper).
 DEFAULT_BUDGET = 15_000
@@ -146,27 +146,13 @@ def best_record(problem, method: str, seed, x_best: np.ndarray, history: History
             extra["n_evaluate"] = problem.nfev
         if nfev < problem.budget and status == STATUS_SUCCESS:
             message = f"{message}; used {nfev} of the budget of {problem.budget} evaluations"
-    design = {}
-    if isinstance(problem, Decodable):
-        try:
-            design = describe(problem.decode(x_best))
-        except Exception:  # a problem's decode that does not give an arm: nothing to describe
-            design = {}
+    design = problem.describe(x_best) if isinstance(problem, Describable) else {}
     return RunRecord(method, None if seed is None else int(seed), [float(v) for v in x_best],
                      float(ev.fitness[0]), float(ev.fitness_raw[0]), bool(ev.feasible[0]), float(ev.violation[0]),
                      {k: float(v) for k, v in zip(problem.objective_names, np.atleast_2d(ev.objectives)[0])},
                      {k: float(v) for k, v in zip(problem.constraint_names, np.atleast_2d(ev.constraints)[0])},
                      design, history, int(nfev), int(njev), int(nit), float(wall), int(status),
                      status in (STATUS_SUCCESS,), message, options, extra, eval_time)
-
-
-def describe(arm) -> dict:
-    """A JSON-friendly description of a decoded mixing arm."""
-    return {"segments": [{"name": t.label, "length_mm": t.length_m * 1e3,
-                          "outer_diameter_mm": t.section.outer_diameter_m * 1e3,
-                          "wall_thickness_mm": t.section.wall_thickness_m * 1e3, "material": t.material.key}
-                         for t in arm.segments],
-            "joint_range_deg": float(np.degrees(arm.working_range_rad))}
 
 
 # -- helpers shared by the adapters -------------------------------------------------------------

@@ -21,7 +21,7 @@
   variables declares them from ``kinds`` and ``choices`` instead, so that categories are not
   imposed an order.
 
-Optional: ``decode(x)`` (a design to describe in the run record, :class:`Decodable`) and, for
+Optional: ``describe(x)`` (the design in words, for the run record, :class:`Describable`) and, for
 gradient solvers, ``casadi_model(materials, smooth=...)`` and ``baseline_x``.
 
 **The optimiser signature** (what :func:`mixopt.optimisers.register` registers, or what a
@@ -53,7 +53,7 @@ import numpy as np
 
 from ..problem.design_space import CATEGORICAL, CONTINUOUS, INTEGER, KINDS, repair_box
 
-__all__ = ["CATEGORICAL", "CONTINUOUS", "INTEGER", "KINDS", "BudgetExhausted", "BudgetedProblem", "Decodable",
+__all__ = ["CATEGORICAL", "CONTINUOUS", "INTEGER", "KINDS", "BudgetExhausted", "BudgetedProblem", "Describable",
            "EvaluationLike", "GradientProblem", "Problem", "check_problem", "preserved_global_rng", "repair_box"]
 
 
@@ -116,10 +116,12 @@ class GradientProblem(Protocol):
 
 
 @runtime_checkable
-class Decodable(Protocol):
-    """A problem whose gene vectors decode to a design (described in the run record)."""
+class Describable(Protocol):
+    """A problem that describes a gene vector in words (``describe(x) -> dict``, JSON-friendly),
+    kept in the run record's ``design``. The optimisers never look inside: what a design is
+    belongs to the problem."""
 
-    def decode(self, x): ...
+    def describe(self, x) -> dict: ...
 
 
 PROTOCOL_MEMBERS = ("n_var", "xl", "xu", "integrality", "var_names", "kinds", "choices", "objective_names",

@@ -143,6 +143,15 @@ class MixingArmProblem:
     def decode(self, x) -> MixingArmSpec:
         return self.space.decode(x)
 
+    def describe(self, x) -> dict:
+        """Design ``x`` in words: each segment's tube and material, and the joint range (JSON-friendly)."""
+        arm = self.decode(x)
+        return {"segments": [{"name": t.label, "length_mm": t.length_m * 1e3,
+                              "outer_diameter_mm": t.section.outer_diameter_m * 1e3,
+                              "wall_thickness_mm": t.section.wall_thickness_m * 1e3, "material": t.material.key}
+                             for t in arm.segments],
+                "joint_range_deg": float(np.degrees(arm.working_range_rad))}
+
     @property
     def baseline_x(self) -> np.ndarray:
         return self.encode(self.base)

@@ -41,7 +41,6 @@ import casadi as ca
 import numpy as np
 
 from ..harness.io import atomic_write, markdown_table
-from ..optimisers.base import describe
 from ..problem import MixingArmProblem
 
 DEFAULTS = dict(starts=16, seed=2024, smooth=100.0, continuation=(1e3, 1e4), max_iter=500, tol=1e-8,
@@ -191,7 +190,7 @@ def best_known_optimum(problem=None, *, assignments=None, progress=None, **setti
     return {
         "reference": {"fitness": f_ref, "fitness_raw": float(ev.fitness_raw[0]), "feasible": bool(ev.feasible[0]),
                       "fitness_smooth": stage["fitness_smooth"], "smooth": stage["smooth"], "x": x_ref.tolist(),
-                      "var_names": list(problem.var_names), "design": describe(problem.decode(x_ref)),
+                      "var_names": list(problem.var_names), "design": problem.describe(x_ref),
                       "objectives": {k: float(v) for k, v in zip(problem.objective_names, ev.objectives[0])},
                       "constraints": {k: float(v) for k, v in zip(problem.constraint_names, ev.constraints[0])},
                       "metrics": {k: v for k, v in row.items() if not k.startswith("g_")}},
