@@ -23,6 +23,8 @@ import json
 import random
 import time
 import types
+import weakref
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
@@ -153,6 +155,29 @@ def best_record(problem, method: str, seed, x_best: np.ndarray, history: History
                      {k: float(v) for k, v in zip(problem.constraint_names, np.atleast_2d(ev.constraints)[0])},
                      design, history, int(nfev), int(njev), int(nit), float(wall), int(status),
                      status in (STATUS_SUCCESS,), message, options, extra, eval_time)
+
+
+class ProblemCache:
+    """Objects built for a problem (CasADi functions, solvers), the last ``size`` per problem.
+
+    ``get(problem, key, build)`` returns the cached value or ``build()``'s, least recently used
+    first out. Keyed weakly by the problem: a problem that goes away takes its solvers along.
+    Each method keeps its own cache, so one method's solvers never evict another's.
+    """
+
+    def __init__(self, size: int):
+        self.size = int(size)
+        self._by_problem: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+    def get(self, problem, key, build: Callable):
+        cache = self._by_problem.setdefault(problem, OrderedDict())
+        if key in cache:
+            cache.move_to_end(key)
+            return cache[key]
+        cache[key] = value = build()
+        while len(cache) > self.size:
+            cache.popitem(last=False)
+        return value
 
 
 # -- helpers shared by the adapters -------------------------------------------------------------

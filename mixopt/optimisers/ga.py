@@ -193,11 +193,12 @@ def adapt_rate(pm: float, variance: float, stall: int, *, pm_base: float, pm_max
 
 
 # -- the run --------------------------------------------------------------------------------------
-def _fit(ind) -> float:
+def fit(ind) -> float:
+    """An individual's (single) fitness value."""
     return ind.fitness.values[0]
 
 
-def _clone(cls, ind):
+def clone(cls, ind):
     """A copy with its fitness and feasibility (cheaper than DEAP's deepcopy clone)."""
     c = cls(ind)
     if ind.fitness.valid:
@@ -255,7 +256,7 @@ def run_ga(problem, *, budget: int, rng=None, callback=None, **options):
                 roulette_share=opts["roulette_share"])
     tb.register("mate", cx_hybrid, rnd=rnd, uniform_share=opts["cx_uniform_share"], indpb=opts["cx_indpb"])
     tb.register("mutate", mut_nonuniform_reset, rng=gen, xl=xl, xu=xu, integrality=integ, b=opts["b"])
-    tb.register("clone", _clone, Individual)
+    tb.register("clone", clone, Individual)
 
     def evaluate(inds):
         if inds:
@@ -269,7 +270,7 @@ def run_ga(problem, *, budget: int, rng=None, callback=None, **options):
     nfev = evaluate(pop)
     hist = History()
     pm, stall = opts["pm"], 0
-    best = tb.clone(max(pop, key=_fit))
+    best = tb.clone(max(pop, key=fit))
     exact = opts["exact_budget"]
     # exact budget: generations until it is spent (at most one per evaluation, so that a run
     # whose variation changes nothing still ends)
@@ -294,15 +295,15 @@ def run_ga(problem, *, budget: int, rng=None, callback=None, **options):
             nfev += evaluate(changed)
             if exact:
                 pop = [ind for ind in pop if ind.fitness.valid]
-            cand = max(pop, key=_fit)
-            if _fit(cand) > _fit(best):
+            cand = max(pop, key=fit)
+            if fit(cand) > fit(best):
                 best = tb.clone(cand)
-        f = np.array([_fit(ind) for ind in pop])
+        f = np.array([fit(ind) for ind in pop])
         ok = np.array([ind.feasible for ind in pop])
         # diversity is measured among the feasible designs: the penalty of infeasible ones
         # (-1 - violation) would otherwise dominate the variance and the rule would never fire
         var = float(f[ok].var()) if ok.sum() >= 2 else float(f.var())
-        hist.record(t, nfev, _fit(best), f.mean(), pm=pm, variance=var, feasible_share=float(ok.mean()),
+        hist.record(t, nfev, fit(best), f.mean(), pm=pm, variance=var, feasible_share=float(ok.mean()),
                     mean_feasible=float(f[ok].mean()) if ok.any() else float("nan"))
         pm, stall = adapt_rate(pm, var, stall, pm_base=opts["pm"], pm_max=opts["pm_max"],
                                threshold=opts["variance_threshold"], stall_generations=opts["stall_generations"],

@@ -56,13 +56,11 @@ from __future__ import annotations
 
 import itertools
 import time
-import weakref
-from collections import OrderedDict
 
 import casadi as ca
 import numpy as np
 
-from .base import (STATUS_ERROR, STATUS_FAILED, STATUS_MAX_ITER, STATUS_STOPPED, STATUS_SUCCESS, History,
+from .base import (STATUS_ERROR, STATUS_FAILED, STATUS_MAX_ITER, STATUS_STOPPED, STATUS_SUCCESS, History, ProblemCache,
                    Stopwatch, best_record, bounds, check_positive_int, generators, jsonable_options, register,
                    resolve_options, seed_of)
 from .sqp import IterationCallback, solver_status
@@ -71,18 +69,12 @@ DEFAULTS = dict(starts=1, start="baseline", smooth=100.0, continuation=(1e3, 1e4
                 constraint_margin=1e-6, cost_ratio=None, prune=False, order="model")
 ORDERS = ("model", "lexicographic")
 CACHE_SIZE = 8
-_CACHE: "weakref.WeakKeyDictionary[object, OrderedDict]" = weakref.WeakKeyDictionary()
+_CACHE = ProblemCache(CACHE_SIZE)
 
 
 def solver_cache(problem, key, build):
-    cache = _CACHE.setdefault(problem, OrderedDict())
-    if key in cache:
-        cache.move_to_end(key)
-        return cache[key]
-    cache[key] = value = build()
-    while len(cache) > CACHE_SIZE:
-        cache.popitem(last=False)
-    return value
+    """The gradient methods' functions and solvers for ``problem`` (:class:`ProblemCache`)."""
+    return _CACHE.get(problem, key, build)
 
 
 # -- budget ----------------------------------------------------------------------------------------

@@ -43,23 +43,11 @@ from . import ga
 from .base import (STATUS_STOPPED, STATUS_SUCCESS, History, Stopwatch, best_record, bounds, check_positive_int,
                    evaluate_population, generators, jsonable_options, register, resolve_options, seed_of,
                    uniform_population)
-from .ga import adapt_rate, cx_hybrid, individual_class, mut_nonuniform_reset, sel_hybrid
+from .ga import adapt_rate, clone, cx_hybrid, fit, individual_class, mut_nonuniform_reset, sel_hybrid
 from .ipopt_enum import Ledger, check_common, continuous_bounds, solve
 
 DEFAULTS = {**ga.DEFAULTS, "polish_every": 10, "polish_elites": 2, "polish_iter": 10, "smooth": 100.0,
             "tol": 1e-8, "constraint_margin": 1e-6, "cost_ratio": None}
-
-
-def _fit(ind) -> float:
-    return ind.fitness.values[0]
-
-
-def _copy(cls, ind):
-    c = cls(ind)
-    if ind.fitness.valid:
-        c.fitness.values = ind.fitness.values
-    c.feasible = getattr(ind, "feasible", False)
-    return c
 
 
 def _check(problem, opts: dict, budget: int) -> dict:
@@ -93,7 +81,7 @@ def run_memetic(problem, *, budget: int, rng=None, callback=None, **options):
                 roulette_share=opts["roulette_share"])
     tb.register("mate", cx_hybrid, rnd=rnd, uniform_share=opts["cx_uniform_share"], indpb=opts["cx_indpb"])
     tb.register("mutate", mut_nonuniform_reset, rng=gen, T=G, xl=xl, xu=xu, integrality=integ, b=opts["b"])
-    tb.register("clone", _copy, Individual)
+    tb.register("clone", clone, Individual)
 
     def evaluate(inds):
         if inds:
@@ -107,7 +95,7 @@ def run_memetic(problem, *, budget: int, rng=None, callback=None, **options):
 
     def polish(pop, t):
         seen, done = set(), 0
-        for ind in sorted(pop, key=_fit, reverse=True):
+        for ind in sorted(pop, key=fit, reverse=True):
             if done >= opts["polish_elites"]:
                 break
             key = tuple(np.asarray(ind, float)[integ])  # one per material assignment: polish several
@@ -123,8 +111,8 @@ def run_memetic(problem, *, budget: int, rng=None, callback=None, **options):
                       margin=opts["constraint_margin"], ledger=ledger)
             if r is None:
                 return
-            better = r["feasible"] and r["fitness"] > _fit(ind)
-            polish_log.append({"generation": t, "before": _fit(ind), "after": r["fitness"], "accepted": better,
+            better = r["feasible"] and r["fitness"] > fit(ind)
+            polish_log.append({"generation": t, "before": fit(ind), "after": r["fitness"], "accepted": better,
                                "nfev": r["nfev"], "njev": r["njev"], "return_status": r["return_status"]})
             if better:
                 ind[:] = [float(v) for v in r["x"]]
@@ -137,7 +125,7 @@ def run_memetic(problem, *, budget: int, rng=None, callback=None, **options):
     evaluate(pop)
     hist = History()
     pm, stall = opts["pm"], 0
-    best = tb.clone(max(pop, key=_fit))
+    best = tb.clone(max(pop, key=fit))
     status, message, t, last = STATUS_SUCCESS, f"completed {G} generations", 0, 0
     for t in range(G):
         if t > 0:
@@ -155,14 +143,14 @@ def run_memetic(problem, *, budget: int, rng=None, callback=None, **options):
             evaluate([c for c in children if not c.fitness.valid])
             if opts["polish_elites"] and t % opts["polish_every"] == 0:
                 polish(pop, t)
-            cand = max(pop, key=_fit)
-            if _fit(cand) > _fit(best):
+            cand = max(pop, key=fit)
+            if fit(cand) > fit(best):
                 best = tb.clone(cand)
         last = t
-        f = np.array([_fit(ind) for ind in pop])
+        f = np.array([fit(ind) for ind in pop])
         ok = np.array([ind.feasible for ind in pop])
         var = float(f[ok].var()) if ok.sum() >= 2 else float(f.var())
-        hist.record(t, ledger.nfev, _fit(best), f.mean(), njev=ledger.njev, wall_s=clock.elapsed,
+        hist.record(t, ledger.nfev, fit(best), f.mean(), njev=ledger.njev, wall_s=clock.elapsed,
                     equivalents=np.nan if ledger.ratio is None else ledger.equivalents, pm=pm, variance=var)
         pm, stall = adapt_rate(pm, var, stall, pm_base=opts["pm"], pm_max=opts["pm_max"],
                                threshold=opts["variance_threshold"], stall_generations=opts["stall_generations"],

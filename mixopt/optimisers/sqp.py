@@ -75,13 +75,11 @@ import contextlib
 import itertools
 import os
 import sys
-import weakref
-from collections import OrderedDict
 
 import casadi as ca
 import numpy as np
 
-from .base import (STATUS_ERROR, STATUS_FAILED, STATUS_MAX_ITER, STATUS_STOPPED, STATUS_SUCCESS, History,
+from .base import (STATUS_ERROR, STATUS_FAILED, STATUS_MAX_ITER, STATUS_STOPPED, STATUS_SUCCESS, History, ProblemCache,
                    Stopwatch, best_record, bounds, check_positive_int, generators, jsonable_options, register,
                    repair, resolve_options, seed_of)
 from .protocol import BudgetedProblem, GradientProblem
@@ -93,7 +91,7 @@ SOLVERS = ("sqpmethod", "ipopt")
 HESSIANS = ("limited-memory", "exact")
 CACHE_SIZE = 6
 
-_CACHE: "weakref.WeakKeyDictionary[object, OrderedDict]" = weakref.WeakKeyDictionary()
+_CACHE = ProblemCache(CACHE_SIZE)
 
 
 # -- building (cached) --------------------------------------------------------------------------
@@ -173,17 +171,6 @@ def _solver_options(solver: str, qpsol: str, hessian: str, max_iter: int, extra:
     return o
 
 
-def _lru(problem, key, build):
-    cache = _CACHE.setdefault(problem, OrderedDict())
-    if key in cache:
-        cache.move_to_end(key)
-        return cache[key]
-    cache[key] = value = build()
-    while len(cache) > CACHE_SIZE:
-        cache.popitem(last=False)
-    return value
-
-
 def _model(problem, materials: tuple, smooth, qrqp_guard: bool):
     """The scaled NLP ``(z, F(z), g(z), lo, hi)`` for one materials assignment (cached)."""
 
@@ -199,7 +186,7 @@ def _model(problem, materials: tuple, smooth, qrqp_guard: bool):
             gz = z[0] - 2.0
         return z, Fz, gz, lo, hi
 
-    return _lru(problem, ("model", materials, smooth, qrqp_guard), build)
+    return _CACHE.get(problem, ("model", materials, smooth, qrqp_guard), build)
 
 
 def _bundle(problem, materials: tuple, smooth, opts: dict):
@@ -228,7 +215,7 @@ def _bundle(problem, materials: tuple, smooth, opts: dict):
         return build()
     key = ("solver", materials, smooth, opts["solver"], opts["qpsol"], opts["hessian"], opts["max_iter"],
            repr(sorted((opts["solver_options"] or {}).items())))
-    return _lru(problem, key, build)
+    return _CACHE.get(problem, key, build)
 
 
 # -- one solve ------------------------------------------------------------------------------------
