@@ -90,3 +90,25 @@ def test_an_unknown_claim_or_study_is_a_clear_error():
         claim("C99")
     with pytest.raises(KeyError, match=r"no \[rules.nosuch\]"):
         rules("nosuch")
+
+
+def test_without_inits_only_the_code_a_module_runs(tmp_path):
+    pkg = _package(tmp_path, {
+        "__init__.py": "def __getattr__(name):\n    from .app import App\n",  # a lazy re-export
+        "lib/__init__.py": "from .graph import g\n",
+        "lib/graph.py": "from ..core import k\n",
+        "core.py": "k = 1\n",
+        "app.py": "from .lib import graph\n",
+    })
+    full = sorted(p.relative_to(pkg).as_posix() for p in source_files(["pkg.lib.graph"], pkg, "pkg"))
+    assert "app.py" in full  # through the package's lazy __init__
+    bare = sorted(p.relative_to(pkg).as_posix() for p in source_files(["pkg.lib.graph"], pkg, "pkg", with_inits=False))
+    assert bare == ["core.py", "lib/graph.py"]
+
+
+def test_the_evaluation_library_key_leaves_out_the_problem_and_the_fitness():
+    from mixopt.evaluation.evaluator import GRAPH_SOURCES
+
+    names = {p.relative_to(PACKAGE_ROOT).as_posix() for p in GRAPH_SOURCES}
+    assert {"evaluation/model.py", "evaluation/mechanics.py", "model/symbolic.py", "model/compiled.py"} <= names
+    assert not any(n.startswith(("problem/", "fitness/", "optimisers/", "studies/")) for n in names)

@@ -30,7 +30,10 @@ from .config import EvaluationConfig, default_config
 from .envelope import Envelope, worst
 
 #: the graphs' sources, found by following the imports of the graph module and the compiler
-GRAPH_SOURCES = source_files(["mixopt.evaluation.model", "mixopt.model.compiled"])
+#: the files the compiled library's code comes from: the graph builders and the batch loop, with
+#: what they import (not the packages' __init__, through which everything else would come in:
+#: editing the problem or the fitness, which run on the library's outputs, rebuilds nothing)
+GRAPH_SOURCES = source_files(["mixopt.evaluation.model", "mixopt.model.compiled"], with_inits=False)
 
 
 @lru_cache(maxsize=64)

@@ -80,9 +80,14 @@ def package_modules(name: str, root: Path = PACKAGE_ROOT, package: str = PACKAGE
                   for p in base.parent.rglob("*.py") if "__pycache__" not in p.parts)
 
 
-def source_files(modules: Iterable[str], root: Path = PACKAGE_ROOT, package: str = PACKAGE) -> list[Path]:
+def source_files(modules: Iterable[str], root: Path = PACKAGE_ROOT, package: str = PACKAGE, *,
+                 with_inits: bool = True) -> list[Path]:
     """Every file the given modules depend on inside the package: the modules, what they import
-    (transitively), and the ``__init__`` of each package that contains one of them."""
+    (transitively), and the ``__init__`` of each package that contains one of them.
+
+    ``with_inits=False`` leaves out the packages' ``__init__`` (and what only they import): for
+    what a module's *code* computes, e.g. a generated C library, which the ``__init__`` that runs
+    first cannot change; a code version keeps them (an ``__init__`` may re-bind names)."""
     todo, seen = list(modules), set()
     while todo:
         m = todo.pop()
@@ -90,7 +95,8 @@ def source_files(modules: Iterable[str], root: Path = PACKAGE_ROOT, package: str
             continue
         seen.add(m)
         parts = m.split(".")
-        todo.extend(".".join(parts[:i]) for i in range(1, len(parts)))  # the packages' __init__ run first
+        if with_inits:
+            todo.extend(".".join(parts[:i]) for i in range(1, len(parts)))  # the packages' __init__ run first
         todo.extend(imported_modules(m, root, package))
     return sorted({module_file(m, root, package) for m in seen})
 
