@@ -196,3 +196,27 @@ def test_ledger_deadline_refuses_new_work_only():
     led = Ledger(100, 2.0, deadline=time.perf_counter() - 1.0)
     assert led.out_of_time() and not led.affords(1) and not led.affords(n_j=1) and led.affords(0, 0)
     assert Ledger(100, 2.0, deadline=time.perf_counter() + 60).affords(1, 1)
+
+
+def test_runs_on_one_problem_share_its_solvers():
+    # run() hands every run a new counter around the problem: the solvers are cached on the
+    # problem it wraps, so a second run builds nothing (the league runs many on one problem)
+    from mixopt.optimisers import ipopt_enum as IE
+
+    p = material_trap()
+    run(p, "ipopt-enum", budget=2000, rng=0)
+    calls = []
+    real = IE.ca.nlpsol
+    IE.ca.nlpsol = lambda *a, **k: calls.append(a[0]) or real(*a, **k)
+    try:
+        again = run(p, "ipopt-enum", budget=2000, rng=1)
+    finally:
+        IE.ca.nlpsol = real
+    assert again.njev > 0 and calls == []
+    other = material_trap()
+    IE.ca.nlpsol = lambda *a, **k: calls.append(a[0]) or real(*a, **k)
+    try:
+        run(other, "ipopt-enum", budget=2000, rng=0)
+    finally:
+        IE.ca.nlpsol = real
+    assert calls  # another problem object builds its own

@@ -161,7 +161,8 @@ class ProblemCache:
     """Objects built for a problem (CasADi functions, solvers), the last ``size`` per problem.
 
     ``get(problem, key, build)`` returns the cached value or ``build()``'s, least recently used
-    first out. Keyed weakly by the problem: a problem that goes away takes its solvers along.
+    first out. Keyed weakly by the problem (the one a :class:`BudgetedProblem` wraps, so that
+    every run on one problem shares them): a problem that goes away takes its solvers along.
     Each method keeps its own cache, so one method's solvers never evict another's.
     """
 
@@ -170,6 +171,8 @@ class ProblemCache:
         self._by_problem: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
     def get(self, problem, key, build: Callable):
+        while isinstance(problem, BudgetedProblem):  # run() wraps the problem anew for every run
+            problem = problem.problem
         cache = self._by_problem.setdefault(problem, OrderedDict())
         if key in cache:
             cache.move_to_end(key)
