@@ -23,12 +23,14 @@ import json
 import random
 import time
 import types
+import weakref
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .protocol import BudgetedProblem, Decodable, check_problem, preserved_global_rng
+from .protocol import BudgetedProblem, Describable, check_problem, preserved_global_rng
 
 #: Default budget of every stochastic optimiser: population 100 x 150 generations (paper).
 DEFAULT_BUDGET = 15_000
@@ -146,12 +148,7 @@ def best_record(problem, method: str, seed, x_best: np.ndarray, history: History
             extra["n_evaluate"] = problem.nfev
         if nfev < problem.budget and status == STATUS_SUCCESS:
             message = f"{message}; used {nfev} of the budget of {problem.budget} evaluations"
-    design = {}
-    if isinstance(problem, Decodable):
-        try:
-            design = describe(problem.decode(x_best))
-        except Exception:  # a problem's decode that does not give an arm: nothing to describe
-            design = {}
+    design = problem.describe(x_best) if isinstance(problem, Describable) else {}
     return RunRecord(method, None if seed is None else int(seed), [float(v) for v in x_best],
                      float(ev.fitness[0]), float(ev.fitness_raw[0]), bool(ev.feasible[0]), float(ev.violation[0]),
                      {k: float(v) for k, v in zip(problem.objective_names, np.atleast_2d(ev.objectives)[0])},
@@ -160,13 +157,30 @@ def best_record(problem, method: str, seed, x_best: np.ndarray, history: History
                      status in (STATUS_SUCCESS,), message, options, extra, eval_time)
 
 
-def describe(arm) -> dict:
-    """A JSON-friendly description of a decoded mixing arm."""
-    return {"segments": [{"name": t.label, "length_mm": t.length_m * 1e3,
-                          "outer_diameter_mm": t.section.outer_diameter_m * 1e3,
-                          "wall_thickness_mm": t.section.wall_thickness_m * 1e3, "material": t.material.key}
-                         for t in arm.segments],
-            "joint_range_deg": float(np.degrees(arm.working_range_rad))}
+class ProblemCache:
+    """Objects built for a problem (CasADi functions, solvers), the last ``size`` per problem.
+
+    ``get(problem, key, build)`` returns the cached value or ``build()``'s, least recently used
+    first out. Keyed weakly by the problem (the one a :class:`BudgetedProblem` wraps, so that
+    every run on one problem shares them): a problem that goes away takes its solvers along.
+    Each method keeps its own cache, so one method's solvers never evict another's.
+    """
+
+    def __init__(self, size: int):
+        self.size = int(size)
+        self._by_problem: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+    def get(self, problem, key, build: Callable):
+        while isinstance(problem, BudgetedProblem):  # run() wraps the problem anew for every run
+            problem = problem.problem
+        cache = self._by_problem.setdefault(problem, OrderedDict())
+        if key in cache:
+            cache.move_to_end(key)
+            return cache[key]
+        cache[key] = value = build()
+        while len(cache) > self.size:
+            cache.popitem(last=False)
+        return value
 
 
 # -- helpers shared by the adapters -------------------------------------------------------------
