@@ -148,7 +148,7 @@ a_m = 1.3
 alpha_deg = 0.0
 mass_kg = 25.0
 com_m = [-0.65, 0.0, 0.0]
-inertia_kg_m2 = [0.2, 3.6, 3.6, 0.0, 0.01, 0.0]
+inertia_kg_m2 = {ixx = 0.2, iyy = 3.6, izz = 3.6, ixz = 0.01}
 
 [[link]]
 name = "stick"
@@ -177,7 +177,7 @@ def test_load_dh_arm_from_toml(tmp_path):
     assert slew.theta_offset_rad == pytest.approx(math.radians(15.0), abs=1e-15)
     assert (slew.q_min_rad, slew.q_max_rad) == pytest.approx((math.radians(-170), math.radians(170)), abs=1e-15)
     assert slew.inertial.inertia_kg_m2 == ((2.0, 0.1, 0.0), (0.1, 1.5, 0.0), (0.0, 0.0, 2.5))
-    # (ixx, iyy, izz, ixy, ixz, iyz) form
+    # named keys, products not given are zero
     assert boom.inertial.inertia_kg_m2 == ((0.2, 0.0, 0.01), (0.0, 3.6, 0.0), (0.01, 0.0, 3.6))
     # defaults: d = 0, alpha = 0, offset = 0, limits +-180 deg
     assert (boom.d_m, boom.alpha_rad, boom.theta_offset_rad) == (0.0, 0.0, 0.0)
@@ -360,12 +360,17 @@ def test_swapped_joint_limits_in_mixing_config(tmp_path):
     (lambda: Tube(-1.0, TubeSection(0.2, 0.01), default_catalogue()["Q345"], "boom"),
      r"boom\.length must be > 0, got -1\.0"),
     (lambda: Inertial(float("nan"), (0, 0, 0), BOX, "arm2"), r"arm2\.mass_kg must be finite, got nan"),
-    (lambda: Inertial(-2.0, (0, 0, 0), BOX, "arm2"), r"arm2\.mass_kg must be > 0, got -2\.0"),
+    (lambda: Inertial(-2.0, (0, 0, 0), BOX, "arm2"), r"arm2\.mass_kg must be >= 0, got -2\.0"),
     (lambda: Inertial(2.0, (0, float("inf"), 0), BOX, "arm2"), r"arm2\.com_m\[1\] must be finite, got inf"),
     (lambda: Inertial(2.0, (0, 0), BOX, "arm2"), r"arm2\.com_m must have shape \(3,\)"),
     (lambda: Inertial(2.0, (0, 0, 0), np.diag([1.0, 1.0, -0.5]), "arm2"),
-     r"arm2\.inertia_kg_m2 must be positive definite .*-0\.5"),
-    (lambda: Inertial(2.0, (0, 0, 0), np.zeros((3, 3)), "arm2"), r"arm2\.inertia_kg_m2 must be positive definite"),
+     r"arm2\.inertia_kg_m2 must be positive semi-definite .*-0\.5"),
+    (lambda: Inertial(0.0, (0, 0, 0), BOX, "arm2"), r"arm2\.inertia_kg_m2 must be zero for a massless link"),
+    (lambda: Inertial(2.0, (0, 0, 0), {"ixx": 1, "iyy": 1}, "arm2"), r"arm2\.inertia_kg_m2 .*missing \['izz'\]"),
+    (lambda: Inertial(2.0, (0, 0, 0), {"ixx": 1, "iyy": 1, "izz": 1, "Iyz": 0.1}, "arm2"),
+     r"arm2\.inertia_kg_m2 .*unknown \['Iyz'\]"),
+    (lambda: Inertial(2.0, (0, 0, 0), [1, 1, 1, 0.1, 0, 0], "arm2"),
+     r"arm2\.inertia_kg_m2: a flat 6-vector with products of inertia is ambiguous .*Ixy, Iyz, Ixz"),
     (lambda: Inertial(2.0, (0, 0, 0), [[1, 0.5, 0], [0.4, 1, 0], [0, 0, 1]], "arm2"),
      r"arm2\.inertia_kg_m2 must be symmetric, got .*0\.4"),
     (lambda: Inertial(2.0, (0, 0, 0), np.diag([1.0, 1.0, 3.0]), "arm2"),
@@ -415,7 +420,7 @@ def test_swapped_joint_limits_in_degrees_name_the_given_values():
     (DH_TOML.replace('tool_offset_m', 'tool_m'), r"unknown fields \['tool_m'\]"),
     (DH_TOML.replace('mass_kg = 25.0', 'mass_kg = nan'), r"boom\.mass_kg must be finite, got nan"),
     (DH_TOML.replace('mass_kg = 25.0\n', ''), r"boom lacks required fields \['mass_kg'\]"),
-    (DH_TOML.replace('[0.2, 3.6, 3.6, 0.0, 0.01, 0.0]', '[0.2, 0.2, 3.6, 0.0, 0.0, 0.0]'),
+    (DH_TOML.replace('{ixx = 0.2, iyy = 3.6, izz = 3.6, ixz = 0.01}', '[0.2, 0.2, 3.6, 0.0, 0.0, 0.0]'),
      r"boom\.inertia_kg_m2 breaks the triangle inequality"),
     (DH_TOML.replace('q_min_deg = -150', 'q_min_deg = 10'), r"stick\.q_min.*< .*q_max"),
     (DH_TOML.replace('a_m = 1.3', 'a_m = "long"'), r"boom\.a_m must be a number, got 'long'"),

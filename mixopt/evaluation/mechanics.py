@@ -100,15 +100,16 @@ def gravity(K: dict) -> ca.SX:
 
 def parameter_vector(K: dict, dh: list[tuple], inertials: list | None = None) -> ca.SX:
     """The dynamics parameter vector (:mod:`mixopt.spec.arm` layout): kinematic rows with unit
-    placeholder inertias, or the given ``(mass, com, inertia)`` per link."""
+    placeholder inertias, or the given ``(mass, com, inertia)`` per link; no armature (the
+    evaluation's drives are sized from torques, their rotors are not modelled)."""
     rows = [gravity(K), ca.SX.zeros(3)]
     for i, (a, alpha, d) in enumerate(dh):
         if inertials is None:
-            rows.append(ca.vertcat(a, alpha, d, 0, 1, 0, 0, 0, 1, 1, 1, 0, 0, 0))
+            rows.append(ca.vertcat(a, alpha, d, 0, 1, 0, 0, 0, 1, 1, 1, 0, 0, 0, 0))
         else:
             mass, com, inertia = inertials[i]
             rows.append(ca.vertcat(a, alpha, d, 0, mass, com, inertia[0, 0], inertia[1, 1], inertia[2, 2],
-                                   inertia[0, 1], inertia[0, 2], inertia[1, 2]))
+                                   inertia[0, 1], inertia[0, 2], inertia[1, 2], 0))
     return ca.vertcat(*rows)
 
 

@@ -111,6 +111,13 @@ class ArmDynamics:
         self.n = arm.n_joints
         self.p = arm.parameters()
         self.topology = topology_functions(self.n, bool(compiled))
+        # the compiled functions run in frame 0; the base placement and the tool rotation are
+        # applied here (None when they are the identity, so the common case pays nothing)
+        self._base = arm.base_transform if arm.has_base_transform else None
+        self._R_base = None if self._base is None else self._base[:3, :3]
+        tool = np.eye(4)
+        tool[:3, :3] = arm.tool_rotation
+        self._tool = None if np.array_equal(tool, np.eye(4)) else tool
 
     # -- input handling -------------------------------------------------------------------
     def _state(self, name: str, x, rows: int | None = None) -> np.ndarray:
@@ -136,6 +143,9 @@ class ArmDynamics:
             a = np.repeat(a[:, None], N, axis=1)
         if N is None and a.ndim == 2:
             raise SpecError(f"f_ext must have shape (3,) or (6,) for a single state, got shape {np.shape(f_ext)}")
+        if self._R_base is not None:  # world frame -> frame 0 (force and moment alike)
+            Rt = self._R_base.T
+            a = np.concatenate([Rt @ a[:3], Rt @ a[3:]], axis=0)
         return a
 
     def _call(self, name: str, *args: np.ndarray) -> np.ndarray:
@@ -195,12 +205,22 @@ class ArmDynamics:
         return self._call("forward_dynamics", q, qd, tau, w)
 
     def forward_kinematics(self, q) -> np.ndarray:
-        """4x4 homogeneous base-to-tool transform (paper Eq. 8); ``(N, 4, 4)`` for a batch."""
-        return self._matrix("forward_kinematics", 4, self._state("q", q))
+        """4x4 homogeneous world-to-tool transform (paper Eq. 8, between the base transform and
+        the tool rotation); ``(N, 4, 4)`` for a batch."""
+        T = self._matrix("forward_kinematics", 4, self._state("q", q))
+        if self._base is not None:
+            T = self._base @ T
+        if self._tool is not None:
+            T = T @ self._tool
+        return T
 
     def jacobian(self, q) -> np.ndarray:
-        """6 x n geometric Jacobian of the tool point (linear rows first), base frame."""
-        return self._matrix("jacobian", 6, self._state("q", q))
+        """6 x n geometric Jacobian of the tool point (linear rows first), world frame."""
+        J = self._matrix("jacobian", 6, self._state("q", q))
+        if self._R_base is not None:
+            R = self._R_base
+            J = np.concatenate([R @ J[..., :3, :], R @ J[..., 3:, :]], axis=-2)
+        return J
 
     def kinetic_energy(self, q, qd) -> np.ndarray | float:
         out = self._call("kinetic_energy", self._state("q", q), self._state("qd", qd))

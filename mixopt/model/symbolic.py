@@ -1,7 +1,8 @@
 """Layer 2: symbolic derivation of a serial revolute arm's dynamics in CasADi.
 
-Everything here is parametric in the arm: the D-H rows, inertial data, gravity and tool
-offset enter as one parameter vector ``p`` (layout :data:`mixopt.spec.arm.GLOBAL_PARAMS`
+Everything here is parametric in the arm: the D-H rows, inertial data, drive armature
+(``J_m G^2``, on the diagonal of M and in the Newton-Euler torque ``tau_i += J_m G^2 qdd_i``),
+gravity and tool offset enter as one parameter vector ``p`` (layout :data:`mixopt.spec.arm.GLOBAL_PARAMS`
 then :data:`mixopt.spec.arm.LINK_PARAMS` per link), so the functions depend only on the
 number of joints (the *topology*) and one compiled library serves every design.
 
@@ -43,6 +44,7 @@ class LinkSymbols:
     mass: ca.SX
     com: ca.SX  # 3x1, link frame
     inertia: ca.SX  # 3x3 about the COM, link axes
+    armature: ca.SX  # rotor inertia reflected to the joint, J_m G^2
 
 
 def unpack(p: ca.SX, n: int) -> tuple[ca.SX, ca.SX, list[LinkSymbols]]:
@@ -55,7 +57,7 @@ def unpack(p: ca.SX, n: int) -> tuple[ca.SX, ca.SX, list[LinkSymbols]]:
         k += len(LINK_PARAMS)
         ixx, iyy, izz, ixy, ixz, iyz = (v[8 + j] for j in range(6))
         inertia = ca.vertcat(ca.horzcat(ixx, ixy, ixz), ca.horzcat(ixy, iyy, iyz), ca.horzcat(ixz, iyz, izz))
-        links.append(LinkSymbols(v[0], v[1], v[2], v[3], v[4], v[5:8], inertia))
+        links.append(LinkSymbols(v[0], v[1], v[2], v[3], v[4], v[5:8], inertia, v[LINK_PARAMS.index("armature")]))
     return g, tool, links
 
 
@@ -130,7 +132,9 @@ def energies(ch: Chain, qd: ca.SX) -> tuple[ca.SX, ca.SX]:
         # about 3x smaller than differentiating p_c (and so a smaller M and C)
         vc = sum((ca.cross(ch.R[j][:, 2], pc - ch.o[j]) * qd[j] for j in range(i + 1)), ca.SX.zeros(3))
         w_local = ca.mtimes(ch.R[i + 1].T, omega)
-        T += 0.5 * L.mass * ca.dot(vc, vc) + 0.5 * ca.dot(w_local, ca.mtimes(L.inertia, w_local))
+        # the rotor's armature J_m G^2 qd_i^2 / 2: it adds J_m G^2 to M_ii and nothing else
+        T += (0.5 * L.mass * ca.dot(vc, vc) + 0.5 * ca.dot(w_local, ca.mtimes(L.inertia, w_local))
+              + 0.5 * L.armature * qd[i] ** 2)
         V += -L.mass * ca.dot(ch.gravity, pc)
     return T, V
 
@@ -216,6 +220,7 @@ def rnea(ch: Chain, qd: ca.SX, qdd: ca.SX) -> ca.SX:
             f, m = ca.mtimes(R_next, f), ca.mtimes(R_next, m)
         L = ch.links[i]
         f, m, tau[i] = rnea_backward_step(motion[i], L.mass, L.com, L.inertia, f, m)
+        tau[i] += L.armature * qdd[i]  # the rotor's inertia torque, reflected through the gear
     return ca.vertcat(*tau)
 
 

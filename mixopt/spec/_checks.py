@@ -51,31 +51,78 @@ def vector(field: str, value, size: int) -> tuple[float, ...]:
     return tuple(finite(f"{field}[{i}]", v) for i, v in enumerate(arr))
 
 
+#: the named keys of an inertia tensor (about the COM, link axes); the products are the
+#: tensor's off-diagonal entries, ``ixy = I[0, 1]`` (the URDF and MuJoCo convention, no sign flip)
+INERTIA_KEYS = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
+
+
 def matrix3(field: str, value) -> tuple[tuple[float, float, float], ...]:
-    arr = np.asarray(value, dtype=object)
-    if arr.shape == (6,):  # (ixx, iyy, izz, ixy, ixz, iyz)
-        ixx, iyy, izz, ixy, ixz, iyz = (finite(f"{field}[{i}]", v) for i, v in enumerate(arr))
+    """A 3x3 matrix from a nested sequence, or from a table of the named :data:`INERTIA_KEYS`.
+
+    A flat 6-vector is accepted only when its three products are zero: toolboxes order them
+    differently (``ixy, ixz, iyz`` here and in URDF; ``Ixy, Iyz, Ixz`` in Robotics Toolbox),
+    so a copied vector with non-zero products would load silently wrong.
+    """
+    if isinstance(value, dict):
+        extra = sorted(set(value) - set(INERTIA_KEYS))
+        missing = [k for k in INERTIA_KEYS[:3] if k not in value]
+        if extra or missing:
+            raise SpecError(f"{field} takes the keys {list(INERTIA_KEYS)!r} (products default to 0); "
+                            f"unknown {extra!r}, missing {missing!r}, got {value!r}")
+        ixx, iyy, izz, ixy, ixz, iyz = (finite(f"{field}.{k}", value.get(k, 0.0)) for k in INERTIA_KEYS)
         return ((ixx, ixy, ixz), (ixy, iyy, iyz), (ixz, iyz, izz))
+    arr = np.asarray(value, dtype=object)
+    if arr.shape == (6,):
+        ixx, iyy, izz, *products = (finite(f"{field}[{i}]", v) for i, v in enumerate(arr))
+        if any(products):
+            raise SpecError(
+                f"{field}: a flat 6-vector with products of inertia is ambiguous (here and in URDF the order "
+                f"is ixx, iyy, izz, ixy, ixz, iyz; Robotics Toolbox uses Ixx, Iyy, Izz, Ixy, Iyz, Ixz): give "
+                f"named keys {{ixx = .., iyy = .., izz = .., ixy = .., ixz = .., iyz = ..}} or a 3x3 matrix, "
+                f"got {value!r}")
+        return ((ixx, 0.0, 0.0), (0.0, iyy, 0.0), (0.0, 0.0, izz))
     if arr.shape != (3, 3):
-        raise SpecError(f"{field} must be a 3x3 matrix or (ixx, iyy, izz, ixy, ixz, iyz), got {value!r}")
+        raise SpecError(f"{field} must be a 3x3 matrix, a table of {list(INERTIA_KEYS)!r}, or a diagonal "
+                        f"(ixx, iyy, izz, 0, 0, 0), got {value!r}")
     return tuple(tuple(finite(f"{field}[{i}][{j}]", arr[i, j]) for j in range(3)) for i in range(3))
 
 
-def inertia_tensor(field: str, value) -> tuple[tuple[float, float, float], ...]:
-    """A physical rotational inertia: symmetric, positive definite, triangle inequality."""
+def inertia_tensor(field: str, value, *, massless: bool = False) -> tuple[tuple[float, float, float], ...]:
+    """A physical rotational inertia: symmetric, positive semi-definite, triangle inequality.
+
+    Semi-definite, not definite: a thin rod has a zero moment about its axis, a point mass none
+    at all. ``massless``: the
+    body has no mass, so its inertia must be zero (a massless link is a pure frame).
+    """
     m = matrix3(field, value)
     a = np.array(m)
+    if massless:
+        if np.any(a != 0.0):
+            raise SpecError(f"{field} must be zero for a massless link (mass_kg = 0), got {m!r}")
+        return m
     scale = max(np.abs(a).max(), 1e-300)
     if np.abs(a - a.T).max() > 1e-9 * scale:
         raise SpecError(f"{field} must be symmetric, got {m!r}")
     eig = np.linalg.eigvalsh(a)
-    if eig.min() <= 1e-12 * scale:
-        raise SpecError(f"{field} must be positive definite (eigenvalues {eig.tolist()!r}), got {m!r}")
+    if eig.min() < -1e-12 * scale:
+        raise SpecError(f"{field} must be positive semi-definite (eigenvalues {eig.tolist()!r}), got {m!r}")
     if 2.0 * eig.max() > eig.sum() * (1.0 + 1e-9):
         raise SpecError(
             f"{field} breaks the triangle inequality of principal moments "
             f"(eigenvalues {eig.tolist()!r}): no rigid body has it, got {m!r}"
         )
+    return m
+
+
+def rotation(field: str, value) -> tuple[tuple[float, float, float], ...]:
+    """A proper rotation matrix (orthonormal, determinant +1)."""
+    arr = np.asarray(value, dtype=object)
+    if arr.shape != (3, 3):
+        raise SpecError(f"{field} must be a 3x3 rotation matrix, got {value!r}")
+    m = tuple(tuple(finite(f"{field}[{i}][{j}]", arr[i, j]) for j in range(3)) for i in range(3))
+    a = np.array(m)
+    if np.abs(a @ a.T - np.eye(3)).max() > 1e-9 or np.linalg.det(a) < 0:
+        raise SpecError(f"{field} must be a rotation matrix (orthonormal, det +1), got {m!r}")
     return m
 
 

@@ -5,8 +5,11 @@ Two kinds of file, told apart by the top-level ``kind`` key:
 ``kind = "dh"`` (the default): any serial revolute arm, one ``[[link]]`` table per joint::
 
     name = "planar 2R"
-    gravity_m_per_s2 = [0.0, 0.0, -9.81]   # optional
+    gravity_m_per_s2 = [0.0, 0.0, -9.81]   # optional, world frame
+    base_position_m = [0.0, 0.0, 0.5]      # optional: frame 0 in the world
+    base_rpy_deg = [0.0, 0.0, 90.0]        # optional (URDF roll-pitch-yaw), or base_rotation = 3x3
     tool_offset_m = [0.0, 0.0, 0.0]        # optional, in the last link frame
+    tool_rpy_deg = [0.0, 90.0, 0.0]        # optional, or tool_rotation = 3x3
     [[link]]
     name = "shoulder"
     a_m = 1.0
@@ -17,7 +20,17 @@ Two kinds of file, told apart by the top-level ``kind`` key:
     q_max_deg = 170.0
     mass_kg = 10.0
     com_m = [-0.5, 0.0, 0.0]               # in link frame i
-    inertia_kg_m2 = [[0.1, 0, 0], [0, 0.9, 0], [0, 0, 0.9]]  # about the COM, or (ixx, iyy, izz, ixy, ixz, iyz)
+    inertia_kg_m2 = [[0.1, 0, 0], [0, 0.9, 0], [0, 0, 0.9]]  # about the COM, link axes
+    # or by name: inertia_kg_m2 = {ixx = 0.1, iyy = 0.9, izz = 0.9, ixy = 0.0, ixz = 0.0, iyz = 0.0};
+    # a flat 6-vector only without products (toolboxes order the products differently)
+    [link.drive]                           # optional
+    gear_ratio = 150.0
+    rotor_inertia_kg_m2 = 2e-4             # motor side; armature J_m G^2 on M's diagonal
+    viscous_friction_nm_s_per_rad = 5.0    # joint side
+    coulomb_friction_nm = 20.0
+
+A massless link has ``mass_kg = 0`` and a zero inertia (``com_m`` and ``inertia_kg_m2`` may
+then be left out).
 
 ``kind = "mixing_arm"``: the tube-level description of :mod:`mixopt.spec.mixing_arm`
 (see ``mixopt/spec/data/reference_arm.toml``).
@@ -32,14 +45,17 @@ from functools import cache
 from importlib import resources
 from pathlib import Path
 
-from ._checks import SpecError, finite, one_of, positive
+from ._checks import SpecError, finite, one_of, positive, vector
 from .constants import DEFAULT_GRAVITY_M_PER_S2
-from .arm import ArmSpec, Inertial, dh_link
+from .arm import IDENTITY3, ArmSpec, Drive, Inertial, dh_link, rotation_from_rpy
 from .materials import Catalogue, default_catalogue, load_catalogue
 from .mixing_arm import ArmJoint, MixingArmSpec, tube_from_mm
 
 _DH_LINK_FIELDS = {"name", "a_m", "alpha_deg", "d_m", "theta_offset_deg", "q_min_deg", "q_max_deg",
-                   "mass_kg", "com_m", "inertia_kg_m2"}
+                   "mass_kg", "com_m", "inertia_kg_m2", "drive"}
+_DRIVE_FIELDS = {"gear_ratio", "rotor_inertia_kg_m2", "viscous_friction_nm_s_per_rad", "coulomb_friction_nm"}
+_DH_ARM_FIELDS = {"kind", "name", "gravity_m_per_s2", "tool_offset_m", "tool_rpy_deg", "tool_rotation",
+                  "base_position_m", "base_rpy_deg", "base_rotation", "link"}
 
 
 def load_arm(path: str | Path) -> ArmSpec:
@@ -83,20 +99,41 @@ def _check_keys(where: str, table: dict, allowed: set[str], required: set[str] =
         raise SpecError(f"{where} lacks required fields {sorted(missing)!r}")
 
 
+def _rotation(data: dict, prefix: str):
+    """``{prefix}_rpy_deg`` (URDF roll-pitch-yaw) or ``{prefix}_rotation`` (3x3), not both."""
+    rpy, mat = f"{prefix}_rpy_deg", f"{prefix}_rotation"
+    if rpy in data and mat in data:
+        raise SpecError(f"give {rpy!r} or {mat!r}, not both; got {data[rpy]!r} and {data[mat]!r}")
+    if rpy in data:
+        return tuple(map(tuple, rotation_from_rpy(*(math.radians(v) for v in vector(rpy, data[rpy], 3)))))
+    return data.get(mat, IDENTITY3)
+
+
 def _dh_arm(data: dict, source: str) -> ArmSpec:
-    _check_keys(source, data, {"kind", "name", "gravity_m_per_s2", "tool_offset_m", "link"}, {"link"})
+    _check_keys(source, data, _DH_ARM_FIELDS, {"link"})
     rows = data["link"]
     if not isinstance(rows, list) or not rows:
         raise SpecError(f"{source}: expected one or more [[link]] tables, got {rows!r}")
     links = []
     for i, row in enumerate(rows):
         label = row.get("name", f"link[{i}]")
-        _check_keys(f"{source}: {label}", row, _DH_LINK_FIELDS, {"mass_kg", "com_m", "inertia_kg_m2"})
-        inertial = Inertial(row["mass_kg"], row["com_m"], row["inertia_kg_m2"], label=label)
+        where = label
+        massless = row.get("mass_kg") == 0
+        _check_keys(f"{source}: {where}", row, _DH_LINK_FIELDS,
+                    {"mass_kg"} if massless else {"mass_kg", "com_m", "inertia_kg_m2"})
+        inertial = Inertial(row["mass_kg"], row.get("com_m", (0.0, 0.0, 0.0)),
+                            row.get("inertia_kg_m2", ((0.0,) * 3,) * 3), label=where)
+        drive_row = row.get("drive", {})
+        if not isinstance(drive_row, dict):
+            raise SpecError(f"{where}.drive must be a table of {sorted(_DRIVE_FIELDS)!r}, got {drive_row!r}")
+        _check_keys(f"{source}: {where}.drive", drive_row, _DRIVE_FIELDS)
+        drive = Drive(**drive_row, label=f"{where}.drive")
         kw = {k: row[k] for k in ("a_m", "alpha_deg", "d_m", "theta_offset_deg", "q_min_deg", "q_max_deg") if k in row}
-        links.append(dh_link(label, inertial=inertial, **kw))
+        links.append(dh_link(label, inertial=inertial, drive=drive, **kw))
     return ArmSpec(data.get("name", Path(source).stem), tuple(links),
-                   data.get("gravity_m_per_s2", DEFAULT_GRAVITY_M_PER_S2), data.get("tool_offset_m", (0.0, 0.0, 0.0)))
+                   data.get("gravity_m_per_s2", DEFAULT_GRAVITY_M_PER_S2), data.get("tool_offset_m", (0.0, 0.0, 0.0)),
+                   base_rotation=_rotation(data, "base"), base_position_m=data.get("base_position_m", (0.0, 0.0, 0.0)),
+                   tool_rotation=_rotation(data, "tool"))
 
 
 def mixing_arm_from_dict(data: dict, *, source: str = "<dict>", base: Path | None = None) -> MixingArmSpec:

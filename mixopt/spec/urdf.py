@@ -7,7 +7,13 @@ previous row, ``Tz(d_{i-1}) Tx(a_{i-1}) Rx(alpha_{i-1})``, followed by ``Rz(thet
 link of joint ``i`` is therefore D-H frame ``i`` rotated back by ``Tz(d_i) Tx(a_i) Rx(alpha_i)``,
 and its inertial block is written in that frame (origin ``Tz(d) Tx(a)`` applied to the COM,
 ``rpy = (alpha, 0, 0)``, the tensor in D-H link axes). A massless ``tool`` link on a fixed
-joint marks the tool point.
+joint marks the tool frame (tool offset and tool rotation). The arm's base placement is the
+origin of the first joint in the ``base`` link, so ``base`` is the world frame.
+
+What URDF cannot hold is said, in a comment at the top of the file and by
+:func:`urdf_omissions`: the gear ratio and rotor inertia (URDF has no armature; MuJoCo takes
+it as ``dof_armature``, Pinocchio as ``model.armature``) and gravity. Joint friction goes into
+``<dynamics damping friction>``.
 """
 
 from __future__ import annotations
@@ -49,6 +55,16 @@ def _origin(T: np.ndarray) -> str:
     return f'<origin xyz="{xyz}" rpy="{rpy}"/>'
 
 
+def urdf_omissions(arm) -> list[str]:
+    """What the URDF of ``arm`` does not carry (empty when nothing is lost but gravity)."""
+    out = ["gravity (URDF has none; set it in the engine)"]
+    arm_kg_m2 = [l.drive.armature_kg_m2 for l in arm.links]
+    if any(arm_kg_m2):
+        out.append("drive armature J_m G^2 per joint (kg m^2), set it in the engine: "
+                   + ", ".join(f"{l.name}={a:.17g}" for l, a in zip(arm.links, arm_kg_m2)))
+    return out
+
+
 def arm_to_urdf(arm, path: str | Path | None = None, *, continuous: bool = False) -> str:
     """Write the URDF of ``arm`` to ``path`` (if given) and return it as a string.
 
@@ -56,16 +72,21 @@ def arm_to_urdf(arm, path: str | Path | None = None, *, continuous: bool = False
     limit constraint forces).
     """
     name = "".join(c if c.isalnum() or c in "_-" else "_" for c in arm.name) or "arm"
-    out = ['<?xml version="1.0"?>', f"<robot name={quoteattr(name)}>", '  <link name="base"/>']
-    parent, prev_rest = '"base"', np.eye(4)
+    dropped = "; ".join(urdf_omissions(arm)).replace("--", "- -")
+    out = ['<?xml version="1.0"?>', f"<!-- not in this URDF: {dropped} -->", f"<robot name={quoteattr(name)}>",
+           '  <link name="base"/>']
+    parent, prev_rest = '"base"', arm.base_transform
     for i, link in enumerate(arm.links):
         lname = quoteattr(f"link{i + 1}_{link.name}")
         origin = prev_rest @ _rz(link.theta_offset_rad)
         jtype = "continuous" if continuous else "revolute"
         limit = "" if continuous else (
             f'\n    <limit lower="{link.q_min_rad:.17g}" upper="{link.q_max_rad:.17g}" effort="1e9" velocity="1e9"/>')
+        dr = link.drive
+        dynamics = "" if dr.viscous_friction_nm_s_per_rad == 0 and dr.coulomb_friction_nm == 0 else (
+            f'\n    <dynamics damping="{dr.viscous_friction_nm_s_per_rad:.17g}" friction="{dr.coulomb_friction_nm:.17g}"/>')
         out.append(f'  <joint name={quoteattr(f"joint{i + 1}_{link.name}")} type="{jtype}">\n    <parent link={parent}/>'
-                   f'\n    <child link={lname}/>\n    {_origin(origin)}\n    <axis xyz="0 0 1"/>{limit}\n  </joint>')
+                   f'\n    <child link={lname}/>\n    {_origin(origin)}\n    <axis xyz="0 0 1"/>{limit}{dynamics}\n  </joint>')
         rest = _rest_of_row(link)
         com = rest[:3, :3] @ np.array(link.inertial.com_m) + rest[:3, 3]
         T_in = np.eye(4)
@@ -78,6 +99,7 @@ def arm_to_urdf(arm, path: str | Path | None = None, *, continuous: bool = False
         parent, prev_rest = lname, rest
     tool = prev_rest.copy()
     tool[:3, 3] = prev_rest[:3, :3] @ np.array(arm.tool_offset_m) + prev_rest[:3, 3]
+    tool[:3, :3] = prev_rest[:3, :3] @ np.array(arm.tool_rotation)
     out.append(f'  <joint name="tool_joint" type="fixed">\n    <parent link={parent}/>\n    <child link="tool"/>'
                f'\n    {_origin(tool)}\n  </joint>\n  <link name="tool"/>')
     out.append("</robot>\n")
