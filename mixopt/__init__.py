@@ -7,14 +7,15 @@ Public API (see README)::
     dyn = arm.dynamics()                  # compiled, cached
     dyn.M(q); dyn.C(q, qd); dyn.G(q); dyn.inverse_dynamics(q, qd, qdd, f_ext=None)
     dyn.forward_kinematics(q); arm.to_urdf("arm.urdf")
-    problem = mixopt.MixingArmProblem()   # the default design problem
+    problem = mixopt.MixingArmProblem()   # the default design problem (its problem file ships)
+    problem = mixopt.load_problem("p.toml")  # your own machine and design space
     problem.evaluate(X)                   # X: (n_pop, n_var) -> objectives, constraints, fitness
 """
 
 from .spec import ArmSpec, SpecError, load_arm, reference_arm, reference_mixing_arm
 
 __version__ = "0.1.0"
-__all__ = ["ArmSpec", "MixingArmProblem", "SpecError", "__version__", "load_arm", "reference_arm",
+__all__ = ["ArmSpec", "MixingArmProblem", "SpecError", "__version__", "load_arm", "load_problem", "reference_arm",
            "reference_mixing_arm"]
 
 
@@ -23,4 +24,8 @@ def __getattr__(name):  # lazy: importing mixopt should not build the evaluation
         from .problem import MixingArmProblem
 
         return MixingArmProblem
+    if name == "load_problem":
+        from .problem import load_problem
+
+        return load_problem
     raise AttributeError(f"module 'mixopt' has no attribute {name!r}")

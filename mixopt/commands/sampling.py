@@ -20,6 +20,7 @@ from mixopt.evaluation import Evaluator, default_config
 from mixopt.fitness.fitness import OBJECTIVES, Normalisation, default_settings, stored_normalisation_path
 from mixopt.fitness.provenance import model_fingerprint
 from mixopt.problem import MixingArmProblem
+from mixopt.problem.normalisation import problem_fingerprint
 
 from mixopt.commands.common import RESULTS, atomic_write, check_out, markdown_table, write_json
 
@@ -125,7 +126,9 @@ def main(argv=None) -> int:
     dt = time.perf_counter() - t0
     names = problem.evaluator.metric_names
     objectives = metrics[:, [names.index(k) for k in OBJECTIVES]]
+    # the problem it belongs to: MixingArmProblem refuses it for any other (other arm, space, model)
     norm = Normalisation.from_sample(objectives, {"samples": n, "seed": seed, "model": model_fingerprint(),
+                                                 "problem": problem_fingerprint(problem),
                                                  "method": "scipy.stats.qmc.LatinHypercube"})
     if args.write_normalisation:
         write_json(stored_normalisation_path(), norm.to_json())

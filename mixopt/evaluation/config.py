@@ -132,6 +132,26 @@ class EvaluationConfig:
         return replace(self, **changes)
 
 
+def with_overrides(config: EvaluationConfig, sections: dict, source: str = "<overrides>") -> EvaluationConfig:
+    """``config`` with some keys of its file's sections replaced (``{section: {key: value}}``),
+    validated as the file itself would be; errors name ``source``, the section and the key."""
+    changes = {}
+    names = {f.name for f in fields(EvaluationConfig)}
+    for sec, table in sections.items():
+        if sec not in _SECTIONS:
+            raise SpecError(f"{source}: [{sec}] is not a section of the model file; known: {list(_SECTIONS)!r}")
+        for k, v in table.items():
+            name = f"{sec}_{k}" if sec in _PREFIXED else k
+            if name not in names:
+                known = sorted(n.removeprefix(f"{sec}_") for n in names if sec not in _PREFIXED or n.startswith(sec))
+                raise SpecError(f"{source}: [{sec}] has no key {k!r}; the model file's keys: {known!r}")
+            changes[name] = list(v) if isinstance(v, tuple) else v
+    try:
+        return replace(config, **changes)
+    except SpecError as e:
+        raise SpecError(f"{source}: {e}") from None
+
+
 def load_config(path: str | Path) -> EvaluationConfig:
     with open(path, "rb") as fh:
         return _from_dict(tomllib.load(fh), str(path))

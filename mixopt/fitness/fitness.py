@@ -41,35 +41,55 @@ NORMALISATION_FILE = "normalisation.json"
 
 @dataclass(frozen=True)
 class Normalisation:
-    """Per-objective min and max (plus the sample's mean and std, for reports)."""
+    """Per-objective min and max (plus the sample's mean and std, for reports).
+
+    ``objectives`` and ``senses`` (+1 larger is better, -1 smaller) name what the columns
+    are; a problem refuses a normalisation made for other objectives.
+    """
 
     minimum: np.ndarray
     maximum: np.ndarray
     mean: np.ndarray
     std: np.ndarray
     provenance: dict
+    objectives: tuple[str, ...] = OBJECTIVES
+    senses: tuple[int, ...] = SENSES
+
+    def __post_init__(self):
+        if not (len(self.objectives) == len(self.senses) == np.shape(self.minimum)[-1] == np.shape(self.maximum)[-1]):
+            raise SpecError(f"normalisation of objectives {list(self.objectives)!r} with senses {list(self.senses)!r} "
+                            f"needs as many min/max entries, got {np.shape(self.minimum)} and {np.shape(self.maximum)}")
 
     def scores(self, objectives: np.ndarray) -> np.ndarray:
         span = self.maximum - self.minimum
         raw = (objectives - self.minimum) / span
-        raw = np.where(np.array(SENSES) < 0, 1.0 - raw, raw)
+        raw = np.where(np.array(self.senses) < 0, 1.0 - raw, raw)
         return np.clip(np.nan_to_num(raw, nan=SCORE_CLIP[0]), *SCORE_CLIP)
 
     @classmethod
-    def from_sample(cls, objectives: np.ndarray, provenance: dict) -> "Normalisation":
+    def from_sample(cls, objectives: np.ndarray, provenance: dict, names: tuple[str, ...] = OBJECTIVES,
+                    senses: tuple[int, ...] = SENSES) -> "Normalisation":
         o = np.asarray(objectives, float)
         o = o[np.all(np.isfinite(o), axis=1)]
-        return cls(o.min(0), o.max(0), o.mean(0), o.std(0, ddof=1), provenance)
+        return cls(o.min(0), o.max(0), o.mean(0), o.std(0, ddof=1), provenance, tuple(names), tuple(senses))
 
     def to_json(self) -> dict:
-        return {"objectives": list(OBJECTIVES), "min": self.minimum.tolist(), "max": self.maximum.tolist(),
-                "mean": self.mean.tolist(), "std": self.std.tolist(), "provenance": self.provenance}
+        out = {"objectives": list(self.objectives), "min": self.minimum.tolist(), "max": self.maximum.tolist(),
+               "mean": self.mean.tolist(), "std": self.std.tolist(), "provenance": self.provenance}
+        if tuple(self.senses) != SENSES or tuple(self.objectives) != OBJECTIVES:
+            out["senses"] = list(self.senses)
+        return out
 
     @classmethod
-    def from_json(cls, d: dict) -> "Normalisation":
-        if d.get("objectives") != list(OBJECTIVES):
-            raise SpecError(f"normalisation objectives must be {list(OBJECTIVES)}, got {d.get('objectives')!r}")
-        return cls(*(np.array(d[k], float) for k in ("min", "max", "mean", "std")), d.get("provenance", {}))
+    def from_json(cls, d: dict, objectives: tuple[str, ...] = OBJECTIVES,
+                  senses: tuple[int, ...] = SENSES) -> "Normalisation":
+        """The normalisation stored in ``d``, which must be one of ``objectives`` with ``senses``."""
+        stored_senses = list(d.get("senses", SENSES if d.get("objectives") == list(OBJECTIVES) else []))
+        if d.get("objectives") != list(objectives) or stored_senses != list(senses):
+            raise SpecError(f"normalisation objectives must be {list(objectives)} with senses {list(senses)}, got "
+                            f"{d.get('objectives')!r} with senses {stored_senses!r}")
+        return cls(*(np.array(d[k], float) for k in ("min", "max", "mean", "std")), d.get("provenance", {}),
+                   tuple(objectives), tuple(senses))
 
 
 @dataclass(frozen=True)
@@ -91,28 +111,52 @@ def default_settings() -> FitnessSettings:
     return settings_from_dict(tomllib.loads(text))
 
 
-def settings_from_dict(d: dict) -> FitnessSettings:
+def settings_from_dict(d: dict, criteria: tuple[str, ...] = ("mass", "stiffness", "strength", "efficiency")
+                       ) -> FitnessSettings:
     crit = tuple(d["criteria"])
-    if crit != ("mass", "stiffness", "strength", "efficiency"):
-        raise SpecError(f"criteria must be ['mass', 'stiffness', 'strength', 'efficiency'], got {list(crit)!r}")
-    A = from_upper_triangle(d["upper_triangle"])
+    if crit != tuple(criteria):
+        raise SpecError(f"criteria must be {list(criteria)!r}, got {list(crit)!r}")
+    norm = d["normalisation"]
+    return fitness_settings(crit, d["upper_triangle"], norm["samples"], norm["seed"])
+
+
+def fitness_settings(criteria, upper_triangle, samples: int, seed: int) -> FitnessSettings:
+    """AHP weights of ``criteria`` from the upper triangle of their pairwise matrix; refused
+    when inconsistent (Saaty's CR >= 0.10)."""
+    if len(criteria) < 2:  # one objective: its weight is 1, there is nothing to compare
+        A = np.ones((1, 1))
+        return FitnessSettings(tuple(criteria), A, AHPResult(np.ones(1), 1.0, 0.0, 0.0), int(samples), int(seed))
+    A = from_upper_triangle([list(r) for r in upper_triangle])
+    if A.shape != (len(criteria), len(criteria)):
+        raise SpecError(f"the AHP matrix must be {len(criteria)}x{len(criteria)} for criteria {list(criteria)!r}, "
+                        f"got {A.shape}")
     res = ahp(A)
     if res.consistency_ratio >= 0.10:
         raise SpecError(f"pairwise matrix is inconsistent: CR = {res.consistency_ratio:.3f} >= 0.10")
-    norm = d["normalisation"]
-    return FitnessSettings(crit, A, res, int(norm["samples"]), int(norm["seed"]))
+    return FitnessSettings(tuple(criteria), A, res, int(samples), int(seed))
 
 
 def stored_normalisation_path() -> Path:
     return Path(str(resources.files("mixopt.fitness.data").joinpath(NORMALISATION_FILE)))
 
 
-def load_normalisation(path: str | Path | None = None) -> Normalisation:
+def load_normalisation(path: str | Path | None = None, *, objectives: tuple[str, ...] = OBJECTIVES,
+                       senses: tuple[int, ...] = SENSES, problem: str | None = None) -> Normalisation:
+    """The stored sample at ``path`` (default: the shipped one of the default problem).
+
+    ``problem``: the fingerprint of the problem that will use it; a sample made for another
+    problem (its ``provenance.problem`` differs) is refused, never reused.
+    """
     p = Path(path) if path else stored_normalisation_path()
     if not p.exists():
         raise FileNotFoundError(f"no normalisation sample at {p}; run `python -m benchmarks.sampling "
                                 "--write-normalisation`")
-    return Normalisation.from_json(json.loads(p.read_text()))
+    norm = Normalisation.from_json(json.loads(p.read_text()), objectives, senses)
+    stored = norm.provenance.get("problem")
+    if problem is not None and stored != problem:
+        raise SpecError(f"{p}: the normalisation sample was made for problem {stored!r}, not for this problem "
+                        f"{problem!r}; delete it or compute this problem's own")
+    return norm
 
 
 def violation(constraints: np.ndarray) -> np.ndarray:

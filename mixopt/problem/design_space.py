@@ -60,9 +60,34 @@ def repair_box(X, xl, xu, integrality) -> np.ndarray:
 
 @dataclass(frozen=True)
 class DesignSpace:
-    """Bounds, kinds and the mapping between gene vectors and arm specs."""
+    """Bounds, kinds and the mapping between gene vectors and arm specs.
+
+    Parameters
+    ----------
+    base : MixingArmSpec - the baseline arm (its turret, joints and head stay fixed)
+    segment_bounds : optional, per segment ``((lo, hi) length_mm, (lo, hi) outer_diameter_mm,
+        (lo, hi) wall_thickness_mm)``; default: the Table 3 ranges above for every segment
+    range_bounds_deg : optional ``(lo, hi)`` of the joint-range gene; default ``JOINT_RANGE_DEG``
+    materials : optional, per segment the catalogue keys its material gene chooses from (in
+        catalogue order; value ``k`` is ``materials[s][k]``); default: the whole catalogue
+    """
 
     base: MixingArmSpec
+    segment_bounds: tuple | None = None
+    range_bounds_deg: tuple[float, float] | None = None
+    materials: tuple[tuple[str, ...], ...] | None = None
+
+    def __post_init__(self):
+        S = len(self.base.segments)
+        for name, v in (("segment_bounds", self.segment_bounds), ("materials", self.materials)):
+            if v is not None and len(v) != S:
+                raise SpecError(f"design space {name} must hold one entry per segment ({S}), got {v!r}")
+        if self.materials is not None:
+            keys = list(self.base.catalogue.keys)
+            for s, mats in enumerate(self.materials):
+                if not mats or any(k not in keys for k in mats) or list(mats) != sorted(set(mats), key=keys.index):
+                    raise SpecError(f"design space materials[{s}] must be distinct catalogue keys in catalogue order "
+                                    f"({keys!r}), got {mats!r}")
 
     @property
     def n_seg(self) -> int:
@@ -71,6 +96,26 @@ class DesignSpace:
     @property
     def catalogue(self) -> Catalogue:
         return self.base.catalogue
+
+    @cached_property
+    def segment_materials(self) -> tuple[tuple[str, ...], ...]:
+        """Per segment: the catalogue keys its material gene chooses from."""
+        if self.materials is None:
+            return (tuple(self.catalogue.keys),) * self.n_seg
+        return tuple(tuple(m) for m in self.materials)
+
+    def material(self, s: int, value) -> object:
+        """The :class:`~mixopt.spec.materials.Material` of segment ``s`` at gene value ``value``."""
+        return self.catalogue[self.segment_materials[s][int(round(value))]]
+
+    @cached_property
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        segs = self.segment_bounds or ((LENGTH_MM, DIAMETER_MM, WALL_MM),) * self.n_seg
+        rng = self.range_bounds_deg or JOINT_RANGE_DEG
+        lo = [b[0] for seg in segs for b in seg] + [rng[0]] + [0.0] * self.n_seg
+        hi = ([b[1] for seg in segs for b in seg] + [rng[1]]
+              + [float(len(m) - 1) for m in self.segment_materials])
+        return np.array(lo, float), np.array(hi, float)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -98,8 +143,7 @@ class DesignSpace:
     @property
     def choices(self) -> tuple[tuple[str, ...] | None, ...]:
         """Per gene: the material keys a categorical gene chooses from (value k: ``keys[k]``), else None."""
-        keys = tuple(self.catalogue.keys)
-        return tuple(keys if i else None for i in self.integrality)
+        return (None,) * self.n_continuous + self.segment_materials
 
     def repair(self, X) -> np.ndarray:
         """Clip to the bounds and round the material genes (:func:`repair_box`)."""
@@ -126,15 +170,23 @@ class DesignSpace:
     def _material_table(self) -> np.ndarray:
         return _frozen(np.array([material_row(m) for m in self.catalogue]))
 
+    @cached_property
+    def _material_index(self) -> np.ndarray | None:
+        """Per segment, gene value -> catalogue index (None: every segment takes the whole catalogue)."""
+        if self.materials is None:
+            return None
+        keys = list(self.catalogue.keys)
+        width = max(len(m) for m in self.segment_materials)
+        return _frozen(np.array([[keys.index(m[min(k, len(m) - 1)]) for k in range(width)]
+                                 for m in self.segment_materials]))
+
     @property
     def xl(self) -> np.ndarray:
-        geo = [LENGTH_MM[0], DIAMETER_MM[0], WALL_MM[0]] * self.n_seg
-        return np.array(geo + [JOINT_RANGE_DEG[0]] + [0.0] * self.n_seg)
+        return self._bounds[0].copy()
 
     @property
     def xu(self) -> np.ndarray:
-        geo = [LENGTH_MM[1], DIAMETER_MM[1], WALL_MM[1]] * self.n_seg
-        return np.array(geo + [JOINT_RANGE_DEG[1]] + [float(len(self.catalogue) - 1)] * self.n_seg)
+        return self._bounds[1].copy()
 
     # -- checks --------------------------------------------------------------------------
     def check(self, X) -> np.ndarray:
@@ -157,9 +209,10 @@ class DesignSpace:
         frac = np.abs(mats - np.round(mats)) > 1e-9
         if frac.any():
             r, c = np.argwhere(frac)[0]
+            mats = self.segment_materials[c]
             c += self.n_continuous
             raise SpecError(f"gene {self.names[c]!r} (column {c}) of design {r} must be an integer material index "
-                            f"in [0, {len(self.catalogue) - 1}] ({list(self.catalogue.keys)}), got {X[r, c]:g}")
+                            f"in [0, {len(mats) - 1}] ({list(mats)}), got {X[r, c]:g}")
         return X
 
     # -- mapping -------------------------------------------------------------------------
@@ -174,6 +227,8 @@ class DesignSpace:
         rng = np.radians(X[:, 3 * S:3 * S + 1])
         table = self._material_table
         idx = np.round(X[:, 3 * S + 1:]).astype(int)
+        if self._material_index is not None:
+            idx = self._material_index[np.arange(S), idx]
         mats = table[idx].reshape(len(X), idx.shape[1] * table.shape[1])
         return np.hstack([geo, rng, mats])
 
@@ -181,7 +236,12 @@ class DesignSpace:
         """An arm's gene vector (its materials must be in this space's catalogue)."""
         geo = [v for t in arm.segments for v in (t.length_m * 1e3, t.section.outer_diameter_m * 1e3,
                                                  t.section.wall_thickness_m * 1e3)]
-        mats = [float(self.catalogue.index(t.material.key)) for t in arm.segments]
+        mats = []
+        for s, t in enumerate(arm.segments):
+            if t.material.key not in self.segment_materials[s]:
+                raise SpecError(f"segment {s} ({t.label}) is of {t.material.key!r}, not one of this design space's "
+                                f"choices {list(self.segment_materials[s])!r}")
+            mats.append(float(self.segment_materials[s].index(t.material.key)))
         return np.array(geo + [math.degrees(arm.working_range_rad)] + mats)
 
     def decode(self, x) -> MixingArmSpec:
@@ -192,7 +252,7 @@ class DesignSpace:
         for s in range(S):
             arm = arm.replace_segment(s, length_m=x[3 * s] / 1e3, outer_diameter_m=x[3 * s + 1] / 1e3,
                                       wall_thickness_m=x[3 * s + 2] / 1e3,
-                                      material=self.catalogue.by_index(int(round(x[3 * S + 1 + s]))))
+                                      material=self.material(s, x[3 * S + 1 + s]))
         return replace(arm, working_range_rad=math.radians(x[3 * S]))
 
     def latin_hypercube(self, n: int, seed: int) -> np.ndarray:
@@ -201,7 +261,7 @@ class DesignSpace:
 
         u = qmc.LatinHypercube(d=self.n_var, rng=np.random.default_rng(seed)).random(n)
         X = self.xl + u * (self.xu - self.xl)
-        k = len(self.catalogue)
+        k = np.array([len(m) for m in self.segment_materials], float)
         X[:, self.integrality] = np.minimum(np.floor(u[:, self.integrality] * k), k - 1)
         return X
 

@@ -10,20 +10,23 @@ derivatives are exact.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache
 
 import casadi as ca
 import numpy as np
 
-from ..evaluation.config import EvaluationConfig
+from ..evaluation.config import EvaluationConfig, default_config, load_config, with_overrides
 from ..evaluation.evaluator import Evaluator, material_row
 from ..evaluation.envelope import constraint_scope, weighted_mean
 from ..evaluation.mechanics import Ops
 from ..evaluation.model import build_condition, build_sizing
-from ..fitness.fitness import (FEASIBILITY_TOL, OBJECTIVES, SCORE_CLIP, SENSES, FitnessSettings, Normalisation, default_settings,
-                               fitness, load_normalisation)
-from ..spec.config import reference_mixing_arm
+from ..fitness.fitness import (FEASIBILITY_TOL, OBJECTIVES, SCORE_CLIP, SENSES, FitnessSettings, Normalisation,
+                               fitness, fitness_settings)
+from ..spec._checks import SpecError
 from ..spec.mixing_arm import MixingArmSpec
+from ..spec.problem import ProblemSpec, default_problem_spec, load_problem_spec
 from .design_space import DesignSpace
+from .normalisation import normalisation_for, problem_fingerprint
 
 
 @dataclass(frozen=True)
@@ -31,7 +34,7 @@ class Evaluation:
     """What ``evaluate`` returns for a population of ``n_pop`` designs (rows)."""
 
     X: np.ndarray  # (n_pop, n_var) genes
-    objectives: np.ndarray  # (n_pop, 4): mass_kg, stiffness_n_per_mm, strength_margin_mpa, efficiency_pct
+    objectives: np.ndarray  # (n_pop, n_obj): the problem's objectives (default: mass, stiffness, strength, efficiency)
     constraints: np.ndarray  # (n_pop, n_constr), <= 0 feasible
     fitness: np.ndarray  # (n_pop,) penalised: feasible designs always above infeasible ones
     fitness_raw: np.ndarray  # (n_pop,) the weighted sum F, whatever the constraints
@@ -57,12 +60,17 @@ class MixingArmProblem:
 
     Parameters
     ----------
-    base : MixingArmSpec, optional - the baseline arm (default: the shipped reference arm)
-    config : EvaluationConfig, optional - model constants (default: ``model.toml``)
-    settings : FitnessSettings, optional - AHP matrix and sampling settings (``fitness.toml``)
-    weights : array (4,), optional - override the AHP weights (mass, stiffness, strength, efficiency)
-    normalisation : Normalisation, optional - default: the stored sample
+    base : MixingArmSpec, optional - the baseline arm (default: the problem file's)
+    config : EvaluationConfig, optional - model constants (default: the problem file's model
+        file, ``model.toml``, with its overrides)
+    settings : FitnessSettings, optional - AHP matrix and sampling settings (default: the problem file's)
+    weights : array (n_obj,), optional - override the AHP weights (default problem: mass,
+        stiffness, strength, efficiency)
+    normalisation : Normalisation, optional - default: the problem's own sample
+        (:func:`mixopt.problem.normalisation.normalisation_for`)
     compiled : bool, optional - compiled C evaluation (default: if a C compiler is present)
+    spec : ProblemSpec, optional - the problem file (default: the shipped
+        ``mixopt/spec/data/mixing_arm_problem.toml``); see :func:`load_problem`
     """
 
     objective_names = OBJECTIVES
@@ -70,24 +78,59 @@ class MixingArmProblem:
 
     def __init__(self, base: MixingArmSpec | None = None, config: EvaluationConfig | None = None, *,
                  settings: FitnessSettings | None = None, weights=None, normalisation: Normalisation | None = None,
-                 compiled: bool | None = None, condition=None):
-        self.base = base or reference_mixing_arm()
-        self.evaluator = Evaluator(config, self.base, compiled=compiled)
-        self.space = DesignSpace(self.base)
-        self.settings = settings or default_settings()
+                 compiled: bool | None = None, condition=None, spec: ProblemSpec | None = None):
+        self.spec = spec = spec or default_problem_spec()
+        self.base = base or spec.arm
+        self.evaluator = Evaluator(config or spec_config(spec), self.base, compiled=compiled)
+        bounds = tuple((s.length_mm, s.outer_diameter_mm, s.wall_thickness_mm) for s in spec.segments)
+        all_keys = tuple(self.base.catalogue.keys)
+        mats = tuple(s.materials for s in spec.segments)
+        if len(bounds) != len(self.base.segments):
+            raise SpecError(f"{spec.source}: the design space has {len(bounds)} segments, the arm "
+                            f"{len(self.base.segments)}")
+        self.space = DesignSpace(self.base, bounds, spec.joint_range_deg,
+                                 None if all(m == all_keys for m in mats) else mats)
+        metric_names = self.evaluator.metric_names
+        unknown = [k for k in spec.objective_names if k not in metric_names]
+        if unknown:
+            raise SpecError(f"{spec.source}: objective metrics {unknown!r} are not metrics of the evaluation; "
+                            f"known: {list(metric_names)!r}")
+        self.objective_names, self.objective_senses = spec.objective_names, spec.senses
+        if settings is None:
+            try:
+                settings = fitness_settings(spec.criteria, spec.ahp_upper_triangle, spec.normalisation_samples,
+                                            spec.normalisation_seed)
+            except SpecError as e:
+                raise SpecError(f"{spec.source}: {e}") from None
+        self.settings = settings
+        n_obj = len(self.objective_names)
         w = self.settings.weights if weights is None else np.asarray(weights, float)
-        if w.shape != (4,) or np.any(~np.isfinite(w)) or np.any(w < 0) or not np.isclose(w.sum(), 1.0):
-            raise ValueError(f"weights must be 4 non-negative numbers summing to 1, got {weights!r}")
+        if w.shape != (n_obj,) or np.any(~np.isfinite(w)) or np.any(w < 0) or not np.isclose(w.sum(), 1.0):
+            raise ValueError(f"weights must be {n_obj} non-negative numbers summing to 1 (one per objective "
+                             f"{list(self.objective_names)}), got {weights!r}")
         self.weights = w
+        if normalisation is not None and (tuple(normalisation.objectives) != tuple(self.objective_names)
+                                          or tuple(normalisation.senses) != tuple(self.objective_senses)):
+            raise SpecError(f"normalisation is of objectives {list(normalisation.objectives)} with senses "
+                            f"{list(normalisation.senses)}, the problem's are {list(self.objective_names)} with "
+                            f"{list(self.objective_senses)}")
         self._normalisation = normalisation
         self.condition = None if condition is None else np.asarray(condition, float)
+        # the constraint families the problem keeps (None: all, the columns pass unchanged)
+        names = self.evaluator.constraint_names
+        keep = [j for j, k in enumerate(names) if constraint_family(k) in spec.constraint_families]
+        self._constraint_idx = None if len(keep) == len(names) else np.array(keep)
 
     # -- declaration ------------------------------------------------------------------------
     @property
     def normalisation(self) -> Normalisation:
         if self._normalisation is None:
-            self._normalisation = load_normalisation()
+            self._normalisation = normalisation_for(self, default_fingerprint=default_fingerprint())
         return self._normalisation
+
+    def fingerprint(self) -> str:
+        """What the problem's normalisation sample is keyed by (:func:`problem_fingerprint`)."""
+        return problem_fingerprint(self)
 
     @property
     def n_var(self) -> int:
@@ -127,11 +170,15 @@ class MixingArmProblem:
 
     @property
     def n_obj(self) -> int:
-        return len(OBJECTIVES)
+        return len(self.objective_names)
 
     @property
     def constraint_names(self) -> tuple[str, ...]:
-        return self.evaluator.constraint_names
+        names = self.evaluator.constraint_names
+        return names if self._constraint_idx is None else tuple(names[j] for j in self._constraint_idx)
+
+    def _kept(self, constraints: np.ndarray) -> np.ndarray:
+        return constraints if self._constraint_idx is None else constraints[..., self._constraint_idx]
 
     @property
     def n_constr(self) -> int:
@@ -162,14 +209,16 @@ class MixingArmProblem:
         if cond is None:
             if rated is not None:
                 raise ValueError("rated (drives as built) needs a condition: over the envelope the drives are sized")
-            return self.evaluator.evaluate(D)
-        return self.evaluator.evaluate_conditions(D, cond, rated=rated)
+            metrics, constraints = self.evaluator.evaluate(D)
+        else:
+            metrics, constraints = self.evaluator.evaluate_conditions(D, cond, rated=rated)
+        return metrics, self._kept(constraints)
 
     def record(self, X, metrics, constraints) -> Evaluation:
         names = self.evaluator.metric_names
-        objectives = metrics[..., [names.index(k) for k in OBJECTIVES]]
+        objectives = metrics[..., [names.index(k) for k in self.objective_names]]
         shape = objectives.shape[:-1]
-        raw, pen, feas, viol = fitness(objectives.reshape(-1, len(OBJECTIVES)),
+        raw, pen, feas, viol = fitness(objectives.reshape(-1, self.n_obj),
                                        constraints.reshape(-1, constraints.shape[-1]), self.normalisation,
                                        self.weights)
         return Evaluation(X, objectives, constraints, pen.reshape(shape), raw.reshape(shape), feas.reshape(shape),
@@ -195,7 +244,7 @@ class MixingArmProblem:
         to the ones sized over the envelope."""
         X = self.space.check(X)
         m, g = self.evaluator.evaluate_grid(self.space.to_evaluation(X, checked=True), loads_n, angles_rad, rated=rated)
-        return self.record(X, m, g)
+        return self.record(X, m, self._kept(g))
 
     def envelope_check(self, X, density: int = 4) -> list[dict]:
         """Check designs on a grid ``density`` times denser than the optimisation grid, per axis.
@@ -233,7 +282,7 @@ class MixingArmProblem:
         materials = [int(m) for m in materials]
         if len(materials) != S:
             raise ValueError(f"materials must hold {S} indices, got {materials!r}")
-        return np.concatenate([material_row(self.space.catalogue.by_index(m)) for m in materials])
+        return np.concatenate([material_row(self.space.material(s, m)) for s, m in enumerate(materials)])
 
     def casadi_model_parametric(self, *, smooth: float | None = 100.0, condition=None):
         """The model over the continuous genes with the material properties as a parameter.
@@ -262,22 +311,24 @@ class MixingArmProblem:
         sizing = ca.DM([*env.angles_rad, env.concrete_weight_n, lo, hi])
         rated = build_sizing(S, samples, len(env.angles_rad), smooth=smooth)(design, sizing, consts)
         fc = build_condition(S, samples, ev.n_loads, smooth=smooth)
-        n_m, n_c = len(ev.metric_names), len(self.constraint_names)
-        obj_idx = [ev.metric_names.index(k) for k in OBJECTIVES]
+        n_m, n_c = len(ev.metric_names), len(ev.constraint_names)
+        obj_idx = [ev.metric_names.index(k) for k in self.objective_names]
+        senses = self.objective_senses
         norm = self.normalisation
 
         def score(objs):
             F = 0
-            for k in range(len(OBJECTIVES)):
+            for k in range(self.n_obj):
                 s = (objs[k] - norm.minimum[k]) / (norm.maximum[k] - norm.minimum[k])
-                F += self.weights[k] * (1 - s if SENSES[k] < 0 else s)
+                F += self.weights[k] * (1 - s if senses[k] < 0 else s)
             return F
 
         if cond is not None:
             c = np.asarray(cond, float).ravel()
             m, g = fc(design, rated, ca.DM([c[2], c[1]] + [c[0]] * ev.n_loads), consts)
-            return x, p, score([m[i] for i in obj_idx]), g[:n_c]
-        per_obj = [[] for _ in OBJECTIVES]
+            kept = range(n_c) if self._constraint_idx is None else self._constraint_idx
+            return x, p, score([m[i] for i in obj_idx]), ca.vertcat(*[g[int(j)] for j in kept])
+        per_obj = [[] for _ in self.objective_names]
         per_angle = []
         for angle in env.angles_rad:
             m, g = fc(design, rated, ca.DM([angle, env.concrete_weight_n, *env.loads_n]), consts)
@@ -291,22 +342,25 @@ class MixingArmProblem:
             objs = [weighted_mean(v, w) for v in per_obj]
         else:
             ops = Ops(smooth)
-            objs = [ops.max(v, 1.0) if SENSES[k] < 0 else ops.min(v, 1.0) for k, v in enumerate(per_obj)]
+            objs = [ops.max(v, 1.0) if senses[k] < 0 else ops.min(v, 1.0) for k, v in enumerate(per_obj)]
         return x, p, score(objs), ca.vertcat(*g_rows)
 
     def gradient_constraint_rows(self) -> list[tuple[int, int, int]]:
         """``(constraint index, angle index, load index)`` of each row of the gradient model's
-        ``g`` over the envelope: design-only constraints once, pose constraints per boom angle,
+        ``g`` over the envelope (the index into the evaluator's constraints; the problem's
+        constraint set only): design-only constraints once, pose constraints per boom angle,
         load-dependent ones per condition (an identical repeated row would make the constraint
         Jacobian rank-deficient). The drive-overload constraints are left out: over the
         envelope they hold by construction (each drive is sized over these very conditions,
         with the sizing margin), so they carry no information for the solver."""
         n_a, n_l = self.envelope.shape
         rows = []
+        names = self.evaluator.constraint_names
+        kept = set(range(len(names)) if self._constraint_idx is None else self._constraint_idx.tolist())
         for a in range(n_a):
             for l in range(n_l):
-                for j, name in enumerate(self.constraint_names):
-                    if name.startswith("overload_"):
+                for j, name in enumerate(names):
+                    if j not in kept or name.startswith("overload_"):
                         continue
                     scope = constraint_scope(name)
                     if scope == "condition" or (scope == "angle" and l == 0) or (scope == "design" and a == l == 0):
@@ -321,4 +375,34 @@ class MixingArmProblem:
         return x, F, g
 
 
-__all__ = ["Evaluation", "MixingArmProblem", "SCORE_CLIP"]
+def constraint_family(name: str) -> str:
+    """The family of a constraint column (``torque_limit_2`` -> ``torque_limit``)."""
+    head, _, tail = name.rpartition("_")
+    return head if tail.isdigit() else name
+
+
+def spec_config(spec: ProblemSpec) -> EvaluationConfig:
+    """The evaluation-model constants of a problem file: its model file, with its overrides."""
+    config = load_config(spec.model_path) if spec.model_path else default_config()
+    if not spec.model_overrides:
+        return config
+    return with_overrides(config, {sec: dict(kv) for sec, kv in spec.model_overrides}, spec.source)
+
+
+@cache
+def default_fingerprint() -> str:
+    """The fingerprint of the default problem (the one whose sample ships in the package)."""
+    return problem_fingerprint(MixingArmProblem(normalisation=_PLACEHOLDER))
+
+
+def load_problem(path, **kwargs) -> MixingArmProblem:
+    """The design problem of a problem file (see :mod:`mixopt.spec.problem`); keyword
+    arguments as :class:`MixingArmProblem`. Every check of the file runs here, at load time."""
+    return MixingArmProblem(spec=load_problem_spec(path), **kwargs)
+
+
+#: stands in for the sample while the default problem is built only to be fingerprinted
+_PLACEHOLDER = Normalisation(np.zeros(len(OBJECTIVES)), np.ones(len(OBJECTIVES)), np.zeros(len(OBJECTIVES)),
+                             np.ones(len(OBJECTIVES)), {})
+
+__all__ = ["Evaluation", "MixingArmProblem", "SCORE_CLIP", "constraint_family", "load_problem", "spec_config"]

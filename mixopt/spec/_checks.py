@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -130,3 +131,27 @@ def one_of(field: str, value, choices: Sequence[str]):
     if value not in choices:
         raise SpecError(f"{field} must be one of {list(choices)!r}, got {value!r}")
     return value
+
+
+def check_keys(where: str, table: dict, allowed: set[str], required: set[str] = frozenset()):
+    """A config table's keys: no unknown ones (a typo must not be ignored), none missing."""
+    if not isinstance(table, dict):
+        raise SpecError(f"{where} must be a table, got {table!r}")
+    extra = set(table) - set(allowed)
+    if extra:
+        raise SpecError(f"{where} has unknown fields {sorted(extra)!r}; allowed: {sorted(allowed)!r}")
+    missing = set(required) - set(table)
+    if missing:
+        raise SpecError(f"{where} lacks required fields {sorted(missing)!r}")
+
+
+@contextmanager
+def named_source(source: str):
+    """Prefix the file to a field error that does not name it yet (checks deep in the spec
+    classes know the field, not the file)."""
+    try:
+        yield
+    except SpecError as e:
+        if str(e).startswith(f"{source}: "):
+            raise
+        raise SpecError(f"{source}: {e}") from None

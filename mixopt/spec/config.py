@@ -40,12 +40,11 @@ from __future__ import annotations
 
 import math
 import tomllib
-from contextlib import contextmanager
 from functools import cache
 from importlib import resources
 from pathlib import Path
 
-from ._checks import SpecError, finite, one_of, positive, vector
+from ._checks import SpecError, check_keys as _check_keys, finite, named_source as _named, one_of, positive, vector
 from .constants import DEFAULT_GRAVITY_M_PER_S2
 from .arm import IDENTITY3, ArmSpec, Drive, Inertial, dh_link, rotation_from_rpy
 from .materials import Catalogue, default_catalogue, load_catalogue
@@ -76,27 +75,6 @@ def arm_from_dict(data: dict, *, source: str = "<dict>", base: Path | None = Non
         if kind == "dh":
             return _dh_arm(data, source)
         return mixing_arm_from_dict(data, source=source, base=base).to_arm()
-
-
-@contextmanager
-def _named(source: str):
-    """Prefix the file to a field error that does not name it yet (checks deep in the spec
-    classes know the field, not the file)."""
-    try:
-        yield
-    except SpecError as e:
-        if str(e).startswith(f"{source}: "):
-            raise
-        raise SpecError(f"{source}: {e}") from None
-
-
-def _check_keys(where: str, table: dict, allowed: set[str], required: set[str] = frozenset()):
-    extra = set(table) - allowed
-    if extra:
-        raise SpecError(f"{where} has unknown fields {sorted(extra)!r}; allowed: {sorted(allowed)!r}")
-    missing = set(required) - set(table)
-    if missing:
-        raise SpecError(f"{where} lacks required fields {sorted(missing)!r}")
 
 
 def _rotation(data: dict, prefix: str):

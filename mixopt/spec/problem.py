@@ -1,0 +1,267 @@
+"""The problem file: everything about one design problem, as a frozen, validated :class:`ProblemSpec`.
+
+A problem file (TOML, ``kind = "problem"``) holds::
+
+    kind = "problem"
+    name = "my mixing arm"
+    arm = "my_arm.toml"            # a tube-level arm file (relative to this file), or an inline [arm] table
+    model = "my_model.toml"        # optional: evaluation-model constants (default: the shipped model.toml)
+    gravity_m_per_s2 = [0, 0, -9.81]   # optional: overrides the arm file's
+
+    [design]                       # gene bounds, for every segment (lengths in mm, range in deg)
+    length_mm = [820, 1460]
+    outer_diameter_mm = [110, 245]
+    wall_thickness_mm = [4, 20]
+    joint_range_deg = [25, 170]
+    materials = ["Q345", "Q460"]   # optional: the material choices (default: the whole catalogue)
+    [[design.segment]]             # optional, one per segment, in order: per-segment bounds and choices
+    length_mm = [1000, 1400]
+
+    [cycle] / [load] / [envelope] / [drive] / [constraints]
+                                   # optional overrides of the model file's sections (same keys)
+
+    [[objective]]                  # one per objective, chosen from the evaluation's metrics
+    metric = "mass_kg"
+    sense = "min"                  # or "max"
+    criterion = "mass"             # the AHP row's label (default: the metric)
+
+    [ahp]                          # pairwise comparison of the objectives, upper triangle by rows
+    upper_triangle = [[1.5, 1.0, 1.5], [1.5, 1.0], [1.5]]
+
+    [constraint_set]
+    use = ["torque_limit", "overload", "joint_speed", "safety_factor", "deflection",
+           "natural_frequency", "material_cost", "reach", "tip_height"]   # default: all of CONSTRAINT_FAMILIES
+
+    [normalisation]                # the Latin hypercube sample that anchors the min-max scores
+    samples = 2000
+    seed = 20240601
+
+The spec checks what it can know (types, bounds, senses, families, a consistent AHP matrix);
+the problem layer (:func:`mixopt.problem.load_problem`) checks the metric names and the model
+overrides against the evaluation model when it builds the problem, still at load time.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, replace
+from importlib import resources
+from pathlib import Path
+
+from ._checks import SpecError, check_keys as _check_keys, finite, named_source as _named, vector
+from .config import mixing_arm_from_dict
+from .mixing_arm import MixingArmSpec
+
+#: the constraint families of the mixing-arm evaluation, each ``g <= 0`` feasible:
+#: ``torque_limit`` (rated torque within the largest drive), ``overload`` (peak within rated),
+#: ``joint_speed``, ``safety_factor`` (von Mises), ``deflection`` (tool load, worst direction),
+#: ``natural_frequency`` (f1 above the cycle's harmonics), ``material_cost`` (budget),
+#: ``reach`` and ``tip_height`` (the tool in the pan at the nominal pose). Their limits are the
+#: ``[constraints]`` keys of the model file.
+CONSTRAINT_FAMILIES = ("torque_limit", "overload", "joint_speed", "safety_factor", "deflection", "natural_frequency",
+                       "material_cost", "reach", "tip_height")
+#: the continuous genes per segment, then the one joint-range gene; their bound keys
+SEGMENT_GENES = ("length_mm", "outer_diameter_mm", "wall_thickness_mm")
+RANGE_GENE = "joint_range_deg"
+#: model-file sections a problem may override
+MODEL_SECTIONS = ("cycle", "load", "envelope", "drive", "constraints")
+SENSE_WORDS = {"min": -1, "max": 1}
+_TOP_KEYS = {"kind", "name", "arm", "model", "gravity_m_per_s2", "design", "objective", "ahp", "constraint_set",
+             "normalisation", *MODEL_SECTIONS}
+
+
+@dataclass(frozen=True, slots=True)
+class Objective:
+    metric: str
+    sense: int  # +1 larger is better, -1 smaller is better
+    criterion: str
+
+
+@dataclass(frozen=True, slots=True)
+class SegmentGenes:
+    """Bounds ``(lo, hi)`` of one segment's genes and its material choices (catalogue keys)."""
+
+    length_mm: tuple[float, float]
+    outer_diameter_mm: tuple[float, float]
+    wall_thickness_mm: tuple[float, float]
+    materials: tuple[str, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class ProblemSpec:
+    """One design problem. Build with :func:`load_problem_spec` or :func:`problem_spec_from_dict`."""
+
+    name: str
+    arm: MixingArmSpec
+    segments: tuple[SegmentGenes, ...]
+    joint_range_deg: tuple[float, float]
+    objectives: tuple[Objective, ...]
+    ahp_upper_triangle: tuple[tuple[float, ...], ...]
+    constraint_families: tuple[str, ...]
+    model_path: str | None  # None: the shipped model.toml
+    model_overrides: tuple[tuple[str, tuple[tuple[str, object], ...]], ...]  # (section, ((key, value), ...))
+    normalisation_samples: int
+    normalisation_seed: int
+    source: str = "<dict>"
+
+    @property
+    def objective_names(self) -> tuple[str, ...]:
+        return tuple(o.metric for o in self.objectives)
+
+    @property
+    def senses(self) -> tuple[int, ...]:
+        return tuple(o.sense for o in self.objectives)
+
+    @property
+    def criteria(self) -> tuple[str, ...]:
+        return tuple(o.criterion for o in self.objectives)
+
+
+def _bounds(field: str, value) -> tuple[float, float]:
+    lo, hi = vector(field, value, 2)
+    if not lo < hi:
+        raise SpecError(f"{field} must be [low, high] with low < high (did you swap the limits?), got {value!r}")
+    if lo <= 0:
+        raise SpecError(f"{field} must be positive, got {value!r}")
+    return lo, hi
+
+
+def load_problem_spec(path: str | Path) -> ProblemSpec:
+    """Load a problem file (see the module docstring)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise SpecError(f"{path}: not valid TOML: {e}") from None
+    except OSError as e:
+        raise SpecError(f"problem file {str(path)!r} cannot be read: {e.strerror}") from None
+    return problem_spec_from_dict(data, source=str(path), base=path.parent)
+
+
+def problem_spec_from_dict(data: dict, *, source: str = "<dict>", base: Path | None = None) -> ProblemSpec:
+    """A :class:`ProblemSpec` from parsed TOML; every error names ``source`` and the field."""
+    with _named(source):
+        return _problem(data, source, base or Path("."))
+
+
+def _problem(data: dict, source: str, base: Path) -> ProblemSpec:
+    _check_keys(source, data, _TOP_KEYS, {"kind", "arm", "objective", "ahp"})
+    if data["kind"] != "problem":
+        raise SpecError(f"kind must be 'problem' in a problem file, got {data['kind']!r}")
+    arm_field = data["arm"]
+    if isinstance(arm_field, str):
+        arm_path = base / arm_field
+        try:
+            arm_data = tomllib.loads(arm_path.read_text())
+        except OSError as e:
+            raise SpecError(f"arm = {arm_field!r}: cannot read {str(arm_path)!r}: {e.strerror}") from None
+        arm = mixing_arm_from_dict(arm_data, source=str(arm_path), base=arm_path.parent)
+    elif isinstance(arm_field, dict):
+        arm = mixing_arm_from_dict(arm_field, source=f"{source} [arm]", base=base)
+    else:
+        raise SpecError(f"arm must be a path to a mixing-arm file or an inline [arm] table, got {arm_field!r}")
+    if "gravity_m_per_s2" in data:
+        arm = replace(arm, gravity_m_per_s2=vector("gravity_m_per_s2", data["gravity_m_per_s2"], 3))
+    catalogue_keys = tuple(arm.catalogue.keys)
+
+    design = data.get("design", {})
+    _check_keys("design", design, {*SEGMENT_GENES, RANGE_GENE, "materials", "segment"}, {*SEGMENT_GENES, RANGE_GENE})
+    rows = design.get("segment", [{}] * len(arm.segments))
+    if not isinstance(rows, list) or len(rows) != len(arm.segments):
+        raise SpecError(f"design.segment must hold one table per segment of the arm ({len(arm.segments)}), got {rows!r}")
+
+    def materials(field: str, value) -> tuple[str, ...]:
+        if not isinstance(value, list) or not value or len(set(value)) != len(value):
+            raise SpecError(f"{field} must be a non-empty list of distinct catalogue keys, got {value!r}")
+        unknown = [k for k in value if k not in catalogue_keys]
+        if unknown:
+            raise SpecError(f"{field} names unknown materials {unknown!r}; the catalogue has {list(catalogue_keys)!r}")
+        # catalogue order, so a gene's value k is the k-th of the choices whatever the file's order
+        return tuple(k for k in catalogue_keys if k in value)
+
+    default_mats = materials("design.materials", design["materials"]) if "materials" in design else catalogue_keys
+    segments = []
+    for s, row in enumerate(rows):
+        where = f"design.segment[{s}]"
+        _check_keys(where, row, {*SEGMENT_GENES, "materials"})
+        bounds = {g: _bounds(f"{where}.{g}" if g in row else f"design.{g}", row.get(g, design[g])) for g in SEGMENT_GENES}
+        mats = materials(f"{where}.materials", row["materials"]) if "materials" in row else default_mats
+        segments.append(SegmentGenes(**bounds, materials=mats))
+    joint_range = _bounds(f"design.{RANGE_GENE}", design[RANGE_GENE])
+
+    objectives = data["objective"]
+    if not isinstance(objectives, list) or not objectives:
+        raise SpecError(f"expected one or more [[objective]] tables, got {objectives!r}")
+    objs = []
+    for i, row in enumerate(objectives):
+        _check_keys(f"objective[{i}]", row, {"metric", "sense", "criterion"}, {"metric", "sense"})
+        if row["sense"] not in SENSE_WORDS:
+            raise SpecError(f"objective[{i}].sense must be 'min' or 'max', got {row['sense']!r}")
+        if not isinstance(row["metric"], str):
+            raise SpecError(f"objective[{i}].metric must be a metric name, got {row['metric']!r}")
+        objs.append(Objective(row["metric"], SENSE_WORDS[row["sense"]], str(row.get("criterion", row["metric"]))))
+    names = [o.metric for o in objs]
+    if len(set(names)) != len(names):
+        raise SpecError(f"objective metrics must be distinct, got {names!r}")
+
+    ahp_table = data["ahp"]
+    _check_keys("ahp", ahp_table, {"upper_triangle"}, {"upper_triangle"})
+    tri = ahp_table["upper_triangle"]
+    n = len(objs)
+    if not isinstance(tri, list) or [len(r) if isinstance(r, list) else None for r in tri] != list(range(n - 1, 0, -1)):
+        raise SpecError(f"ahp.upper_triangle must have rows of lengths {list(range(n - 1, 0, -1))} for {n} objectives, "
+                        f"got {tri!r}")
+    upper = tuple(tuple(finite(f"ahp.upper_triangle[{i}][{j}]", v) for j, v in enumerate(r)) for i, r in enumerate(tri))
+    bad = [(i, j, v) for i, r in enumerate(upper) for j, v in enumerate(r) if v <= 0]
+    if bad:
+        raise SpecError(f"ahp.upper_triangle entries must be > 0 (importance ratios), got {bad[0][2]!r} at "
+                        f"[{bad[0][0]}][{bad[0][1]}]")
+
+    cset = data.get("constraint_set", {})
+    _check_keys("constraint_set", cset, {"use"})
+    use = cset.get("use", list(CONSTRAINT_FAMILIES))
+    if not isinstance(use, list) or not use or any(u not in CONSTRAINT_FAMILIES for u in use) or len(set(use)) != len(use):
+        raise SpecError(f"constraint_set.use must be a non-empty list of distinct families from "
+                        f"{list(CONSTRAINT_FAMILIES)!r}, got {use!r}")
+    families = tuple(f for f in CONSTRAINT_FAMILIES if f in use)
+
+    model_path = None
+    if "model" in data:
+        model_path = str(base / data["model"])
+        if not Path(model_path).is_file():
+            raise SpecError(f"model = {data['model']!r}: no file at {model_path!r}")
+    overrides = []
+    for sec in MODEL_SECTIONS:
+        if sec in data:
+            if not isinstance(data[sec], dict):
+                raise SpecError(f"[{sec}] must be a table of model-file keys, got {data[sec]!r}")
+            overrides.append((sec, tuple(sorted((k, _freeze(v)) for k, v in data[sec].items()))))
+
+    norm = data.get("normalisation", {})
+    _check_keys("normalisation", norm, {"samples", "seed"})
+    samples, seed = norm.get("samples", 2000), norm.get("seed", 20240601)
+    for field, v, lo in (("normalisation.samples", samples, 10), ("normalisation.seed", seed, 0)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+            raise SpecError(f"{field} must be an integer >= {lo}, got {v!r}")
+    return ProblemSpec(str(data.get("name", Path(source).stem)), arm, tuple(segments), joint_range, tuple(objs), upper,
+                       families, model_path, tuple(overrides), samples, seed, source)
+
+
+def _freeze(v):
+    return tuple(_freeze(x) for x in v) if isinstance(v, list) else v
+
+
+DEFAULT_PROBLEM_FILE = "mixing_arm_problem.toml"
+
+
+def default_problem_path() -> Path:
+    """The shipped default problem file (the paper's mixing-arm problem)."""
+    return Path(str(resources.files("mixopt.spec.data").joinpath(DEFAULT_PROBLEM_FILE)))
+
+
+def default_problem_spec() -> ProblemSpec:
+    return load_problem_spec(default_problem_path())
+
+
+__all__ = ["CONSTRAINT_FAMILIES", "DEFAULT_PROBLEM_FILE", "Objective", "ProblemSpec", "SegmentGenes",
+           "default_problem_path", "default_problem_spec", "load_problem_spec", "problem_spec_from_dict"]
