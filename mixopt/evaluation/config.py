@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, fields, replace
+from dataclasses import MISSING, dataclass, fields, replace
 from functools import cache
 from importlib import resources
 from pathlib import Path
@@ -63,6 +63,9 @@ class EvaluationConfig:
     # calibration
     actuator_mass_coefficient: float
     joint_stiffness_per_rated_torque: float
+    # cycle, optional: the tool arm's pitch from the horizontal at the nominal pose (a mixing
+    # arm's hangs vertical)
+    tool_pitch_deg: float = -90.0
 
     def __post_init__(self):
         n = len(self.nominal_pose_deg)
@@ -91,6 +94,7 @@ class EvaluationConfig:
                   "material_cost_budget"):
             object.__setattr__(self, f, positive(f"model.{f}", getattr(self, f)))
         object.__setattr__(self, "max_tip_height_m", finite("model.max_tip_height_m", self.max_tip_height_m))
+        object.__setattr__(self, "tool_pitch_deg", finite("model.tool_pitch_deg", self.tool_pitch_deg))
         object.__setattr__(self, "required_reach_m", positive("model.required_reach_m", self.required_reach_m))
         for f in ("mixing_resistance_mean_n", "concrete_mass_kg", "actuator_mass_base_kg",
                   "actuator_mass_coefficient", "joint_stiffness_per_rated_torque"):
@@ -174,7 +178,7 @@ def _from_dict(data: dict, source: str) -> EvaluationConfig:
     extra = set(flat) - names
     if unknown or extra:
         raise SpecError(f"{source}: unknown sections {sorted(unknown)!r} or fields {sorted(extra)!r}")
-    missing = names - set(flat)
+    missing = names - set(flat) - {f.name for f in fields(EvaluationConfig) if f.default is not MISSING}
     if missing:
         raise SpecError(f"{source}: missing fields {sorted(missing)!r}")
     return EvaluationConfig(**flat)

@@ -6,8 +6,9 @@ One stroke of period ``T`` (``w = 2 pi / T``):
   ``R`` (the design gene of the paper's Table 3);
 * boom ``q_1(t) = beta + A_1 sin(2 w t + phi_1)`` around the boom angle ``beta`` of the
   working condition; middle pitch joints likewise around their nominal angles;
-* the last pitch joint keeps the tool arm hanging vertical at the nominal pose
-  (``q_n = -pi/2 - sum of the other pitch angles``) plus its own kneading term;
+* the last pitch joint holds the tool arm at the pitch ``tool_pitch`` (from the horizontal)
+  at the nominal pose, ``q_n = tool_pitch - sum of the other pitch angles`` (a mixing arm's
+  tool hangs vertical, ``-90 deg``), plus its own kneading term;
 * the mixing resistance varies as ``1 + variation * sin(3 w t)``.
 
 Samples are uniform over one period, ``t_k = k T / N``; for smooth periodic integrands the
@@ -36,7 +37,7 @@ class CycleSamples:
 def cycle_samples(samples: int, n: int, joint_range, boom_angle, K: dict) -> CycleSamples:
     w = 2 * math.pi / K["period_s"]
     nominal = [0, boom_angle] + [K[f"nominal_rad_{j}"] for j in range(2, n - 1)]
-    nominal.append(-math.pi / 2 - sum(nominal[1:]))
+    nominal.append(K["tool_pitch_rad"] - sum(nominal[1:]))
     q, qd, qdd, shape, frac = [], [], [], [], []
     for k in range(samples):
         phase = 2 * math.pi * k / samples  # w t_k, independent of T

@@ -123,6 +123,9 @@ class Evaluator:
         }
         if tuple(base.gravity_m_per_s2[:2]) != (0.0, 0.0):
             raise ValueError(f"the mixing-arm evaluation needs gravity along -z, got {base.gravity_m_per_s2!r}")
+        vals["tool_pitch_rad"] = math.radians(cfg.tool_pitch_deg)
+        for s, seg in enumerate(base.segments):
+            vals[f"line_mass_kg_per_m_{s}"] = seg.line_mass_kg_per_m
         n = self.n_seg + 1
         for j in range(2, n - 1):
             vals[f"nominal_rad_{j}"] = math.radians(cfg.nominal_pose_deg[j])

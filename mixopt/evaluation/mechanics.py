@@ -80,9 +80,12 @@ def tubes(X: dict, K: dict, n_seg: int) -> list[dict]:
                         rho=X[f"density_kg_per_m3_{s}"], E=X[f"youngs_modulus_pa_{s}"],
                         G=X[f"shear_modulus_pa_{s}"], yld=X[f"yield_strength_pa_{s}"],
                         cost=X[f"relative_cost_per_kg_{s}"]))
-    for tb in out:
+    for i, tb in enumerate(out):
         tb["A"], tb["I"], tb["J"], tb["ro"], tb["ri"] = st.section(tb["D"], tb["t"])
-        tb["m"] = tb["rho"] * tb["A"] * tb["L"]
+        tb["m_material"] = tb["rho"] * tb["A"] * tb["L"]
+        # what the segment carries (a pump boom's concrete-filled pipe) weighs and moves with
+        # it, distributed as the tube; it adds no stiffness, strength or material cost
+        tb["m"] = tb["m_material"] if i == 0 else tb["m_material"] + K[f"line_mass_kg_per_m_{i - 1}"] * tb["L"]
     out[0]["axis"], out[0]["com"] = 1, ca.vertcat(0, -out[0]["L"] / 2, 0)
     for tb in out[1:]:
         tb["axis"], tb["com"] = 0, ca.vertcat(-tb["L"] / 2, 0, 0)

@@ -77,7 +77,9 @@ def cycle_names(n_joints: int) -> tuple[str, ...]:
 
 
 def constant_names(n_seg: int) -> tuple[str, ...]:
-    return FIXED_NAMES + MODEL_NAMES + cycle_names(n_seg + 1)
+    # the tool pitch at the nominal pose, and the non-structural mass each segment carries
+    return (FIXED_NAMES + MODEL_NAMES + cycle_names(n_seg + 1) + ("tool_pitch_rad",)
+            + tuple(f"line_mass_kg_per_m_{s}" for s in range(n_seg)))
 
 
 def sizing_names(n_angles: int) -> tuple[str, ...]:
@@ -176,7 +178,7 @@ def build_condition(n_seg: int, samples: int, n_loads: int, *, smooth: float | N
     tube_mass = sum(tb["m"] for tb in tbs)
     actuator_mass = sum(res.act_mass)
     mass = tube_mass + actuator_mass + K["head_mass_kg"]
-    cost = sum(tb["m"] * tb["cost"] for tb in tbs)
+    cost = sum(tb["m_material"] * tb["cost"] for tb in tbs)
     max_speed = ops.max([ops.abs(kin.cycle.qd[k][j], 0.1) for k in range(S) for j in range(n)], 1.0)
 
     # Static stiffness along the static load (gravity: the concrete's weight, and the vertical

@@ -137,7 +137,7 @@ def _mixing_arm(data: dict, source: str, base: Path | None) -> MixingArmSpec:
     segments = []
     for i, row in enumerate(data["segment"]):
         label = row.get("name", f"segment[{i}]")
-        _check_keys(f"{source}: {label}", row, tube_keys, tube_keys - {"name"})
+        _check_keys(f"{source}: {label}", row, tube_keys | {"line_mass_kg_per_m"}, tube_keys - {"name"})
         segments.append(tube_from_mm(label, **{k: v for k, v in row.items() if k != "name"}, catalogue=catalogue))
     joints = []
     for i, row in enumerate(data["joint"]):

@@ -79,15 +79,29 @@ class TubeSection:
 
 @dataclass(frozen=True, slots=True)
 class Tube:
-    """A straight prismatic tube of one material."""
+    """A straight prismatic tube of one material.
+
+    ``line_mass_kg_per_m``: non-structural mass carried along the tube (a pump boom's
+    concrete-filled delivery pipe, hoses, cables): it adds weight and inertia (distributed as
+    the tube's own), no stiffness, strength or material cost.
+    """
 
     length_m: float
     section: TubeSection
     material: Material
     label: str = "tube"
+    line_mass_kg_per_m: float = 0.0
 
     def __post_init__(self):
         object.__setattr__(self, "length_m", positive(f"{self.label}.length", self.length_m))
+        lm = finite(f"{self.label}.line_mass_kg_per_m", self.line_mass_kg_per_m)
+        if lm < 0:
+            raise SpecError(f"{self.label}.line_mass_kg_per_m must be >= 0, got {self.line_mass_kg_per_m!r}")
+        object.__setattr__(self, "line_mass_kg_per_m", lm)
+
+    @property
+    def line_mass_kg(self) -> float:
+        return self.line_mass_kg_per_m * self.length_m
 
     @property
     def mass_kg(self) -> float:
@@ -162,8 +176,8 @@ class MixingArmSpec:
 
     @property
     def total_mass_kg(self) -> float:
-        """Tubes + all actuators (slew included) + head."""
-        return (sum(t.mass_kg for t in self.tubes) + sum(j.actuator_mass_kg for j in self.joints)
+        """Tubes (with what they carry) + all actuators (slew included) + head."""
+        return (sum(t.mass_kg + t.line_mass_kg for t in self.tubes) + sum(j.actuator_mass_kg for j in self.joints)
                 + self.head_mass_kg)
 
     def replace_segment(self, k: int, *, length_m=None, outer_diameter_m=None, wall_thickness_m=None,
@@ -173,7 +187,7 @@ class MixingArmSpec:
                           old.section.wall_thickness_m if wall_thickness_m is None else wall_thickness_m,
                           old.section.label)
         new = Tube(old.length_m if length_m is None else length_m, sec,
-                   old.material if material is None else material, old.label)
+                   old.material if material is None else material, old.label, old.line_mass_kg_per_m)
         segs = list(self.segments)
         segs[k] = new
         return replace(self, segments=tuple(segs))
@@ -191,6 +205,9 @@ class MixingArmSpec:
             else:
                 tube, a, alpha, d = self.segments[i - 1], self.segments[i - 1].length_m, 0.0, 0.0
                 parts = [(tube.mass_kg, np.array([-a / 2, 0.0, 0.0]), tube.inertia_about_com(axis=0))]
+                if tube.line_mass_kg_per_m:  # carried along the tube, distributed as the tube (as the evaluation)
+                    parts.append((tube.line_mass_kg, np.array([-a / 2, 0.0, 0.0]),
+                                  tube.inertia_about_com(axis=0) * (tube.line_mass_kg / tube.mass_kg)))
             if i + 1 < n:  # actuator of the next joint sits at this link's distal end
                 m_act = self.joints[i + 1].actuator_mass_kg
                 parts.append((m_act, np.zeros(3), _sphere(m_act, _actuator_radius(m_act))))
@@ -210,7 +227,7 @@ def _sphere(mass_kg: float, radius_m: float) -> np.ndarray:
 
 
 def tube_from_mm(label: str, *, length_mm, outer_diameter_mm, wall_thickness_mm, material: str,
-                 catalogue: Catalogue) -> Tube:
+                 catalogue: Catalogue, line_mass_kg_per_m=0.0) -> Tube:
     """Build a tube from config units (mm), naming the field on bad input."""
     length = positive(f"{label}.length_mm", length_mm) / 1e3
     d = positive(f"{label}.outer_diameter_mm", outer_diameter_mm) / 1e3
@@ -223,7 +240,7 @@ def tube_from_mm(label: str, *, length_mm, outer_diameter_mm, wall_thickness_mm,
         mat = catalogue[material]
     except SpecError as e:
         raise SpecError(f"{label}.material: {e}") from None
-    return Tube(length, TubeSection(d, t, label), mat, label)
+    return Tube(length, TubeSection(d, t, label), mat, label, line_mass_kg_per_m)
 
 
 __all__ = ["ACTUATOR_DENSITY_KG_PER_M3", "ArmJoint", "MixingArmSpec", "Tube", "TubeSection", "tube_from_mm"]

@@ -17,7 +17,7 @@ A problem file (TOML, ``kind = "problem"``) holds::
     [[design.segment]]             # optional, one per segment, in order: per-segment bounds and choices
     length_mm = [1000, 1400]
 
-    [cycle] / [load] / [envelope] / [drive] / [constraints]
+    [cycle] / [load] / [envelope] / [drive] / [constraints] / [calibration]
                                    # optional overrides of the model file's sections (same keys)
 
     [[objective]]                  # one per objective, chosen from the evaluation's metrics
@@ -64,7 +64,7 @@ CONSTRAINT_FAMILIES = ("torque_limit", "overload", "joint_speed", "safety_factor
 SEGMENT_GENES = ("length_mm", "outer_diameter_mm", "wall_thickness_mm")
 RANGE_GENE = "joint_range_deg"
 #: model-file sections a problem may override
-MODEL_SECTIONS = ("cycle", "load", "envelope", "drive", "constraints")
+MODEL_SECTIONS = ("cycle", "load", "envelope", "drive", "constraints", "calibration")
 SENSE_WORDS = {"min": -1, "max": 1}
 _TOP_KEYS = {"kind", "name", "arm", "model", "gravity_m_per_s2", "design", "objective", "ahp", "constraint_set",
              "normalisation", *MODEL_SECTIONS}
