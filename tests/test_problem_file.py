@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +21,7 @@ import mixopt
 from mixopt.fitness.fitness import Normalisation
 from mixopt.problem import MixingArmProblem, load_problem
 from mixopt.problem.normalisation import cache_path, problem_fingerprint
-from mixopt.problem.problem import default_fingerprint
+from mixopt.problem.problem import constraint_family, default_fingerprint
 from mixopt.spec import SpecError
 from mixopt.spec.problem import CONSTRAINT_FAMILIES, default_problem_path, load_problem_spec
 
@@ -75,7 +76,6 @@ def test_the_default_problem_gets_the_shipped_sample_and_no_other_does(tmp_path,
     assert p.fingerprint() == default_fingerprint()
     assert p.normalisation.provenance["problem"] == p.fingerprint()
     # another arm (a heavier head) is another problem: another fingerprint, its own sample
-    from dataclasses import replace
     heavier = replace(p.base, head_mass_kg=p.base.head_mass_kg + 20)
     q = MixingArmProblem(base=heavier, spec=load_problem_spec(_small_sample_file(tmp_path)))
     assert q.fingerprint() != p.fingerprint()
@@ -217,7 +217,6 @@ def test_bad_problem_file_names_file_field_and_value(tmp_path, old, new, match):
 def test_public_api_and_documented_families():
     assert mixopt.load_problem is load_problem
     p = MixingArmProblem()
-    from mixopt.problem.problem import constraint_family
     assert {constraint_family(k) for k in p.constraint_names} == set(CONSTRAINT_FAMILIES)
     assert problem_fingerprint(p) == p.fingerprint()
 

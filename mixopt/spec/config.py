@@ -33,7 +33,8 @@ A massless link has ``mass_kg = 0`` and a zero inertia (``com_m`` and ``inertia_
 then be left out).
 
 ``kind = "mixing_arm"``: the tube-level description of :mod:`mixopt.spec.mixing_arm`
-(see ``mixopt/spec/data/reference_arm.toml``).
+(see ``mixopt/spec/data/reference_arm.toml``); a segment may carry non-structural mass along
+it, ``line_mass_kg_per_m`` (a pump boom's concrete-filled pipe, see ``pump_boom_arm.toml``).
 """
 
 from __future__ import annotations

@@ -263,5 +263,17 @@ def default_problem_spec() -> ProblemSpec:
     return load_problem_spec(default_problem_path())
 
 
+#: the problems shipped with the package, by name
+SHIPPED_PROBLEMS = {"mixing_arm": DEFAULT_PROBLEM_FILE, "pump_boom": "pump_boom_problem.toml"}
+
+
+def shipped_problem_path(name: str) -> Path:
+    """The path of a shipped problem file: ``"mixing_arm"`` (the default) or ``"pump_boom"``."""
+    if name not in SHIPPED_PROBLEMS:
+        raise SpecError(f"shipped problem must be one of {sorted(SHIPPED_PROBLEMS)!r}, got {name!r}")
+    return Path(str(resources.files("mixopt.spec.data").joinpath(SHIPPED_PROBLEMS[name])))
+
+
 __all__ = ["CONSTRAINT_FAMILIES", "DEFAULT_PROBLEM_FILE", "Objective", "ProblemSpec", "SegmentGenes",
-           "default_problem_path", "default_problem_spec", "load_problem_spec", "problem_spec_from_dict"]
+           "SHIPPED_PROBLEMS", "default_problem_path", "default_problem_spec", "load_problem_spec",
+           "problem_spec_from_dict", "shipped_problem_path"]
