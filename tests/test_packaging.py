@@ -26,7 +26,8 @@ from mixopt.cli import commands, main
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA_FILES = ("mixopt/spec/data/materials.toml", "mixopt/spec/data/reference_arm.toml",
-              "mixopt/evaluation/data/model.toml", "mixopt/fitness/data/fitness.toml",
+              "mixopt/evaluation/data/model.toml", "mixopt/spec/data/mixing_arm_problem.toml",
+              "mixopt/spec/data/pump_boom_problem.toml", "mixopt/spec/data/pump_boom_arm.toml",
               "mixopt/fitness/data/normalisation.json", "mixopt/studies/data/claims.toml")
 
 

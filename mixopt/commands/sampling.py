@@ -100,8 +100,8 @@ def envelope_convergence_study(n_designs: int = 12, seed: int = 7, points=(2, 3,
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--samples", type=int, default=None, help="sample size (default: fitness.toml)")
-    ap.add_argument("--seed", type=int, default=None, help="seed (default: fitness.toml)")
+    ap.add_argument("--samples", type=int, default=None, help="sample size (default: the problem file's)")
+    ap.add_argument("--seed", type=int, default=None, help="seed (default: the problem file's)")
     ap.add_argument("--write-normalisation", action="store_true", help="store the sample's min/max for the fitness")
     ap.add_argument("--convergence", action="store_true", help="also run the time-sampling convergence study")
     ap.add_argument("--envelope-convergence", action="store_true",
@@ -116,6 +116,11 @@ def main(argv=None) -> int:
         err = f"--samples must be >= 2, got {n}"
     elif seed < 0:
         err = f"--seed must be >= 0, got {seed}"
+    elif args.write_normalisation and (n, seed) != (settings.samples, settings.seed):
+        # the shipped sample is the default problem's, keyed by its fingerprint (which holds its
+        # problem file's sample size and seed): another sample would be stored under a false key
+        err = (f"--write-normalisation stores the default problem's sample: its size and seed are the problem "
+               f"file's ({settings.samples}, {settings.seed}), got ({n}, {seed})")
     else:
         err = check_out(args.out)
     if err:

@@ -18,7 +18,6 @@ NaN metric counts as a violation of 1e6.
 from __future__ import annotations
 
 import json
-import tomllib
 from dataclasses import dataclass
 from functools import cache
 from importlib import resources
@@ -27,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..spec._checks import SpecError
+from ..spec.problem import default_problem_spec
 from .ahp import AHPResult, ahp, from_upper_triangle
 
 OBJECTIVES = ("mass_kg", "stiffness_n_per_mm", "strength_margin_mpa", "efficiency_pct")
@@ -107,8 +107,10 @@ class FitnessSettings:
 
 @cache
 def default_settings() -> FitnessSettings:
-    text = resources.files("mixopt.fitness.data").joinpath("fitness.toml").read_text()
-    return settings_from_dict(tomllib.loads(text))
+    """The default problem's AHP judgments and sample settings (its problem file, the one source)."""
+    spec = default_problem_spec()
+    return fitness_settings(spec.criteria, spec.ahp_upper_triangle, spec.normalisation_samples,
+                            spec.normalisation_seed)
 
 
 def settings_from_dict(d: dict, criteria: tuple[str, ...] = ("mass", "stiffness", "strength", "efficiency")
