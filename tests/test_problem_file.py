@@ -224,3 +224,25 @@ def test_public_api_and_documented_families():
 def test_normalisation_refuses_columns_that_do_not_match():
     with pytest.raises(SpecError, match="needs as many min/max entries"):
         Normalisation(np.zeros(3), np.ones(3), np.zeros(3), np.ones(3), {})
+
+
+def test_joint_friction_enters_the_energy_and_nothing_else():
+    """Drive friction from the arm file: the drive supplies ``b qd`` on top of the link torque,
+    so the energy rises by about the friction work ``b * integral(qd^2 dt)`` over the stroke
+    (through the gear efficiency, and never regenerated), and no other metric moves."""
+    p0 = MixingArmProblem()
+    b = 200.0  # N m s/rad on the slew
+    joints = (replace(p0.base.joints[0], viscous_friction_nm_s_per_rad=b), *p0.base.joints[1:])
+    p1 = MixingArmProblem(base=replace(p0.base, joints=joints), normalisation=p0.normalisation)
+    assert p1.base.to_arm().links[0].drive.viscous_friction_nm_s_per_rad == b
+    x = p0.baseline_x[None]
+    cond = p0.evaluator.default_condition()
+    e0, e1 = p0.evaluate(x, cond), p1.evaluate(x, cond)
+    cfg = p0.evaluator.config
+    R, w = p0.base.working_range_rad, 2 * np.pi / cfg.period_s
+    work = b * (R / 2) ** 2 * w**2 * cfg.period_s / 2  # integral of b qd_0^2 over the stroke, J
+    d_energy = e1.metric("energy_j")[0] - e0.metric("energy_j")[0]
+    assert 0.5 * cfg.gear_efficiency * work < d_energy < 2 * work / cfg.gear_efficiency, (d_energy, work)
+    moved = {"energy_j", "efficiency_pct"}
+    same = [i for i, k in enumerate(e0.metric_names) if k not in moved]
+    np.testing.assert_array_equal(e1.metrics[:, same], e0.metrics[:, same])

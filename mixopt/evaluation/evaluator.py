@@ -126,6 +126,9 @@ class Evaluator:
         vals["tool_pitch_rad"] = math.radians(cfg.tool_pitch_deg)
         for s, seg in enumerate(base.segments):
             vals[f"line_mass_kg_per_m_{s}"] = seg.line_mass_kg_per_m
+        for j, joint in enumerate(base.joints):
+            for k in model.FRICTION_NAMES:
+                vals[f"{k}_{j}"] = getattr(joint, k)
         n = self.n_seg + 1
         for j in range(2, n - 1):
             vals[f"nominal_rad_{j}"] = math.radians(cfg.nominal_pose_deg[j])

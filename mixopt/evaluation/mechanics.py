@@ -58,6 +58,10 @@ class Ops:
     def abs(self, x, scale=1.0):
         return ca.fabs(x) if self.rho is None else ca.sqrt(x**2 + (1e-3 * scale) ** 2)
 
+    def sign(self, x, scale=1.0):
+        """sign(x); smooth: x / |x|_smooth (width 1e-3 * scale)."""
+        return ca.sign(x) if self.rho is None else x / self.abs(x, scale)
+
     def pos(self, x, scale=1.0):
         """max(0, x); smooth: softplus with a width of 1e-3 * scale."""
         if self.rho is None:
@@ -266,15 +270,19 @@ def nominal_tool_position(kin: CycleKinematics, K: dict, n: int) -> ca.SX:
 
 
 def drive_energy(tau_hist: list, qd_hist: list, rated: list, K: dict, dt, ops: Ops):
-    """Electrical input over the cycle (J): gear losses both ways, copper loss ~ tau^2, no
-    regeneration. ``tau_hist[j][k]``, ``qd_hist[k][j]``."""
+    """Electrical input over the cycle (J): joint friction, gear losses both ways, copper loss
+    ~ tau^2, no regeneration. ``tau_hist[j][k]``, ``qd_hist[k][j]``. The drive supplies the
+    joint friction ``b qd + tau_c sign(qd)`` on top of the link torque."""
     eta = K["gear_efficiency"]
     energy = 0
     for k in range(len(qd_hist)):
         for j in range(len(rated)):
-            p_mech = tau_hist[j][k] * qd_hist[k][j]
+            qd = qd_hist[k][j]
+            tau = (tau_hist[j][k] + K[f"viscous_friction_nm_s_per_rad_{j}"] * qd
+                   + K[f"coulomb_friction_nm_{j}"] * ops.sign(qd, 0.1))
+            p_mech = tau * qd
             p_motor = ops.pos(p_mech, 100.0) / eta - ops.pos(-p_mech, 100.0) * eta
-            p_cu = K["copper_loss_w_per_nm"] * tau_hist[j][k] ** 2 / rated[j]
+            p_cu = K["copper_loss_w_per_nm"] * tau ** 2 / rated[j]
             energy += ops.pos(p_motor + p_cu, 100.0) * dt
     return energy
 

@@ -22,8 +22,8 @@ Per condition the graph
 * turns each tube's root wrench into von Mises stress;
 * assembles the tool-point compliance (tubes by the unit-load method plus gear compliance
   ``J_v K^-1 J_v^T``) at every sample and takes the stiffness along gravity;
-* integrates electrical input power (gear losses both ways, copper loss, no regeneration)
-  and the useful work done on the concrete;
+* integrates electrical input power (joint friction, gear losses both ways, copper loss, no
+  regeneration) and the useful work done on the concrete;
 * estimates the first natural frequency (Dunkerley's lower bound on the tool-point lumped
   model, ``1/w1^2 <= trace(C Lambda)``) at four poses of the cycle;
 * checks that the tool is in the pan at the nominal pose (reach and tip height).
@@ -63,6 +63,10 @@ MODEL_NAMES = ("period_s", "mixing_resistance_variation", "drag_regularisation_m
                "frequency_ratio", "material_cost_budget_abs", "required_reach_m", "max_tip_height_m")
 
 
+#: per joint: joint-side friction of the drive (from the arm's joints)
+FRICTION_NAMES = ("viscous_friction_nm_s_per_rad", "coulomb_friction_nm")
+
+
 def design_names(n_seg: int) -> tuple[str, ...]:
     geo = tuple(f"{k}_{s}" for s in range(n_seg) for k in SEGMENT_GEOMETRY)
     mat = tuple(f"{k}_{s}" for s in range(n_seg) for k in SEGMENT_MATERIAL)
@@ -77,9 +81,11 @@ def cycle_names(n_joints: int) -> tuple[str, ...]:
 
 
 def constant_names(n_seg: int) -> tuple[str, ...]:
-    # the tool pitch at the nominal pose, and the non-structural mass each segment carries
+    # the tool pitch at the nominal pose, the non-structural mass each segment carries, the
+    # joint friction of each drive
     return (FIXED_NAMES + MODEL_NAMES + cycle_names(n_seg + 1) + ("tool_pitch_rad",)
-            + tuple(f"line_mass_kg_per_m_{s}" for s in range(n_seg)))
+            + tuple(f"line_mass_kg_per_m_{s}" for s in range(n_seg))
+            + tuple(f"{k}_{j}" for j in range(n_seg + 1) for k in FRICTION_NAMES))
 
 
 def sizing_names(n_angles: int) -> tuple[str, ...]:

@@ -37,11 +37,12 @@ def problem_data(problem) -> dict:
     """Everything that moves a problem's objective values over its design space, as JSON data
     (the constraint set and limits and the AHP weights do not: the sample is unfiltered)."""
     base = problem.base
-    arm = {"tubes": [[t.label, t.length_m, t.section.outer_diameter_m, t.section.wall_thickness_m, t.material.key]
-                     for t in base.tubes],
+    arm = {"tubes": [[t.label, t.length_m, t.section.outer_diameter_m, t.section.wall_thickness_m, t.material.key,
+                      t.line_mass_kg_per_m] for t in base.tubes],
            "materials": {m.key: [m.density_kg_per_m3, m.youngs_modulus_pa, m.shear_modulus_pa, m.yield_strength_pa,
                                  m.relative_cost_per_kg] for m in base.catalogue},
-           "joints": [[j.name, j.q_min_rad, j.q_max_rad, j.actuator_mass_kg, j.theta_offset_rad] for j in base.joints],
+           "joints": [[j.name, j.q_min_rad, j.q_max_rad, j.actuator_mass_kg, j.theta_offset_rad,
+                       j.viscous_friction_nm_s_per_rad, j.coulomb_friction_nm] for j in base.joints],
            "head": [base.head_mass_kg, base.head_radius_m], "gravity": list(base.gravity_m_per_s2),
            "working_range_rad": base.working_range_rad}
     cfg = problem.evaluator.config

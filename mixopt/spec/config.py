@@ -144,13 +144,15 @@ def _mixing_arm(data: dict, source: str, base: Path | None) -> MixingArmSpec:
     for i, row in enumerate(data["joint"]):
         label = row.get("name", f"joint[{i}]")
         _check_keys(f"{source}: {label}", row, {"name", "q_min_deg", "q_max_deg", "theta_offset_deg",
-                                                 "actuator_mass_kg"}, {"q_min_deg", "q_max_deg", "actuator_mass_kg"})
+                                                 "actuator_mass_kg", "viscous_friction_nm_s_per_rad",
+                                                 "coulomb_friction_nm"}, {"q_min_deg", "q_max_deg", "actuator_mass_kg"})
         lo, hi = finite(f"{label}.q_min_deg", row["q_min_deg"]), finite(f"{label}.q_max_deg", row["q_max_deg"])
         if lo >= hi:
             raise SpecError(f"{label}.q_min_deg must be < q_max_deg (did you swap the limits?), got "
                             f"{row['q_min_deg']!r} >= {row['q_max_deg']!r}")
         joints.append(ArmJoint(label, math.radians(row["q_min_deg"]), math.radians(row["q_max_deg"]),
-                               row["actuator_mass_kg"], math.radians(row.get("theta_offset_deg", 0.0))))
+                               row["actuator_mass_kg"], math.radians(row.get("theta_offset_deg", 0.0)),
+                               row.get("viscous_friction_nm_s_per_rad", 0.0), row.get("coulomb_friction_nm", 0.0)))
     head = data["head"]
     _check_keys(f"{source}: head", head, {"mass_kg", "radius_mm"}, {"mass_kg", "radius_mm"})
     return MixingArmSpec(data.get("name", "mixing arm"), turret_tube, tuple(segments), tuple(joints),

@@ -19,9 +19,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ._checks import SpecError, finite, positive
+from ._checks import SpecError, finite, non_negative, positive
 from .constants import DEFAULT_GRAVITY_M_PER_S2
-from .arm import ArmSpec, Inertial, Link
+from .arm import ArmSpec, Drive, Inertial, Link
 from .materials import Catalogue, Material, default_catalogue
 
 #: Effective density of a joint actuator (motor + gearbox + housing), kg/m^3, used only to
@@ -119,13 +119,20 @@ class Tube:
 
 @dataclass(frozen=True, slots=True)
 class ArmJoint:
-    """A joint: range of motion and the lumped actuator (mass; further drive data later)."""
+    """A joint: range of motion, the lumped actuator (mass) and its joint-side friction.
+
+    The friction torque ``b qd + tau_c sign(qd)`` is supplied by the drive on top of the link
+    torques: it enters the energy model (never the sizing: a drive's rating covers its own
+    losses).
+    """
 
     name: str
     q_min_rad: float
     q_max_rad: float
     actuator_mass_kg: float
     theta_offset_rad: float = 0.0
+    viscous_friction_nm_s_per_rad: float = 0.0
+    coulomb_friction_nm: float = 0.0
 
     def __post_init__(self):
         for f in ("q_min_rad", "q_max_rad", "theta_offset_rad"):
@@ -136,6 +143,8 @@ class ArmJoint:
                 f"got {self.q_min_rad!r} >= {self.q_max_rad!r}"
             )
         object.__setattr__(self, "actuator_mass_kg", positive(f"{self.name}.actuator_mass_kg", self.actuator_mass_kg))
+        for f in ("viscous_friction_nm_s_per_rad", "coulomb_friction_nm"):
+            object.__setattr__(self, f, non_negative(f"{self.name}.{f}", getattr(self, f)))
 
 
 @dataclass(frozen=True, slots=True)
@@ -214,7 +223,9 @@ class MixingArmSpec:
             else:
                 parts.append((self.head_mass_kg, np.zeros(3), _sphere(self.head_mass_kg, self.head_radius_m)))
             links.append(Link(joint.name, a, alpha, d, joint.theta_offset_rad, joint.q_min_rad, joint.q_max_rad,
-                              Inertial.combine(parts, label=joint.name)))
+                              Inertial.combine(parts, label=joint.name),
+                              Drive(viscous_friction_nm_s_per_rad=joint.viscous_friction_nm_s_per_rad,
+                                    coulomb_friction_nm=joint.coulomb_friction_nm, label=f"{joint.name}.drive")))
         return ArmSpec(self.name, tuple(links), self.gravity_m_per_s2, (0.0, 0.0, 0.0), structure=self)
 
 
