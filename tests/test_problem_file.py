@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 import mixopt
+from mixopt.commands.sampling import main as sampling_main
 from mixopt.fitness.fitness import Normalisation
 from mixopt.problem import MixingArmProblem, load_problem
 from mixopt.problem.normalisation import cache_path, problem_fingerprint
@@ -246,3 +247,9 @@ def test_joint_friction_enters_the_energy_and_nothing_else():
     moved = {"energy_j", "efficiency_pct"}
     same = [i for i, k in enumerate(e0.metric_names) if k not in moved]
     np.testing.assert_array_equal(e1.metrics[:, same], e0.metrics[:, same])
+
+
+def test_sampling_command_names_a_bad_problem_file(tmp_path, capsys):
+    bad = _user_file(tmp_path, DEFAULT_TEXT.replace('sense = "min"', 'sense = "least"'))
+    assert sampling_main(["--problem", str(bad)]) == 2
+    assert "problem.toml: objective[0].sense must be 'min' or 'max'" in capsys.readouterr().err

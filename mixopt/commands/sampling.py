@@ -19,8 +19,9 @@ import numpy as np
 from mixopt.evaluation import Evaluator, default_config
 from mixopt.fitness.fitness import OBJECTIVES, Normalisation, default_settings, stored_normalisation_path
 from mixopt.fitness.provenance import model_fingerprint
-from mixopt.problem import MixingArmProblem
-from mixopt.problem.normalisation import problem_fingerprint
+from mixopt.problem import MixingArmProblem, load_problem
+from mixopt.problem.normalisation import cache_path, problem_fingerprint
+from mixopt.problem.problem import default_fingerprint
 
 from mixopt.commands.common import RESULTS, atomic_write, check_out, markdown_table, write_json
 
@@ -98,6 +99,25 @@ def envelope_convergence_study(n_designs: int = 12, seed: int = 7, points=(2, 3,
             "model_points": {"load": cfg.envelope_load_points, "angle": cfg.envelope_angle_points}}
 
 
+def problem_sample(path: str) -> int:
+    """Make sure a problem's normalisation sample exists (computed once, cached outside the
+    package, keyed by the problem's fingerprint) and print where it is."""
+    try:
+        problem = load_problem(path)
+        fp = problem.fingerprint()
+        t0 = time.perf_counter()
+        norm = problem.normalisation
+    except (ValueError, OSError) as e:
+        print(f"sampling: error: {e}", file=sys.stderr)
+        return 2
+    where = "shipped with the package" if fp == default_fingerprint() else str(cache_path(fp))
+    print(f"problem {problem.spec.name!r} (fingerprint {fp}): {problem.settings.samples} designs, "
+          f"{time.perf_counter() - t0:.1f} s; sample {where}")
+    print(markdown_table(["objective", "min", "max"], [[k, lo, hi] for k, lo, hi in
+                                                        zip(norm.objectives, norm.minimum, norm.maximum)]))
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=None, help="sample size (default: the problem file's)")
@@ -107,7 +127,11 @@ def main(argv=None) -> int:
     ap.add_argument("--envelope-convergence", action="store_true",
                     help="also run the envelope-grid convergence study (results/envelope_convergence.md)")
     ap.add_argument("--out", default=str(RESULTS), help="output folder (default: results/)")
+    ap.add_argument("--problem", default=None,
+                    help="a problem file: compute (or check) its normalisation sample in the user cache and stop")
     args = ap.parse_args(argv)
+    if args.problem is not None:
+        return problem_sample(args.problem)
     settings = default_settings()
     n = settings.samples if args.samples is None else args.samples
     seed = settings.seed if args.seed is None else args.seed
