@@ -15,6 +15,7 @@ from conftest import assert_rel_close, random_arm, random_rotation, random_state
 
 from mixopt.spec import ArmSpec, Inertial, SpecError, dh_link, load_arm
 from mixopt.spec.arm import Drive, rotation_from_rpy
+from mixopt.spec.problem import default_problem_path
 from mixopt.spec.urdf import urdf_omissions
 
 RTOL_MJ = 1e-8  # as in test_mujoco_crosscheck: two double-precision engines, O(1e-15) apart
@@ -250,3 +251,43 @@ def test_massless_links_in_code():
     q = np.array([0.2, 0.7])
     M = arm.dynamics().M(q)
     assert M[1, 1] == 0.0  # nothing moves with joint b: M is singular, as it must be
+
+
+# ------------------------------------------------------------------------------ tube-level arms
+def _mixing_arm_text(old: str = "", new: str = "") -> str:
+    text = (default_problem_path().parent / "reference_arm.toml").read_text()
+    assert old in text
+    return text.replace(old, new, 1)
+
+
+def test_tube_level_arm_takes_joint_friction_and_line_mass(tmp_path):
+    text = _mixing_arm_text('actuator_mass_kg = 84.4', 'actuator_mass_kg = 84.4\nviscous_friction_nm_s_per_rad = 50.0\n'
+                                                       'coulomb_friction_nm = 120.0')
+    head, _, segments = text.partition("[[segment]]")
+    text = head + "[[segment]]" + segments.replace('material = "Q345"\n', 'material = "Q345"\nline_mass_kg_per_m = 10.0\n')
+    path = tmp_path / "arm.toml"
+    path.write_text(text)
+    arm = load_arm(path)
+    spec = arm.structure
+    assert (spec.joints[0].viscous_friction_nm_s_per_rad, spec.joints[0].coulomb_friction_nm) == (50.0, 120.0)
+    assert arm.links[0].drive.coulomb_friction_nm == 120.0  # the rigid-body arm carries it (and URDF writes it)
+    assert 'friction="120"' in arm.to_urdf()
+    seg = spec.segments[0]
+    assert seg.line_mass_kg_per_m == 10.0 and seg.line_mass_kg == pytest.approx(10.0 * seg.length_m, rel=1e-15)
+    bare = tmp_path / "bare.toml"
+    bare.write_text(_mixing_arm_text())
+    assert arm.total_mass_kg - load_arm(bare).total_mass_kg == pytest.approx(
+        sum(s.line_mass_kg for s in spec.segments), rel=1e-12)
+
+
+@pytest.mark.parametrize("old, new, match", [
+    ('actuator_mass_kg = 84.4', 'actuator_mass_kg = 84.4\ncoulomb_friction_nm = -1.0',
+     r"arm\.toml: slew\.coulomb_friction_nm must be >= 0, got -1\.0"),
+    ('length_mm = 1300', 'length_mm = 1300\nline_mass_kg_per_m = -3.0',
+     r"arm\.toml: boom\.line_mass_kg_per_m must be >= 0, got -3\.0"),
+])
+def test_bad_tube_level_arm_names_file_and_field(tmp_path, old, new, match):
+    path = tmp_path / "arm.toml"
+    path.write_text(_mixing_arm_text(old, new))
+    with pytest.raises(SpecError, match=match):
+        load_arm(path)
