@@ -19,7 +19,9 @@ import numpy as np
 from mixopt.evaluation import Evaluator, default_config
 from mixopt.fitness.fitness import OBJECTIVES, Normalisation, default_settings, stored_normalisation_path
 from mixopt.fitness.provenance import model_fingerprint
-from mixopt.problem import MixingArmProblem
+from mixopt.problem import MixingArmProblem, load_problem
+from mixopt.problem.normalisation import cache_path, problem_fingerprint
+from mixopt.problem.problem import default_fingerprint
 
 from mixopt.commands.common import RESULTS, atomic_write, check_out, markdown_table, write_json
 
@@ -97,16 +99,39 @@ def envelope_convergence_study(n_designs: int = 12, seed: int = 7, points=(2, 3,
             "model_points": {"load": cfg.envelope_load_points, "angle": cfg.envelope_angle_points}}
 
 
+def problem_sample(path: str) -> int:
+    """Make sure a problem's normalisation sample exists (computed once, cached outside the
+    package, keyed by the problem's fingerprint) and print where it is."""
+    try:
+        problem = load_problem(path)
+        fp = problem.fingerprint()
+        t0 = time.perf_counter()
+        norm = problem.normalisation
+    except (ValueError, OSError) as e:
+        print(f"sampling: error: {e}", file=sys.stderr)
+        return 2
+    where = "shipped with the package" if fp == default_fingerprint() else str(cache_path(fp))
+    print(f"problem {problem.spec.name!r} (fingerprint {fp}): {problem.settings.samples} designs, "
+          f"{time.perf_counter() - t0:.1f} s; sample {where}")
+    print(markdown_table(["objective", "min", "max"], [[k, lo, hi] for k, lo, hi in
+                                                        zip(norm.objectives, norm.minimum, norm.maximum)]))
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--samples", type=int, default=None, help="sample size (default: fitness.toml)")
-    ap.add_argument("--seed", type=int, default=None, help="seed (default: fitness.toml)")
+    ap.add_argument("--samples", type=int, default=None, help="sample size (default: the problem file's)")
+    ap.add_argument("--seed", type=int, default=None, help="seed (default: the problem file's)")
     ap.add_argument("--write-normalisation", action="store_true", help="store the sample's min/max for the fitness")
     ap.add_argument("--convergence", action="store_true", help="also run the time-sampling convergence study")
     ap.add_argument("--envelope-convergence", action="store_true",
                     help="also run the envelope-grid convergence study (results/envelope_convergence.md)")
     ap.add_argument("--out", default=str(RESULTS), help="output folder (default: results/)")
+    ap.add_argument("--problem", default=None,
+                    help="a problem file: compute (or check) its normalisation sample in the user cache and stop")
     args = ap.parse_args(argv)
+    if args.problem is not None:
+        return problem_sample(args.problem)
     settings = default_settings()
     n = settings.samples if args.samples is None else args.samples
     seed = settings.seed if args.seed is None else args.seed
@@ -115,6 +140,11 @@ def main(argv=None) -> int:
         err = f"--samples must be >= 2, got {n}"
     elif seed < 0:
         err = f"--seed must be >= 0, got {seed}"
+    elif args.write_normalisation and (n, seed) != (settings.samples, settings.seed):
+        # the shipped sample is the default problem's, keyed by its fingerprint (which holds its
+        # problem file's sample size and seed): another sample would be stored under a false key
+        err = (f"--write-normalisation stores the default problem's sample: its size and seed are the problem "
+               f"file's ({settings.samples}, {settings.seed}), got ({n}, {seed})")
     else:
         err = check_out(args.out)
     if err:
@@ -125,7 +155,9 @@ def main(argv=None) -> int:
     dt = time.perf_counter() - t0
     names = problem.evaluator.metric_names
     objectives = metrics[:, [names.index(k) for k in OBJECTIVES]]
+    # the problem it belongs to: MixingArmProblem refuses it for any other (other arm, space, model)
     norm = Normalisation.from_sample(objectives, {"samples": n, "seed": seed, "model": model_fingerprint(),
+                                                 "problem": problem_fingerprint(problem),
                                                  "method": "scipy.stats.qmc.LatinHypercube"})
     if args.write_normalisation:
         write_json(stored_normalisation_path(), norm.to_json())

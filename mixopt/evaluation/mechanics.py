@@ -58,6 +58,10 @@ class Ops:
     def abs(self, x, scale=1.0):
         return ca.fabs(x) if self.rho is None else ca.sqrt(x**2 + (1e-3 * scale) ** 2)
 
+    def sign(self, x, scale=1.0):
+        """sign(x); smooth: x / |x|_smooth (width 1e-3 * scale)."""
+        return ca.sign(x) if self.rho is None else x / self.abs(x, scale)
+
     def pos(self, x, scale=1.0):
         """max(0, x); smooth: softplus with a width of 1e-3 * scale."""
         if self.rho is None:
@@ -80,9 +84,12 @@ def tubes(X: dict, K: dict, n_seg: int) -> list[dict]:
                         rho=X[f"density_kg_per_m3_{s}"], E=X[f"youngs_modulus_pa_{s}"],
                         G=X[f"shear_modulus_pa_{s}"], yld=X[f"yield_strength_pa_{s}"],
                         cost=X[f"relative_cost_per_kg_{s}"]))
-    for tb in out:
+    for i, tb in enumerate(out):
         tb["A"], tb["I"], tb["J"], tb["ro"], tb["ri"] = st.section(tb["D"], tb["t"])
-        tb["m"] = tb["rho"] * tb["A"] * tb["L"]
+        tb["m_material"] = tb["rho"] * tb["A"] * tb["L"]
+        # what the segment carries (a pump boom's concrete-filled pipe) weighs and moves with
+        # it, distributed as the tube; it adds no stiffness, strength or material cost
+        tb["m"] = tb["m_material"] if i == 0 else tb["m_material"] + K[f"line_mass_kg_per_m_{i - 1}"] * tb["L"]
     out[0]["axis"], out[0]["com"] = 1, ca.vertcat(0, -out[0]["L"] / 2, 0)
     for tb in out[1:]:
         tb["axis"], tb["com"] = 0, ca.vertcat(-tb["L"] / 2, 0, 0)
@@ -100,15 +107,16 @@ def gravity(K: dict) -> ca.SX:
 
 def parameter_vector(K: dict, dh: list[tuple], inertials: list | None = None) -> ca.SX:
     """The dynamics parameter vector (:mod:`mixopt.spec.arm` layout): kinematic rows with unit
-    placeholder inertias, or the given ``(mass, com, inertia)`` per link."""
+    placeholder inertias, or the given ``(mass, com, inertia)`` per link; no armature (the
+    evaluation's drives are sized from torques, their rotors are not modelled)."""
     rows = [gravity(K), ca.SX.zeros(3)]
     for i, (a, alpha, d) in enumerate(dh):
         if inertials is None:
-            rows.append(ca.vertcat(a, alpha, d, 0, 1, 0, 0, 0, 1, 1, 1, 0, 0, 0))
+            rows.append(ca.vertcat(a, alpha, d, 0, 1, 0, 0, 0, 1, 1, 1, 0, 0, 0, 0))
         else:
             mass, com, inertia = inertials[i]
             rows.append(ca.vertcat(a, alpha, d, 0, mass, com, inertia[0, 0], inertia[1, 1], inertia[2, 2],
-                                   inertia[0, 1], inertia[0, 2], inertia[1, 2]))
+                                   inertia[0, 1], inertia[0, 2], inertia[1, 2], 0))
     return ca.vertcat(*rows)
 
 
@@ -262,15 +270,19 @@ def nominal_tool_position(kin: CycleKinematics, K: dict, n: int) -> ca.SX:
 
 
 def drive_energy(tau_hist: list, qd_hist: list, rated: list, K: dict, dt, ops: Ops):
-    """Electrical input over the cycle (J): gear losses both ways, copper loss ~ tau^2, no
-    regeneration. ``tau_hist[j][k]``, ``qd_hist[k][j]``."""
+    """Electrical input over the cycle (J): joint friction, gear losses both ways, copper loss
+    ~ tau^2, no regeneration. ``tau_hist[j][k]``, ``qd_hist[k][j]``. The drive supplies the
+    joint friction ``b qd + tau_c sign(qd)`` on top of the link torque."""
     eta = K["gear_efficiency"]
     energy = 0
     for k in range(len(qd_hist)):
         for j in range(len(rated)):
-            p_mech = tau_hist[j][k] * qd_hist[k][j]
+            qd = qd_hist[k][j]
+            tau = (tau_hist[j][k] + K[f"viscous_friction_nm_s_per_rad_{j}"] * qd
+                   + K[f"coulomb_friction_nm_{j}"] * ops.sign(qd, 0.1))
+            p_mech = tau * qd
             p_motor = ops.pos(p_mech, 100.0) / eta - ops.pos(-p_mech, 100.0) * eta
-            p_cu = K["copper_loss_w_per_nm"] * tau_hist[j][k] ** 2 / rated[j]
+            p_cu = K["copper_loss_w_per_nm"] * tau ** 2 / rated[j]
             energy += ops.pos(p_motor + p_cu, 100.0) * dt
     return energy
 
