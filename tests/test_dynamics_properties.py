@@ -9,8 +9,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import (ARMS_PER_TOPOLOGY, TOPOLOGIES, arm_bank, assert_rel_close, bank_dynamics, random_arm,
-                      random_state, random_wrench, rel_err)
+from conftest import (
+    ARMS_PER_TOPOLOGY,
+    TOPOLOGIES,
+    arm_bank,
+    assert_rel_close,
+    bank_dynamics,
+    random_arm,
+    random_state,
+    random_wrench,
+    rel_err,
+)
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp

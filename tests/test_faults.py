@@ -24,12 +24,12 @@ import pytest
 import mixopt.harness.runner as runner
 from benchmarks import compare as compare_cli
 from mixopt.commands.common import QUICK_RESULTS, RESULTS, check_out, output_folder, quick_input_error
+from mixopt.harness.runner import Study, Task, task_seed
 from mixopt.optimisers.base import STATUS_ERROR
 from mixopt.optimisers.testproblems import sphere
 from mixopt.spec import SpecError
 from mixopt.spec.config import load_arm
 from mixopt.studies.compare import MissingRuns, analyse
-from mixopt.harness.runner import Study, Task, task_seed
 
 ROOT = Path(__file__).resolve().parents[1]
 TESTS = Path(__file__).resolve().parent

@@ -6,12 +6,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from mixopt.harness.statistics import ecdf_runtimes, ert, evaluation_equivalents, gap_targets, runtime_to_target
 from mixopt.optimisers import methods, run
 from mixopt.optimisers.ipopt_enum import Ledger
 from mixopt.optimisers.minlp import one_hot_encoding, parse_log, solve_relaxation
-from mixopt.optimisers.testproblems import (MIXED_INTEGER_OPTIMA, IntegerSphere, MaterialTrap, infeasible_mixed,
-                                            material_trap, sphere)
-from mixopt.harness.statistics import ecdf_runtimes, ert, evaluation_equivalents, gap_targets, runtime_to_target
+from mixopt.optimisers.testproblems import (
+    MIXED_INTEGER_OPTIMA,
+    IntegerSphere,
+    MaterialTrap,
+    infeasible_mixed,
+    material_trap,
+    sphere,
+)
 
 GRADIENT = ("ipopt-enum", "minlp", "memetic")
 #: settings per method for the small test problems (memetic: polish often, three assignments)

@@ -10,8 +10,7 @@ import pytest
 
 from mixopt.optimisers import base, run
 from mixopt.optimisers import testproblems as tp
-from mixopt.optimisers.base import (STATUS_ERROR, STATUS_FAILED, STATUS_MAX_ITER, STATUS_STOPPED, STATUS_SUCCESS,
-                                    RunRecord)
+from mixopt.optimisers.base import STATUS_ERROR, STATUS_FAILED, STATUS_MAX_ITER, STATUS_STOPPED, STATUS_SUCCESS, RunRecord
 
 STOCHASTIC = ("ga", "pso", "de", "nsga2")
 METHODS = STOCHASTIC + ("sqp",)

@@ -123,8 +123,7 @@ def test_adapter_options_reach_the_library():
 
 def test_adapter_on_the_categorical_genes_uses_choices():
     """The mixed-variable GA and NGOpt see the material genes as choices over their labels."""
-    from mixopt.optimisers.peers import with_nevergrad, with_pymoo
-    from mixopt.optimisers.peers import Objective
+    from mixopt.optimisers.peers import Objective, with_nevergrad, with_pymoo
 
     class Labelled(tp.MixedInteger):
         kinds = ("continuous",) * 3 + ("categorical",) * 2

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from mixopt.commands.compare import CI_CHECK
-from mixopt.studies.compare import analyse, build_study
 from mixopt.harness.ranking_check import ranking_violations
-from mixopt.studies import league
 from mixopt.harness.statistics import pairwise
+from mixopt.studies import league
+from mixopt.studies.compare import analyse, build_study
 
 COMMITTED = Path(__file__).resolve().parents[1] / "results" / "compare.json"
 pytestmark = pytest.mark.slow  # two studies at the full budget: about a minute on 2 cores

@@ -14,8 +14,19 @@ import pytest
 from conftest import random_arm
 
 import mixopt
-from mixopt.spec import (ArmSpec, Inertial, Link, SpecError, Tube, TubeSection, default_catalogue, dh_link,
-                         load_arm, load_catalogue, reference_mixing_arm)
+from mixopt.spec import (
+    ArmSpec,
+    Inertial,
+    Link,
+    SpecError,
+    Tube,
+    TubeSection,
+    default_catalogue,
+    dh_link,
+    load_arm,
+    load_catalogue,
+    reference_mixing_arm,
+)
 
 # Hand formulas and the package evaluate the same closed forms: round-off only.
 RTOL_FORMULA = 1e-13

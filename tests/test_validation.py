@@ -12,8 +12,8 @@ import pytest
 
 from mixopt.problem import MixingArmProblem
 from mixopt.spec.arm import Inertial
-from mixopt.validation import cases as V
 from mixopt.validation import calibration as vcal
+from mixopt.validation import cases as V
 from mixopt.validation import fatigue as vfat
 from mixopt.validation import loads as vld
 from mixopt.validation import multibody as vmb

@@ -32,8 +32,15 @@ import sys
 import time
 from pathlib import Path
 
-from mixopt.commands.common import (OneLineParser, check_out, default_jobs, input_file, missing_runs_error,
-                                    output_folder, write_json)
+from mixopt.commands.common import (
+    OneLineParser,
+    check_out,
+    default_jobs,
+    input_file,
+    missing_runs_error,
+    output_folder,
+    write_json,
+)
 
 QUICK = {"runs": 3, "budget": 1000}
 FULL = {"runs": 20, "budget": 15_000}

@@ -29,11 +29,10 @@ from pathlib import Path
 
 import numpy as np
 
+from mixopt.commands.common import OneLineParser, best_time, write_json
 from mixopt.model import compiled as cmod
 from mixopt.optimisers.ipopt_enum import model_functions
 from mixopt.problem import MixingArmProblem
-
-from mixopt.commands.common import OneLineParser, best_time, write_json
 
 
 def compiled_pair(fn, jac):

@@ -34,9 +34,9 @@ def comparison(results: Path) -> list[Path]:
     p = results / "compare.json"
     if not p.exists():
         return []
+    from mixopt.harness.io import atomic_write
     from mixopt.studies.compare import report
     from mixopt.studies.compare_figures import compare_figures
-    from mixopt.harness.io import atomic_write
 
     doc = json.loads(p.read_text())
     return compare_figures(doc, results) + [atomic_write(results / "compare.md", report(doc))]

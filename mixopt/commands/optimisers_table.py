@@ -13,10 +13,9 @@ from __future__ import annotations
 
 import time
 
+from mixopt.commands.common import RESULTS, OneLineParser, atomic_write, markdown_table, write_json
 from mixopt.optimisers import DEFAULT_BUDGET, run
 from mixopt.problem import MixingArmProblem
-
-from mixopt.commands.common import RESULTS, OneLineParser, atomic_write, markdown_table, write_json
 
 #: row label -> (method, options)
 METHODS = {

@@ -46,7 +46,6 @@ def parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     from mixopt.commands.common import RESULTS, check_out, output_folder, quick_input_error
-
     from mixopt.commands.compare import check_scheduler
 
     q = QUICK if args.quick else {}

@@ -20,11 +20,10 @@ import sys
 import numpy as np
 
 import mixopt
+from mixopt.commands.common import best_time
 from mixopt.interop.mujoco_engine import inverse_dynamics_loop, mujoco_model
 from mixopt.model import compiled as cmod
 from mixopt.model import dynamics as dmod
-
-from mixopt.commands.common import best_time
 
 
 def main(argv=None) -> int:

@@ -42,8 +42,8 @@ def parser() -> argparse.ArgumentParser:
 
 
 def gaps_table(compare_path: str, reference_path: str) -> str:
-    from mixopt.studies.compare import optimality_gaps
     from mixopt.harness.io import markdown_table
+    from mixopt.studies.compare import optimality_gaps
     from mixopt.studies.reference import load_reference
 
     ref = load_reference(reference_path)
@@ -88,10 +88,10 @@ def main(argv=None) -> int:
         print(f"reference: error: {err}", file=sys.stderr)
         return 2
 
-    from mixopt.harness.machine import machine
     from mixopt.harness.io import atomic_write
-    from mixopt.studies.reference import QUICK, QUICK_ASSIGNMENTS, best_known_optimum, report
+    from mixopt.harness.machine import machine
     from mixopt.harness.runner import code_version
+    from mixopt.studies.reference import QUICK, QUICK_ASSIGNMENTS, best_known_optimum, report
 
     settings = {"seed": args.seed}
     assignments = None

@@ -16,12 +16,11 @@ import time
 
 import numpy as np
 
+from mixopt.commands.common import RESULTS, atomic_write, check_out, markdown_table, write_json
 from mixopt.evaluation import Evaluator, default_config
 from mixopt.fitness.fitness import OBJECTIVES, Normalisation, default_settings, stored_normalisation_path
 from mixopt.fitness.provenance import model_fingerprint
 from mixopt.problem import MixingArmProblem
-
-from mixopt.commands.common import RESULTS, atomic_write, check_out, markdown_table, write_json
 
 PAPER_TABLE3 = {"length_mm": (820, 1460, 1135, 182), "outer_diameter_mm": (110, 245, 176, 31),
                 "material_strength_mpa": (340, 815, 576, 129), "joint_range_deg": (25, 170, 102, 42)}

@@ -52,7 +52,6 @@ def parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     from mixopt.commands.common import check_out, output_folder
-
     from mixopt.commands.compare import check_scheduler
 
     q = QUICK if args.quick else {}

@@ -15,6 +15,7 @@ import argparse
 import os
 import sys
 import time
+
 from mixopt.harness.io import fmt as _f
 
 QUICK = dict(n_targets=12, budget=1000, nsga2_seeds=1, ga_seeds=1, ga_target_fractions=(0.5,))
@@ -187,8 +188,8 @@ def main(argv=None) -> int:
     if err:
         print(f"sizing_front: error: {err}", file=sys.stderr)
         return 2
-    from mixopt.harness.machine import machine
     from mixopt.harness.io import atomic_write
+    from mixopt.harness.machine import machine
     from mixopt.harness.runner import code_version
     from mixopt.studies.sizing_front import run_study
     from mixopt.studies.sizing_gp import build_spec

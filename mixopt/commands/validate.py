@@ -56,8 +56,8 @@ def main(argv=None) -> int:
     args = parser().parse_args(argv)
     from mixopt.commands.common import RESULTS, check_out, output_folder, run_study_command, study_input
     from mixopt.studies.claims import claims
-    from mixopt.validation.suite import ValidationSettings, run_validation
     from mixopt.validation.report import write_outputs
+    from mixopt.validation.suite import ValidationSettings, run_validation
 
     out = output_folder(args.out, args.quick)
     err = f"--seed must be >= 0, got {args.seed}" if args.seed < 0 else check_out(out)

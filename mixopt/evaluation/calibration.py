@@ -13,9 +13,9 @@ values beside the frozen ones.
 
 from __future__ import annotations
 
-import numpy as np
 import copy
 
+import numpy as np
 from scipy.optimize import fsolve
 
 from .model import constant_names

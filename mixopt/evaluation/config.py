@@ -128,7 +128,7 @@ class EvaluationConfig:
     def calibrated(self) -> bool:
         return self.actuator_mass_coefficient > 0 and self.joint_stiffness_per_rated_torque > 0
 
-    def replace(self, **changes) -> "EvaluationConfig":
+    def replace(self, **changes) -> EvaluationConfig:
         return replace(self, **changes)
 
 

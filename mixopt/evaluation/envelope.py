@@ -115,7 +115,7 @@ class Envelope:
 
     @classmethod
     def grid(cls, load_range_n, angle_range_deg, load_points: int, angle_points: int, concrete_weight_n: float,
-             aggregate: str = "mean") -> "Envelope":
+             aggregate: str = "mean") -> Envelope:
         lo, hi = (float(v) for v in load_range_n)
         a_lo, a_hi = (math.radians(float(v)) for v in angle_range_deg)
         loads = np.linspace(lo, hi, load_points) if load_points > 1 else np.array([(lo + hi) / 2])

@@ -23,8 +23,8 @@ import numpy as np
 
 from ..model import compiled as _compiled
 from ..spec.config import reference_mixing_arm
-from ..spec.provenance import source_files
 from ..spec.mixing_arm import ACTUATOR_DENSITY_KG_PER_M3, MixingArmSpec
+from ..spec.provenance import source_files
 from . import model
 from .config import EvaluationConfig, default_config
 from .envelope import Envelope, worst

@@ -56,7 +56,7 @@ class Normalisation:
         return np.clip(np.nan_to_num(raw, nan=SCORE_CLIP[0]), *SCORE_CLIP)
 
     @classmethod
-    def from_sample(cls, objectives: np.ndarray, provenance: dict) -> "Normalisation":
+    def from_sample(cls, objectives: np.ndarray, provenance: dict) -> Normalisation:
         o = np.asarray(objectives, float)
         o = o[np.all(np.isfinite(o), axis=1)]
         return cls(o.min(0), o.max(0), o.mean(0), o.std(0, ddof=1), provenance)
@@ -66,7 +66,7 @@ class Normalisation:
                 "mean": self.mean.tolist(), "std": self.std.tolist(), "provenance": self.provenance}
 
     @classmethod
-    def from_json(cls, d: dict) -> "Normalisation":
+    def from_json(cls, d: dict) -> Normalisation:
         if d.get("objectives") != list(OBJECTIVES):
             raise SpecError(f"normalisation objectives must be {list(OBJECTIVES)}, got {d.get('objectives')!r}")
         return cls(*(np.array(d[k], float) for k in ("min", "max", "mean", "std")), d.get("provenance", {}))

@@ -42,12 +42,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..optimisers.base import STATUS_ERROR
-from .io import atomic_write
 from ..optimisers import run
 from ..optimisers.base import STATUS_ERROR
 from ..spec.provenance import source_hash
-
+from .io import atomic_write
 
 
 @dataclass(frozen=True)

@@ -4,8 +4,17 @@ The problem protocol and the optimiser signature: :mod:`mixopt.optimisers.protoc
 """
 
 from .base import DEFAULT_BUDGET, PEER_METHODS, History, RunRecord, methods, register, resolve, run
-from .protocol import (CATEGORICAL, CONTINUOUS, INTEGER, BudgetedProblem, BudgetExhausted, EvaluationLike, Problem,
-                       check_problem, repair_box)
+from .protocol import (
+                       CATEGORICAL,
+                       CONTINUOUS,
+                       INTEGER,
+                       BudgetedProblem,
+                       BudgetExhausted,
+                       EvaluationLike,
+                       Problem,
+                       check_problem,
+                       repair_box,
+)
 
 __all__ = ["CATEGORICAL", "CONTINUOUS", "DEFAULT_BUDGET", "INTEGER", "PEER_METHODS", "BudgetExhausted",
            "BudgetedProblem", "EvaluationLike", "History", "Problem", "RunRecord", "check_problem", "methods",

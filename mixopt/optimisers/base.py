@@ -98,7 +98,7 @@ class RunRecord:
         return json.loads(json.dumps(d, default=_jsonable))
 
     @classmethod
-    def from_json(cls, d: dict) -> "RunRecord":
+    def from_json(cls, d: dict) -> RunRecord:
         d = dict(d)
         d["history"] = History(**d["history"])
         return cls(**d)
@@ -251,12 +251,12 @@ class Batch:
     constraints: np.ndarray  # (n_pop, n_constr)
 
     @classmethod
-    def of(cls, ev) -> "Batch":
+    def of(cls, ev) -> Batch:
         return cls(*(np.asarray(getattr(ev, k)) for k in ("fitness", "fitness_raw", "feasible", "violation",
                                                           "objectives", "constraints")))
 
     @classmethod
-    def concat(cls, parts) -> "Batch":
+    def concat(cls, parts) -> Batch:
         parts = list(parts)
         return cls(*(np.concatenate([getattr(p, k) for p in parts]) for k in cls.__dataclass_fields__))
 

@@ -41,9 +41,24 @@ import numpy as np
 from scipy.optimize import differential_evolution
 from scipy.stats import qmc
 
-from .base import (STATUS_ERROR, STATUS_STOPPED, STATUS_SUCCESS, History, Stopwatch, best_record, bounds,
-                   check_positive_int, check_probability, evaluate_population, generators, jsonable_options,
-                   register, repair, resolve_options, seed_of)
+from .base import (
+    STATUS_ERROR,
+    STATUS_STOPPED,
+    STATUS_SUCCESS,
+    History,
+    Stopwatch,
+    best_record,
+    bounds,
+    check_positive_int,
+    check_probability,
+    evaluate_population,
+    generators,
+    jsonable_options,
+    register,
+    repair,
+    resolve_options,
+    seed_of,
+)
 
 DEFAULTS = dict(population=100, strategy="best1bin", mutation=(0.5, 1.0), recombination=0.7, tol=0.0, atol=0.0,
                 init="latinhypercube")

@@ -75,9 +75,24 @@ import numpy as np
 from deap import base as deap_base
 from deap import creator, tools
 
-from .base import (STATUS_STOPPED, STATUS_SUCCESS, History, Stopwatch, best_record, bounds, check_positive_int,
-                   check_probability, evaluate_population, generators, jsonable_options, register, resolve_options,
-                   seed_of, uniform_population, with_random)
+from .base import (
+    STATUS_STOPPED,
+    STATUS_SUCCESS,
+    History,
+    Stopwatch,
+    best_record,
+    bounds,
+    check_positive_int,
+    check_probability,
+    evaluate_population,
+    generators,
+    jsonable_options,
+    register,
+    resolve_options,
+    seed_of,
+    uniform_population,
+    with_random,
+)
 
 DEFAULTS = dict(population=100, generations=None, exact_budget=False, elite=2, selection_rate=0.74, roulette_share=0.5, pc=0.82,
                 cx_uniform_share=0.5, cx_indpb=0.5, pm=0.08, pm_max=0.14, pm_factor=1.5, b=5.0,

@@ -50,15 +50,29 @@ from collections import OrderedDict
 import casadi as ca
 import numpy as np
 
-from .base import (STATUS_ERROR, STATUS_FAILED, STATUS_MAX_ITER, STATUS_STOPPED, STATUS_SUCCESS, History,
-                   Stopwatch, best_record, bounds, check_positive_int, generators, jsonable_options, register,
-                   resolve_options, seed_of)
+from .base import (
+    STATUS_ERROR,
+    STATUS_FAILED,
+    STATUS_MAX_ITER,
+    STATUS_STOPPED,
+    STATUS_SUCCESS,
+    History,
+    Stopwatch,
+    best_record,
+    bounds,
+    check_positive_int,
+    generators,
+    jsonable_options,
+    register,
+    resolve_options,
+    seed_of,
+)
 from .sqp import IterationCallback, solver_status
 
 DEFAULTS = dict(starts=1, start="baseline", smooth=100.0, continuation=(1e3, 1e4), refine=4, max_iter=200, tol=1e-8,
                 constraint_margin=1e-6, cost_ratio=None, prune=False)
 CACHE_SIZE = 8
-_CACHE: "weakref.WeakKeyDictionary[object, OrderedDict]" = weakref.WeakKeyDictionary()
+_CACHE: weakref.WeakKeyDictionary[object, OrderedDict] = weakref.WeakKeyDictionary()
 
 
 def solver_cache(problem, key, build):
@@ -105,7 +119,7 @@ class Ledger:
 class _CountedJacobian(ca.Callback):
     """The Jacobian of :class:`CountedModel`'s outputs w.r.t. ``w`` (zero w.r.t. the parameter)."""
 
-    def __init__(self, name: str, parent: "CountedModel", opts: dict):
+    def __init__(self, name: str, parent: CountedModel, opts: dict):
         ca.Callback.__init__(self)
         self.parent, self._key, self._val = parent, None, None
         self.construct(name, opts)

@@ -50,11 +50,35 @@ import tempfile
 import casadi as ca
 import numpy as np
 
-from .base import (STATUS_ERROR, STATUS_FAILED, STATUS_MAX_ITER, STATUS_STOPPED, STATUS_SUCCESS, History,
-                   Stopwatch, best_record, bounds, check_positive_int, generators, jsonable_options, register,
-                   resolve_options, seed_of)
-from .ipopt_enum import (CountedModel, Ledger, solver_cache, assemble, check_common, continuous_bounds, entry,
-                         ipopt_options, solve, starts)
+from .base import (
+    STATUS_ERROR,
+    STATUS_FAILED,
+    STATUS_MAX_ITER,
+    STATUS_STOPPED,
+    STATUS_SUCCESS,
+    History,
+    Stopwatch,
+    best_record,
+    bounds,
+    check_positive_int,
+    generators,
+    jsonable_options,
+    register,
+    resolve_options,
+    seed_of,
+)
+from .ipopt_enum import (
+    CountedModel,
+    Ledger,
+    assemble,
+    check_common,
+    continuous_bounds,
+    entry,
+    ipopt_options,
+    solve,
+    solver_cache,
+    starts,
+)
 from .sqp import c_flush
 
 DEFAULTS = dict(smooth=100.0, continuation=(1e3, 1e4), algorithm="B-BB", node_limit=1000, max_iter=500,

@@ -54,9 +54,24 @@ import numpy as np
 from deap import base as deap_base
 from deap import creator, tools
 
-from .base import (STATUS_STOPPED, STATUS_SUCCESS, History, Stopwatch, best_record, bounds, check_positive_int,
-                   check_probability, evaluate_population, generators, jsonable_options, register, resolve_options,
-                   seed_of, uniform_population, with_random)
+from .base import (
+    STATUS_STOPPED,
+    STATUS_SUCCESS,
+    History,
+    Stopwatch,
+    best_record,
+    bounds,
+    check_positive_int,
+    check_probability,
+    evaluate_population,
+    generators,
+    jsonable_options,
+    register,
+    resolve_options,
+    seed_of,
+    uniform_population,
+    with_random,
+)
 
 DEFAULTS = dict(population=100, generations=None, pc=0.9, eta_c=20.0, eta_m=20.0, pm=None, hv_reference=None,
                 map=None, chunks=1)

@@ -173,7 +173,7 @@ class _Batch:
         for k in self.__slots__:
             setattr(self, k, np.asarray(getattr(ev, k)))
 
-    def take(self, idx) -> "_Batch":
+    def take(self, idx) -> _Batch:
         out = object.__new__(_Batch)
         for k in self.__slots__:
             setattr(out, k, getattr(self, k)[idx])

@@ -44,8 +44,22 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import (STATUS_STOPPED, STATUS_SUCCESS, History, Stopwatch, best_record, bounds, check_positive_int,
-                   evaluate_population, generators, jsonable_options, register, repair, resolve_options, seed_of)
+from .base import (
+    STATUS_STOPPED,
+    STATUS_SUCCESS,
+    History,
+    Stopwatch,
+    best_record,
+    bounds,
+    check_positive_int,
+    evaluate_population,
+    generators,
+    jsonable_options,
+    register,
+    repair,
+    resolve_options,
+    seed_of,
+)
 
 DEFAULTS = dict(swarm=100, iterations=None, w=0.7298, c1=1.49618, c2=1.49618, vmax_fraction=0.2, map=None,
                 chunks=1)

@@ -81,9 +81,24 @@ from collections import OrderedDict
 import casadi as ca
 import numpy as np
 
-from .base import (STATUS_ERROR, STATUS_FAILED, STATUS_MAX_ITER, STATUS_STOPPED, STATUS_SUCCESS, History,
-                   Stopwatch, best_record, bounds, check_positive_int, generators, jsonable_options, register,
-                   repair, resolve_options, seed_of)
+from .base import (
+    STATUS_ERROR,
+    STATUS_FAILED,
+    STATUS_MAX_ITER,
+    STATUS_STOPPED,
+    STATUS_SUCCESS,
+    History,
+    Stopwatch,
+    best_record,
+    bounds,
+    check_positive_int,
+    generators,
+    jsonable_options,
+    register,
+    repair,
+    resolve_options,
+    seed_of,
+)
 from .protocol import BudgetedProblem, GradientProblem
 
 DEFAULTS = dict(solver="sqpmethod", qpsol="qpoases", hessian="limited-memory", max_iter=100, smooth=100.0,
@@ -93,7 +108,7 @@ SOLVERS = ("sqpmethod", "ipopt")
 HESSIANS = ("limited-memory", "exact")
 CACHE_SIZE = 6
 
-_CACHE: "weakref.WeakKeyDictionary[object, OrderedDict]" = weakref.WeakKeyDictionary()
+_CACHE: weakref.WeakKeyDictionary[object, OrderedDict] = weakref.WeakKeyDictionary()
 
 
 # -- building (cached) --------------------------------------------------------------------------

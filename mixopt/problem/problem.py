@@ -15,12 +15,21 @@ import casadi as ca
 import numpy as np
 
 from ..evaluation.config import EvaluationConfig
-from ..evaluation.evaluator import Evaluator, material_row
 from ..evaluation.envelope import constraint_scope, weighted_mean
+from ..evaluation.evaluator import Evaluator, material_row
 from ..evaluation.mechanics import Ops
 from ..evaluation.model import build_condition, build_sizing
-from ..fitness.fitness import (FEASIBILITY_TOL, OBJECTIVES, SCORE_CLIP, SENSES, FitnessSettings, Normalisation, default_settings,
-                               fitness, load_normalisation)
+from ..fitness.fitness import (
+    FEASIBILITY_TOL,
+    OBJECTIVES,
+    SCORE_CLIP,
+    SENSES,
+    FitnessSettings,
+    Normalisation,
+    default_settings,
+    fitness,
+    load_normalisation,
+)
 from ..spec.config import reference_mixing_arm
 from ..spec.mixing_arm import MixingArmSpec
 from .design_space import DesignSpace

@@ -43,7 +43,7 @@ class Inertial:
         object.__setattr__(self, "inertia_kg_m2", inertia_tensor(f"{self.label}.inertia_kg_m2", self.inertia_kg_m2))
 
     @staticmethod
-    def combine(parts: list[tuple[float, np.ndarray, np.ndarray]], label: str = "link") -> "Inertial":
+    def combine(parts: list[tuple[float, np.ndarray, np.ndarray]], label: str = "link") -> Inertial:
         """Lump rigid parts ``(mass, com, inertia_about_own_com)`` by the parallel-axis theorem."""
         m = sum(p[0] for p in parts)
         c = sum(p[0] * np.asarray(p[1], float) for p in parts) / m
@@ -149,7 +149,7 @@ class ArmSpec:
 
         return arm_to_urdf(self, path)
 
-    def replace(self, **changes) -> "ArmSpec":
+    def replace(self, **changes) -> ArmSpec:
         return replace(self, **changes)
 
 

@@ -33,8 +33,8 @@ from importlib import resources
 from pathlib import Path
 
 from ._checks import SpecError, finite, one_of, positive
-from .constants import DEFAULT_GRAVITY_M_PER_S2
 from .arm import ArmSpec, Inertial, dh_link
+from .constants import DEFAULT_GRAVITY_M_PER_S2
 from .materials import Catalogue, default_catalogue, load_catalogue
 from .mixing_arm import ArmJoint, MixingArmSpec, tube_from_mm
 

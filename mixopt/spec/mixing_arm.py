@@ -20,8 +20,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ._checks import SpecError, finite, positive
-from .constants import DEFAULT_GRAVITY_M_PER_S2
 from .arm import ArmSpec, Inertial, Link
+from .constants import DEFAULT_GRAVITY_M_PER_S2
 from .materials import Catalogue, Material, default_catalogue
 
 #: Effective density of a joint actuator (motor + gearbox + housing), kg/m^3, used only to
@@ -167,7 +167,7 @@ class MixingArmSpec:
                 + self.head_mass_kg)
 
     def replace_segment(self, k: int, *, length_m=None, outer_diameter_m=None, wall_thickness_m=None,
-                        material: Material | None = None) -> "MixingArmSpec":
+                        material: Material | None = None) -> MixingArmSpec:
         old = self.segments[k]
         sec = TubeSection(old.section.outer_diameter_m if outer_diameter_m is None else outer_diameter_m,
                           old.section.wall_thickness_m if wall_thickness_m is None else wall_thickness_m,

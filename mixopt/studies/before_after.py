@@ -31,9 +31,9 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -197,7 +197,7 @@ class BeforeAfterSettings:
     quick: bool = False
 
     @classmethod
-    def quick_settings(cls, **kw) -> "BeforeAfterSettings":
+    def quick_settings(cls, **kw) -> BeforeAfterSettings:
         base = dict(loads_n=(0.0, 300.0, 500.0), n_angles=2, timestep_s=0.004, fe_check=False, quick=True)
         base.update(kw)
         return cls(**base)

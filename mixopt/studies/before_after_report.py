@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-
-from ..harness.io import atomic_write, fmt as _f, markdown_table, rebuild_from_json, write_json
+from ..harness.io import atomic_write, markdown_table, rebuild_from_json, write_json
+from ..harness.io import fmt as _f
 from .before_after import VERDICT_RULE
 from .before_after_figures import before_after_figures
 

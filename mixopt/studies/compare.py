@@ -18,7 +18,8 @@ import numpy as np
 
 from ..fitness.fitness import OBJECTIVES
 from ..harness import statistics as S
-from ..harness.io import atomic_write, fmt as _f, markdown_table
+from ..harness.io import atomic_write, markdown_table
+from ..harness.io import fmt as _f
 from ..harness.machine import machine
 from ..harness.runner import Study, Task, code_version, task_seed
 from ..optimisers.base import DEFAULT_BUDGET, STATUS_ERROR

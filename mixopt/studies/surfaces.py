@@ -425,7 +425,7 @@ class SurfaceSettings:
     notes: dict = field(default_factory=dict)
 
     @classmethod
-    def quick_settings(cls, **kw) -> "SurfaceSettings":
+    def quick_settings(cls, **kw) -> SurfaceSettings:
         base = dict(loads_n=(0.0, 200.0, 400.0, 600.0), angles_deg=(0.0, 20.0, 30.0, 120.0),
                     sample_loads_n=(200.0, 400.0), sample_angles_deg=(30.0, 120.0), sample_designs=("optimised",),
                     timestep_s=0.004, basis="quadratic", quick=True)

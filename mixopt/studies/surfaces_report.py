@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..harness.io import atomic_write, fmt as _f, markdown_table, rebuild_from_json, write_json
+from ..harness.io import atomic_write, markdown_table, rebuild_from_json, write_json
+from ..harness.io import fmt as _f
 from .surfaces import LOW_LOAD_N
 from .surfaces_figures import surface_figures
 

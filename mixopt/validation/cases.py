@@ -225,7 +225,7 @@ class CycleTrajectory:
     shape_hat: np.ndarray  # (H,)
 
     @classmethod
-    def from_cycle(cls, problem, cond: CycleCondition) -> "CycleTrajectory":
+    def from_cycle(cls, problem, cond: CycleCondition) -> CycleTrajectory:
         n = problem.evaluator.n_seg + 1
         cyc = cycle_samples(_FOURIER_SAMPLES, n, cond.joint_range_rad, cond.boom_angle_rad, cycle_constants(problem))
         q = np.hstack([np.array(ca.evalf(v)) for v in cyc.q])

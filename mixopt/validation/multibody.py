@@ -29,8 +29,20 @@ import numpy as np
 from ..interop.mujoco_engine import mujoco_model
 from ..model.dynamics import symbolic_functions
 from ..spec.arm import n_params
-from .cases import (DEFAULT_CYCLES, CycleCase, CycleTrajectory, DesignCase, design_model_energy, grid_samples,
-                    nominal_pose, reference_motion, resolve_cycle, tool_force, tool_velocity, useful_work)
+from .cases import (
+    DEFAULT_CYCLES,
+    CycleCase,
+    CycleTrajectory,
+    DesignCase,
+    design_model_energy,
+    grid_samples,
+    nominal_pose,
+    reference_motion,
+    resolve_cycle,
+    tool_force,
+    tool_velocity,
+    useful_work,
+)
 
 #: The ideal MuJoCo model and ours are the same rigid-body model in double precision; they
 #: agree to ~1e-13. 1e-6 leaves room for round-off and fails on any modelling drift.
@@ -130,7 +142,7 @@ class HighFidelityModel:
     def coulomb(self, rated) -> np.ndarray:
         return self.coulomb_fraction * np.asarray(rated, float)
 
-    def with_friction_scaled(self, factor: float) -> "HighFidelityModel":
+    def with_friction_scaled(self, factor: float) -> HighFidelityModel:
         return replace(self, coulomb_fraction=self.coulomb_fraction * factor,
                        viscous_fraction_s_per_rad=self.viscous_fraction_s_per_rad * factor)
 

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..harness.io import atomic_write, fmt as _f, markdown_table
+from ..harness.io import atomic_write, markdown_table
+from ..harness.io import fmt as _f
 from .cases import SIMULATION_NOTE
 from .report_figures import figures
-
 
 
 def write_outputs(doc: dict, out_dir: str | Path) -> list[Path]:

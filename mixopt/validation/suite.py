@@ -17,7 +17,6 @@ from . import multibody as vmb
 from . import structure as vst
 from .cases import DEFAULT_CYCLES, SIMULATION_NOTE, DesignCase, optimised_x, sized_design
 
-
 QUICK_CYCLES = DEFAULT_CYCLES[:2]
 
 
@@ -51,7 +50,7 @@ class ValidationSettings:
     quick: bool = False
 
     @classmethod
-    def quick_settings(cls, **kw) -> "ValidationSettings":
+    def quick_settings(cls, **kw) -> ValidationSettings:
         base = dict(lhs_samples=300, cycles=QUICK_CYCLES, timesteps_s=(0.004, 0.002), fe_designs=2,
                     stability_boom_deg=(0.0, 90.0, 180.0), stability_slew_deg=(0.0,), calibration_poses=20,
                     fatigue_samples=128, friction_sensitivity=(), tanh_check=False, quick=True)
