@@ -51,7 +51,7 @@ def venv_problem() -> str | None:
         return f"{PY} is missing"
     check = f"import sys; sys.exit(0 if sys.version_info >= {MIN_PYTHON!r} else 3)"
     try:
-        res = subprocess.run([str(PY), "-c", check], capture_output=True, timeout=60)
+        res = subprocess.run([str(PY), "-c", check], check=False, capture_output=True, timeout=60)
     except (OSError, subprocess.TimeoutExpired) as e:
         return f"{PY} does not run ({type(e).__name__})"
     if res.returncode == 3:

@@ -53,10 +53,7 @@ def random_arm(rng: np.random.Generator, n: int, *, random_gravity: bool | None 
     """A random physical serial revolute arm with ``n`` joints (built through ``dh_link``)."""
     links = []
     for i in range(n):
-        if rng.random() < 0.6:
-            alpha_deg = float(rng.choice(_SPECIAL_ALPHAS_DEG))
-        else:
-            alpha_deg = float(rng.uniform(-180.0, 180.0))
+        alpha_deg = float(rng.choice(_SPECIAL_ALPHAS_DEG)) if rng.random() < 0.6 else float(rng.uniform(-180.0, 180.0))
         a = float(rng.uniform(-1.0, 1.0)) if rng.random() < 0.8 else 0.0
         d = float(rng.uniform(-0.8, 0.8)) if rng.random() < 0.7 else 0.0
         offset_deg = float(rng.uniform(-180.0, 180.0)) if rng.random() < 0.7 else 0.0

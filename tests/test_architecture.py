@@ -114,7 +114,7 @@ def imports(root: Path, package: str) -> list[Import]:
         tree = ast.parse(path.read_text(), str(path))
         is_pkg = path.name == "__init__.py"
 
-        def visit(node, in_fn: bool):
+        def visit(node, in_fn: bool, name: str = name, is_pkg: bool = is_pkg):  # this module's, bound now
             for child in ast.iter_child_nodes(node):
                 fn = in_fn or isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda))
                 if isinstance(child, ast.ImportFrom):

@@ -34,7 +34,7 @@ def _compare_json(tmp, records, study):
 
 def test_quick_command_writes_every_output(tmp_path):
     res = subprocess.run([sys.executable, "-m", "benchmarks.compare", "--quick", "--out", str(tmp_path), "--jobs",
-                          "2", "--no-progress"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+                          "2", "--no-progress"], cwd=ROOT, check=False, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-3000:]
     for name in ("compare.json", "compare.csv", "compare.md", "compare_convergence.png", "compare_boxplots.png",
                  "compare_ecdf.png"):
@@ -95,7 +95,7 @@ def test_jobs_1_and_2_and_dask_give_identical_results(tmp_path):
 ])
 def test_bad_options_exit_2_with_one_line(args, msg, tmp_path):
     res = subprocess.run([sys.executable, "-m", "benchmarks.compare", "--out", str(tmp_path), *args], cwd=ROOT,
-                         capture_output=True, text=True, timeout=120)
+                         check=False, capture_output=True, text=True, timeout=120)
     assert res.returncode == 2
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and msg in lines[0] and "Traceback" not in res.stderr

@@ -221,7 +221,9 @@ def _wait_for(cond, timeout: float) -> bool:
 def test_ctrl_c_cancels_queued_and_in_flight_runs_keeps_finished_ones_and_exits_130(tmp_path):
     proc = _start_compare(tmp_path)
     try:
-        first = lambda: next((tmp_path / "runs").rglob("ga-000.json"), None)
+        def first():
+            return next((tmp_path / "runs").rglob("ga-000.json"), None)
+
         assert _wait_for(lambda: first() is not None and len(_children(proc.pid)) >= 2, 60), proc.stderr.read()
         saved = first().read_text()
         workers = _children(proc.pid)
@@ -256,15 +258,14 @@ def test_workers_die_with_a_killed_parent(tmp_path):
 def test_worker_init_arms_the_parent_death_signal():
     """The kernel's record of the signal (``/proc/<pid>/status`` has no field for it, so ask
     ``prctl(PR_GET_PDEATHSIG)`` in a child that ran the initializer)."""
-    code = ("import ctypes, os, signal, sys; sys.path.insert(0, %r); import mixopt.harness.runner as r; "
+    code = (f"import ctypes, os, signal, sys; sys.path.insert(0, {str(ROOT)!r}); import mixopt.harness.runner as r; "
             "r._worker_init(os.getppid()); libc = ctypes.CDLL(None); v = ctypes.c_int(0); "
-            "libc.prctl(2, ctypes.byref(v)); print(v.value, signal.getsignal(signal.SIGINT) == signal.SIG_IGN)"
-            % str(ROOT))
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+            "libc.prctl(2, ctypes.byref(v)); print(v.value, signal.getsignal(signal.SIGINT) == signal.SIG_IGN)")
+    out = subprocess.run([sys.executable, "-c", code], check=False, capture_output=True, text=True, timeout=60)
     assert out.stdout.split() == [str(int(signal.SIGKILL)), "True"], out.stderr
     plain = subprocess.run([sys.executable, "-c", "import ctypes; v = ctypes.c_int(0); "
                             "ctypes.CDLL(None).prctl(2, ctypes.byref(v)); print(v.value)"],
-                           capture_output=True, text=True, timeout=60)
+                           check=False, capture_output=True, text=True, timeout=60)
     assert plain.stdout.split() == ["0"]  # without the initializer nothing is armed
 
 
@@ -297,7 +298,7 @@ def test_readers_refuse_a_quick_study_unless_told(tmp_path):
 def test_figures_command_skips_a_quick_comparison(tmp_path):
     (tmp_path / "compare.json").write_text(json.dumps({"quick": True}))
     cmd = [sys.executable, "-m", "benchmarks.figures", "--results", str(tmp_path)]
-    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    res = subprocess.run(cmd, cwd=ROOT, check=False, capture_output=True, text=True, timeout=300)
     assert res.returncode == 1 and "quick (smoke-test) study" in res.stdout, res.stdout + res.stderr
     assert not (tmp_path / "compare.md").exists()
 
@@ -305,7 +306,7 @@ def test_figures_command_skips_a_quick_comparison(tmp_path):
 def test_before_after_refuses_a_quick_comparison(tmp_path):
     (tmp_path / "compare.json").write_text(json.dumps({"quick": True}))
     cmd = [sys.executable, "-m", "benchmarks.before_after", "--out", str(tmp_path), "--optimised", "compare"]
-    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    res = subprocess.run(cmd, cwd=ROOT, check=False, capture_output=True, text=True, timeout=300)
     assert res.returncode == 2 and "--allow-quick" in res.stderr and len(res.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "before_after.json").exists()
 
@@ -321,7 +322,7 @@ def test_bad_compare_arguments_exit_2_in_one_line_before_any_run(args, msg, tmp_
     (tmp_path / "f").write_text("x")
     args = [a.replace("{file}", str(tmp_path / "f")) for a in args]
     res = subprocess.run([sys.executable, "-m", "benchmarks.compare", "--out", str(tmp_path / "out"), *args],
-                         cwd=ROOT, capture_output=True, text=True, timeout=120)
+                         cwd=ROOT, check=False, capture_output=True, text=True, timeout=120)
     assert res.returncode == 2, res.stderr
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and msg in lines[0] and "Traceback" not in res.stderr
@@ -337,9 +338,9 @@ def test_unwritable_out_is_refused(tmp_path):
 
 
 def test_jobs_default_follows_the_cpu_affinity():
-    code = ("import os, sys; sys.path.insert(0, %r); os.sched_setaffinity(0, {min(os.sched_getaffinity(0))}); "
-            "from benchmarks.compare import parser; print(parser().get_default('jobs'), os.cpu_count())" % str(ROOT))
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    code = (f"import os, sys; sys.path.insert(0, {str(ROOT)!r}); os.sched_setaffinity(0, {{min(os.sched_getaffinity(0))}}); "
+            "from benchmarks.compare import parser; print(parser().get_default('jobs'), os.cpu_count())")
+    out = subprocess.run([sys.executable, "-c", code], check=False, capture_output=True, text=True, timeout=60)
     jobs, cpus = out.stdout.split()
     if int(cpus) == 1:
         pytest.skip("one CPU: the affinity and the CPU count cannot differ here")

@@ -66,7 +66,7 @@ def test_the_installed_wheel_evaluates_the_baseline_from_elsewhere(wheel, tmp_pa
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     code = ("import json, mixopt; p = mixopt.MixingArmProblem(); ev = p.evaluate(p.baseline_x[None]); "
             "print(json.dumps({'file': mixopt.__file__, 'fitness': ev.fitness.tolist()}))")
-    res = subprocess.run([str(py), "-c", code], cwd=elsewhere, env=env, capture_output=True, text=True, timeout=900)
+    res = subprocess.run([str(py), "-c", code], cwd=elsewhere, env=env, check=False, capture_output=True, text=True, timeout=900)
     assert res.returncode == 0, res.stderr[-3000:]
     out = json.loads(res.stdout.strip().splitlines()[-1])
     assert Path(out["file"]).resolve().is_relative_to(site.resolve()), out["file"]
@@ -74,7 +74,7 @@ def test_the_installed_wheel_evaluates_the_baseline_from_elsewhere(wheel, tmp_pa
     here = mixopt.MixingArmProblem()
     assert out["fitness"] == here.evaluate(here.baseline_x[None]).fitness.tolist()  # same model, same numbers
 
-    res = subprocess.run([str(env_dir / "bin" / "mixopt"), "--help"], cwd=elsewhere, env=env, capture_output=True,
+    res = subprocess.run([str(env_dir / "bin" / "mixopt"), "--help"], cwd=elsewhere, env=env, check=False, capture_output=True,
                          text=True, timeout=120)
     assert res.returncode == 0, res.stderr
     assert all(f"  {name}" in res.stdout for name in ("compare", "validate", "figures", "surfaces"))

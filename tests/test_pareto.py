@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def _run(tmp_path, *extra):
     return subprocess.run([sys.executable, "-m", "benchmarks.pareto", "--quick", "--out", str(tmp_path), "--jobs", "2",
-                           "--no-progress", *extra], cwd=ROOT, capture_output=True, text=True, timeout=300)
+                           "--no-progress", *extra], cwd=ROOT, check=False, capture_output=True, text=True, timeout=300)
 
 
 def test_quick_command_writes_every_output_and_places_the_ga_optimum(tmp_path):

@@ -41,7 +41,7 @@ def test_every_adapter_has_a_target():
 
 
 def _rng_state():
-    return random.getstate(), np.random.get_state()[1].tobytes(), np.random.get_state()[2]
+    return random.getstate(), np.random.get_state()[1].tobytes(), np.random.get_state()[2]  # noqa: NPY002 - the global stream under test
 
 
 def _comparable(r: RunRecord) -> str:
@@ -55,7 +55,7 @@ def _comparable(r: RunRecord) -> str:
 def runs():
     """Each adapter on sphere and on the mixed-integer sphere (seed 3), once per module."""
     random.seed(12345)
-    np.random.seed(54321)  # a known global state, to check that no adapter changes it
+    np.random.seed(54321)  # noqa: NPY002 - a known global state, to check that no adapter changes it
     out = {}
     for method, (budget, _) in TARGETS.items():
         for name in ("sphere", "mixed_integer"):

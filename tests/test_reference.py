@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("reference")
     res = subprocess.run([sys.executable, "-m", "benchmarks.reference", "--quick", "--quiet", "--out", str(out)],
-                         cwd=ROOT, capture_output=True, text=True, timeout=600)
+                         cwd=ROOT, check=False, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-3000:]
     return out, json.loads((out / "reference.json").read_text())
 
@@ -56,7 +56,7 @@ def test_gaps_option_reads_a_comparison(quick, tmp_path):
     runs = [{"method": "ga", "fitness": v, "task": {"run": i}} for i, v in enumerate([f, f * 0.995, f * 0.9])]
     (tmp_path / "compare.json").write_text(json.dumps({"settings": {"methods": ["ga"]}, "runs": runs}))
     res = subprocess.run([sys.executable, "-m", "benchmarks.reference", "--out", str(out), "--gaps",
-                          str(tmp_path / "compare.json")], cwd=ROOT, capture_output=True, text=True, timeout=120)
+                          str(tmp_path / "compare.json")], cwd=ROOT, check=False, capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
     line = next(ln for ln in res.stdout.splitlines() if ln.startswith("| ga"))
     cells = [c.strip() for c in line.strip("|").split("|")]

@@ -17,7 +17,7 @@ PM = (0.02, 0.04, 0.06, 0.08, 0.10)
 
 def test_quick_command_writes_every_output_and_figures_rebuild(tmp_path):
     res = subprocess.run([sys.executable, "-m", "benchmarks.sensitivity", "--quick", "--out", str(tmp_path), "--jobs",
-                          "2", "--no-progress"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+                          "2", "--no-progress"], cwd=ROOT, check=False, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-3000:]
     names = ("sensitivity.json", "sensitivity.md", "sensitivity_heatmaps.png", "sensitivity_convergence.png")
     for name in names:
@@ -47,7 +47,7 @@ def test_every_cell_gets_the_same_seeds_and_run_files_do_not_collide(tmp_path):
                                       (["--pc", "a,b"], "comma-separated numbers")])
 def test_bad_options_exit_2_with_one_line(args, msg, tmp_path):
     res = subprocess.run([sys.executable, "-m", "benchmarks.sensitivity", "--out", str(tmp_path), *args], cwd=ROOT,
-                         capture_output=True, text=True, timeout=120)
+                         check=False, capture_output=True, text=True, timeout=120)
     assert res.returncode == 2
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and msg in lines[0] and "Traceback" not in res.stderr

@@ -280,7 +280,7 @@ def check_scheduler(address: str) -> str | None:
         return "--scheduler needs dask.distributed (pip install 'dask[distributed]')"
     try:
         Client(address, timeout="5s").close()
-    except Exception as e:  # unreachable, refused, bad address
+    except Exception as e:  # noqa: BLE001 - unreachable, refused, bad address: each is one error line
         return f"cannot reach Dask scheduler {address!r}: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
     return None
 

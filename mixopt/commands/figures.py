@@ -113,7 +113,7 @@ def main(argv=None) -> int:
         except FileNotFoundError as e:  # the contract says [], but a missing data file is not a failure either
             print(f"- {label}: skipped: no data ({e.filename or e})")
             continue
-        except Exception as e:  # one broken study must not stop the others
+        except Exception as e:  # noqa: BLE001 - one broken study must not stop the others
             failed += 1
             print(f"- {label}: FAILED: {type(e).__name__}: {e}")
             continue

@@ -137,9 +137,10 @@ def main(argv=None) -> int:
         D = problem.space.to_evaluation(X)
         problem.evaluate(X)
         cols, n_cols = condition_columns(ev, D)
-        t_eval = best(lambda: problem.evaluate(X), args.repeats)
-        t_size = best(lambda: size_fn(D.T, sizing, ev.constants, N=n_pop), args.repeats)
-        t_cond = best(lambda: builds["fast"](*cols, N=n_cols), args.repeats)
+        # the loop's values bound as defaults: each closure times this iteration's arrays, by construction
+        t_eval = best(lambda X=X: problem.evaluate(X), args.repeats)
+        t_size = best(lambda D=D, n_pop=n_pop: size_fn(D.T, sizing, ev.constants, N=n_pop), args.repeats)
+        t_cond = best(lambda cols=cols, n_cols=n_cols: builds["fast"](*cols, N=n_cols), args.repeats)
         rate = n_pop / t_eval
         parts = {"drive_sizing": t_size, "conditions": t_cond, "python_overhead": max(t_eval - t_size - t_cond, 0.0)}
         split = {k: v / sum(parts.values()) for k, v in parts.items()}  # best-of timings: shares of their sum
@@ -156,8 +157,8 @@ def main(argv=None) -> int:
         D = problem.space.to_evaluation(X)
         cols, n_cols = condition_columns(ev, D)
         calls = max(1, 200 // n)  # loops of a few ms: single calls are below the timer's noise
-        t_eval = per_call(lambda: problem.evaluate(X), calls, args.repeats)
-        t_fn = per_call(lambda: builds["fast"](*cols, N=n_cols), calls, args.repeats)
+        t_eval = per_call(lambda X=X: problem.evaluate(X), calls, args.repeats)
+        t_fn = per_call(lambda cols=cols, n_cols=n_cols: builds["fast"](*cols, N=n_cols), calls, args.repeats)
         out["per_call"][n] = {"evaluate_ms_per_call": 1e3 * t_eval, "evaluate_ms_per_design": 1e3 * t_eval / n,
                               "compiled_ms_per_call": 1e3 * t_fn, "compiled_ms_per_design": 1e3 * t_fn / n}
         print(f"  {n:10d} {1e3 * t_eval:12.4f} {1e3 * t_eval / n:11.4f} {1e3 * t_fn:12.4f} {1e3 * t_fn / n:11.4f}")

@@ -50,7 +50,8 @@ def gaps_table(compare_path: str, reference_path: str) -> str:
     if ref is None:
         raise FileNotFoundError(f"no reference at {reference_path}; run python -m benchmarks.reference first")
     f_ref = ref["reference"]["fitness"]
-    doc = json.loads(open(compare_path).read())
+    with open(compare_path) as fh:
+        doc = json.load(fh)
     rows = []
     for m in doc["settings"]["methods"]:
         fit = [r["fitness"] for r in doc["runs"] if r["method"] == m and "fitness" in r]

@@ -56,7 +56,7 @@ def measure(n: int) -> dict:
     """Run the child for ``n`` joints with an empty cache; its measurements."""
     with tempfile.TemporaryDirectory(prefix="mixopt_scale_") as cache:
         env = {**os.environ, "MIXOPT_CACHE_DIR": cache, "PYTHONPATH": os.environ.get("PYTHONPATH", str(ROOT))}
-        res = subprocess.run([sys.executable, "-c", _CHILD, str(n)], capture_output=True, text=True, env=env)
+        res = subprocess.run([sys.executable, "-c", _CHILD, str(n)], check=False, capture_output=True, text=True, env=env)
     if res.returncode != 0:
         raise RuntimeError(f"{n} joints: child failed:\n{res.stderr[-2000:]}")
     return json.loads(res.stdout.strip().splitlines()[-1])

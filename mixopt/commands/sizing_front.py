@@ -85,7 +85,8 @@ def report(doc: dict) -> str:
         rows = []
         for r in nz["runs"]:
             g = r["gap"]
-            within = lambda p: sum(v <= p for v in r["mass_gap_pct"]) / max(1, len(r["mass_gap_pct"]))  # noqa: E731
+            def within(p: float, gaps: list = r["mass_gap_pct"]) -> float:  # this run's gaps, bound at definition
+                return sum(v <= p for v in gaps) / max(1, len(gaps))
             rows.append([r["seed"], r["front_size"], _f(g.get("median")), _f(g.get("min")), _f(g.get("max")),
                          _f(within(1.0), 3), _f(within(5.0), 3), f"{r['hv_ratio'][0]:.4f}-{r['hv_ratio'][1]:.4f}"])
         L += [f"NSGA-II against the certified front (hypervolume in kg x N/mm, reference point "

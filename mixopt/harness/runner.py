@@ -103,7 +103,7 @@ def execute(task: Task, factory: Callable) -> dict:
         if key not in _PROBLEMS:
             _PROBLEMS[key] = factory(**task.problem)
         rec = run(_PROBLEMS[key], task.method, budget=task.budget, rng=task.seed, **task.options).to_json()
-    except Exception as e:  # recorded, the study goes on
+    except Exception as e:  # noqa: BLE001 - a failed run is recorded, the study goes on
         rec = {"method": task.method, "seed": task.seed, "status": STATUS_ERROR, "success": False,
                "message": f"{type(e).__name__}: {e}", "traceback": traceback.format_exc(limit=20),
                "wall_time_s": time.perf_counter() - t0}

@@ -100,7 +100,7 @@ def _accepts(cc: str, flag: str) -> bool:
     """Whether ``cc`` compiles a trivial file with ``flag`` (e.g. clang on some targets lacks -march=native)."""
     try:
         res = subprocess.run([cc, flag, "-x", "c", "-c", "-o", os.devnull, "-"], input="int mixopt_probe;\n",
-                             capture_output=True, text=True, timeout=60)
+                             check=False, capture_output=True, text=True, timeout=60)
     except (OSError, subprocess.TimeoutExpired):
         return False
     return res.returncode == 0
@@ -354,7 +354,7 @@ def compile_c(src: str, key: str, out: Path, flags: Sequence[str] | None = None)
         c_file.write_text(src)
         cmd = [cc, *flags, *LINK_FLAGS, str(c_file), "-o", str(out), "-lm"]
         try:
-            res = subprocess.run(cmd, capture_output=True, text=True)
+            res = subprocess.run(cmd, check=False, capture_output=True, text=True)
         except OSError as e:
             res = subprocess.CompletedProcess(cmd, -1, "", str(e))
         if res.returncode != 0:

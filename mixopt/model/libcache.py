@@ -18,6 +18,7 @@ The folder is ``$MIXOPT_CACHE_DIR`` or ``~/.cache/mixopt``.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import sys
@@ -117,10 +118,8 @@ def quarantine(so: Path, reason: str) -> Path | None:
         os.replace(so, dest)
     except FileNotFoundError:  # another process moved it first
         dest = None
-    try:
+    with contextlib.suppress(FileNotFoundError):  # a library written without its checksum file
         os.replace(checksum_path(so), dest.with_name(dest.name + CHECKSUM_SUFFIX) if dest else checksum_path(so))
-    except FileNotFoundError:
-        pass
     if dest is not None:
         warnings.warn(f"mixopt: cached library {so} was rejected because {reason}; moved it to {dest.name} "
                       f"and rebuilding it", CacheWarning, stacklevel=3)

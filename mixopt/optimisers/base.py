@@ -150,7 +150,7 @@ def best_record(problem, method: str, seed, x_best: np.ndarray, history: History
     if isinstance(problem, Decodable):
         try:
             design = describe(problem.decode(x_best))
-        except Exception:  # a problem's decode that does not give an arm: nothing to describe
+        except Exception:  # noqa: BLE001 - a problem's decode that does not give an arm: nothing to describe
             design = {}
     return RunRecord(method, None if seed is None else int(seed), [float(v) for v in x_best],
                      float(ev.fitness[0]), float(ev.fitness_raw[0]), bool(ev.feasible[0]), float(ev.violation[0]),

@@ -300,9 +300,9 @@ def preserved_global_rng():
     ``np.random.seed``; cma's ``seed`` option does too): the run is still seeded through the
     library's own seed, and the caller's global state is left as it was.
     """
-    py, npy = random.getstate(), np.random.get_state()
+    py, npy = random.getstate(), np.random.get_state()  # noqa: NPY002 - the legacy global stream is what it guards
     try:
         yield
     finally:
         random.setstate(py)
-        np.random.set_state(npy)
+        np.random.set_state(npy)  # noqa: NPY002 - restores the legacy global stream

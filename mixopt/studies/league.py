@@ -167,10 +167,8 @@ def cost_axes(rec: dict, cost_ratio: float) -> tuple[np.ndarray, np.ndarray, np.
     eq = S.evaluation_equivalents(nfev, njev, cost_ratio)
     total_eq = float(S.evaluation_equivalents(total_nfev, total_njev, cost_ratio))
     wall_total = float(rec["wall_time_s"])
-    if "wall_s" in h.get("extra", {}):
-        wall = np.asarray(h["extra"]["wall_s"], float)
-    else:  # no time column: linear in nfev (module docstring)
-        wall = wall_total * nfev / max(total_nfev, 1.0)
+    # a history without a time column: wall time linear in nfev (module docstring)
+    wall = np.asarray(h["extra"]["wall_s"], float) if "wall_s" in h.get("extra", {}) else wall_total * nfev / max(total_nfev, 1.0)
     eq = np.append(eq, max(total_eq, eq[-1] if len(eq) else 0.0))
     wall = np.append(wall, max(wall_total, wall[-1] if len(wall) else 0.0))
     best = np.append(best, max(float(rec["fitness"]), best.max() if len(best) else -np.inf))

@@ -220,4 +220,4 @@ def figures(doc: dict, series: dict, out: Path) -> list[Path]:
     return paths
 
 
-__all__ = ["figures", "report", "write_outputs"]
+__all__ = ["figures"]

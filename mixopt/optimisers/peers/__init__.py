@@ -47,7 +47,7 @@ from importlib.metadata import PackageNotFoundError, version
 import numpy as np
 
 from ..base import STATUS_ERROR, STATUS_STOPPED, STATUS_SUCCESS, History, Stopwatch, best_record, bounds, jsonable_options
-from ..protocol import BudgetedProblem, BudgetExhausted, preserved_global_rng
+from ..protocol import BudgetedProblem, BudgetExhausted
 
 __all__ = ["Objective", "StopRun", "finish", "library_seed", "widened_bounds"]
 
