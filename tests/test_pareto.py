@@ -56,7 +56,9 @@ def test_merge_keeps_the_non_dominated_designs_once():
     # objectives: mass (min), stiffness, strength, efficiency (max)
     a = np.array([[600, 900, 500, 60], [700, 1000, 500, 55], [650, 800, 400, 50]], float)  # last: dominated by 1st
     b = np.array([[600, 900, 500, 60], [550, 700, 450, 62]], float)  # first: duplicate of a[0]
-    X = lambda O: O[:, :1] * 0 + np.arange(len(O))[:, None]  # noqa: E731
+    def X(O):
+        return O[:, :1] * 0 + np.arange(len(O))[:, None]
+
     Xm, Om, origin = merge_fronts([(X(a), a), (X(b), b)])
     assert sorted(map(tuple, Om)) == sorted(map(tuple, [a[0], a[1], b[1]]))
     assert list(origin[np.argsort(Om[:, 0])]) == [1, 0, 0]

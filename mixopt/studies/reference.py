@@ -256,7 +256,10 @@ def load_reference(reference) -> dict | None:
 def report(doc: dict) -> str:
     """``reference.md``."""
     r, p, s, e = doc["reference"], doc["provenance"], doc["settings"], doc["effort"]
-    f = lambda v, nd=6: "-" if v is None else (f"{v:.{nd}g}" if isinstance(v, float) else str(v))  # noqa: E731
+
+    def f(v, nd=6):
+        return "-" if v is None else (f"{v:.{nd}g}" if isinstance(v, float) else str(v))
+
     d = r["design"]
     L = ["# Best-known optimum of the full design problem", "",
          f"**F_ref = {r['fitness']:.6f}** (exact model, feasible: {r['feasible']}), materials "

@@ -221,7 +221,10 @@ def check_c12(cells: list[dict], *, budget: int | None = None, population: int =
         pts = np.array([[c["pc"], c["pm"]] for c in cells])
         scale = np.where(np.ptp(pts, axis=0) > 0, np.ptp(pts, axis=0), 1.0)
         region = [cells[int(np.argmin(np.linalg.norm((pts - target) / scale, axis=1)))]]
-    in_region = lambda c: any(c is r for r in region)  # noqa: E731
+
+    def in_region(c):
+        return any(c is r for r in region)
+
     best_in_region = in_region(best)
     rank = sorted(range(len(cells)), key=lambda k: -means[k])
     region_rank = min(rank.index(k) for k, c in enumerate(cells) if in_region(c)) + 1
@@ -232,7 +235,10 @@ def check_c12(cells: list[dict], *, budget: int | None = None, population: int =
     rest = _pool(cells, "fitness", lambda c: not in_region(c))
     if rest:
         tests["region_vs_rest_fitness"] = _test(_pool(region, "fitness", lambda c: True), rest)
-    low = lambda c: c["pm"] < LOW_PM - _EPS  # noqa: E731
+
+    def low(c):
+        return c["pm"] < LOW_PM - _EPS
+
     if any(low(c) for c in cells) and any(not low(c) for c in cells):
         tests["low_vs_other_pm_fitness"] = _test(_pool(cells, "fitness", low),
                                                  _pool(cells, "fitness", lambda c: not low(c)))

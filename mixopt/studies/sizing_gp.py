@@ -311,7 +311,7 @@ class SizingGP:
         S = SEG
         self.D = D = cp.Variable(S, pos=True, name="D")
         self.t = t = cp.Variable(S, pos=True, name="t")
-        par = lambda name: cp.Parameter(S, pos=True, name=name)  # noqa: E731
+        par = lambda name: cp.Parameter(S, pos=True, name=name)  # noqa: E731 - one line: the module is at its size cap
         self.p_mass, self.p_cost = par("mass_coef"), par("cost_coef")
         self.p_bend, self.p_area = par("bend_coef"), par("area_coef")
         self.p_weight = par("weight_coef")  # W_k = weight_coef_k D_k t_k
