@@ -18,7 +18,7 @@ __all__ = ["ArmSpec", "MixingArmProblem", "SpecError", "__version__", "load_arm"
            "reference_mixing_arm"]
 
 
-def __getattr__(name):  # lazy: importing mixopt should not build the evaluation model
+def __getattr__(name: str) -> type:  # lazy: importing mixopt should not build the evaluation model
     if name == "MixingArmProblem":
         from .problem import MixingArmProblem
 

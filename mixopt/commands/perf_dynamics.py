@@ -55,10 +55,10 @@ def main(argv=None) -> int:
     agree = float(np.abs(tau_c - tau_m).max() / np.abs(tau_m).max())
 
     # The portable build of the same library, called directly (ArmDynamics loads the fast one).
-    portable = cmod.load_or_build("mixopt_dyn", (n,), dmod.SOURCES, lambda: dmod.symbolic_functions(n),
+    portable = cmod.load_or_build("mixopt_dyn", (n,), dmod.SOURCES, lambda: dict(dmod.symbolic_functions(n)),
                                   flags=cmod.compiler_flags(portable=True))["inverse_dynamics"]
     fast = compiled.topology["inverse_dynamics"]
-    assert fast.path != portable.path
+    assert isinstance(fast, cmod.BatchedFunction) and fast.path != portable.path
     w, p = np.zeros((6, N)), arm.parameters()
     agree_builds = float(np.abs(portable(q, qd, qdd, w, p)[0] - tau_c).max() / np.abs(tau_c).max())
     t_fast = t_port = float("inf")

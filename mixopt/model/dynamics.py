@@ -8,14 +8,17 @@ Batches go through ``Function.map`` in a single call, so Python costs one call p
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..spec._checks import SpecError
+from ..spec.arm import ArmSpec
 from . import compiled as _compiled
 from . import symbolic
 
@@ -41,14 +44,14 @@ class TopologyFunctions:
     and a user of the Newton-Euler inverse dynamics never pays for them.
     """
 
-    def __init__(self, n: int, compiled: bool):
+    def __init__(self, n: int, compiled: bool) -> None:
         self.n, self.compiled = n, compiled
-        self._fns: dict = {}
+        self._fns: dict[str, _compiled.BatchedFunction | _compiled.InterpretedFunction] = {}
 
-    def __reduce__(self):  # workers reload the cached libraries instead of pickling functions
+    def __reduce__(self) -> tuple[Any, tuple[int, bool]]:  # workers reload the cached libraries instead of pickling functions
         return topology_functions, (self.n, self.compiled)
 
-    def __getitem__(self, name: str):
+    def __getitem__(self, name: str) -> _compiled.BatchedFunction | _compiled.InterpretedFunction:
         if name not in self._fns:
             if name not in FUNCTION_NAMES:
                 raise KeyError(f"unknown dynamics function {name!r}; known: {list(FUNCTION_NAMES)}")
@@ -67,11 +70,11 @@ def symbolic_function(n: int, name: str) -> ca.Function:
     return symbolic.build_functions(n, [name])[name]
 
 
-class SymbolicFunctions(Mapping):
+class SymbolicFunctions(Mapping[str, ca.Function]):
     """Read-only mapping name -> ``casadi.Function`` of an ``n``-joint arm; a function is
     derived on first access (iterating over ``items()`` derives them all)."""
 
-    def __init__(self, n: int):
+    def __init__(self, n: int) -> None:
         self.n = n
 
     def __getitem__(self, name: str) -> ca.Function:
@@ -79,7 +82,7 @@ class SymbolicFunctions(Mapping):
             raise KeyError(name)
         return symbolic_function(self.n, name)
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[str]:
         return iter(FUNCTION_NAMES)
 
     def __len__(self) -> int:
@@ -104,7 +107,7 @@ class ArmDynamics:
     batches are ``(n, N)`` arrays whose columns are samples.
     """
 
-    def __init__(self, arm, *, compiled: bool | None = None):
+    def __init__(self, arm: ArmSpec, *, compiled: bool | None = None) -> None:
         if compiled is None:
             compiled = _compiled.c_compiler() is not None
         self.arm = arm
@@ -113,7 +116,7 @@ class ArmDynamics:
         self.topology = topology_functions(self.n, bool(compiled))
 
     # -- input handling -------------------------------------------------------------------
-    def _state(self, name: str, x, rows: int | None = None) -> np.ndarray:
+    def _state(self, name: str, x: ArrayLike, rows: int | None = None) -> np.ndarray:
         rows = self.n if rows is None else rows
         a = np.asarray(x, dtype=float)
         if a.ndim not in (1, 2) or a.shape[0] != rows:
@@ -125,7 +128,7 @@ class ArmDynamics:
             raise SpecError(f"{name} must be finite, got {a[tuple(bad)]!r} at index {tuple(int(i) for i in bad)}")
         return a
 
-    def _wrench(self, f_ext, N: int | None) -> np.ndarray:
+    def _wrench(self, f_ext: ArrayLike | None, N: int | None) -> np.ndarray:
         if f_ext is None:
             return np.zeros(6) if N is None else np.zeros((6, N))
         a = np.asarray(f_ext, dtype=float)
@@ -156,23 +159,23 @@ class ArmDynamics:
         return out.T.reshape(out.shape[1], -1, rows).transpose(0, 2, 1)
 
     # -- public quantities ----------------------------------------------------------------
-    def M(self, q) -> np.ndarray:
+    def M(self, q: ArrayLike) -> np.ndarray:
         """Joint-space mass matrix, ``(n, n)`` (``(N, n, n)`` for a batch)."""
         return self._matrix("mass_matrix", self.n, self._state("q", q))
 
-    def C(self, q, qd) -> np.ndarray:
+    def C(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
         """Coriolis/centrifugal matrix of the Christoffel symbols of M, ``(n, n)``."""
         return self._matrix("coriolis_matrix", self.n, self._state("q", q), self._state("qd", qd))
 
-    def M_dot(self, q, qd) -> np.ndarray:
+    def M_dot(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
         """Time derivative of M along ``qd``, ``(n, n)``."""
         return self._matrix("mass_matrix_dot", self.n, self._state("q", q), self._state("qd", qd))
 
-    def G(self, q) -> np.ndarray:
+    def G(self, q: ArrayLike) -> np.ndarray:
         """Gravity torques ``dV/dq``, ``(n,)`` (``(n, N)`` for a batch)."""
         return self._call("gravity", self._state("q", q))
 
-    def inverse_dynamics(self, q, qd, qdd, f_ext=None) -> np.ndarray:
+    def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, f_ext: ArrayLike | None = None) -> np.ndarray:
         """``tau = M qdd + C qd + G - J^T f_ext`` (recursive Newton-Euler).
 
         ``f_ext``: force (3,) or wrench [force; moment] (6,) in the base frame, exerted by
@@ -182,31 +185,32 @@ class ArmDynamics:
         w = self._wrench(f_ext, q.shape[1] if q.ndim == 2 else None)
         return self._call("inverse_dynamics", q, qd, qdd, w)
 
-    def inverse_dynamics_lagrange(self, q, qd, qdd, f_ext=None) -> np.ndarray:
+    def inverse_dynamics_lagrange(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
+                                  f_ext: ArrayLike | None = None) -> np.ndarray:
         """The same torques from the explicit ``M qdd + C qd + G - J^T f_ext`` (slower; for checks)."""
         q, qd, qdd = self._state("q", q), self._state("qd", qd), self._state("qdd", qdd)
         w = self._wrench(f_ext, q.shape[1] if q.ndim == 2 else None)
         return self._call("inverse_dynamics_lagrange", q, qd, qdd, w)
 
-    def forward_dynamics(self, q, qd, tau, f_ext=None) -> np.ndarray:
+    def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, f_ext: ArrayLike | None = None) -> np.ndarray:
         """``qdd = M^{-1} (tau + J^T f_ext - C qd - G)``."""
         q, qd, tau = self._state("q", q), self._state("qd", qd), self._state("tau", tau)
         w = self._wrench(f_ext, q.shape[1] if q.ndim == 2 else None)
         return self._call("forward_dynamics", q, qd, tau, w)
 
-    def forward_kinematics(self, q) -> np.ndarray:
+    def forward_kinematics(self, q: ArrayLike) -> np.ndarray:
         """4x4 homogeneous base-to-tool transform (paper Eq. 8); ``(N, 4, 4)`` for a batch."""
         return self._matrix("forward_kinematics", 4, self._state("q", q))
 
-    def jacobian(self, q) -> np.ndarray:
+    def jacobian(self, q: ArrayLike) -> np.ndarray:
         """6 x n geometric Jacobian of the tool point (linear rows first), base frame."""
         return self._matrix("jacobian", 6, self._state("q", q))
 
-    def kinetic_energy(self, q, qd) -> np.ndarray | float:
+    def kinetic_energy(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray | float:
         out = self._call("kinetic_energy", self._state("q", q), self._state("qd", qd))
         return float(out[0]) if out.ndim == 1 else out.ravel()
 
-    def potential_energy(self, q) -> np.ndarray | float:
+    def potential_energy(self, q: ArrayLike) -> np.ndarray | float:
         out = self._call("potential_energy", self._state("q", q))
         return float(out[0]) if out.ndim == 1 else out.ravel()
 

@@ -23,12 +23,18 @@ import json
 import random
 import time
 import types
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import asdict, dataclass, field
+from typing import Any, TypeVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from .protocol import BudgetedProblem, Decodable, check_problem, preserved_global_rng
+from .protocol import BudgetedProblem, Decodable, EvaluationLike, Problem, check_problem, preserved_global_rng
+
+#: what ``rng`` may be: an int seed, a Generator, or None (fresh entropy)
+Seed = int | np.random.Generator | None
+_F = TypeVar("_F", bound=Callable[..., Any])
 
 #: Default budget of every stochastic optimiser: population 100 x 150 generations (paper).
 DEFAULT_BUDGET = 15_000
@@ -72,7 +78,7 @@ class RunRecord:
     violation: float
     objectives: dict[str, float]
     constraints: dict[str, float]
-    design: dict  # decoded design (human-readable), when the problem can decode
+    design: dict[str, Any]  # decoded design (human-readable), when the problem can decode
     history: History
     nfev: int  # function (population-member) evaluations
     njev: int  # gradient evaluations (0 for derivative-free methods)
@@ -81,8 +87,8 @@ class RunRecord:
     status: int
     success: bool
     message: str
-    options: dict
-    extra: dict = field(default_factory=dict)  # method-specific results (e.g. a Pareto front)
+    options: dict[str, Any]
+    extra: dict[str, Any] = field(default_factory=dict)  # method-specific results (e.g. a Pareto front)
     eval_time_s: float = float("nan")  # time spent inside problem.evaluate (of wall_time_s)
 
     #: fields that depend on the machine's speed, not on the seed
@@ -93,18 +99,19 @@ class RunRecord:
         """scipy convention: the minimised value (= -fitness)."""
         return -self.fitness
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         d = asdict(self)
-        return json.loads(json.dumps(d, default=_jsonable))
+        out: dict[str, Any] = json.loads(json.dumps(d, default=_jsonable))
+        return out
 
     @classmethod
-    def from_json(cls, d: dict) -> RunRecord:
+    def from_json(cls, d: Mapping[str, Any]) -> RunRecord:
         d = dict(d)
         d["history"] = History(**d["history"])
         return cls(**d)
 
 
-def _jsonable(v):
+def _jsonable(v: object) -> object:
     if isinstance(v, (np.floating, np.integer)):
         return v.item()
     if isinstance(v, np.ndarray):
@@ -120,8 +127,9 @@ def generators(rng: int | np.random.Generator | None) -> tuple[np.random.Generat
     return gen, random.Random(int(gen.integers(2**63 - 1)))
 
 
-def best_record(problem, method: str, seed, x_best: np.ndarray, history: History, *, nfev: int, njev: int,
-                nit: int, wall: float, status: int, message: str, options: dict, extra: dict | None = None) -> RunRecord:
+def best_record(problem: Problem, method: str, seed: int | None, x_best: ArrayLike, history: History, *, nfev: int,
+                njev: int, nit: int, wall: float, status: int, message: str, options: dict[str, Any],
+                extra: dict[str, Any] | None = None) -> RunRecord:
     """Fill a :class:`RunRecord` for ``x_best``.
 
     On a :class:`BudgetedProblem` (what :func:`run` hands every method) the evaluation of
@@ -133,12 +141,11 @@ def best_record(problem, method: str, seed, x_best: np.ndarray, history: History
     """
     x_best = np.asarray(x_best, float)
     extra = dict(extra or {})
-    counted = isinstance(problem, BudgetedProblem)
-    ev = problem.lookup(x_best) if counted else None
+    ev: EvaluationLike | None = problem.lookup(x_best) if isinstance(problem, BudgetedProblem) else None
     if ev is None:
         ev = problem.evaluate(x_best[None, :])
     eval_time = float("nan")
-    if counted:
+    if isinstance(problem, BudgetedProblem):
         eval_time = problem.eval_time_s
         if njev == 0:  # derivative-free: every design the method evaluated, the counter's count
             nfev = problem.nfev
@@ -146,7 +153,7 @@ def best_record(problem, method: str, seed, x_best: np.ndarray, history: History
             extra["n_evaluate"] = problem.nfev
         if nfev < problem.budget and status == STATUS_SUCCESS:
             message = f"{message}; used {nfev} of the budget of {problem.budget} evaluations"
-    design = {}
+    design: dict[str, Any] = {}
     if isinstance(problem, Decodable):
         try:
             design = describe(problem.decode(x_best))
@@ -160,7 +167,7 @@ def best_record(problem, method: str, seed, x_best: np.ndarray, history: History
                      status in (STATUS_SUCCESS,), message, options, extra, eval_time)
 
 
-def describe(arm) -> dict:
+def describe(arm: Any) -> dict[str, Any]:  # a MixingArmSpec (a layer below; duck-typed here)
     """A JSON-friendly description of a decoded mixing arm."""
     return {"segments": [{"name": t.label, "length_mm": t.length_m * 1e3,
                           "outer_diameter_mm": t.section.outer_diameter_m * 1e3,
@@ -170,7 +177,7 @@ def describe(arm) -> dict:
 
 
 # -- helpers shared by the adapters -------------------------------------------------------------
-def seed_of(rng) -> int | None:
+def seed_of(rng: object) -> int | None:
     """The seed to put in a run record: the int given, or None for a Generator / None."""
     if rng is None or isinstance(rng, np.random.Generator):
         return None
@@ -179,7 +186,7 @@ def seed_of(rng) -> int | None:
     raise TypeError(f"rng must be an int seed, a numpy.random.Generator or None, got {type(rng).__name__}")
 
 
-def resolve_options(method: str, defaults: dict, given: dict) -> dict:
+def resolve_options(method: str, defaults: dict[str, Any], given: Mapping[str, Any]) -> dict[str, Any]:
     """``defaults`` updated with ``given``; an unknown option raises TypeError naming it."""
     unknown = sorted(set(given) - set(defaults))
     if unknown:
@@ -187,21 +194,21 @@ def resolve_options(method: str, defaults: dict, given: dict) -> dict:
     return {**defaults, **given}
 
 
-def check_positive_int(method: str, name: str, value, minimum: int = 1) -> int:
+def check_positive_int(method: str, name: str, value: Any, minimum: int = 1) -> int:
     if isinstance(value, bool) or int(value) != value or value < minimum:
         raise ValueError(f"{method}: option {name!r} must be an integer >= {minimum}, got {value!r}")
     return int(value)
 
 
-def check_probability(method: str, name: str, value) -> float:
+def check_probability(method: str, name: str, value: Any) -> float:
     if not 0.0 <= float(value) <= 1.0:
         raise ValueError(f"{method}: option {name!r} must be a probability in [0, 1], got {value!r}")
     return float(value)
 
 
-def jsonable_options(opts: dict) -> dict:
+def jsonable_options(opts: Mapping[str, Any]) -> dict[str, Any]:
     """Options as recorded in a run record: callables (a ``map``) by name, arrays as lists."""
-    out = {}
+    out: dict[str, Any] = {}
     for k, v in opts.items():
         if callable(v):
             v = f"{getattr(v, '__module__', '')}.{getattr(v, '__qualname__', type(v).__name__)}".lstrip(".")
@@ -213,7 +220,7 @@ def jsonable_options(opts: dict) -> dict:
     return out
 
 
-def bounds(problem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def bounds(problem: Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(xl, xu, integrality)`` as float, float and bool arrays, checked."""
     xl, xu = np.asarray(problem.xl, float), np.asarray(problem.xu, float)
     integ = np.asarray(problem.integrality, bool)
@@ -223,17 +230,17 @@ def bounds(problem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return xl, xu, integ
 
 
-def repair(problem, X) -> np.ndarray:
+def repair(problem: Problem, X: ArrayLike) -> np.ndarray:
     """``problem.repair(X)``: clip to the bounds and round the integer and categorical genes
     (``evaluate`` raises on out-of-bound or non-integral ones)."""
     return problem.repair(X)
 
 
-def uniform_population(problem, n: int, gen: np.random.Generator) -> np.ndarray:
+def uniform_population(problem: Problem, n: int, gen: np.random.Generator) -> np.ndarray:
     """``n`` designs drawn uniformly: continuous genes in ``[xl, xu]``, integer genes uniform
     over their values."""
     xl, xu, integ = bounds(problem)
-    X = xl + gen.random((n, len(xl))) * (xu - xl)
+    X: np.ndarray = xl + gen.random((n, len(xl))) * (xu - xl)
     if integ.any():
         X[:, integ] = gen.integers(xl[integ].astype(int), xu[integ].astype(int) + 1, size=(n, int(integ.sum())))
     return X
@@ -251,17 +258,18 @@ class Batch:
     constraints: np.ndarray  # (n_pop, n_constr)
 
     @classmethod
-    def of(cls, ev) -> Batch:
+    def of(cls, ev: EvaluationLike) -> Batch:
         return cls(*(np.asarray(getattr(ev, k)) for k in ("fitness", "fitness_raw", "feasible", "violation",
                                                           "objectives", "constraints")))
 
     @classmethod
-    def concat(cls, parts) -> Batch:
+    def concat(cls, parts: Iterable[Batch]) -> Batch:
         parts = list(parts)
         return cls(*(np.concatenate([getattr(p, k) for p in parts]) for k in cls.__dataclass_fields__))
 
 
-def evaluate_population(problem, X: np.ndarray, map_fn=None, chunks: int = 1) -> Batch:
+def evaluate_population(problem: Problem, X: ArrayLike, map_fn: Callable[..., Iterable[EvaluationLike]] | None = None,
+                        chunks: int = 1) -> Batch:
     """Evaluate a population. Default: one ``problem.evaluate`` call for all of ``X``.
 
     ``map_fn`` (``map``, ``multiprocessing.Pool.map``, a Dask client's map...) is the hook for
@@ -278,7 +286,7 @@ def evaluate_population(problem, X: np.ndarray, map_fn=None, chunks: int = 1) ->
     return Batch.concat(Batch.of(ev) for ev in map_fn(problem.evaluate, blocks))
 
 
-def with_random(fn: Callable, rnd: random.Random) -> Callable:
+def with_random(fn: types.FunctionType, rnd: random.Random) -> types.FunctionType:
     """A copy of a library function (a DEAP operator) that draws from ``rnd``.
 
     DEAP's operators call the module-level ``random`` functions. Rather than seeding that
@@ -297,7 +305,7 @@ def with_random(fn: Callable, rnd: random.Random) -> Callable:
 class Stopwatch:
     """Wall time of a run (``time.perf_counter``)."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self._clock = time.perf_counter
         self.t0 = self._clock()
 
@@ -306,10 +314,10 @@ class Stopwatch:
         return self._clock() - self.t0
 
 
-_METHODS: dict[str, Callable] = {}
+_METHODS: dict[str, Callable[..., RunRecord]] = {}
 
 
-def register(name: str):
+def register(name: str) -> Callable[[_F], _F]:
     """Decorator: register an optimiser (the signature of :mod:`~mixopt.optimisers.protocol`)
     under ``name``. For a method that must run in other processes too, name it
     ``"package.module:anything"`` after the module that registers it, or pass
@@ -317,7 +325,7 @@ def register(name: str):
     if not isinstance(name, str) or not name:
         raise ValueError(f"register: the method name must be a non-empty string, got {name!r}")
 
-    def deco(fn):
+    def deco(fn: _F) -> _F:
         _METHODS[name] = fn
         return fn
     return deco
@@ -351,7 +359,7 @@ def methods() -> tuple[str, ...]:
     return tuple(sorted(set(_METHODS) | set(PEER_METHODS)))
 
 
-def resolve(method: str) -> Callable:
+def resolve(method: str) -> Callable[..., RunRecord]:
     """The optimiser function named ``method`` (importing its module first if need be).
 
     ``"lib:Name"`` with ``lib`` in :data:`PEER_MODULES` imports that adapter module;
@@ -382,7 +390,8 @@ def resolve(method: str) -> Callable:
     raise ValueError(f"unknown method {method!r}; available: {list(methods())}, or 'package.module:function'")
 
 
-def run(problem, method: str, *, budget: int = DEFAULT_BUDGET, rng=None, callback=None, **options) -> RunRecord:
+def run(problem: Problem, method: str, *, budget: int = DEFAULT_BUDGET, rng: Seed = None,
+        callback: Callable[[History], bool] | None = None, **options: Any) -> RunRecord:
     """Run ``method`` on ``problem`` with an evaluation ``budget`` and randomness from ``rng``.
 
     ``problem``: follows :class:`~mixopt.optimisers.protocol.Problem` (checked).

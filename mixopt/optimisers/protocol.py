@@ -45,11 +45,12 @@ from __future__ import annotations
 
 import random
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..problem.design_space import CATEGORICAL, CONTINUOUS, INTEGER, KINDS, repair_box
 
@@ -100,16 +101,16 @@ class Problem(Protocol):
     @property
     def constraint_names(self) -> tuple[str, ...]: ...
 
-    def evaluate(self, X) -> EvaluationLike: ...
+    def evaluate(self, X: ArrayLike) -> EvaluationLike: ...
 
-    def repair(self, X) -> np.ndarray: ...
+    def repair(self, X: ArrayLike) -> np.ndarray: ...
 
 
 @runtime_checkable
 class GradientProblem(Protocol):
     """A problem a gradient solver can use: the model as a CasADi graph and a start."""
 
-    def casadi_model(self, materials, *, smooth=None): ...
+    def casadi_model(self, materials: Any, *, smooth: Any = None) -> Any: ...
 
     @property
     def baseline_x(self) -> np.ndarray: ...
@@ -119,14 +120,14 @@ class GradientProblem(Protocol):
 class Decodable(Protocol):
     """A problem whose gene vectors decode to a design (described in the run record)."""
 
-    def decode(self, x): ...
+    def decode(self, x: ArrayLike) -> Any: ...
 
 
 PROTOCOL_MEMBERS = ("n_var", "xl", "xu", "integrality", "var_names", "kinds", "choices", "objective_names",
                     "constraint_names", "evaluate", "repair")
 
 
-def check_problem(problem) -> Problem:
+def check_problem(problem: object) -> Problem:
     """``problem`` if it follows :class:`Problem` with consistent declarations, else a
     TypeError naming the missing members or a ValueError naming the bad declaration."""
     if not isinstance(problem, Problem):
@@ -159,7 +160,7 @@ class BudgetExhausted(Exception):
     ``evaluation``: the evaluation of the designs that still fitted (None if none did).
     """
 
-    def __init__(self, message: str, evaluation=None):
+    def __init__(self, message: str, evaluation: EvaluationLike | None = None) -> None:
         super().__init__(message)
         self.evaluation = evaluation
 
@@ -168,12 +169,18 @@ class _Batch:
     """The arrays of one evaluate call that a run record needs (metrics dropped)."""
 
     __slots__ = ("fitness", "fitness_raw", "feasible", "violation", "objectives", "constraints")
+    fitness: np.ndarray
+    fitness_raw: np.ndarray
+    feasible: np.ndarray
+    violation: np.ndarray
+    objectives: np.ndarray
+    constraints: np.ndarray
 
-    def __init__(self, ev):
+    def __init__(self, ev: EvaluationLike) -> None:
         for k in self.__slots__:
             setattr(self, k, np.asarray(getattr(ev, k)))
 
-    def take(self, idx) -> _Batch:
+    def take(self, idx: slice | np.ndarray) -> _Batch:
         out = object.__new__(_Batch)
         for k in self.__slots__:
             setattr(out, k, getattr(self, k)[idx])
@@ -194,7 +201,7 @@ class BudgetedProblem:
     first, so the budget is spent exactly.
     """
 
-    def __init__(self, problem, budget: int, *, strict: bool = False):
+    def __init__(self, problem: Problem, budget: int, *, strict: bool = False) -> None:
         self.problem = problem
         self.budget = int(budget)
         self.strict = strict
@@ -205,7 +212,7 @@ class BudgetedProblem:
         self.best_fitness = -np.inf
         self._cache: dict[bytes, tuple[_Batch, int]] = {}
 
-    def __getattr__(self, name):  # only reached for attributes not defined here
+    def __getattr__(self, name: str) -> Any:  # only reached for attributes not defined here
         if name == "problem":
             raise AttributeError(name)
         return getattr(self.problem, name)
@@ -224,7 +231,7 @@ class BudgetedProblem:
     objective_names = property(lambda self: self.problem.objective_names)
     constraint_names = property(lambda self: self.problem.constraint_names)
 
-    def repair(self, X) -> np.ndarray:
+    def repair(self, X: ArrayLike) -> np.ndarray:
         return self.problem.repair(X)
 
     @property
@@ -243,7 +250,7 @@ class BudgetedProblem:
                                   f"{n} more requested")
         return min(n, self.remaining)
 
-    def _note(self, X: np.ndarray, ev, dt: float) -> None:
+    def _note(self, X: np.ndarray, ev: EvaluationLike, dt: float) -> None:
         self.nfev += len(X)
         self.n_calls += 1
         self.eval_time_s += dt
@@ -255,7 +262,7 @@ class BudgetedProblem:
             if b.fitness[i] > self.best_fitness:
                 self.best_fitness, self.best_x = float(b.fitness[i]), X[i].copy()
 
-    def evaluate(self, X):
+    def evaluate(self, X: ArrayLike) -> EvaluationLike:
         """Evaluate up to the budget; raises :class:`BudgetExhausted` after evaluating the
         designs that fit when ``X`` does not fit whole."""
         X = np.asarray(X, float)
@@ -269,7 +276,7 @@ class BudgetedProblem:
                                   f"of {len(X)}", ev)
         return ev
 
-    def evaluate_blocks(self, X, map_fn: Callable, chunks: int) -> list:
+    def evaluate_blocks(self, X: ArrayLike, map_fn: Callable[..., Iterable[EvaluationLike]], chunks: int) -> list[EvaluationLike]:
         """``X`` split into ``chunks`` blocks evaluated by ``map_fn(problem.evaluate, blocks)``
         (the wrapped problem's bound method travels to the workers, not this counter)."""
         X = np.asarray(X, float)
@@ -286,14 +293,14 @@ class BudgetedProblem:
                                   f"of {len(X)}")
         return evs
 
-    def lookup(self, x):
+    def lookup(self, x: ArrayLike) -> _Batch | None:
         """The cached evaluation (one-row arrays) of design ``x``, or None if never evaluated."""
         hit = self._cache.get(np.asarray(x, float).tobytes())
         return None if hit is None else hit[0].take(slice(hit[1], hit[1] + 1))
 
 
 @contextmanager
-def preserved_global_rng():
+def preserved_global_rng() -> Iterator[None]:
     """Restore the ``random`` and ``numpy.random`` global states on exit.
 
     For libraries that seed or draw from the global streams (pymoo's ``seed=`` calls

@@ -9,13 +9,16 @@ derivatives are exact.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..evaluation.config import EvaluationConfig
-from ..evaluation.envelope import constraint_scope, weighted_mean
+from ..evaluation.envelope import Envelope, constraint_scope, weighted_mean
 from ..evaluation.evaluator import Evaluator, material_row
 from ..evaluation.mechanics import Ops
 from ..evaluation.model import build_condition, build_sizing
@@ -53,8 +56,8 @@ class Evaluation:
     def metric(self, name: str) -> np.ndarray:
         return self.metrics[..., self.metric_names.index(name)]
 
-    def row(self, i: int) -> dict:
-        d = {"fitness": float(self.fitness[i]), "fitness_raw": float(self.fitness_raw[i]),
+    def row(self, i: int) -> dict[str, float | bool]:
+        d: dict[str, float | bool] = {"fitness": float(self.fitness[i]), "fitness_raw": float(self.fitness_raw[i]),
              "feasible": bool(self.feasible[i]), "violation": float(self.violation[i])}
         d.update({k: float(v) for k, v in zip(self.metric_names, self.metrics[i])})
         d.update({f"g_{k}": float(v) for k, v in zip(self.constraint_names, self.constraints[i])})
@@ -78,8 +81,9 @@ class MixingArmProblem:
     objective_senses = SENSES
 
     def __init__(self, base: MixingArmSpec | None = None, config: EvaluationConfig | None = None, *,
-                 settings: FitnessSettings | None = None, weights=None, normalisation: Normalisation | None = None,
-                 compiled: bool | None = None, condition=None):
+                 settings: FitnessSettings | None = None, weights: ArrayLike | None = None,
+                 normalisation: Normalisation | None = None, compiled: bool | None = None,
+                 condition: ArrayLike | None = None) -> None:
         self.base = base or reference_mixing_arm()
         self.evaluator = Evaluator(config, self.base, compiled=compiled)
         self.space = DesignSpace(self.base)
@@ -128,7 +132,7 @@ class MixingArmProblem:
         """Per gene: the material keys of a categorical gene (value k is ``choices[i][k]``), else None."""
         return self.space.choices
 
-    def repair(self, X) -> np.ndarray:
+    def repair(self, X: ArrayLike) -> np.ndarray:
         """The nearest evaluable population: genes clipped to the bounds, material genes
         rounded to the nearest catalogue index. For adapters whose library proposes
         continuous values (see :mod:`mixopt.optimisers.protocol`)."""
@@ -149,7 +153,7 @@ class MixingArmProblem:
     def encode(self, arm: MixingArmSpec) -> np.ndarray:
         return self.space.encode(arm)
 
-    def decode(self, x) -> MixingArmSpec:
+    def decode(self, x: ArrayLike) -> MixingArmSpec:
         return self.space.decode(x)
 
     @property
@@ -158,15 +162,16 @@ class MixingArmProblem:
 
     # -- evaluation -------------------------------------------------------------------------
     @property
-    def envelope(self):
+    def envelope(self) -> Envelope:
         """The working envelope (:class:`~mixopt.evaluation.envelope.Envelope`) every design must serve."""
         return self.evaluator.envelope
 
-    def evaluate_metrics(self, X, condition=None, *, rated=None, checked: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    def evaluate_metrics(self, X: ArrayLike, condition: ArrayLike | None = None, *, rated: ArrayLike | None = None,
+                         checked: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Raw metrics and constraints, ``(n_pop, n_metrics)`` and ``(n_pop, n_constr)``:
         over the envelope, or as built at ``condition`` (see :meth:`evaluate`); ``checked=True``:
         ``X`` has passed ``space.check`` already."""
-        D = self.space.to_evaluation(X, checked=checked)
+        D = self.space.to_evaluation(np.asarray(X, float), checked=checked)
         cond = self.condition if condition is None else condition
         if cond is None:
             if rated is not None:
@@ -174,7 +179,7 @@ class MixingArmProblem:
             return self.evaluator.evaluate(D)
         return self.evaluator.evaluate_conditions(D, cond, rated=rated)
 
-    def record(self, X, metrics, constraints) -> Evaluation:
+    def record(self, X: np.ndarray, metrics: np.ndarray, constraints: np.ndarray) -> Evaluation:
         names = self.evaluator.metric_names
         objectives = metrics[..., [names.index(k) for k in OBJECTIVES]]
         shape = objectives.shape[:-1]
@@ -184,7 +189,7 @@ class MixingArmProblem:
         return Evaluation(X, objectives, constraints, pen.reshape(shape), raw.reshape(shape), feas.reshape(shape),
                           viol.reshape(shape), metrics, names, self.constraint_names)
 
-    def evaluate(self, X, condition=None, *, rated=None) -> Evaluation:
+    def evaluate(self, X: ArrayLike, condition: ArrayLike | None = None, *, rated: ArrayLike | None = None) -> Evaluation:
         """Evaluate a population ``X`` of shape ``(n_pop, n_var)``.
 
         Without ``condition`` (the design problem): over the working envelope, objectives
@@ -198,7 +203,8 @@ class MixingArmProblem:
         metrics, constraints = self.evaluate_metrics(X, condition, rated=rated, checked=True)
         return self.record(X, metrics, constraints)
 
-    def evaluate_grid(self, X, loads_n, angles_rad, *, rated=None) -> Evaluation:
+    def evaluate_grid(self, X: ArrayLike, loads_n: ArrayLike, angles_rad: ArrayLike, *,
+                      rated: ArrayLike | None = None) -> Evaluation:
         """The designs as built at every condition of ``angles_rad x loads_n``: every array of
         the record has shape ``(n_pop, n_angles, n_loads, ...)``. ``rated`` (drives) defaults
         to the ones sized over the envelope."""
@@ -206,7 +212,7 @@ class MixingArmProblem:
         m, g = self.evaluator.evaluate_grid(self.space.to_evaluation(X, checked=True), loads_n, angles_rad, rated=rated)
         return self.record(X, m, g)
 
-    def envelope_check(self, X, density: int = 4) -> list[dict]:
+    def envelope_check(self, X: ArrayLike, density: int = 4) -> list[dict[str, Any]]:
         """Check designs on a grid ``density`` times denser than the optimisation grid, per axis.
 
         Returns one dict per design: ``feasible`` (every constraint met at every condition),
@@ -236,7 +242,7 @@ class MixingArmProblem:
         return out
 
     # -- the same model as a CasADi graph -------------------------------------------------------
-    def material_parameters(self, materials) -> np.ndarray:
+    def material_parameters(self, materials: Iterable[int]) -> np.ndarray:
         """The material-property vector of ``materials`` (one catalogue index per segment)."""
         S = self.space.n_seg
         materials = [int(m) for m in materials]
@@ -244,7 +250,8 @@ class MixingArmProblem:
             raise ValueError(f"materials must hold {S} indices, got {materials!r}")
         return np.concatenate([material_row(self.space.catalogue.by_index(m)) for m in materials])
 
-    def casadi_model_parametric(self, *, smooth: float | None = 100.0, condition=None):
+    def casadi_model_parametric(self, *, smooth: float | None = 100.0,
+                                condition: ArrayLike | None = None) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
         """The model over the continuous genes with the material properties as a parameter.
 
         Returns ``(x, p, F, g)``: ``x`` an ``SX`` symbol of the ``n_continuous`` genes (units
@@ -275,7 +282,7 @@ class MixingArmProblem:
         obj_idx = [ev.metric_names.index(k) for k in OBJECTIVES]
         norm = self.normalisation
 
-        def score(objs):
+        def score(objs: list[Any]) -> Any:  # SX or float terms
             F = 0
             for k in range(len(OBJECTIVES)):
                 s = (objs[k] - norm.minimum[k]) / (norm.maximum[k] - norm.minimum[k])
@@ -286,7 +293,7 @@ class MixingArmProblem:
             c = np.asarray(cond, float).ravel()
             m, g = fc(design, rated, ca.DM([c[2], c[1]] + [c[0]] * ev.n_loads), consts)
             return x, p, score([m[i] for i in obj_idx]), g[:n_c]
-        per_obj = [[] for _ in OBJECTIVES]
+        per_obj: list[list[Any]] = [[] for _ in OBJECTIVES]
         per_angle = []
         for angle in env.angles_rad:
             m, g = fc(design, rated, ca.DM([angle, env.concrete_weight_n, *env.loads_n]), consts)
@@ -322,7 +329,8 @@ class MixingArmProblem:
                         rows.append((j, a, l))
         return rows
 
-    def casadi_model(self, materials, *, smooth: float | None = 100.0, condition=None):
+    def casadi_model(self, materials: Iterable[int], *, smooth: float | None = 100.0,
+                     condition: ArrayLike | None = None) -> tuple[ca.SX, ca.SX, ca.SX]:
         """:meth:`casadi_model_parametric` with the materials fixed: returns ``(x, F, g)``."""
         pval = self.material_parameters(materials)
         x, p, F, g = self.casadi_model_parametric(smooth=smooth, condition=condition)

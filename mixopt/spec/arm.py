@@ -11,11 +11,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ._checks import SpecError, finite, inertia_tensor, positive, vector
 from .constants import DEFAULT_GRAVITY_M_PER_S2
+
+if TYPE_CHECKING:  # for the annotation only: loading a spec never loads the model (ALLOWED_EDGES)
+    from ..model.dynamics import ArmDynamics
 
 # Layout of the parameter vector every compiled dynamics function takes (see mixopt.model).
 GLOBAL_PARAMS = ("gravity_x", "gravity_y", "gravity_z", "tool_x", "tool_y", "tool_z")
@@ -37,7 +41,7 @@ class Inertial:
     inertia_kg_m2: tuple[tuple[float, float, float], ...]
     label: str = "link"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "mass_kg", positive(f"{self.label}.mass_kg", self.mass_kg))
         object.__setattr__(self, "com_m", vector(f"{self.label}.com_m", self.com_m, 3))
         object.__setattr__(self, "inertia_kg_m2", inertia_tensor(f"{self.label}.inertia_kg_m2", self.inertia_kg_m2))
@@ -46,12 +50,12 @@ class Inertial:
     def combine(parts: list[tuple[float, np.ndarray, np.ndarray]], label: str = "link") -> Inertial:
         """Lump rigid parts ``(mass, com, inertia_about_own_com)`` by the parallel-axis theorem."""
         m = sum(p[0] for p in parts)
-        c = sum(p[0] * np.asarray(p[1], float) for p in parts) / m
+        c = np.asarray(sum(p[0] * np.asarray(p[1], float) for p in parts) / m, float)
         inertia = np.zeros((3, 3))
         for mi, ci, ii in parts:
             r = np.asarray(ci, float) - c
             inertia += np.asarray(ii, float) + mi * (r @ r * np.eye(3) - np.outer(r, r))
-        return Inertial(m, tuple(c), tuple(map(tuple, inertia)), label)
+        return Inertial(m, (float(c[0]), float(c[1]), float(c[2])), tuple(map(tuple, inertia)), label)
 
     def as_vector(self) -> np.ndarray:
         i = np.array(self.inertia_kg_m2)
@@ -71,7 +75,7 @@ class Link:
     q_max_rad: float
     inertial: Inertial
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for f in ("a_m", "alpha_rad", "d_m", "theta_offset_rad", "q_min_rad", "q_max_rad"):
             object.__setattr__(self, f, finite(f"{self.name}.{f}", getattr(self, f)))
         if self.q_min_rad >= self.q_max_rad:
@@ -104,7 +108,7 @@ class ArmSpec:
     tool_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     structure: object = field(default=None, compare=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         links = tuple(self.links)
         if not links:
             raise SpecError("arm.links must hold at least one link, got []")
@@ -137,7 +141,7 @@ class ArmSpec:
         rows += [np.concatenate([l.dh_vector(), l.inertial.as_vector()]) for l in self.links]
         return np.concatenate(rows)
 
-    def dynamics(self, *, compiled: bool | None = None):
+    def dynamics(self, *, compiled: bool | None = None) -> ArmDynamics:
         """Compiled dynamics bound to this arm (see :class:`mixopt.model.ArmDynamics`)."""
         from ..model import ArmDynamics
 
@@ -149,12 +153,12 @@ class ArmSpec:
 
         return arm_to_urdf(self, path)
 
-    def replace(self, **changes) -> ArmSpec:
+    def replace(self, **changes: Any) -> ArmSpec:
         return replace(self, **changes)
 
 
-def dh_link(name: str, *, a_m=0.0, alpha_deg=0.0, d_m=0.0, theta_offset_deg=0.0,
-            q_min_deg=-180.0, q_max_deg=180.0, inertial: Inertial) -> Link:
+def dh_link(name: str, *, a_m: float = 0.0, alpha_deg: float = 0.0, d_m: float = 0.0, theta_offset_deg: float = 0.0,
+            q_min_deg: float = -180.0, q_max_deg: float = 180.0, inertial: Inertial) -> Link:
     """Build a :class:`Link` from degrees (the unit configs use)."""
     rad = math.radians
     lo, hi = finite(f"{name}.q_min_deg", q_min_deg), finite(f"{name}.q_max_deg", q_max_deg)

@@ -27,10 +27,13 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Iterator
+from collections.abc import Set as AbstractSet
 from contextlib import contextmanager
 from functools import cache
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 from ._checks import SpecError, finite, one_of, positive
 from .arm import ArmSpec, Inertial, dh_link
@@ -53,7 +56,7 @@ def load_arm(path: str | Path) -> ArmSpec:
     return arm_from_dict(data, source=str(path), base=path.parent)
 
 
-def arm_from_dict(data: dict, *, source: str = "<dict>", base: Path | None = None) -> ArmSpec:
+def arm_from_dict(data: dict[str, Any], *, source: str = "<dict>", base: Path | None = None) -> ArmSpec:
     """An arm from the parsed TOML ``data``; every :class:`SpecError` names ``source``."""
     with _named(source):
         kind = one_of("kind", data.get("kind", "dh"), ["dh", "mixing_arm"])
@@ -63,7 +66,7 @@ def arm_from_dict(data: dict, *, source: str = "<dict>", base: Path | None = Non
 
 
 @contextmanager
-def _named(source: str):
+def _named(source: str) -> Iterator[None]:
     """Prefix the file to a field error that does not name it yet (checks deep in the spec
     classes know the field, not the file)."""
     try:
@@ -74,7 +77,7 @@ def _named(source: str):
         raise SpecError(f"{source}: {e}") from None
 
 
-def _check_keys(where: str, table: dict, allowed: set[str], required: set[str] = frozenset()):
+def _check_keys(where: str, table: dict[str, Any], allowed: set[str], required: AbstractSet[str] = frozenset()) -> None:
     extra = set(table) - allowed
     if extra:
         raise SpecError(f"{where} has unknown fields {sorted(extra)!r}; allowed: {sorted(allowed)!r}")
@@ -83,7 +86,7 @@ def _check_keys(where: str, table: dict, allowed: set[str], required: set[str] =
         raise SpecError(f"{where} lacks required fields {sorted(missing)!r}")
 
 
-def _dh_arm(data: dict, source: str) -> ArmSpec:
+def _dh_arm(data: dict[str, Any], source: str) -> ArmSpec:
     _check_keys(source, data, {"kind", "name", "gravity_m_per_s2", "tool_offset_m", "link"}, {"link"})
     rows = data["link"]
     if not isinstance(rows, list) or not rows:
@@ -99,13 +102,13 @@ def _dh_arm(data: dict, source: str) -> ArmSpec:
                    data.get("gravity_m_per_s2", DEFAULT_GRAVITY_M_PER_S2), data.get("tool_offset_m", (0.0, 0.0, 0.0)))
 
 
-def mixing_arm_from_dict(data: dict, *, source: str = "<dict>", base: Path | None = None) -> MixingArmSpec:
+def mixing_arm_from_dict(data: dict[str, Any], *, source: str = "<dict>", base: Path | None = None) -> MixingArmSpec:
     """The tube-level arm of ``data``; every :class:`SpecError` names ``source``."""
     with _named(source):
         return _mixing_arm(data, source, base)
 
 
-def _mixing_arm(data: dict, source: str, base: Path | None) -> MixingArmSpec:
+def _mixing_arm(data: dict[str, Any], source: str, base: Path | None) -> MixingArmSpec:
     _check_keys(source, data, {"kind", "name", "gravity_m_per_s2", "materials", "turret", "head", "joint",
                                "segment", "working_range_deg"}, {"turret", "head", "joint", "segment"})
     catalogue: Catalogue = default_catalogue()

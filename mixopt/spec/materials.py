@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import cache
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 from ._checks import SpecError, non_negative, positive
 
@@ -27,7 +29,7 @@ class Material:
     poisson_ratio: float
     relative_cost_per_kg: float = 1.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         f = f"material {self.key!r}"
         object.__setattr__(self, "density_kg_per_m3", positive(f"{f}.density_kg_per_m3", self.density_kg_per_m3))
         object.__setattr__(self, "youngs_modulus_gpa", positive(f"{f}.youngs_modulus_gpa", self.youngs_modulus_gpa))
@@ -60,7 +62,7 @@ class Catalogue:
 
     materials: tuple[Material, ...]
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not self.materials:
             raise SpecError("materials catalogue must not be empty, got []")
         keys = [m.key for m in self.materials]
@@ -75,7 +77,7 @@ class Catalogue:
     def __len__(self) -> int:
         return len(self.materials)
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[Material]:
         return iter(self.materials)
 
     def __getitem__(self, key: str) -> Material:
@@ -112,7 +114,7 @@ def default_catalogue() -> Catalogue:
     return _from_dict(tomllib.loads(text), "materials.toml")
 
 
-def _from_dict(data: dict, source: str) -> Catalogue:
+def _from_dict(data: dict[str, Any], source: str) -> Catalogue:
     rows = data.get("material")
     if not isinstance(rows, list):
         raise SpecError(f"{source}: expected [[material]] tables, got {type(rows).__name__}")

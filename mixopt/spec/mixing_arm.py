@@ -38,7 +38,7 @@ class TubeSection:
     wall_thickness_m: float
     label: str = "section"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         d = positive(f"{self.label}.outer_diameter", self.outer_diameter_m)
         t = positive(f"{self.label}.wall_thickness", self.wall_thickness_m)
         if t >= d / 2:
@@ -86,7 +86,7 @@ class Tube:
     material: Material
     label: str = "tube"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "length_m", positive(f"{self.label}.length", self.length_m))
 
     @property
@@ -113,7 +113,7 @@ class ArmJoint:
     actuator_mass_kg: float
     theta_offset_rad: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for f in ("q_min_rad", "q_max_rad", "theta_offset_rad"):
             object.__setattr__(self, f, finite(f"{self.name}.{f}", getattr(self, f)))
         if self.q_min_rad >= self.q_max_rad:
@@ -142,7 +142,7 @@ class MixingArmSpec:
     #: angular range the slew sweeps in the mixing cycle (the paper's "joint angle" gene)
     working_range_rad: float = math.radians(100.0)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "segments", tuple(self.segments))
         object.__setattr__(self, "joints", tuple(self.joints))
         if not self.segments:
@@ -166,7 +166,8 @@ class MixingArmSpec:
         return (sum(t.mass_kg for t in self.tubes) + sum(j.actuator_mass_kg for j in self.joints)
                 + self.head_mass_kg)
 
-    def replace_segment(self, k: int, *, length_m=None, outer_diameter_m=None, wall_thickness_m=None,
+    def replace_segment(self, k: int, *, length_m: float | None = None, outer_diameter_m: float | None = None,
+                        wall_thickness_m: float | None = None,
                         material: Material | None = None) -> MixingArmSpec:
         old = self.segments[k]
         sec = TubeSection(old.section.outer_diameter_m if outer_diameter_m is None else outer_diameter_m,
@@ -202,14 +203,14 @@ class MixingArmSpec:
 
 
 def _actuator_radius(mass_kg: float) -> float:
-    return (3 * mass_kg / (4 * math.pi * ACTUATOR_DENSITY_KG_PER_M3)) ** (1 / 3)
+    return float((3 * mass_kg / (4 * math.pi * ACTUATOR_DENSITY_KG_PER_M3)) ** (1 / 3))
 
 
 def _sphere(mass_kg: float, radius_m: float) -> np.ndarray:
     return np.eye(3) * (0.4 * mass_kg * radius_m**2)
 
 
-def tube_from_mm(label: str, *, length_mm, outer_diameter_mm, wall_thickness_mm, material: str,
+def tube_from_mm(label: str, *, length_mm: float, outer_diameter_mm: float, wall_thickness_mm: float, material: str,
                  catalogue: Catalogue) -> Tube:
     """Build a tube from config units (mm), naming the field on bad input."""
     length = positive(f"{label}.length_mm", length_mm) / 1e3

@@ -25,7 +25,7 @@ def module_file(name: str, root: Path = PACKAGE_ROOT, package: str = PACKAGE) ->
         raise ValueError(f"{name!r} is not a module of {package!r}")
     parts = name.split(".")[1:]
     if not parts:
-        candidates = (root / "__init__.py",)
+        candidates: tuple[Path, ...] = (root / "__init__.py",)
     else:
         rel = Path(*parts)
         candidates = (root / rel.with_suffix(".py"), root / rel / "__init__.py")
@@ -95,7 +95,7 @@ def source_files(modules: Iterable[str], root: Path = PACKAGE_ROOT, package: str
     return sorted({module_file(m, root, package) for m in seen})
 
 
-def package_data(files: Iterable[Path], suffixes=(".toml", ".json")) -> list[Path]:
+def package_data(files: Iterable[Path], suffixes: tuple[str, ...] = (".toml", ".json")) -> list[Path]:
     """The data files (``data/*.toml``, ``data/*.json``) of the packages the ``files`` sit in."""
     dirs = {Path(f).parent / "data" for f in files}
     return sorted(p for d in dirs if d.is_dir() for p in d.iterdir() if p.suffix in suffixes)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
@@ -32,7 +33,7 @@ def _rpy(R: np.ndarray) -> tuple[float, float, float]:
     return roll, pitch, yaw
 
 
-def _rest_of_row(link) -> np.ndarray:
+def _rest_of_row(link: Any) -> np.ndarray:  # a Link; see arm_to_urdf for why not named
     """Tz(d) Tx(a) Rx(alpha) as a 4x4 matrix."""
     ca, sa = math.cos(link.alpha_rad), math.sin(link.alpha_rad)
     return np.array([[1, 0, 0, link.a_m], [0, ca, -sa, 0], [0, sa, ca, link.d_m], [0, 0, 0, 1.0]])
@@ -49,7 +50,9 @@ def _origin(T: np.ndarray) -> str:
     return f'<origin xyz="{xyz}" rpy="{rpy}"/>'
 
 
-def arm_to_urdf(arm, path: str | Path | None = None, *, continuous: bool = False) -> str:
+# ``arm`` is an ArmSpec, left as Any: arm.py imports this module, and naming the class here would close a
+# circle (tests/test_architecture.py counts type-only imports too)
+def arm_to_urdf(arm: Any, path: str | Path | None = None, *, continuous: bool = False) -> str:
     """Write the URDF of ``arm`` to ``path`` (if given) and return it as a string.
 
     ``continuous=True`` writes joints without limits (useful for engines that would add
