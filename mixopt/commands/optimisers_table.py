@@ -12,13 +12,14 @@ CasADi graph and solver (about 6 s) the first time a configuration is used in th
 from __future__ import annotations
 
 import time
+from typing import Any
 
 from mixopt.commands.common import RESULTS, OneLineParser, atomic_write, markdown_table, write_json
 from mixopt.optimisers import DEFAULT_BUDGET, run
 from mixopt.problem import MixingArmProblem
 
 #: row label -> (method, options)
-METHODS = {
+METHODS: dict[str, tuple[str, dict[str, Any]]] = {
     "GA (DEAP, paper settings)": ("ga", {}),
     "PSO (constriction, gbest)": ("pso", {}),
     "DE (scipy, best1bin)": ("de", {}),

@@ -12,10 +12,11 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from typing import Any
 
 from mixopt.commands.common import default_jobs, missing_runs_error
 
-QUICK = {"seeds": 2, "budget": 400, "options": {"population": 20}}
+QUICK: dict[str, Any] = {"seeds": 2, "budget": 400, "options": {"population": 20}}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -48,7 +49,7 @@ def main(argv=None) -> int:
     from mixopt.commands.common import RESULTS, check_out, output_folder, quick_input_error
     from mixopt.commands.compare import check_scheduler
 
-    q = QUICK if args.quick else {}
+    q: dict[str, Any] = QUICK if args.quick else {}
     seeds = args.seeds if args.seeds is not None else q.get("seeds", 4)
     budget = args.budget if args.budget is not None else q.get("budget", 15_000)
     options = dict(q.get("options", {}))

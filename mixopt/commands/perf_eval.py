@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -96,7 +97,7 @@ def main(argv=None) -> int:
     builds = {"fast": evaluation_function(ev, portable=False), "portable": evaluation_function(ev, portable=True)}
     sizes = {"condition_n_instructions": model.build_condition(S, N, n_l).n_instructions(),
              "sizing_n_instructions": model.build_sizing(S, N, n_a).n_instructions()}
-    out = {"samples_per_cycle": N, "envelope": {"angles": n_a, "loads": n_l}, **sizes, "builds": {},
+    out: dict[str, Any] = {"samples_per_cycle": N, "envelope": {"angles": n_a, "loads": n_l}, **sizes, "builds": {},
            "populations": {}, "per_call": {}}
     print(f"per-condition graph ({n_l} loads): {sizes['condition_n_instructions']} instructions; drive sizing over "
           f"{n_a} boom angles: {sizes['sizing_n_instructions']}; {N} samples per cycle")

@@ -21,6 +21,7 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -68,7 +69,7 @@ def main(argv=None) -> int:
     problem = MixingArmProblem()
     flags = tuple(args.flags.split()) if args.flags else compiled_nlp.nlp_flags()
     dopts = {"ipopt.hessian_approximation": args.hessian}
-    opts = {"print_time": False, "error_on_fail": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+    opts: dict[str, Any] = {"print_time": False, "error_on_fail": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
             "ipopt.max_iter": 500, "ipopt.tol": 1e-8}
 
     t0 = time.perf_counter()

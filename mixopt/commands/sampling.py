@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from typing import Any
 
 import numpy as np
 
@@ -144,7 +145,7 @@ def main(argv=None) -> int:
     mets = {k: stats(metrics[:, names.index(k)]) for k in names}
     mets["fitness"] = stats(ev.fitness_raw)
     feasible = float(ev.feasible.mean())
-    out = {"samples": n, "seed": seed, "model": model_fingerprint(), "seconds": dt, "feasible_fraction": feasible,
+    out: dict[str, Any] = {"samples": n, "seed": seed, "model": model_fingerprint(), "seconds": dt, "feasible_fraction": feasible,
            "genes": genes, "metrics": mets, "paper_table3": PAPER_TABLE3, "paper_table2": PAPER_TABLE2,
            "baseline": base.row(0), "normalisation": norm.to_json()}
     if args.convergence:

@@ -13,10 +13,11 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from typing import Any
 
 from mixopt.commands.common import default_jobs, missing_runs_error
 
-QUICK = {"pc": (0.75, 0.85), "pm": (0.03, 0.08), "seeds": 2, "budget": 400, "options": {"population": 20}}
+QUICK: dict[str, Any] = {"pc": (0.75, 0.85), "pm": (0.03, 0.08), "seeds": 2, "budget": 400, "options": {"population": 20}}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -54,7 +55,7 @@ def main(argv=None) -> int:
     from mixopt.commands.common import check_out, output_folder
     from mixopt.commands.compare import check_scheduler
 
-    q = QUICK if args.quick else {}
+    q: dict[str, Any] = QUICK if args.quick else {}
     pc = args.pc or q.get("pc") or (0.70, 0.75, 0.80, 0.85, 0.90)
     pm = args.pm or q.get("pm") or (0.02, 0.04, 0.06, 0.08, 0.10)
     seeds = args.seeds if args.seeds is not None else q.get("seeds", 10)

@@ -15,6 +15,7 @@ import argparse
 import os
 import sys
 import time
+from typing import Any
 
 from mixopt.harness.io import fmt as _f
 
@@ -206,7 +207,8 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     spec = build_spec()
     base_mats = [spec.materials.index(m) for m in ("Q345", "Q345", "Q345")]
-    doc = {"code_version": code_version(), "machine": machine(), "quick": bool(args.quick), "spec": spec.to_json()}
+    doc: dict[str, Any] = {"code_version": code_version(), "machine": machine(), "quick": bool(args.quick),
+                           "spec": spec.to_json()}
     if not args.quick:
         doc["mixed"] = run_study(spec, progress=say, **settings)
     doc["baseline_materials"] = run_study(spec, progress=say, materials=base_mats, **settings)
@@ -217,7 +219,7 @@ def main(argv=None) -> int:
                 a.pop("designs", None)
     doc["wall_time_s"] = time.perf_counter() - t0
     os.makedirs(out, exist_ok=True)
-    paths = [write_json(os.path.join(out, "sizing_front.json"), doc, indent=1),
+    paths: list[Any] = [write_json(os.path.join(out, "sizing_front.json"), doc, indent=1),
              atomic_write(os.path.join(out, "sizing_front.md"), report(doc))]
     figure(doc, os.path.join(out, "sizing_front.png"))
     paths.append(os.path.join(out, "sizing_front.png"))

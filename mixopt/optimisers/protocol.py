@@ -60,14 +60,25 @@ __all__ = ["CATEGORICAL", "CONTINUOUS", "INTEGER", "KINDS", "BudgetExhausted", "
 
 @runtime_checkable
 class EvaluationLike(Protocol):
-    """What ``Problem.evaluate`` returns for ``n_pop`` designs."""
+    """What ``Problem.evaluate`` returns for ``n_pop`` designs (read-only: a frozen dataclass serves)."""
 
-    fitness: np.ndarray
-    fitness_raw: np.ndarray
-    feasible: np.ndarray
-    violation: np.ndarray
-    objectives: np.ndarray
-    constraints: np.ndarray
+    @property
+    def fitness(self) -> np.ndarray: ...
+
+    @property
+    def fitness_raw(self) -> np.ndarray: ...
+
+    @property
+    def feasible(self) -> np.ndarray: ...
+
+    @property
+    def violation(self) -> np.ndarray: ...
+
+    @property
+    def objectives(self) -> np.ndarray: ...
+
+    @property
+    def constraints(self) -> np.ndarray: ...
 
 
 @runtime_checkable

@@ -48,6 +48,7 @@ check of issue 11 needs ``--runs 20`` (about 10 minutes more).
 from __future__ import annotations
 
 import importlib.metadata as md
+from typing import Any
 
 import numpy as np
 
@@ -73,7 +74,7 @@ DEFAULT_PEER_RUNS = 2
 #: that the other core works through the rest meanwhile
 RUN_CAPS = {"nevergrad:NGOpt": 1}
 #: ``--suite extended --quick``: a smoke test (written to results/quick/)
-QUICK = {"methods": ("ga", "sqp", "ipopt-enum", "pymoo:DE"), "runs": 2, "peer_runs": 2, "budget": 1000}
+QUICK: dict[str, Any] = {"methods": ("ga", "sqp", "ipopt-enum", "pymoo:DE"), "runs": 2, "peer_runs": 2, "budget": 1000}
 #: the CI ranking check of the extended suite (tests/test_ranking.py): a quick variant (four
 #: methods of the three families that the committed league separates, fewer runs, an
 #: independent seed) at the full budget, checked against the committed results/league.json

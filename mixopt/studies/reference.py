@@ -36,6 +36,7 @@ import itertools
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -62,7 +63,7 @@ class ParametricSolver:
         x, p, F, g = problem.casadi_model_parametric(smooth=smooth)
         z = ca.SX.sym("z", x.shape[0])
         Fz, gz = ca.Function("model", [x, p], [F, g])(self.lo + z * (self.hi - self.lo), p)
-        opts = {"print_time": False, "error_on_fail": False, "ipopt.max_iter": int(max_iter),
+        opts: dict[str, Any] = {"print_time": False, "error_on_fail": False, "ipopt.max_iter": int(max_iter),
                 "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": float(tol),
                 "ipopt.hessian_approximation": hessian}
         self.solver = ca.nlpsol(f"reference_{smooth:g}", "ipopt", {"x": z, "p": p, "f": -Fz, "g": gz}, opts)
@@ -131,12 +132,13 @@ def best_known_optimum(problem=None, *, assignments=None, progress=None, **setti
     starts = [("baseline", s0.to_z(np.asarray(problem.baseline_x, float)[~integ]))]
     starts += [(f"random-{i}", z) for i, z in enumerate(rng.random((int(st["starts"]) - 1, len(s0.lo))), 1)]
 
-    solves = []
+    solves: list[dict[str, Any]] = []
     t_solve = time.perf_counter()
     for ai, mats in enumerate(assignments):
         pv = problem.material_parameters(mats)
         for name, z0 in starts:
-            z, stages = z0, []
+            z = z0
+            stages: list[dict[str, Any]] = []
             for solver in solvers:
                 r = solver.solve(pv, z)
                 x = _assemble(problem, solver.to_x(r["z"]), mats)
@@ -179,7 +181,7 @@ def best_known_optimum(problem=None, *, assignments=None, progress=None, **setti
         per_assign.append({"assignment": list(mats), "keys": [keys[m] for m in mats], "best_fitness": b,
                            "feasible_starts": len(fs),
                            "converged_first_stage": sum(s["stages"][0]["success"] for s in rs),
-                           "starts_within_1e-4_of_own_best": sum(f >= b - within for f in fs) if fs else 0,
+                           "starts_within_1e-4_of_own_best": sum(f >= b - within for f in fs) if b is not None else 0,
                            "best_start": max((s for s in rs if s["fitness"] is not None),
                                              key=lambda s: s["fitness"])["start"] if fs else None})
     per_assign.sort(key=lambda r: -np.inf if r["best_fitness"] is None else -r["best_fitness"])

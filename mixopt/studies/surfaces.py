@@ -43,6 +43,7 @@ import time
 import warnings
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -55,7 +56,7 @@ from .claims import claim, rules
 from .response_surface import BASES, ResponseSurface, error_stats, fit_surface
 
 #: The paper's Figure 4 / 5 statements (section 3.1.3) and our reading of them (data/claims.toml)
-PAPER_C14 = {k: (tuple(v) if isinstance(v, list) else v) for k, v in claim("C14").items()
+PAPER_C14: dict[str, Any] = {k: (tuple(v) if isinstance(v, list) else v) for k, v in claim("C14").items()
              if k in ("peak_fitness", "threshold", "threshold_load_n", "band_deg")}
 PAPER_C15_ERROR_PCT = claim("C15")["error_pct"]
 #: "about 0.9": our peak counts as matching within this distance
@@ -130,7 +131,7 @@ class AsBuilt:
             row["workspace_ok"] = bool(g["reach"] <= tol and g["tip_height"] <= tol)
             row["mechanics_ok"] = bool(all(v <= tol for k, v in g.items() if k not in ("reach", "tip_height")))
             bad = {k: v for k, v in g.items() if v > tol}
-            row["violated"] = sorted(bad, key=bad.get, reverse=True)
+            row["violated"] = sorted(bad, key=lambda k: bad[k], reverse=True)
             out.append(row)
         return out
 
@@ -197,7 +198,7 @@ def condition_grid(built: AsBuilt, loads, angles) -> dict:
     loads, angles = [float(v) for v in loads], [float(v) for v in angles]
     out = {k: np.full((len(loads), len(angles)), np.nan) for k in GRID_KEYS}
     flags = {k: np.zeros((len(loads), len(angles)), bool) for k in ("feasible", "workspace_ok", "mechanics_ok")}
-    violated = [[None] * len(angles) for _ in loads]
+    violated: list[list[Any]] = [[None] * len(angles) for _ in loads]
     rows = built.grid(loads, angles)
     for i in range(len(loads)):
         for j in range(len(angles)):
@@ -207,7 +208,7 @@ def condition_grid(built: AsBuilt, loads, angles) -> dict:
             for k in flags:
                 flags[k][i, j] = m[k]
             violated[i][j] = [v for v in m["violated"] if v not in ("reach", "tip_height")]
-    doc = {k: v.tolist() for k, v in out.items()}
+    doc: dict[str, Any] = {k: v.tolist() for k, v in out.items()}
     doc.update({k: v.tolist() for k, v in flags.items()})
     doc["mechanics_violations"] = violated
     doc["mass_kg"] = float(built.design.metrics["mass_kg"])
@@ -367,7 +368,7 @@ def _c14_analysis(grid: dict, loads, angles) -> dict:
                        "max": float(np.nanmax(pan)) if pan.size else None,
                        "min": float(np.nanmin(pan)) if pan.size else None,
                        "above_400n_max": float(np.nanmax(pan[high])) if pan.size and high.any() else None,
-                       "mechanics_ok_by_load": [bool(v) for v in mech[:, in_pan].all(axis=1)] if pan.size else []},
+                       "mechanics_ok_by_load": [bool(v) for v in np.asarray(mech[:, in_pan].all(axis=1))] if pan.size else []},
             "parts": parts}
 
 
@@ -426,7 +427,7 @@ class SurfaceSettings:
 
     @classmethod
     def quick_settings(cls, **kw) -> SurfaceSettings:
-        base = dict(loads_n=(0.0, 200.0, 400.0, 600.0), angles_deg=(0.0, 20.0, 30.0, 120.0),
+        base: dict[str, Any] = dict(loads_n=(0.0, 200.0, 400.0, 600.0), angles_deg=(0.0, 20.0, 30.0, 120.0),
                     sample_loads_n=(200.0, 400.0), sample_angles_deg=(30.0, 120.0), sample_designs=("optimised",),
                     timestep_s=0.004, basis="quadratic", quick=True)
         base.update(kw)
@@ -460,20 +461,20 @@ def run_surfaces(settings: SurfaceSettings | None = None, *, progress=print) -> 
     problem = MixingArmProblem()
     designs = designs_for(problem, s)
     dt, dt_src = simulation_timestep(s)
-    doc = {"settings": {k: v for k, v in asdict(s).items() if k != "notes"},
+    doc: dict[str, Any] = {"settings": {k: v for k, v in asdict(s).items() if k != "notes"},
            "notes": {"load": LOAD_NOTE, "angle": ANGLE_NOTE, "workspace": WORKSPACE_NOTE, "as_built": AS_BUILT_NOTE,
                      "sample_fitness": "fitness of a simulated point: AHP weights and normalisation of the evaluation, "
                                        "with the simulation's energy efficiency and our model's mass, stiffness and "
                                        "strength margin at that condition",
                      "timestep": f"{dt:g} s ({dt_src})"},
            "loads_n": list(map(float, s.loads_n)), "angles_deg": list(map(float, s.angles_deg)), "designs": {}}
-    timings = {}
+    timings: dict[str, float] = {}
     for d in designs:
         t0 = time.perf_counter()
         built = AsBuilt(problem, d)
         say(f"surfaces: {d.name}: {len(s.loads_n) * len(s.angles_deg)} conditions ...")
         grid = condition_grid(built, s.loads_n, s.angles_deg)
-        rec = {"source": d.source, "x": list(map(float, d.x)), "var_names": list(problem.var_names),
+        rec: dict[str, Any] = {"source": d.source, "x": list(map(float, d.x)), "var_names": list(problem.var_names),
                "design_metrics": {k: d.metrics[k] for k in (*OBJECTIVES, "fitness_raw", "energy_j")},
                "workspace_band_deg": workspace_band(problem, d), "grid": grid,
                "resized": resized_grid(problem, d.x, s.loads_n, s.angles_deg)}
