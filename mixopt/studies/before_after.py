@@ -34,6 +34,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -154,7 +155,7 @@ def period_constraints(problem, design, T: float, *, mode: str = "as_built", str
         drives = {k: v for k, v in g.items() if k.startswith("torque_limit_")}
     else:
         raise ValueError(f"mode must be 'as_built' or 'resized', got {mode!r}")
-    worst = max(drives, key=drives.get)
+    worst = max(drives, key=lambda k: drives[k])
     return {"torque": float(drives[worst]), "joint_speed": float(g["joint_speed"]),
             "natural_frequency": float(g["natural_frequency"]), "torque_joint": int(worst.rsplit("_", 1)[1])}
 
@@ -198,7 +199,7 @@ class BeforeAfterSettings:
 
     @classmethod
     def quick_settings(cls, **kw) -> BeforeAfterSettings:
-        base = dict(loads_n=(0.0, 300.0, 500.0), n_angles=2, timestep_s=0.004, fe_check=False, quick=True)
+        base: dict[str, Any] = dict(loads_n=(0.0, 300.0, 500.0), n_angles=2, timestep_s=0.004, fe_check=False, quick=True)
         base.update(kw)
         return cls(**base)
 
@@ -243,8 +244,8 @@ def table6(problem, designs, loads, angles) -> dict:
     conditions* only: the grid points at which both designs' tools are in the pan."""
     per = {}
     for d in designs:
-        rows = AsBuilt(problem, d).grid(loads, angles)
-        per[d.name] = [q for row in rows for q in row]
+        grid = AsBuilt(problem, d).grid(loads, angles)
+        per[d.name] = [q for row in grid for q in row]
     mixing = [all(per[d.name][i]["workspace_ok"] for d in designs) for i in range(len(per[designs[0].name]))]
     rows = _rows(designs, {n: [q for q, ok in zip(p, mixing) if ok] for n, p in per.items()}) if any(mixing) else {}
     resized = {d.name: resized_points(problem, d.x, loads, angles) for d in designs}
@@ -289,7 +290,7 @@ def c7_stress(problem, designs, t6: dict) -> dict:
 
 
 def c6_prototype(problem, designs, fe_check: bool) -> dict:
-    out = {"paper": PAPER_C6, "ours": {}}
+    out: dict[str, Any] = {"paper": PAPER_C6, "ours": {}}
     for d in designs:
         r = {"mass_kg": d.metrics["mass_kg"], "stiffness_n_per_mm": d.metrics["stiffness_n_per_mm"]}
         if fe_check:
@@ -330,11 +331,11 @@ def energy_runs(problem, designs, timestep: float, sim_cycles: int) -> dict:
                                                             "useful_work_sim_j", "efficiency_model_pct",
                                                             "efficiency_sim_pct")}
             rows[f"{d.name}/{c.name}"]["torque_rmse_pct"] = s["torque_rmse_pct"]["overall"]
-    out = {"runs": rows, "timestep_s": timestep}
+    out: dict[str, Any] = {"runs": rows, "timestep_s": timestep}
     b, o = designs[0].name, designs[1].name
-    for c in ("design", "standard"):
-        out[c] = {"model_pct": _pct(rows[f"{o}/{c}"]["energy_model_j"], rows[f"{b}/{c}"]["energy_model_j"]),
-                  "high_fidelity_pct": _pct(rows[f"{o}/{c}"]["energy_sim_j"], rows[f"{b}/{c}"]["energy_sim_j"])}
+    for cycle in ("design", "standard"):
+        out[cycle] = {"model_pct": _pct(rows[f"{o}/{cycle}"]["energy_model_j"], rows[f"{b}/{cycle}"]["energy_model_j"]),
+                      "high_fidelity_pct": _pct(rows[f"{o}/{cycle}"]["energy_sim_j"], rows[f"{b}/{cycle}"]["energy_sim_j"])}
     return out
 
 
@@ -396,7 +397,7 @@ def run_before_after(settings: BeforeAfterSettings | None = None, *, progress=pr
     s = settings or BeforeAfterSettings()
     say = progress or (lambda *a, **k: None)
     t_start = time.perf_counter()
-    timings = {}
+    timings: dict[str, float] = {}
     problem = MixingArmProblem()
     x, src = optimised_x(problem, s.optimised, compare_path=s.compare_path, lhs_samples=300 if s.quick else 2000)
     designs = [sized_design(problem, problem.baseline_x, "baseline", "the shipped reference arm"),

@@ -209,7 +209,7 @@ def calibrate(arm, n_poses: int = 40, *, seed: int = 2024, setup: CalibrationSet
     # what the kept parameters identify: phi = theta_keep + X theta (the fixed ones absorbed)
     phi_err = np.zeros(len(names))
     phi_err[keep] = (theta_hat[keep] + X @ theta_nom) - (theta_true[keep] + X @ theta_true)
-    absorbs = {i: [(names[c], float(X[r, c])) for c in np.flatnonzero(X[r])]
+    absorbs = {int(i): [(names[c], float(X[r, c])) for c in np.flatnonzero(X[r])]
                for r, i in enumerate(np.flatnonzero(keep))}
     is_len = np.array([nm.split("_")[0] in ("a", "d") or nm in BASE_NAMES[:3] for nm in names])
     unit = np.where(is_len, 1e3, 180 / math.pi)  # mm or deg

@@ -97,7 +97,7 @@ def sized_design(problem, x, name: str = "design", source: str = "") -> DesignCa
     return DesignCase(name, x, replace(arm, joints=joints), e.row(0), source, at.row(0))
 
 
-def optimised_x(problem, source: str = "auto", *, compare_path: str | Path | None = None,
+def optimised_x(problem, source: object = "auto", *, compare_path: str | Path | None = None,
                 lhs_samples: int = 2000, seed: int = 11) -> tuple[np.ndarray, str]:
     """The "optimised" design and where it came from.
 

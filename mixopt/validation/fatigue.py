@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -179,7 +180,7 @@ def fatigue_assessment(problem, design: DesignCase, cycle, *, samples: int = 256
     tubes = []
     for i, t in enumerate(design.mixing_arm.tubes):
         curves = SN_CURVES[t.material.key]
-        best = {"damage_per_cycle": -1.0}
+        best: dict[str, Any] = {"damage_per_cycle": -1.0}
         for p, sig in enumerate(h["fibres"][i] / 1e6):
             cyc = rainflow_periodic(sig)
             dmg = {k: c.damage(cyc) for k, c in curves.items()}

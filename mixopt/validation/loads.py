@@ -7,6 +7,7 @@ stresses."""
 from __future__ import annotations
 
 from functools import cache
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -34,7 +35,8 @@ def internal_wrench_function(n: int) -> ca.Function:
     Rn = ch.R[-1]
     f = -ca.mtimes(Rn.T, s.w[:3])
     m = -ca.mtimes(Rn.T, s.w[3:]) + ca.cross(ch.tool, f)
-    tau, fr, mr, fi, mi, com = [None] * n, [None] * n, [None] * n, [None] * n, [None] * n, [None] * n
+    tau: list[Any] = [None] * n  # SX entries, filled by the passes below
+    fr, mr, fi, mi, com = list(tau), list(tau), list(tau), list(tau), list(tau)
     for i in reversed(range(n)):
         if i + 1 < n:
             R_next = ch.rel_R[i + 1]

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, replace
 from functools import cache
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -252,7 +253,7 @@ def simulate(problem, design: DesignCase, cycle: CycleCase, *, effects: HighFide
         f = tool_force(cond, jacp @ qvel, shape[k:k + 1])[:, 0]
         tau = ff[:, k] + kp * (qr[:, k] - qpos) + kd * (qdr[:, k] - qvel)
         gen = tau + jacp.T @ f
-        if coulomb_tanh is not None:
+        if coulomb_tanh is not None and effects is not None:
             gen = gen - coulomb_tanh * np.tanh(qvel / effects.tanh_velocity_rad_per_s)
         d.qfrc_applied[:] = gen
         Q[:, k], QD[:, k], TAU[:, k], P[:, k] = qpos, qvel, tau, p
@@ -365,7 +366,7 @@ def timestep_convergence(problem, design: DesignCase, cycle: CycleCase, timestep
         if abs(a / b - 2) > 1e-9:
             raise ValueError(f"time steps must halve successively, got {ts}")
     sims = [simulate(problem, design, cycle, effects=effects, timestep=dt, sim_cycles=sim_cycles) for dt in ts]
-    steps = []
+    steps: list[dict[str, Any]] = []
     for A, B in zip(sims[:-1], sims[1:]):
         pb, tb = B.p_tool[:, ::2], B.tau[:, ::2]
         traj = float(np.linalg.norm(A.p_tool - pb, axis=0).max()
@@ -454,9 +455,10 @@ def stability_study(problem, designs, boom_deg, slew_deg, *, controller: JointPD
                     effects: HighFidelityModel = HighFidelityModel()) -> dict:
     """C18 for every design: the rigid model under the PD + gravity-compensation controller
     (default), the same with the high-fidelity armature and damping, and the open loop."""
-    out = {"controller": asdict(controller), "law": "tau = G(q_set) + Kp (q_set - q) - Kd qd, gains of JointPD at "
-                                                    "the design cycle's mean pose, held constant over the grid",
-           "default": [], "with_armature_and_damping": [], "open_loop": []}
+    out: dict[str, Any] = {"controller": asdict(controller),
+                           "law": "tau = G(q_set) + Kp (q_set - q) - Kd qd, gains of JointPD at "
+                                  "the design cycle's mean pose, held constant over the grid",
+                           "default": [], "with_armature_and_damping": [], "open_loop": []}
     for d in designs:
         kp, kd = controller_gains(problem, d, controller)
         out["default"].append(stability_grid(problem, d, boom_deg, slew_deg, kp=kp, kd=kd))

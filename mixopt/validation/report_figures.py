@@ -58,10 +58,10 @@ def figures(doc: dict, series: dict, out: Path) -> list[Path]:
         a2.bar(x + i * w, [rr[c]["peak_position_error_mm"] for c in cycles], w, label=d)
     a1.axhline(8, color="r", ls=":", label="paper: 8 %")
     a2.axhline(5, color="r", ls=":", label="paper: 5 mm")
-    for a, lab in ((a1, "joint torque RMSE (% of torque RMS)"), (a2, "peak tool position error (mm)")):
+    for a, ylabel in ((a1, "joint torque RMSE (% of torque RMS)"), (a2, "peak tool position error (mm)")):
         a.set_xticks(x + w * (len(designs) - 1) / 2, cycles)
         a.set_xlabel("mixing cycle")
-        a.set_ylabel(lab)
+        a.set_ylabel(ylabel)
         a.grid(alpha=0.3, axis="y")
         a.legend(fontsize=8)
     fig.suptitle("Our model vs the high-fidelity MuJoCo simulation (an independent simulation, not a physical test)")
@@ -124,7 +124,7 @@ def figures(doc: dict, series: dict, out: Path) -> list[Path]:
     for g in st["default"]:
         ev = np.array([e for p in g["points"] for e in p["eigenvalues"]])
         a1.scatter(ev[:, 0], ev[:, 1], s=10, label=g["design"], alpha=0.7)
-        by = {}
+        by: dict[float, list[float]] = {}
         for p in g["points"]:
             by.setdefault(p["boom_deg"], []).append(p["max_real_part"])
         a2.plot(list(by), [max(v) for v in by.values()], "o-", label=g["design"])
@@ -203,7 +203,9 @@ def figures(doc: dict, series: dict, out: Path) -> list[Path]:
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
     ax = axes[-1]
-    lab, rng, endu = [], [], []
+    lab: list[str] = []
+    rng: list[float] = []
+    endu: list[float] = []
     for a in fa["assessments"]:
         for t in a["tubes"]:
             lab.append(f"{a['design']} / {a['cycle']} / {t['tube']}")

@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 from functools import cache
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -135,7 +136,7 @@ def frame_model(design: DesignCase, q, config, *, options: FrameOptions = FrameO
     Ls, big = options.stub_length_m, options.stub_factor
     E_stub, G_stub = max(s["E"] for s in secs), max(s["G"] for s in secs)
     fe.add_material("stub", E_stub, G_stub, 0.3, 1.0)
-    names = {"tool": f"J{n}", "root_member": []}
+    names: dict[str, Any] = {"tool": f"J{n}", "root_member": []}
     fe.add_node("J0", *o[:, 0])
     fe.def_support("J0", True, True, True, True, True, True)
     for j in range(n):
@@ -241,7 +242,7 @@ def fe_design_check(problem, design: DesignCase, *, options: FrameOptions = Fram
     cfg = problem.evaluator.config
     wp = worst_poses(problem, design)
     q = wp["q"]
-    out = {"design": design.name}
+    out: dict[str, Any] = {"design": design.name}
     for key, k in (("vertical", wp["vertical_sample"]), ("worst", wp["worst_sample"])):
         C_fe = fe_compliance(design, q[:, k], cfg, options=options)
         C_eb = analytic_compliance(design, q[:, k], cfg, shear=False)[0]

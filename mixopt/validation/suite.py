@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
 
 from ..problem import MixingArmProblem
 from . import calibration as vcal
@@ -51,7 +54,7 @@ class ValidationSettings:
 
     @classmethod
     def quick_settings(cls, **kw) -> ValidationSettings:
-        base = dict(lhs_samples=300, cycles=QUICK_CYCLES, timesteps_s=(0.004, 0.002), fe_designs=2,
+        base: dict[str, Any] = dict(lhs_samples=300, cycles=QUICK_CYCLES, timesteps_s=(0.004, 0.002), fe_designs=2,
                     stability_boom_deg=(0.0, 90.0, 180.0), stability_slew_deg=(0.0,), calibration_poses=20,
                     fatigue_samples=128, friction_sensitivity=(), tanh_check=False, quick=True)
         base.update(kw)
@@ -67,6 +70,7 @@ def run_validation(settings: ValidationSettings | None = None, *, paper: dict, p
     s = settings or ValidationSettings()
     if s.convergence_tol is None:
         s = replace(s, convergence_tol=paper["C17"]["relative_change"])
+    assert s.convergence_tol is not None  # for the type checker: set just above
     say = progress or (lambda *a, **k: None)
     t_start = time.perf_counter()
     timings = {}
@@ -105,7 +109,7 @@ def _settings_doc(s: ValidationSettings) -> dict:
     d = {k: getattr(s, k) for k in ("lhs_samples", "sim_cycles", "timesteps_s", "convergence_tol", "fe_designs",
                                     "stability_boom_deg", "stability_slew_deg", "calibration_poses", "fatigue_samples",
                                     "friction_sensitivity", "tanh_check", "cycle_convergence_source", "seed", "quick")}
-    d["optimised"] = s.optimised if isinstance(s.optimised, str) else list(map(float, s.optimised))
+    d["optimised"] = s.optimised if isinstance(s.optimised, str) else list(map(float, np.asarray(s.optimised)))
     d["cycles"] = [dict(c.__dict__) for c in s.cycles]
     return d
 
