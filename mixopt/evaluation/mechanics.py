@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 
@@ -200,10 +201,11 @@ def inward_pass(kin_list: list[CycleKinematics], tbs: list[dict], K: dict, ops: 
     f_in = [[[-ca.mtimes(kin_list[a].chains[k].R[-1].T, columns[c][0][a][k]) for k in range(S[a])]
              for a in range(len(kin_list))] for c in range(n_col)]
     m_in = [[[ca.SX.zeros(3) for _ in range(S[a])] for a in range(len(kin_list))] for c in range(n_col)]
-    tau = [[None] * n for _ in range(n_col)]
-    root_f = [[None] * n for _ in range(n_col)]
-    root_m = [[None] * n for _ in range(n_col)]
-    rated_out, peak, act_mass, inertials = [None] * n, [None] * n, [None] * n, [None] * n
+    tau: list[list[Any]] = [[None] * n for _ in range(n_col)]
+    root_f: list[list[Any]] = [[None] * n for _ in range(n_col)]
+    root_m: list[list[Any]] = [[None] * n for _ in range(n_col)]
+    none_n: list[Any] = [None] * n  # SX entries, filled by the inward pass
+    rated_out, peak, act_mass, inertials = list(none_n), list(none_n), list(none_n), list(none_n)
     zero3, zero33 = ca.SX.zeros(3), ca.SX.zeros(3, 3)
     for i in reversed(range(n)):
         mass, com, inertia = link_inertial(i, tbs, act_mass[i + 1] if i + 1 < n else None, K)

@@ -163,7 +163,8 @@ class CountedModel(ca.Callback):
         ca.Callback.__init__(self)
         self.fn, self.jac = fn, jac
         self.nw, self.np, self.ng = fn.size1_in(0), fn.size1_in(1), fn.size1_out(1)
-        self.ledger, self.reserve, self.refused = None, 0, False
+        self.ledger: Ledger | None = None
+        self.reserve, self.refused = 0, False
         self._key, self._val, self._jac = None, None, None
         self.construct(name, {})
 
@@ -271,7 +272,7 @@ def assemble(problem, x_cont, materials) -> np.ndarray:
 
 
 def solve(problem, materials, z0, *, smooth, max_iter: int, tol: float, margin: float, ledger: Ledger,
-          stop=lambda: False) -> dict:
+          stop=lambda: False) -> dict | None:
     """One IPOPT solve for ``materials`` from ``z0`` and its exact re-evaluation (counted).
 
     Needs the ledger to afford one evaluation, one gradient and the re-evaluation; returns
@@ -402,11 +403,12 @@ def run_ipopt_enum(problem, *, budget: int, rng=None, callback=None, **options):
             incumbent = max(incumbent, r["fitness"])
         best = max(x["fitness"] for x in results)
         hist.record(len(hist.gen), ledger.nfev, best, r["fitness"], njev=ledger.njev, wall_s=clock.elapsed,
-                    equivalents=np.nan if ledger.ratio is None else ledger.equivalents)
+                    equivalents=np.nan if ledger.equivalents is None else ledger.equivalents)
         if callback is not None and callback(hist):
             stop_flag[0] = True
 
-    exhausted, r = False, {}
+    exhausted = False
+    r: dict | None = {}
     for a in todo:
         if opts["prune"] and bound[a] <= incumbent:
             pruned.append(list(a))
@@ -421,7 +423,7 @@ def run_ipopt_enum(problem, *, budget: int, rng=None, callback=None, **options):
         if r is None:
             break
     # continuation for the `refine` best assignments, from their best start
-    best_of = {}
+    best_of: dict = {}
     for r in results:
         k = tuple(r["materials"])
         if k not in best_of or r["fitness"] > best_of[k]["fitness"]:

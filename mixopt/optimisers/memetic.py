@@ -176,7 +176,7 @@ def run_memetic(problem, *, budget: int, rng=None, callback=None, **options):
         ok = np.array([ind.feasible for ind in pop])
         var = float(f[ok].var()) if ok.sum() >= 2 else float(f.var())
         hist.record(t, ledger.nfev, _fit(best), f.mean(), njev=ledger.njev, wall_s=clock.elapsed,
-                    equivalents=np.nan if ledger.ratio is None else ledger.equivalents, pm=pm, variance=var)
+                    equivalents=np.nan if ledger.equivalents is None else ledger.equivalents, pm=pm, variance=var)
         pm, stall = adapt_rate(pm, var, stall, pm_base=opts["pm"], pm_max=opts["pm_max"],
                                threshold=opts["variance_threshold"], stall_generations=opts["stall_generations"],
                                factor=opts["pm_factor"])

@@ -46,6 +46,7 @@ import os
 import re
 import sys
 import tempfile
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -113,9 +114,9 @@ def one_hot_encoding(problem) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]
     for c in combos:
         b = np.zeros(D.shape[1])
         b[[offsets[s] + k for s, k in enumerate(c)]] = 1.0
-        m = [values[s][k] for s, k in enumerate(c)]
-        if not np.allclose(p0 + D @ b, problem.material_parameters(m), rtol=1e-12, atol=1e-12):
-            raise ValueError(f"minlp: material_parameters is not separable by integer gene (assignment {m}); the "
+        assignment = [values[s][k] for s, k in enumerate(c)]
+        if not np.allclose(p0 + D @ b, problem.material_parameters(assignment), rtol=1e-12, atol=1e-12):
+            raise ValueError(f"minlp: material_parameters is not separable by integer gene (assignment {assignment}); the "
                              "one-hot form p = p0 + D b would not be exact")
     return values, p0, D
 
@@ -219,7 +220,7 @@ def run_minlp(problem, *, budget: int, rng=None, callback=None, **options):
     z0 = starts(problem, 1, opts["start"], generators(rng)[0])[0]
     m_start = np.asarray(problem.baseline_x, float)[integ] if opts["start"] == "baseline" else xl[integ]
     log: list[str] = []
-    bon = {"status": STATUS_ERROR, "return_status": "", "materials": [float(v) for v in m_start], "z": z0,
+    bon: dict[str, Any] = {"status": STATUS_ERROR, "return_status": "", "materials": [float(v) for v in m_start], "z": z0,
            "fitness_model": None}
     n0f, n0j = ledger.nfev, ledger.njev
     model = None
@@ -266,7 +267,7 @@ def run_minlp(problem, *, budget: int, rng=None, callback=None, **options):
     results = [first]
     stopped = False
     hist.record(0, ledger.nfev, first["fitness"], first["fitness"], njev=ledger.njev, wall_s=clock.elapsed,
-                equivalents=np.nan if ledger.ratio is None else ledger.equivalents)
+                equivalents=np.nan if ledger.equivalents is None else ledger.equivalents)
     if callback is not None and callback(hist):
         stopped = True
     r = first
@@ -283,7 +284,7 @@ def run_minlp(problem, *, budget: int, rng=None, callback=None, **options):
             r = nxt
             hist.record(len(hist.gen), ledger.nfev, max(q["fitness"] for q in results), nxt["fitness"],
                         njev=ledger.njev, wall_s=clock.elapsed,
-                        equivalents=np.nan if ledger.ratio is None else ledger.equivalents)
+                        equivalents=np.nan if ledger.equivalents is None else ledger.equivalents)
             if callback is not None and callback(hist):
                 stopped = True
     feas = [q for q in results if q["feasible"]]

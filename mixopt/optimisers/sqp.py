@@ -77,6 +77,7 @@ import os
 import sys
 import weakref
 from collections import OrderedDict
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -179,9 +180,11 @@ def _solver_options(solver: str, qpsol: str, hessian: str, max_iter: int, extra:
         o = {**common, "ipopt.max_iter": max_iter, "ipopt.print_level": 0, "ipopt.sb": "yes",
              "ipopt.hessian_approximation": hessian}
     else:
-        qp = {"error_on_fail": False}
-        qp.update({"qpoases": {"printLevel": "none"}, "qrqp": {"print_iter": False, "print_header": False},
-                   "osqp": {"osqp": {"verbose": False}}}.get(qpsol, {}))
+        qp: dict[str, Any] = {"error_on_fail": False}
+        quiet: dict[str, dict[str, Any]] = {"qpoases": {"printLevel": "none"},
+                                            "qrqp": {"print_iter": False, "print_header": False},
+                                            "osqp": {"osqp": {"verbose": False}}}
+        qp.update(quiet.get(qpsol, {}))
         o = {**common, "qpsol": qpsol, "qpsol_options": qp, "hessian_approximation": hessian, "max_iter": max_iter,
              "max_iter_ls": 20, "print_header": False, "print_iteration": False, "print_status": False}
     o.update(extra or {})
@@ -268,8 +271,9 @@ def _assemble(integ: np.ndarray, x_cont: np.ndarray, materials: tuple) -> np.nda
 def _solve(problem, materials: tuple, x0_cont: np.ndarray, opts: dict, hist: History, callback, offset: int):
     """Solve for one materials assignment; returns a dict describing the outcome."""
     xl, xu, integ = bounds(problem)
-    out = {"materials": list(materials), "x": _assemble(integ, x0_cont, materials), "nfev": 0, "njev": 0, "nit": 0,
-           "status": STATUS_ERROR, "return_status": "", "calls": {}, "fitness_model": None, "entries": 0}
+    out: dict[str, Any] = {"materials": list(materials), "x": _assemble(integ, x0_cont, materials), "nfev": 0,
+                           "njev": 0, "nit": 0, "status": STATUS_ERROR, "return_status": "", "calls": {},
+                           "fitness_model": None, "entries": 0}
     stopped = [False]
     start_len = len(hist.gen)
 

@@ -341,7 +341,8 @@ class SizingGP:
         self.cons_stiff = comp <= self.p_cmax
         self.prob_mass = cp.Problem(cp.Minimize(mass), cons + [self.cons_stiff])
         self.prob_stiff = cp.Problem(cp.Minimize(comp), cons)
-        assert self.prob_mass.is_dgp(dpp=True) and self.prob_stiff.is_dgp(dpp=True)
+        # is_dgp takes dpp=, behind cvxpy's caching decorator, which its annotations hide
+        assert self.prob_mass.is_dgp(dpp=True) and self.prob_stiff.is_dgp(dpp=True)  # type: ignore[call-arg]
 
     def set_bounds(self, bounds=None):
         s = self.spec
@@ -492,10 +493,10 @@ class SizingProblem:
             raise ValueError(f"X must have {self.n_var} columns {list(self.var_names)}, got shape {X.shape}")
         D, t, mats = self.split(X)
         m = sizing_metrics(self.spec, D, t, mats)
-        g = [m["stress_ratio"] - 1, (m["cost"] / self.spec.cost_budget - 1)[:, None]]
+        parts = [m["stress_ratio"] - 1, (m["cost"] / self.spec.cost_budget - 1)[:, None]]
         if self.target is not None:
-            g.append((1 - m["stiffness_n_per_mm"] / self.target)[:, None])
-        g = np.hstack(g)
+            parts.append((1 - m["stiffness_n_per_mm"] / self.target)[:, None])
+        g = np.hstack(parts)
         viol = violation(g)
         feas = viol == 0
         lo, hi = self.mass_range

@@ -203,18 +203,18 @@ def figures(doc: dict, series: dict, out: Path) -> list[Path]:
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
     ax = axes[-1]
-    lab: list[str] = []
+    tick_labels: list[str] = []
     rng: list[float] = []
     endu: list[float] = []
     for a in fa["assessments"]:
         for t in a["tubes"]:
-            lab.append(f"{a['design']} / {a['cycle']} / {t['tube']}")
+            tick_labels.append(f"{a['design']} / {a['cycle']} / {t['tube']}")
             rng.append(t["max_range_mpa"])
             endu.append(t["endurance_range_mpa"] or np.nan)
-    xx = np.arange(len(lab))
+    xx = np.arange(len(tick_labels))
     ax.bar(xx, rng, label="largest rainflow range")
     ax.scatter(xx, endu, marker="_", s=200, color="r", label="endurance limit (detail, gamma_Mf)")
-    ax.set_xticks(xx, lab, rotation=90, fontsize=7)
+    ax.set_xticks(xx, tick_labels, rotation=90, fontsize=7)
     ax.set_ylabel("stress range (MPa)")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, axis="y")
