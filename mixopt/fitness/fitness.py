@@ -69,7 +69,8 @@ class Normalisation:
     def from_json(cls, d: dict) -> Normalisation:
         if d.get("objectives") != list(OBJECTIVES):
             raise SpecError(f"normalisation objectives must be {list(OBJECTIVES)}, got {d.get('objectives')!r}")
-        return cls(*(np.array(d[k], float) for k in ("min", "max", "mean", "std")), d.get("provenance", {}))
+        return cls(np.array(d["min"], float), np.array(d["max"], float), np.array(d["mean"], float),
+                   np.array(d["std"], float), d.get("provenance", {}))
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import itertools
+from typing import Any
 
 import numpy as np
 from scipy.stats import mannwhitneyu
@@ -45,7 +46,8 @@ def holm(pvalues: list[float]) -> list[float]:
 def pairwise(samples: dict[str, np.ndarray]) -> list[dict]:
     """Two-sided Mann-Whitney U and A12 for every pair, Holm-corrected."""
     pairs = list(itertools.combinations(sorted(samples), 2))
-    rows, raw = [], []
+    rows: list[dict[str, Any]] = []
+    raw: list[float] = []
     for a, b in pairs:
         x, y = np.asarray(samples[a], float), np.asarray(samples[b], float)
         if len(x) == 0 or len(y) == 0:
@@ -78,9 +80,9 @@ def ranking(samples: dict[str, np.ndarray], rows: list[dict], alpha: float) -> l
 
 def step_curve(nfev: list[int], best: list[float], grid: np.ndarray) -> np.ndarray:
     """Best-so-far fitness as a step function of evaluations, on ``grid`` (NaN before the first)."""
-    nfev, best = np.asarray(nfev, float), np.maximum.accumulate(np.asarray(best, float))
-    idx = np.searchsorted(nfev, grid, side="right") - 1
-    return np.where(idx >= 0, best[np.clip(idx, 0, None)], np.nan)
+    n, b = np.asarray(nfev, float), np.maximum.accumulate(np.asarray(best, float))
+    idx = np.searchsorted(n, grid, side="right") - 1
+    return np.where(idx >= 0, b[np.clip(idx, 0, None)], np.nan)
 
 
 def ecdf_of_targets(curves: np.ndarray, targets: np.ndarray) -> np.ndarray:

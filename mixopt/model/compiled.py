@@ -140,7 +140,7 @@ def library_key(name: str, topology: Iterable, sources: Iterable[str | Path],
     flags = tuple(compiler_flags() if flags is None else flags)
     target = cpu_features() if "-march=native" in flags else platform.machine()
     h = hashlib.sha256()
-    h.update(f"{name}|{tuple(topology)}|casadi {ca.__version__}|{flags}|{LINK_FLAGS}|{target}|{_BATCH_TEMPLATE}"
+    h.update(f"{name}|{tuple(topology)}|casadi {ca.__version__}|{flags}|{LINK_FLAGS}|{target}|{_BATCH_TEMPLATE}"  # type: ignore[attr-defined]  # not in casadi's stubs
              .encode())
     for src in sorted(str(s) for s in sources):
         h.update(Path(src).read_bytes())
@@ -262,8 +262,8 @@ class InterpretedFunction:
         if key not in self._maps:
             self._maps[key] = self.fn.map(f"{self.name}_map{N}", "serial", N, list(shared), [])
         args = [a if a.ndim == 1 else a.reshape(a.shape[0], -1) for a in arrays]
-        out = self._maps[key](*args)
-        out = out if isinstance(out, (list, tuple)) else [out]
+        res = self._maps[key](*args)
+        out = res if isinstance(res, (list, tuple)) else [res]
         return [np.asarray(o).reshape(size, N, order="F") for o, size in zip(out, self.out_sizes)]
 
 

@@ -113,9 +113,10 @@ def check(so: Path) -> str | None:
 def quarantine(so: Path, reason: str) -> Path | None:
     """Move a rejected library (and its checksum file) aside, with one warning; the new name."""
     stamp = time.strftime("%Y%m%dT%H%M%S")
-    dest = so.with_name(f"{so.name}.bad-{stamp}-{os.getpid()}")
+    moved = so.with_name(f"{so.name}.bad-{stamp}-{os.getpid()}")
+    dest: Path | None = moved
     try:
-        os.replace(so, dest)
+        os.replace(so, moved)
     except FileNotFoundError:  # another process moved it first
         dest = None
     with contextlib.suppress(FileNotFoundError):  # a library written without its checksum file

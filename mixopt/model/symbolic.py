@@ -26,6 +26,7 @@ Quantities and the textbook route to each:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 
@@ -121,7 +122,8 @@ def geometric_jacobian(ch: Chain) -> ca.SX:
 
 def energies(ch: Chain, qd: ca.SX) -> tuple[ca.SX, ca.SX]:
     """Kinetic and potential energy (paper Eq. 2-3)."""
-    T, V = 0, 0
+    T: Any = 0  # the energies as SX sums (start from a plain 0, as CasADi folds it)
+    V: Any = 0
     omega = ca.SX.zeros(3)
     for i, L in enumerate(ch.links):
         omega = omega + ch.R[i][:, 2] * qd[i]  # base frame
@@ -209,7 +211,7 @@ def rnea(ch: Chain, qd: ca.SX, qdd: ca.SX) -> ca.SX:
     motion = rnea_forward(ch, qd, qdd)
     n = len(ch.links)
     f, m = ca.SX.zeros(3), ca.SX.zeros(3)
-    tau = [None] * n
+    tau: list[Any] = [None] * n
     for i in reversed(range(n)):
         if i + 1 < n:
             R_next = ch.rel_R[i + 1]

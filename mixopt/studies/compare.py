@@ -13,6 +13,7 @@ import csv
 import io
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -107,8 +108,8 @@ def analyse(records: list[dict], settings: dict, reference=None, *, allow_missin
         fit = np.array([r["fitness"] for r in recs])
         finals[m] = fit
         obj = {k: np.array([r["objectives"][k] for r in recs]) for k in OBJECTIVES}
-        conv = [S.convergence_generation(r["history"]["best"], r["fitness"]) for r in recs]
-        conv = np.array([c for c in conv if c is not None], float)
+        gens = [S.convergence_generation(r["history"]["best"], r["fitness"]) for r in recs]
+        conv = np.array([c for c in gens if c is not None], float)
         # population mean among feasible members where the method records it (the GA):
         # the penalty of infeasible members would otherwise swamp the measure
         fluct = np.array([S.fluctuation_pct(r["history"]["best"], r["history"].get("extra", {}).get(
@@ -136,10 +137,10 @@ def analyse(records: list[dict], settings: dict, reference=None, *, allow_missin
     rank = S.ranking(finals, rows, ALPHA_RANKING)
     targets = _targets(finals, f_ref)
     ecdf = {m: S.ecdf_of_targets(curves[m], targets).tolist() if len(curves[m]) else [] for m in methods}
-    out = {"settings": settings, "per_method": per_method, "pairwise": rows, "ranking": rank,
+    out: dict[str, Any] = {"settings": settings, "per_method": per_method, "pairwise": rows, "ranking": rank,
            "ecdf": {"nfev": grid.tolist(), "targets": targets.tolist(), "fraction": ecdf,
                     "target_kind": "reference" if f_ref is not None else "pooled"}}
-    if f_ref is not None:
+    if f_ref is not None and ref_doc:  # one implies the other (f_ref is read from ref_doc)
         out["ecdf"]["target_gaps_pct"] = [100 * g for g in GAP_TARGETS]
         out["reference"] = reference_summary(ref_doc, reference)
         for m in methods:

@@ -294,7 +294,7 @@ def family_answer(out: dict, by_m: dict, axes: dict, f_ref: float, t_equal: floa
                 champ = min(ms, key=lambda m: _med(_gap(samples[m], f_ref)))
                 champs[fam] = {"method": champ, "median_gap_pct": _med(_gap(samples[champ], f_ref)),
                                "within_0.1": float(np.mean(_gap(samples[champ], f_ref) <= 0.1))}
-        r = {"champions": champs, "winner": None, "margin_pct_points": None, "p": None}
+        r: dict[str, Any] = {"champions": champs, "winner": None, "margin_pct_points": None, "p": None}
         if "gradient" in champs and "evolutionary" in champs:
             g, e = champs["gradient"], champs["evolutionary"]
             d = e["median_gap_pct"] - g["median_gap_pct"]

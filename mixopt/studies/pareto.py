@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.stats import spearmanr
@@ -145,7 +146,7 @@ def analyse(records: list[dict], settings: dict, problem: MixingArmProblem, ga: 
         ga_doc = {**ga, **pt, "dominated_by": dominated_by(pt["objectives"], O),
                   "reevaluation_matches": bool(np.isclose(pt["fitness"], ga["fitness_stored"], rtol=0, atol=1e-9)),
                   "hypervolume_alone": front_hypervolume([pt["objectives"]], norm)}
-    out = {"settings": settings, "objectives": list(OBJECTIVES), "senses": list(SENSES), "units": UNITS,
+    out: dict[str, Any] = {"settings": settings, "objectives": list(OBJECTIVES), "senses": list(SENSES), "units": UNITS,
            "weights": [float(v) for v in w],
            "normalisation": {"min": norm.minimum.tolist(), "max": norm.maximum.tolist()},
            "hv": {"space": "1 - normalised score", "reference": [NORMALISED_REFERENCE] * len(OBJECTIVES)},

@@ -18,6 +18,7 @@ from __future__ import annotations
 import itertools
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.stats import kruskal, mannwhitneyu
@@ -258,7 +259,7 @@ def check_c12(cells: list[dict], *, budget: int | None = None, population: int =
         t.setdefault("p_holm", None)
         t["magnitude"] = None if t["A12"] is None else S.a12_magnitude(t["A12"])
 
-    kw = {}
+    kw: dict[str, dict[str, Any]] = {}
     for key in ("fitness", "convergence_generation"):
         groups = [c[key] for c in cells if len(c[key])]
         flat = np.concatenate(groups) if groups else np.zeros(0)

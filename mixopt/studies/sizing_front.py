@@ -5,6 +5,7 @@ NSGA-II and the GA against it on the same sub-problem (:mod:`.sizing_gp`)."""
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 
@@ -168,7 +169,8 @@ def envelope_mass(spec: SizingSpec, gp: SizingGP, fronts: dict, k: float) -> tup
         if np.isfinite(lo[0]) and k <= k_s * (1 + 1e-6):  # 1e-6: the GP's own tolerance
             cands.append((float(lo[0]), a["materials"], a))
     cands.sort(key=lambda c: c[0])
-    best, where = np.inf, None
+    best = np.inf
+    where: Any = None
     for lo, mats, a in cands:
         if lo > best * (1 + 1e-9):
             break
