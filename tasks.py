@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Bootstrap and run: ``python3 tasks.py compare`` (main job) or ``python3 tasks.py test``.
+"""Bootstrap and run: ``python3 tasks.py compare`` (main job), ``python3 tasks.py test`` or ``python3 tasks.py docs``.
 
 On first use (or when ``pyproject.toml`` / ``constraints.txt`` change) it creates ``.venv``
 beside this file and installs the package with its test extra, pinned by ``constraints.txt``.
@@ -31,6 +31,8 @@ PENDING = VENV / ".mixopt-installing"
 COMMANDS = {
     "compare": ["-m", "benchmarks.compare"],
     "test": ["-m", "pytest", "-n", "auto"],
+    # the documentation site (Sphinx, docs/) into docs/_build/html; a warning fails the build
+    "docs": ["-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html", "docs", "docs/_build/html"],
 }
 
 

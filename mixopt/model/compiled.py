@@ -1,4 +1,4 @@
-"""Compile ``casadi.Function``s to C once, cache the shared library, call it in batches.
+"""Compile ``casadi.Function`` objects to C once, cache the shared library, call it in batches.
 
 A library is keyed by what determines its code: a name, the topology (e.g. the number of
 joints), the CasADi version, the compiler flags, the CPU's instruction set (for a native
@@ -53,6 +53,7 @@ __all__ = ["BatchedFunction", "InterpretedFunction", "Library", "c_compiler", "c
            "compiler_flags", "cpu_features", "library_key", "load_or_build", "portable_build", "PORTABLE_FLAGS"]
 
 PORTABLE_ENV = "MIXOPT_PORTABLE"
+#: flags of the portable build (``MIXOPT_PORTABLE=1``): any CPU of the architecture
 PORTABLE_FLAGS = ("-O2",)
 LINK_FLAGS = ("-fPIC", "-shared")
 #: Batches of at most this many samples go through per-thread buffers whose addresses are

@@ -38,7 +38,7 @@ class TopologyFunctions:
         one library per function. False: CasADi's SX virtual machine (no compiler needed, slower).
 
     ``self[name]`` is a batched callable (see :class:`mixopt.model.compiled.BatchedFunction`);
-    :func:`symbolic_functions` gives the ``casadi.Function``s for use in other graphs. A
+    :func:`symbolic_functions` gives the ``casadi.Function`` objects for use in other graphs. A
     function is derived (and compiled) only when first asked for: the Lagrangian ones
     (``coriolis_matrix``, ``inverse_dynamics_lagrange``) grow fastest with the number of joints,
     and a user of the Newton-Euler inverse dynamics never pays for them.
@@ -91,7 +91,7 @@ class SymbolicFunctions(Mapping[str, ca.Function]):
 
 @cache
 def symbolic_functions(n: int) -> SymbolicFunctions:
-    """The SX ``casadi.Function``s of an ``n``-joint arm, derived lazily, once per process."""
+    """The SX ``casadi.Function`` objects of an ``n``-joint arm, derived lazily, once per process."""
     return SymbolicFunctions(n)
 
 

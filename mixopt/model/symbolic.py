@@ -278,7 +278,7 @@ def _expression(name: str, s: Symbols, ch: Chain, lag) -> ca.SX:
 
 
 def build_functions(n: int, names=None) -> dict[str, ca.Function]:
-    """The named ``casadi.Function``s of an ``n``-joint revolute arm (SX, common
+    """The named ``casadi.Function`` objects of an ``n``-joint revolute arm (SX, common
     subexpressions merged): all of :data:`SIGNATURES`, or only ``names``. Only what the
     requested functions need is derived (the Lagrangian terms only for the functions that
     use them), so asking for the Newton-Euler inverse dynamics of a long arm stays cheap."""

@@ -5,15 +5,15 @@ The problem protocol and the optimiser signature: :mod:`mixopt.optimisers.protoc
 
 from .base import DEFAULT_BUDGET, PEER_METHODS, History, RunRecord, methods, register, resolve, run
 from .protocol import (
-                       CATEGORICAL,
-                       CONTINUOUS,
-                       INTEGER,
-                       BudgetedProblem,
-                       BudgetExhausted,
-                       EvaluationLike,
-                       Problem,
-                       check_problem,
-                       repair_box,
+    CATEGORICAL,
+    CONTINUOUS,
+    INTEGER,
+    BudgetedProblem,
+    BudgetExhausted,
+    EvaluationLike,
+    Problem,
+    check_problem,
+    repair_box,
 )
 
 __all__ = ["CATEGORICAL", "CONTINUOUS", "DEFAULT_BUDGET", "INTEGER", "PEER_METHODS", "BudgetExhausted",

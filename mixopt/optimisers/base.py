@@ -132,7 +132,7 @@ def best_record(problem: Problem, method: str, seed: int | None, x_best: ArrayLi
                 extra: dict[str, Any] | None = None) -> RunRecord:
     """Fill a :class:`RunRecord` for ``x_best``.
 
-    On a :class:`BudgetedProblem` (what :func:`run` hands every method) the evaluation of
+    On a :class:`~mixopt.optimisers.protocol.BudgetedProblem` (what :func:`run` hands every method) the evaluation of
     ``x_best`` comes from the counter's cache when the method evaluated it (always, for the
     built-in methods and the adapters), and is counted otherwise; ``nfev`` and
     ``eval_time_s`` are the counter's. A record whose ``nfev`` is below the budget says so

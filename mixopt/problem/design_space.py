@@ -38,6 +38,7 @@ JOINT_RANGE_DEG = (25.0, 170.0)
 
 #: the kinds of gene a problem declares: real-valued, ordered integer, unordered category
 CONTINUOUS, INTEGER, CATEGORICAL = "continuous", "integer", "categorical"
+#: every kind, in that order
 KINDS = (CONTINUOUS, INTEGER, CATEGORICAL)
 
 

@@ -21,8 +21,10 @@ from .constants import DEFAULT_GRAVITY_M_PER_S2
 if TYPE_CHECKING:  # for the annotation only: loading a spec never loads the model (ALLOWED_EDGES)
     from ..model.dynamics import ArmDynamics
 
-# Layout of the parameter vector every compiled dynamics function takes (see mixopt.model).
+#: Layout of the parameter vector every compiled dynamics function takes (see mixopt.model): the
+#: global entries first, then :data:`LINK_PARAMS` per link.
 GLOBAL_PARAMS = ("gravity_x", "gravity_y", "gravity_z", "tool_x", "tool_y", "tool_z")
+#: the entries of one link in the parameter vector (a D-H row, then the inertial data)
 LINK_PARAMS = ("a", "alpha", "d", "theta_offset", "mass", "com_x", "com_y", "com_z",
                "ixx", "iyy", "izz", "ixy", "ixz", "iyz")
 
@@ -142,7 +144,7 @@ class ArmSpec:
         return np.concatenate(rows)
 
     def dynamics(self, *, compiled: bool | None = None) -> ArmDynamics:
-        """Compiled dynamics bound to this arm (see :class:`mixopt.model.ArmDynamics`)."""
+        """Compiled dynamics bound to this arm (see :class:`mixopt.model.dynamics.ArmDynamics`)."""
         from ..model import ArmDynamics
 
         return ArmDynamics(self, compiled=compiled)

@@ -46,7 +46,7 @@ _DH_LINK_FIELDS = {"name", "a_m", "alpha_deg", "d_m", "theta_offset_deg", "q_min
 
 
 def load_arm(path: str | Path) -> ArmSpec:
-    """Load any arm config (``kind = "dh"`` or ``"mixing_arm"``) and return its :class:`ArmSpec`."""
+    """Load any arm config (``kind = "dh"`` or ``"mixing_arm"``) and return its :class:`~mixopt.spec.arm.ArmSpec`."""
     path = Path(path)
     try:
         with open(path, "rb") as fh:
@@ -57,7 +57,7 @@ def load_arm(path: str | Path) -> ArmSpec:
 
 
 def arm_from_dict(data: dict[str, Any], *, source: str = "<dict>", base: Path | None = None) -> ArmSpec:
-    """An arm from the parsed TOML ``data``; every :class:`SpecError` names ``source``."""
+    """An arm from the parsed TOML ``data``; every :class:`~mixopt.spec.SpecError` names ``source``."""
     with _named(source):
         kind = one_of("kind", data.get("kind", "dh"), ["dh", "mixing_arm"])
         if kind == "dh":
@@ -103,7 +103,7 @@ def _dh_arm(data: dict[str, Any], source: str) -> ArmSpec:
 
 
 def mixing_arm_from_dict(data: dict[str, Any], *, source: str = "<dict>", base: Path | None = None) -> MixingArmSpec:
-    """The tube-level arm of ``data``; every :class:`SpecError` names ``source``."""
+    """The tube-level arm of ``data``; every :class:`~mixopt.spec.SpecError` names ``source``."""
     with _named(source):
         return _mixing_arm(data, source, base)
 
@@ -154,5 +154,5 @@ def reference_mixing_arm() -> MixingArmSpec:
 
 
 def reference_arm() -> ArmSpec:
-    """The baseline concrete-mixing arm as an :class:`ArmSpec` (``arm.structure`` holds the tubes)."""
+    """The baseline concrete-mixing arm as an :class:`~mixopt.spec.arm.ArmSpec` (``arm.structure`` holds the tubes)."""
     return reference_mixing_arm().to_arm()

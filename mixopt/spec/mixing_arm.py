@@ -180,7 +180,7 @@ class MixingArmSpec:
         return replace(self, segments=tuple(segs))
 
     def to_arm(self) -> ArmSpec:
-        """The rigid-body :class:`ArmSpec` (D-H rows and lumped link inertias)."""
+        """The rigid-body :class:`~mixopt.spec.arm.ArmSpec` (D-H rows and lumped link inertias)."""
         n = len(self.joints)
         links = []
         for i in range(n):
