@@ -4,10 +4,10 @@
 
 * ``n_var`` (int), ``xl`` and ``xu`` (float arrays ``(n_var,)``), ``integrality`` (bool array
   ``(n_var,)``: True for integer and categorical genes), ``var_names`` (tuple of str);
-* ``kinds``: one of :data:`~mixopt.problem.design_space.KINDS` per gene (``"continuous"``, ``"integer"`` for ordered
-  integers, ``"categorical"`` for unordered choices such as the materials), and ``choices``:
-  per gene, the tuple of category labels of a categorical gene (``choices[i][k]`` is the
-  label of value ``xl[i] + k``) or None;
+* ``kinds``: one of :data:`~mixopt.problem.design_space.KINDS` per gene (``"continuous"``,
+  ``"integer"`` for ordered integers, ``"categorical"`` for unordered choices such as the
+  materials), and ``choices``: per gene, the tuple of category labels of a categorical gene
+  (``choices[i][k]`` is the label of value ``xl[i] + k``) or None;
 * ``objective_names``, ``constraint_names`` (tuples of str);
 * ``evaluate(X)`` for ``X`` of shape ``(n_pop, n_var)``, returning an :class:`EvaluationLike`:
   arrays ``fitness`` (penalised, to be **maximised**; feasible designs always above
@@ -24,8 +24,9 @@
 Optional: ``decode(x)`` (a design to describe in the run record, :class:`Decodable`) and, for
 gradient solvers, ``casadi_model(materials, smooth=...)`` and ``baseline_x``.
 
-**The optimiser signature** (what :func:`mixopt.optimisers.register <mixopt.optimisers.base.register>` registers, or what a
-``"package.module:function"`` method name points to)::
+**The optimiser signature** (what :func:`mixopt.optimisers.register
+<mixopt.optimisers.base.register>` registers, or what a ``"package.module:function"`` method
+name points to)::
 
     def my_method(problem: Problem, *, budget: int, rng, callback, **options) -> RunRecord
 
@@ -33,12 +34,13 @@ gradient solvers, ``casadi_model(materials, smooth=...)`` and ``baseline_x``.
 ``numpy.random.Generator`` or None, ``callback(history) -> bool`` (True stops) or None. Build
 the record with :func:`mixopt.optimisers.base.best_record`.
 
-**Accounting** (:class:`BudgetedProblem`): :func:`mixopt.optimisers.run <mixopt.optimisers.base.run>` hands every method
-the problem wrapped in a counter that counts every evaluated design, times the calls
-(``eval_time_s``), keeps the best design seen and a cache of evaluated designs (so the run
-record's final evaluation is served, not recomputed) and refuses to evaluate beyond the
-budget: a population that does not fit is evaluated up to the budget, then
-:class:`BudgetExhausted` is raised, which stops any library that calls back into Python.
+**Accounting** (:class:`BudgetedProblem`): :func:`mixopt.optimisers.run
+<mixopt.optimisers.base.run>` hands every method the problem wrapped in a counter that
+counts every evaluated design, times the calls (``eval_time_s``), keeps the best design seen
+and a cache of evaluated designs (so the run record's final evaluation is served, not
+recomputed) and refuses to evaluate beyond the budget: a population that does not fit is
+evaluated up to the budget, then :class:`BudgetExhausted` is raised, which stops any library
+that calls back into Python.
 """
 
 from __future__ import annotations
