@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Bootstrap and run: ``python3 tasks.py compare`` (main job) or ``python3 tasks.py test``.
+"""Bootstrap and run: ``python3 tasks.py compare`` (main job), ``python3 tasks.py test`` or ``python3 tasks.py docs``.
 
 On first use (or when ``pyproject.toml`` / ``constraints.txt`` change) it creates ``.venv``
 beside this file and installs the package with its test extra, pinned by ``constraints.txt``.
@@ -31,6 +31,8 @@ PENDING = VENV / ".mixopt-installing"
 COMMANDS = {
     "compare": ["-m", "benchmarks.compare"],
     "test": ["-m", "pytest", "-n", "auto"],
+    # the documentation site (Sphinx, docs/) into docs/_build/html; a warning fails the build
+    "docs": ["-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html", "docs", "docs/_build/html"],
 }
 
 
@@ -51,7 +53,7 @@ def venv_problem() -> str | None:
         return f"{PY} is missing"
     check = f"import sys; sys.exit(0 if sys.version_info >= {MIN_PYTHON!r} else 3)"
     try:
-        res = subprocess.run([str(PY), "-c", check], capture_output=True, timeout=60)
+        res = subprocess.run([str(PY), "-c", check], check=False, capture_output=True, timeout=60)
     except (OSError, subprocess.TimeoutExpired) as e:
         return f"{PY} does not run ({type(e).__name__})"
     if res.returncode == 3:

@@ -34,9 +34,9 @@ def comparison(results: Path) -> list[Path]:
     p = results / "compare.json"
     if not p.exists():
         return []
+    from mixopt.harness.io import atomic_write
     from mixopt.studies.compare import report
     from mixopt.studies.compare_figures import compare_figures
-    from mixopt.harness.io import atomic_write
 
     doc = json.loads(p.read_text())
     return compare_figures(doc, results) + [atomic_write(results / "compare.md", report(doc))]
@@ -113,7 +113,7 @@ def main(argv=None) -> int:
         except FileNotFoundError as e:  # the contract says [], but a missing data file is not a failure either
             print(f"- {label}: skipped: no data ({e.filename or e})")
             continue
-        except Exception as e:  # one broken study must not stop the others
+        except Exception as e:  # noqa: BLE001 - one broken study must not stop the others
             failed += 1
             print(f"- {label}: FAILED: {type(e).__name__}: {e}")
             continue

@@ -42,15 +42,16 @@ def parser() -> argparse.ArgumentParser:
 
 
 def gaps_table(compare_path: str, reference_path: str) -> str:
-    from mixopt.studies.compare import optimality_gaps
     from mixopt.harness.io import markdown_table
+    from mixopt.studies.compare import optimality_gaps
     from mixopt.studies.reference import load_reference
 
     ref = load_reference(reference_path)
     if ref is None:
         raise FileNotFoundError(f"no reference at {reference_path}; run python -m benchmarks.reference first")
     f_ref = ref["reference"]["fitness"]
-    doc = json.loads(open(compare_path).read())
+    with open(compare_path) as fh:
+        doc = json.load(fh)
     rows = []
     for m in doc["settings"]["methods"]:
         fit = [r["fitness"] for r in doc["runs"] if r["method"] == m and "fitness" in r]
@@ -88,10 +89,10 @@ def main(argv=None) -> int:
         print(f"reference: error: {err}", file=sys.stderr)
         return 2
 
-    from mixopt.harness.machine import machine
     from mixopt.harness.io import atomic_write
-    from mixopt.studies.reference import QUICK, QUICK_ASSIGNMENTS, best_known_optimum, report
+    from mixopt.harness.machine import machine
     from mixopt.harness.runner import code_version
+    from mixopt.studies.reference import QUICK, QUICK_ASSIGNMENTS, best_known_optimum, report
 
     settings = {"seed": args.seed}
     assignments = None

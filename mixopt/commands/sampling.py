@@ -13,17 +13,17 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from typing import Any
 
 import numpy as np
 
+from mixopt.commands.common import RESULTS, atomic_write, check_out, markdown_table, write_json
 from mixopt.evaluation import Evaluator, default_config
 from mixopt.fitness.fitness import OBJECTIVES, Normalisation, default_settings, stored_normalisation_path
 from mixopt.fitness.provenance import model_fingerprint
 from mixopt.problem import MixingArmProblem, load_problem
 from mixopt.problem.normalisation import cache_path, problem_fingerprint
 from mixopt.problem.problem import default_fingerprint
-
-from mixopt.commands.common import RESULTS, atomic_write, check_out, markdown_table, write_json
 
 PAPER_TABLE3 = {"length_mm": (820, 1460, 1135, 182), "outer_diameter_mm": (110, 245, 176, 31),
                 "material_strength_mpa": (340, 815, 576, 129), "joint_range_deg": (25, 170, 102, 42)}
@@ -177,7 +177,7 @@ def main(argv=None) -> int:
     mets = {k: stats(metrics[:, names.index(k)]) for k in names}
     mets["fitness"] = stats(ev.fitness_raw)
     feasible = float(ev.feasible.mean())
-    out = {"samples": n, "seed": seed, "model": model_fingerprint(), "seconds": dt, "feasible_fraction": feasible,
+    out: dict[str, Any] = {"samples": n, "seed": seed, "model": model_fingerprint(), "seconds": dt, "feasible_fraction": feasible,
            "genes": genes, "metrics": mets, "paper_table3": PAPER_TABLE3, "paper_table2": PAPER_TABLE2,
            "baseline": base.row(0), "normalisation": norm.to_json()}
     if args.convergence:

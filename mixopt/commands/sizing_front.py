@@ -15,6 +15,8 @@ import argparse
 import os
 import sys
 import time
+from typing import Any
+
 from mixopt.harness.io import fmt as _f
 
 QUICK = dict(n_targets=12, budget=1000, nsga2_seeds=1, ga_seeds=1, ga_target_fractions=(0.5,))
@@ -84,7 +86,8 @@ def report(doc: dict) -> str:
         rows = []
         for r in nz["runs"]:
             g = r["gap"]
-            within = lambda p: sum(v <= p for v in r["mass_gap_pct"]) / max(1, len(r["mass_gap_pct"]))  # noqa: E731
+            def within(p: float, gaps: list = r["mass_gap_pct"]) -> float:  # this run's gaps, bound at definition
+                return sum(v <= p for v in gaps) / max(1, len(gaps))
             rows.append([r["seed"], r["front_size"], _f(g.get("median")), _f(g.get("min")), _f(g.get("max")),
                          _f(within(1.0), 3), _f(within(5.0), 3), f"{r['hv_ratio'][0]:.4f}-{r['hv_ratio'][1]:.4f}"])
         L += [f"NSGA-II against the certified front (hypervolume in kg x N/mm, reference point "
@@ -187,8 +190,8 @@ def main(argv=None) -> int:
     if err:
         print(f"sizing_front: error: {err}", file=sys.stderr)
         return 2
-    from mixopt.harness.machine import machine
     from mixopt.harness.io import atomic_write
+    from mixopt.harness.machine import machine
     from mixopt.harness.runner import code_version
     from mixopt.studies.sizing_front import run_study
     from mixopt.studies.sizing_gp import build_spec
@@ -204,7 +207,8 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     spec = build_spec()
     base_mats = [spec.materials.index(m) for m in ("Q345", "Q345", "Q345")]
-    doc = {"code_version": code_version(), "machine": machine(), "quick": bool(args.quick), "spec": spec.to_json()}
+    doc: dict[str, Any] = {"code_version": code_version(), "machine": machine(), "quick": bool(args.quick),
+                           "spec": spec.to_json()}
     if not args.quick:
         doc["mixed"] = run_study(spec, progress=say, **settings)
     doc["baseline_materials"] = run_study(spec, progress=say, materials=base_mats, **settings)
@@ -215,7 +219,7 @@ def main(argv=None) -> int:
                 a.pop("designs", None)
     doc["wall_time_s"] = time.perf_counter() - t0
     os.makedirs(out, exist_ok=True)
-    paths = [write_json(os.path.join(out, "sizing_front.json"), doc, indent=1),
+    paths: list[Any] = [write_json(os.path.join(out, "sizing_front.json"), doc, indent=1),
              atomic_write(os.path.join(out, "sizing_front.md"), report(doc))]
     figure(doc, os.path.join(out, "sizing_front.png"))
     paths.append(os.path.join(out, "sizing_front.png"))

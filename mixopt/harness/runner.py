@@ -42,12 +42,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..optimisers.base import STATUS_ERROR
-from .io import atomic_write
 from ..optimisers import run
 from ..optimisers.base import STATUS_ERROR
 from ..spec.provenance import source_hash
-
+from .io import atomic_write
 
 
 @dataclass(frozen=True)
@@ -105,7 +103,7 @@ def execute(task: Task, factory: Callable) -> dict:
         if key not in _PROBLEMS:
             _PROBLEMS[key] = factory(**task.problem)
         rec = run(_PROBLEMS[key], task.method, budget=task.budget, rng=task.seed, **task.options).to_json()
-    except Exception as e:  # recorded, the study goes on
+    except Exception as e:  # noqa: BLE001 - a failed run is recorded, the study goes on
         rec = {"method": task.method, "seed": task.seed, "status": STATUS_ERROR, "success": False,
                "message": f"{type(e).__name__}: {e}", "traceback": traceback.format_exc(limit=20),
                "wall_time_s": time.perf_counter() - t0}

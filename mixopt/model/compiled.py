@@ -1,4 +1,4 @@
-"""Compile ``casadi.Function``s to C once, cache the shared library, call it in batches.
+"""Compile ``casadi.Function`` objects to C once, cache the shared library, call it in batches.
 
 A library is keyed by what determines its code: a name, the topology (e.g. the number of
 joints), the CasADi version, the compiler flags, the CPU's instruction set (for a native
@@ -53,6 +53,7 @@ __all__ = ["BatchedFunction", "InterpretedFunction", "Library", "c_compiler", "c
            "compiler_flags", "cpu_features", "library_key", "load_or_build", "portable_build", "PORTABLE_FLAGS"]
 
 PORTABLE_ENV = "MIXOPT_PORTABLE"
+#: flags of the portable build (``MIXOPT_PORTABLE=1``): any CPU of the architecture
 PORTABLE_FLAGS = ("-O2",)
 LINK_FLAGS = ("-fPIC", "-shared")
 #: Batches of at most this many samples go through per-thread buffers whose addresses are
@@ -100,7 +101,7 @@ def _accepts(cc: str, flag: str) -> bool:
     """Whether ``cc`` compiles a trivial file with ``flag`` (e.g. clang on some targets lacks -march=native)."""
     try:
         res = subprocess.run([cc, flag, "-x", "c", "-c", "-o", os.devnull, "-"], input="int mixopt_probe;\n",
-                             capture_output=True, text=True, timeout=60)
+                             check=False, capture_output=True, text=True, timeout=60)
     except (OSError, subprocess.TimeoutExpired):
         return False
     return res.returncode == 0
@@ -140,7 +141,7 @@ def library_key(name: str, topology: Iterable, sources: Iterable[str | Path],
     flags = tuple(compiler_flags() if flags is None else flags)
     target = cpu_features() if "-march=native" in flags else platform.machine()
     h = hashlib.sha256()
-    h.update(f"{name}|{tuple(topology)}|casadi {ca.__version__}|{flags}|{LINK_FLAGS}|{target}|{_BATCH_TEMPLATE}"
+    h.update(f"{name}|{tuple(topology)}|casadi {ca.__version__}|{flags}|{LINK_FLAGS}|{target}|{_BATCH_TEMPLATE}"  # type: ignore[attr-defined]  # not in casadi's stubs
              .encode())
     for src in sorted(str(s) for s in sources):
         h.update(Path(src).read_bytes())
@@ -262,8 +263,8 @@ class InterpretedFunction:
         if key not in self._maps:
             self._maps[key] = self.fn.map(f"{self.name}_map{N}", "serial", N, list(shared), [])
         args = [a if a.ndim == 1 else a.reshape(a.shape[0], -1) for a in arrays]
-        out = self._maps[key](*args)
-        out = out if isinstance(out, (list, tuple)) else [out]
+        res = self._maps[key](*args)
+        out = res if isinstance(res, (list, tuple)) else [res]
         return [np.asarray(o).reshape(size, N, order="F") for o, size in zip(out, self.out_sizes)]
 
 
@@ -354,7 +355,7 @@ def compile_c(src: str, key: str, out: Path, flags: Sequence[str] | None = None)
         c_file.write_text(src)
         cmd = [cc, *flags, *LINK_FLAGS, str(c_file), "-o", str(out), "-lm"]
         try:
-            res = subprocess.run(cmd, capture_output=True, text=True)
+            res = subprocess.run(cmd, check=False, capture_output=True, text=True)
         except OSError as e:
             res = subprocess.CompletedProcess(cmd, -1, "", str(e))
         if res.returncode != 0:

@@ -18,6 +18,7 @@ The folder is ``$MIXOPT_CACHE_DIR`` or ``~/.cache/mixopt``.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import sys
@@ -112,15 +113,14 @@ def check(so: Path) -> str | None:
 def quarantine(so: Path, reason: str) -> Path | None:
     """Move a rejected library (and its checksum file) aside, with one warning; the new name."""
     stamp = time.strftime("%Y%m%dT%H%M%S")
-    dest = so.with_name(f"{so.name}.bad-{stamp}-{os.getpid()}")
+    moved = so.with_name(f"{so.name}.bad-{stamp}-{os.getpid()}")
+    dest: Path | None = moved
     try:
-        os.replace(so, dest)
+        os.replace(so, moved)
     except FileNotFoundError:  # another process moved it first
         dest = None
-    try:
+    with contextlib.suppress(FileNotFoundError):  # a library written without its checksum file
         os.replace(checksum_path(so), dest.with_name(dest.name + CHECKSUM_SUFFIX) if dest else checksum_path(so))
-    except FileNotFoundError:
-        pass
     if dest is not None:
         warnings.warn(f"mixopt: cached library {so} was rejected because {reason}; moved it to {dest.name} "
                       f"and rebuilding it", CacheWarning, stacklevel=3)

@@ -27,6 +27,7 @@ Quantities and the textbook route to each:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 
@@ -123,7 +124,8 @@ def geometric_jacobian(ch: Chain) -> ca.SX:
 
 def energies(ch: Chain, qd: ca.SX) -> tuple[ca.SX, ca.SX]:
     """Kinetic and potential energy (paper Eq. 2-3)."""
-    T, V = 0, 0
+    T: Any = 0  # the energies as SX sums (start from a plain 0, as CasADi folds it)
+    V: Any = 0
     omega = ca.SX.zeros(3)
     for i, L in enumerate(ch.links):
         omega = omega + ch.R[i][:, 2] * qd[i]  # base frame
@@ -213,7 +215,7 @@ def rnea(ch: Chain, qd: ca.SX, qdd: ca.SX) -> ca.SX:
     motion = rnea_forward(ch, qd, qdd)
     n = len(ch.links)
     f, m = ca.SX.zeros(3), ca.SX.zeros(3)
-    tau = [None] * n
+    tau: list[Any] = [None] * n
     for i in reversed(range(n)):
         if i + 1 < n:
             R_next = ch.rel_R[i + 1]
@@ -281,7 +283,7 @@ def _expression(name: str, s: Symbols, ch: Chain, lag) -> ca.SX:
 
 
 def build_functions(n: int, names=None) -> dict[str, ca.Function]:
-    """The named ``casadi.Function``s of an ``n``-joint revolute arm (SX, common
+    """The named ``casadi.Function`` objects of an ``n``-joint revolute arm (SX, common
     subexpressions merged): all of :data:`SIGNATURES`, or only ``names``. Only what the
     requested functions need is derived (the Lagrangian terms only for the functions that
     use them), so asking for the Newton-Euler inverse dynamics of a long arm stays cheap."""

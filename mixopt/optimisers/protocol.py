@@ -4,10 +4,10 @@
 
 * ``n_var`` (int), ``xl`` and ``xu`` (float arrays ``(n_var,)``), ``integrality`` (bool array
   ``(n_var,)``: True for integer and categorical genes), ``var_names`` (tuple of str);
-* ``kinds``: one of :data:`KINDS` per gene (``"continuous"``, ``"integer"`` for ordered
-  integers, ``"categorical"`` for unordered choices such as the materials), and ``choices``:
-  per gene, the tuple of category labels of a categorical gene (``choices[i][k]`` is the
-  label of value ``xl[i] + k``) or None;
+* ``kinds``: one of :data:`~mixopt.problem.design_space.KINDS` per gene (``"continuous"``,
+  ``"integer"`` for ordered integers, ``"categorical"`` for unordered choices such as the
+  materials), and ``choices``: per gene, the tuple of category labels of a categorical gene
+  (``choices[i][k]`` is the label of value ``xl[i] + k``) or None;
 * ``objective_names``, ``constraint_names`` (tuples of str);
 * ``evaluate(X)`` for ``X`` of shape ``(n_pop, n_var)``, returning an :class:`EvaluationLike`:
   arrays ``fitness`` (penalised, to be **maximised**; feasible designs always above
@@ -24,8 +24,9 @@
 Optional: ``describe(x)`` (the design in words, for the run record, :class:`Describable`) and, for
 gradient solvers, ``casadi_model(materials, smooth=...)`` and ``baseline_x``.
 
-**The optimiser signature** (what :func:`mixopt.optimisers.register` registers, or what a
-``"package.module:function"`` method name points to)::
+**The optimiser signature** (what :func:`mixopt.optimisers.register
+<mixopt.optimisers.base.register>` registers, or what a ``"package.module:function"`` method
+name points to)::
 
     def my_method(problem: Problem, *, budget: int, rng, callback, **options) -> RunRecord
 
@@ -33,23 +34,25 @@ gradient solvers, ``casadi_model(materials, smooth=...)`` and ``baseline_x``.
 ``numpy.random.Generator`` or None, ``callback(history) -> bool`` (True stops) or None. Build
 the record with :func:`mixopt.optimisers.base.best_record`.
 
-**Accounting** (:class:`BudgetedProblem`): :func:`mixopt.optimisers.run` hands every method
-the problem wrapped in a counter that counts every evaluated design, times the calls
-(``eval_time_s``), keeps the best design seen and a cache of evaluated designs (so the run
-record's final evaluation is served, not recomputed) and refuses to evaluate beyond the
-budget: a population that does not fit is evaluated up to the budget, then
-:class:`BudgetExhausted` is raised, which stops any library that calls back into Python.
+**Accounting** (:class:`BudgetedProblem`): :func:`mixopt.optimisers.run
+<mixopt.optimisers.base.run>` hands every method the problem wrapped in a counter that
+counts every evaluated design, times the calls (``eval_time_s``), keeps the best design seen
+and a cache of evaluated designs (so the run record's final evaluation is served, not
+recomputed) and refuses to evaluate beyond the budget: a population that does not fit is
+evaluated up to the budget, then :class:`BudgetExhausted` is raised, which stops any library
+that calls back into Python.
 """
 
 from __future__ import annotations
 
 import random
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..problem.design_space import CATEGORICAL, CONTINUOUS, INTEGER, KINDS, repair_box
 
@@ -59,14 +62,25 @@ __all__ = ["CATEGORICAL", "CONTINUOUS", "INTEGER", "KINDS", "BudgetExhausted", "
 
 @runtime_checkable
 class EvaluationLike(Protocol):
-    """What ``Problem.evaluate`` returns for ``n_pop`` designs."""
+    """What ``Problem.evaluate`` returns for ``n_pop`` designs (read-only: a frozen dataclass serves)."""
 
-    fitness: np.ndarray
-    fitness_raw: np.ndarray
-    feasible: np.ndarray
-    violation: np.ndarray
-    objectives: np.ndarray
-    constraints: np.ndarray
+    @property
+    def fitness(self) -> np.ndarray: ...
+
+    @property
+    def fitness_raw(self) -> np.ndarray: ...
+
+    @property
+    def feasible(self) -> np.ndarray: ...
+
+    @property
+    def violation(self) -> np.ndarray: ...
+
+    @property
+    def objectives(self) -> np.ndarray: ...
+
+    @property
+    def constraints(self) -> np.ndarray: ...
 
 
 @runtime_checkable
@@ -100,16 +114,16 @@ class Problem(Protocol):
     @property
     def constraint_names(self) -> tuple[str, ...]: ...
 
-    def evaluate(self, X) -> EvaluationLike: ...
+    def evaluate(self, X: ArrayLike) -> EvaluationLike: ...
 
-    def repair(self, X) -> np.ndarray: ...
+    def repair(self, X: ArrayLike) -> np.ndarray: ...
 
 
 @runtime_checkable
 class GradientProblem(Protocol):
     """A problem a gradient solver can use: the model as a CasADi graph and a start."""
 
-    def casadi_model(self, materials, *, smooth=None): ...
+    def casadi_model(self, materials: Any, *, smooth: Any = None) -> Any: ...
 
     @property
     def baseline_x(self) -> np.ndarray: ...
@@ -121,14 +135,14 @@ class Describable(Protocol):
     kept in the run record's ``design``. The optimisers never look inside: what a design is
     belongs to the problem."""
 
-    def describe(self, x) -> dict: ...
+    def describe(self, x: ArrayLike) -> dict[str, Any]: ...
 
 
 PROTOCOL_MEMBERS = ("n_var", "xl", "xu", "integrality", "var_names", "kinds", "choices", "objective_names",
                     "constraint_names", "evaluate", "repair")
 
 
-def check_problem(problem) -> Problem:
+def check_problem(problem: object) -> Problem:
     """``problem`` if it follows :class:`Problem` with consistent declarations, else a
     TypeError naming the missing members or a ValueError naming the bad declaration."""
     if not isinstance(problem, Problem):
@@ -161,7 +175,7 @@ class BudgetExhausted(Exception):
     ``evaluation``: the evaluation of the designs that still fitted (None if none did).
     """
 
-    def __init__(self, message: str, evaluation=None):
+    def __init__(self, message: str, evaluation: EvaluationLike | None = None) -> None:
         super().__init__(message)
         self.evaluation = evaluation
 
@@ -170,12 +184,18 @@ class _Batch:
     """The arrays of one evaluate call that a run record needs (metrics dropped)."""
 
     __slots__ = ("fitness", "fitness_raw", "feasible", "violation", "objectives", "constraints")
+    fitness: np.ndarray
+    fitness_raw: np.ndarray
+    feasible: np.ndarray
+    violation: np.ndarray
+    objectives: np.ndarray
+    constraints: np.ndarray
 
-    def __init__(self, ev):
+    def __init__(self, ev: EvaluationLike) -> None:
         for k in self.__slots__:
             setattr(self, k, np.asarray(getattr(ev, k)))
 
-    def take(self, idx) -> "_Batch":
+    def take(self, idx: slice | np.ndarray) -> _Batch:
         out = object.__new__(_Batch)
         for k in self.__slots__:
             setattr(out, k, getattr(self, k)[idx])
@@ -196,7 +216,7 @@ class BudgetedProblem:
     first, so the budget is spent exactly.
     """
 
-    def __init__(self, problem, budget: int, *, strict: bool = False):
+    def __init__(self, problem: Problem, budget: int, *, strict: bool = False) -> None:
         self.problem = problem
         self.budget = int(budget)
         self.strict = strict
@@ -214,7 +234,7 @@ class BudgetedProblem:
         """True once the wall-time budget (if any) is spent."""
         return self.deadline is not None and time.perf_counter() >= self.deadline
 
-    def __getattr__(self, name):  # only reached for attributes not defined here
+    def __getattr__(self, name: str) -> Any:  # only reached for attributes not defined here
         if name == "problem":
             raise AttributeError(name)
         return getattr(self.problem, name)
@@ -233,7 +253,7 @@ class BudgetedProblem:
     objective_names = property(lambda self: self.problem.objective_names)
     constraint_names = property(lambda self: self.problem.constraint_names)
 
-    def repair(self, X) -> np.ndarray:
+    def repair(self, X: ArrayLike) -> np.ndarray:
         return self.problem.repair(X)
 
     @property
@@ -252,7 +272,7 @@ class BudgetedProblem:
                                   f"{n} more requested")
         return min(n, self.remaining)
 
-    def _note(self, X: np.ndarray, ev, dt: float) -> None:
+    def _note(self, X: np.ndarray, ev: EvaluationLike, dt: float) -> None:
         self.nfev += len(X)
         self.n_calls += 1
         self.eval_time_s += dt
@@ -264,7 +284,7 @@ class BudgetedProblem:
             if b.fitness[i] > self.best_fitness:
                 self.best_fitness, self.best_x = float(b.fitness[i]), X[i].copy()
 
-    def evaluate(self, X):
+    def evaluate(self, X: ArrayLike) -> EvaluationLike:
         """Evaluate up to the budget; raises :class:`BudgetExhausted` after evaluating the
         designs that fit when ``X`` does not fit whole."""
         X = np.asarray(X, float)
@@ -278,7 +298,7 @@ class BudgetedProblem:
                                   f"of {len(X)}", ev)
         return ev
 
-    def evaluate_blocks(self, X, map_fn: Callable, chunks: int) -> list:
+    def evaluate_blocks(self, X: ArrayLike, map_fn: Callable[..., Iterable[EvaluationLike]], chunks: int) -> list[EvaluationLike]:
         """``X`` split into ``chunks`` blocks evaluated by ``map_fn(problem.evaluate, blocks)``
         (the wrapped problem's bound method travels to the workers, not this counter)."""
         X = np.asarray(X, float)
@@ -295,23 +315,23 @@ class BudgetedProblem:
                                   f"of {len(X)}")
         return evs
 
-    def lookup(self, x):
+    def lookup(self, x: ArrayLike) -> _Batch | None:
         """The cached evaluation (one-row arrays) of design ``x``, or None if never evaluated."""
         hit = self._cache.get(np.asarray(x, float).tobytes())
         return None if hit is None else hit[0].take(slice(hit[1], hit[1] + 1))
 
 
 @contextmanager
-def preserved_global_rng():
+def preserved_global_rng() -> Iterator[None]:
     """Restore the ``random`` and ``numpy.random`` global states on exit.
 
     For libraries that seed or draw from the global streams (pymoo's ``seed=`` calls
     ``np.random.seed``; cma's ``seed`` option does too): the run is still seeded through the
     library's own seed, and the caller's global state is left as it was.
     """
-    py, npy = random.getstate(), np.random.get_state()
+    py, npy = random.getstate(), np.random.get_state()  # noqa: NPY002 - the legacy global stream is what it guards
     try:
         yield
     finally:
         random.setstate(py)
-        np.random.set_state(npy)
+        np.random.set_state(npy)  # noqa: NPY002 - restores the legacy global stream

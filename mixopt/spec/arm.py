@@ -18,14 +18,20 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ._checks import SpecError, finite, inertia_tensor, non_negative, positive, rotation, vector
 from .constants import DEFAULT_GRAVITY_M_PER_S2
 
-# Layout of the parameter vector every compiled dynamics function takes (see mixopt.model).
+if TYPE_CHECKING:  # for the annotation only: loading a spec never loads the model (ALLOWED_EDGES)
+    from ..model.dynamics import ArmDynamics
+
+#: Layout of the parameter vector every compiled dynamics function takes (see mixopt.model): the
+#: global entries first, then :data:`LINK_PARAMS` per link.
 GLOBAL_PARAMS = ("gravity_x", "gravity_y", "gravity_z", "tool_x", "tool_y", "tool_z")
+#: the entries of one link in the parameter vector (a D-H row, then the inertial data)
 LINK_PARAMS = ("a", "alpha", "d", "theta_offset", "mass", "com_x", "com_y", "com_z",
                "ixx", "iyy", "izz", "ixy", "ixz", "iyz", "armature")
 IDENTITY3 = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
@@ -66,7 +72,7 @@ class Inertial:
                                                                  massless=self.mass_kg == 0.0))
 
     @staticmethod
-    def combine(parts: list[tuple[float, np.ndarray, np.ndarray]], label: str = "link") -> "Inertial":
+    def combine(parts: list[tuple[float, np.ndarray, np.ndarray]], label: str = "link") -> Inertial:
         """Lump rigid parts ``(mass, com, inertia_about_own_com)`` by the parallel-axis theorem."""
         m = sum(p[0] for p in parts)
         if m == 0.0:
@@ -76,7 +82,7 @@ class Inertial:
         for mi, ci, ii in parts:
             r = np.asarray(ci, float) - c
             inertia += np.asarray(ii, float) + mi * (r @ r * np.eye(3) - np.outer(r, r))
-        return Inertial(m, tuple(c), tuple(map(tuple, inertia)), label)
+        return Inertial(m, (float(c[0]), float(c[1]), float(c[2])), tuple(map(tuple, inertia)), label)
 
     def as_vector(self) -> np.ndarray:
         i = np.array(self.inertia_kg_m2)
@@ -176,7 +182,7 @@ class ArmSpec:
     base_position_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     tool_rotation: tuple[tuple[float, float, float], ...] = IDENTITY3
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         links = tuple(self.links)
         if not links:
             raise SpecError("arm.links must hold at least one link, got []")
@@ -235,8 +241,8 @@ class ArmSpec:
         rows += [np.concatenate([l.dh_vector(), l.inertial.as_vector(), [l.drive.armature_kg_m2]]) for l in self.links]
         return np.concatenate(rows)
 
-    def dynamics(self, *, compiled: bool | None = None):
-        """Compiled dynamics bound to this arm (see :class:`mixopt.model.ArmDynamics`)."""
+    def dynamics(self, *, compiled: bool | None = None) -> ArmDynamics:
+        """Compiled dynamics bound to this arm (see :class:`mixopt.model.dynamics.ArmDynamics`)."""
         from ..model import ArmDynamics
 
         return ArmDynamics(self, compiled=compiled)
@@ -247,7 +253,7 @@ class ArmSpec:
 
         return arm_to_urdf(self, path)
 
-    def replace(self, **changes) -> "ArmSpec":
+    def replace(self, **changes: Any) -> ArmSpec:
         return replace(self, **changes)
 
 

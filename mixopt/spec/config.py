@@ -44,6 +44,7 @@ import tomllib
 from functools import cache
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 from ._checks import SpecError, check_keys as _check_keys, finite, named_source as _named, one_of, positive, vector
 from .constants import DEFAULT_GRAVITY_M_PER_S2
@@ -59,7 +60,7 @@ _DH_ARM_FIELDS = {"kind", "name", "gravity_m_per_s2", "tool_offset_m", "tool_rpy
 
 
 def load_arm(path: str | Path) -> ArmSpec:
-    """Load any arm config (``kind = "dh"`` or ``"mixing_arm"``) and return its :class:`ArmSpec`."""
+    """Load any arm config (``kind = "dh"`` or ``"mixing_arm"``) and return its :class:`~mixopt.spec.arm.ArmSpec`."""
     path = Path(path)
     try:
         with open(path, "rb") as fh:
@@ -69,8 +70,8 @@ def load_arm(path: str | Path) -> ArmSpec:
     return arm_from_dict(data, source=str(path), base=path.parent)
 
 
-def arm_from_dict(data: dict, *, source: str = "<dict>", base: Path | None = None) -> ArmSpec:
-    """An arm from the parsed TOML ``data``; every :class:`SpecError` names ``source``."""
+def arm_from_dict(data: dict[str, Any], *, source: str = "<dict>", base: Path | None = None) -> ArmSpec:
+    """An arm from the parsed TOML ``data``; every :class:`~mixopt.spec.SpecError` names ``source``."""
     with _named(source):
         kind = one_of("kind", data.get("kind", "dh"), ["dh", "mixing_arm"])
         if kind == "dh":
@@ -115,13 +116,13 @@ def _dh_arm(data: dict, source: str) -> ArmSpec:
                    tool_rotation=_rotation(data, "tool"))
 
 
-def mixing_arm_from_dict(data: dict, *, source: str = "<dict>", base: Path | None = None) -> MixingArmSpec:
-    """The tube-level arm of ``data``; every :class:`SpecError` names ``source``."""
+def mixing_arm_from_dict(data: dict[str, Any], *, source: str = "<dict>", base: Path | None = None) -> MixingArmSpec:
+    """The tube-level arm of ``data``; every :class:`~mixopt.spec.SpecError` names ``source``."""
     with _named(source):
         return _mixing_arm(data, source, base)
 
 
-def _mixing_arm(data: dict, source: str, base: Path | None) -> MixingArmSpec:
+def _mixing_arm(data: dict[str, Any], source: str, base: Path | None) -> MixingArmSpec:
     _check_keys(source, data, {"kind", "name", "gravity_m_per_s2", "materials", "turret", "head", "joint",
                                "segment", "working_range_deg"}, {"turret", "head", "joint", "segment"})
     catalogue: Catalogue = default_catalogue()
@@ -169,5 +170,5 @@ def reference_mixing_arm() -> MixingArmSpec:
 
 
 def reference_arm() -> ArmSpec:
-    """The baseline concrete-mixing arm as an :class:`ArmSpec` (``arm.structure`` holds the tubes)."""
+    """The baseline concrete-mixing arm as an :class:`~mixopt.spec.arm.ArmSpec` (``arm.structure`` holds the tubes)."""
     return reference_mixing_arm().to_arm()

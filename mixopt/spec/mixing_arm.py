@@ -38,7 +38,7 @@ class TubeSection:
     wall_thickness_m: float
     label: str = "section"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         d = positive(f"{self.label}.outer_diameter", self.outer_diameter_m)
         t = positive(f"{self.label}.wall_thickness", self.wall_thickness_m)
         if t >= d / 2:
@@ -92,7 +92,7 @@ class Tube:
     label: str = "tube"
     line_mass_kg_per_m: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "length_m", positive(f"{self.label}.length", self.length_m))
         lm = finite(f"{self.label}.line_mass_kg_per_m", self.line_mass_kg_per_m)
         if lm < 0:
@@ -134,7 +134,7 @@ class ArmJoint:
     viscous_friction_nm_s_per_rad: float = 0.0
     coulomb_friction_nm: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for f in ("q_min_rad", "q_max_rad", "theta_offset_rad"):
             object.__setattr__(self, f, finite(f"{self.name}.{f}", getattr(self, f)))
         if self.q_min_rad >= self.q_max_rad:
@@ -165,7 +165,7 @@ class MixingArmSpec:
     #: angular range the slew sweeps in the mixing cycle (the paper's "joint angle" gene)
     working_range_rad: float = math.radians(100.0)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "segments", tuple(self.segments))
         object.__setattr__(self, "joints", tuple(self.joints))
         if not self.segments:
@@ -189,8 +189,9 @@ class MixingArmSpec:
         return (sum(t.mass_kg + t.line_mass_kg for t in self.tubes) + sum(j.actuator_mass_kg for j in self.joints)
                 + self.head_mass_kg)
 
-    def replace_segment(self, k: int, *, length_m=None, outer_diameter_m=None, wall_thickness_m=None,
-                        material: Material | None = None) -> "MixingArmSpec":
+    def replace_segment(self, k: int, *, length_m: float | None = None, outer_diameter_m: float | None = None,
+                        wall_thickness_m: float | None = None,
+                        material: Material | None = None) -> MixingArmSpec:
         old = self.segments[k]
         sec = TubeSection(old.section.outer_diameter_m if outer_diameter_m is None else outer_diameter_m,
                           old.section.wall_thickness_m if wall_thickness_m is None else wall_thickness_m,
@@ -202,7 +203,7 @@ class MixingArmSpec:
         return replace(self, segments=tuple(segs))
 
     def to_arm(self) -> ArmSpec:
-        """The rigid-body :class:`ArmSpec` (D-H rows and lumped link inertias)."""
+        """The rigid-body :class:`~mixopt.spec.arm.ArmSpec` (D-H rows and lumped link inertias)."""
         n = len(self.joints)
         links = []
         for i in range(n):
@@ -230,7 +231,7 @@ class MixingArmSpec:
 
 
 def _actuator_radius(mass_kg: float) -> float:
-    return (3 * mass_kg / (4 * math.pi * ACTUATOR_DENSITY_KG_PER_M3)) ** (1 / 3)
+    return float((3 * mass_kg / (4 * math.pi * ACTUATOR_DENSITY_KG_PER_M3)) ** (1 / 3))
 
 
 def _sphere(mass_kg: float, radius_m: float) -> np.ndarray:

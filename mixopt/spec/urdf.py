@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
@@ -38,7 +39,7 @@ def _rpy(R: np.ndarray) -> tuple[float, float, float]:
     return roll, pitch, yaw
 
 
-def _rest_of_row(link) -> np.ndarray:
+def _rest_of_row(link: Any) -> np.ndarray:  # a Link; see arm_to_urdf for why not named
     """Tz(d) Tx(a) Rx(alpha) as a 4x4 matrix."""
     ca, sa = math.cos(link.alpha_rad), math.sin(link.alpha_rad)
     return np.array([[1, 0, 0, link.a_m], [0, ca, -sa, 0], [0, sa, ca, link.d_m], [0, 0, 0, 1.0]])

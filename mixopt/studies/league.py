@@ -48,6 +48,7 @@ check of issue 11 needs ``--runs 20`` (about 10 minutes more).
 from __future__ import annotations
 
 import importlib.metadata as md
+from typing import Any
 
 import numpy as np
 
@@ -77,7 +78,7 @@ RUN_CAPS = {"nevergrad:NGOpt": 1}
 #: reaches F_ref (20 runs of 10-25 s each, about 2.5 minutes more on 2 cores)
 RUN_FLOORS = {"ipopt-enum": 20}
 #: ``--suite extended --quick``: a smoke test (written to results/quick/)
-QUICK = {"methods": ("ga", "sqp", "ipopt-enum", "pymoo:DE"), "runs": 2, "peer_runs": 2, "budget": 1000}
+QUICK: dict[str, Any] = {"methods": ("ga", "sqp", "ipopt-enum", "pymoo:DE"), "runs": 2, "peer_runs": 2, "budget": 1000}
 #: the CI ranking check of the extended suite (tests/test_ranking.py): a quick variant (four
 #: methods of the three families that the committed league separates, fewer runs, an
 #: independent seed) at the full budget, checked against the committed results/league.json
@@ -175,10 +176,8 @@ def cost_axes(rec: dict, cost_ratio: float) -> tuple[np.ndarray, np.ndarray, np.
     eq = S.evaluation_equivalents(nfev, njev, cost_ratio)
     total_eq = float(S.evaluation_equivalents(total_nfev, total_njev, cost_ratio))
     wall_total = float(rec["wall_time_s"])
-    if "wall_s" in h.get("extra", {}):
-        wall = np.asarray(h["extra"]["wall_s"], float)
-    else:  # no time column: linear in nfev (module docstring)
-        wall = wall_total * nfev / max(total_nfev, 1.0)
+    # a history without a time column: wall time linear in nfev (module docstring)
+    wall = np.asarray(h["extra"]["wall_s"], float) if "wall_s" in h.get("extra", {}) else wall_total * nfev / max(total_nfev, 1.0)
     eq = np.append(eq, max(total_eq, eq[-1] if len(eq) else 0.0))
     wall = np.append(wall, max(wall_total, wall[-1] if len(wall) else 0.0))
     best = np.append(best, max(float(rec["fitness"]), best.max() if len(best) else -np.inf))
@@ -323,7 +322,7 @@ def family_answer(out: dict, by_m: dict, axes: dict, f_ref: float, t_equal: floa
                 champ = min(ms, key=lambda m: _med(_gap(samples[m], f_ref)))
                 champs[fam] = {"method": champ, "median_gap_pct": _med(_gap(samples[champ], f_ref)),
                                "within_0.1": float(np.mean(_gap(samples[champ], f_ref) <= 0.1))}
-        r = {"champions": champs, "winner": None, "margin_pct_points": None, "p": None}
+        r: dict[str, Any] = {"champions": champs, "winner": None, "margin_pct_points": None, "p": None}
         if "gradient" in champs and "evolutionary" in champs:
             g, e = champs["gradient"], champs["evolutionary"]
             d = e["median_gap_pct"] - g["median_gap_pct"]

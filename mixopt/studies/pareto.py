@@ -15,12 +15,14 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.stats import spearmanr
 
 from ..fitness.fitness import OBJECTIVES, SENSES
-from ..harness.io import atomic_write, fmt as _fmt, markdown_table, rebuild_from_json
+from ..harness.io import atomic_write, markdown_table, rebuild_from_json
+from ..harness.io import fmt as _fmt
 from ..harness.machine import machine
 from ..harness.plotting import DPI, LABELS, pyplot
 from ..harness.runner import Study, Task, code_version, task_seed
@@ -144,7 +146,7 @@ def analyse(records: list[dict], settings: dict, problem: MixingArmProblem, ga: 
         ga_doc = {**ga, **pt, "dominated_by": dominated_by(pt["objectives"], O),
                   "reevaluation_matches": bool(np.isclose(pt["fitness"], ga["fitness_stored"], rtol=0, atol=1e-9)),
                   "hypervolume_alone": front_hypervolume([pt["objectives"]], norm)}
-    out = {"settings": settings, "objectives": list(OBJECTIVES), "senses": list(SENSES), "units": UNITS,
+    out: dict[str, Any] = {"settings": settings, "objectives": list(OBJECTIVES), "senses": list(SENSES), "units": UNITS,
            "weights": [float(v) for v in w],
            "normalisation": {"min": norm.minimum.tolist(), "max": norm.maximum.tolist()},
            "hv": {"space": "1 - normalised score", "reference": [NORMALISED_REFERENCE] * len(OBJECTIVES)},

@@ -18,12 +18,14 @@ from __future__ import annotations
 import itertools
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.stats import kruskal, mannwhitneyu
 
 from ..harness import statistics as S
-from ..harness.io import atomic_write, fmt as _fmt, markdown_table, rebuild_from_json
+from ..harness.io import atomic_write, markdown_table, rebuild_from_json
+from ..harness.io import fmt as _fmt
 from ..harness.machine import machine
 from ..harness.runner import Study, Task, code_version, task_seed
 from ..optimisers.base import DEFAULT_BUDGET, STATUS_ERROR
@@ -220,7 +222,10 @@ def check_c12(cells: list[dict], *, budget: int | None = None, population: int =
         pts = np.array([[c["pc"], c["pm"]] for c in cells])
         scale = np.where(np.ptp(pts, axis=0) > 0, np.ptp(pts, axis=0), 1.0)
         region = [cells[int(np.argmin(np.linalg.norm((pts - target) / scale, axis=1)))]]
-    in_region = lambda c: any(c is r for r in region)  # noqa: E731
+
+    def in_region(c):
+        return any(c is r for r in region)
+
     best_in_region = in_region(best)
     rank = sorted(range(len(cells)), key=lambda k: -means[k])
     region_rank = min(rank.index(k) for k, c in enumerate(cells) if in_region(c)) + 1
@@ -231,7 +236,10 @@ def check_c12(cells: list[dict], *, budget: int | None = None, population: int =
     rest = _pool(cells, "fitness", lambda c: not in_region(c))
     if rest:
         tests["region_vs_rest_fitness"] = _test(_pool(region, "fitness", lambda c: True), rest)
-    low = lambda c: c["pm"] < LOW_PM - _EPS  # noqa: E731
+
+    def low(c):
+        return c["pm"] < LOW_PM - _EPS
+
     if any(low(c) for c in cells) and any(not low(c) for c in cells):
         tests["low_vs_other_pm_fitness"] = _test(_pool(cells, "fitness", low),
                                                  _pool(cells, "fitness", lambda c: not low(c)))
@@ -251,7 +259,7 @@ def check_c12(cells: list[dict], *, budget: int | None = None, population: int =
         t.setdefault("p_holm", None)
         t["magnitude"] = None if t["A12"] is None else S.a12_magnitude(t["A12"])
 
-    kw = {}
+    kw: dict[str, dict[str, Any]] = {}
     for key in ("fitness", "convergence_generation"):
         groups = [c[key] for c in cells if len(c[key])]
         flat = np.concatenate(groups) if groups else np.zeros(0)

@@ -97,7 +97,7 @@ def sized_design(problem, x, name: str = "design", source: str = "") -> DesignCa
     return DesignCase(name, x, replace(arm, joints=joints), e.row(0), source, at.row(0))
 
 
-def optimised_x(problem, source: str = "auto", *, compare_path: str | Path | None = None,
+def optimised_x(problem, source: object = "auto", *, compare_path: str | Path | None = None,
                 lhs_samples: int = 2000, seed: int = 11) -> tuple[np.ndarray, str]:
     """The "optimised" design and where it came from.
 
@@ -225,7 +225,7 @@ class CycleTrajectory:
     shape_hat: np.ndarray  # (H,)
 
     @classmethod
-    def from_cycle(cls, problem, cond: CycleCondition) -> "CycleTrajectory":
+    def from_cycle(cls, problem, cond: CycleCondition) -> CycleTrajectory:
         n = problem.evaluator.n_seg + 1
         cyc = cycle_samples(_FOURIER_SAMPLES, n, cond.joint_range_rad, cond.boom_angle_rad, cycle_constants(problem))
         q = np.hstack([np.array(ca.evalf(v)) for v in cyc.q])
