@@ -147,8 +147,9 @@ def test_a_stored_sample_of_another_problem_is_refused(tmp_path, user_cache):
 
 
 def test_constraint_set_and_limits_come_from_the_file(tmp_path, user_cache):
-    text = DEFAULT_TEXT.replace('''use = ["torque_limit", "overload", "joint_speed", "safety_factor", "deflection", "natural_frequency",
-       "material_cost", "reach", "tip_height"]''', 'use = ["safety_factor", "deflection", "reach"]')
+    shipped = '''use = ["torque_limit", "overload", "joint_speed", "safety_factor", "deflection", "natural_frequency",
+       "material_cost", "reach", "tip_height"]'''
+    text = DEFAULT_TEXT.replace(shipped, 'use = ["safety_factor", "deflection", "reach"]')
     text = text.replace("\n[[objective]]", "\n[constraints]\nmax_deflection_mm = 0.5\n\n[[objective]]", 1)
     p = load_problem(_small_sample_file(tmp_path, text))
     assert p.constraint_names == ("safety_factor", "deflection", "reach")

@@ -69,7 +69,7 @@ class Normalisation:
 
     @classmethod
     def from_sample(cls, objectives: np.ndarray, provenance: dict, names: tuple[str, ...] = OBJECTIVES,
-                    senses: tuple[int, ...] = SENSES) -> "Normalisation":
+                    senses: tuple[int, ...] = SENSES) -> Normalisation:
         o = np.asarray(objectives, float)
         o = o[np.all(np.isfinite(o), axis=1)]
         return cls(o.min(0), o.max(0), o.mean(0), o.std(0, ddof=1), provenance, tuple(names), tuple(senses))
@@ -83,7 +83,7 @@ class Normalisation:
 
     @classmethod
     def from_json(cls, d: dict, objectives: tuple[str, ...] = OBJECTIVES,
-                  senses: tuple[int, ...] = SENSES) -> "Normalisation":
+                  senses: tuple[int, ...] = SENSES) -> Normalisation:
         """The normalisation stored in ``d``, which must be one of ``objectives`` with ``senses``."""
         stored_senses = list(d.get("senses", SENSES if d.get("objectives") == list(OBJECTIVES) else []))
         if d.get("objectives") != list(objectives) or stored_senses != list(senses):

@@ -60,9 +60,24 @@ import time
 import casadi as ca
 import numpy as np
 
-from .base import (STATUS_ERROR, STATUS_FAILED, STATUS_MAX_ITER, STATUS_STOPPED, STATUS_SUCCESS, History, ProblemCache,
-                   Stopwatch, best_record, bounds, check_positive_int, generators, jsonable_options, register,
-                   resolve_options, seed_of)
+from .base import (
+    STATUS_ERROR,
+    STATUS_FAILED,
+    STATUS_MAX_ITER,
+    STATUS_STOPPED,
+    STATUS_SUCCESS,
+    History,
+    ProblemCache,
+    Stopwatch,
+    best_record,
+    bounds,
+    check_positive_int,
+    generators,
+    jsonable_options,
+    register,
+    resolve_options,
+    seed_of,
+)
 from .sqp import IterationCallback, solver_status
 
 DEFAULTS = dict(starts=1, start="baseline", smooth=100.0, continuation=(1e3, 1e4), refine=4, max_iter=200, tol=1e-8,

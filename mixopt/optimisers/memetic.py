@@ -40,9 +40,22 @@ import numpy as np
 from deap import base as deap_base
 
 from . import ga
-from .base import (STATUS_STOPPED, STATUS_SUCCESS, History, Stopwatch, best_record, bounds, check_positive_int,
-                   evaluate_population, generators, jsonable_options, register, resolve_options, seed_of,
-                   uniform_population)
+from .base import (
+    STATUS_STOPPED,
+    STATUS_SUCCESS,
+    History,
+    Stopwatch,
+    best_record,
+    bounds,
+    check_positive_int,
+    evaluate_population,
+    generators,
+    jsonable_options,
+    register,
+    resolve_options,
+    seed_of,
+    uniform_population,
+)
 from .ga import adapt_rate, clone, cx_hybrid, fit, individual_class, mut_nonuniform_reset, sel_hybrid
 from .ipopt_enum import Ledger, check_common, continuous_bounds, solve
 

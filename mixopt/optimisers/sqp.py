@@ -80,9 +80,25 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .base import (STATUS_ERROR, STATUS_FAILED, STATUS_MAX_ITER, STATUS_STOPPED, STATUS_SUCCESS, History, ProblemCache,
-                   Stopwatch, best_record, bounds, check_positive_int, generators, jsonable_options, register,
-                   repair, resolve_options, seed_of)
+from .base import (
+    STATUS_ERROR,
+    STATUS_FAILED,
+    STATUS_MAX_ITER,
+    STATUS_STOPPED,
+    STATUS_SUCCESS,
+    History,
+    ProblemCache,
+    Stopwatch,
+    best_record,
+    bounds,
+    check_positive_int,
+    generators,
+    jsonable_options,
+    register,
+    repair,
+    resolve_options,
+    seed_of,
+)
 from .protocol import BudgetedProblem, GradientProblem
 
 DEFAULTS = dict(solver="sqpmethod", qpsol="qpoases", hessian="limited-memory", max_iter=100, smooth=100.0,

@@ -19,11 +19,20 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..evaluation.config import EvaluationConfig, default_config, load_config, with_overrides
+from ..evaluation.envelope import Envelope, constraint_scope, weighted_mean
 from ..evaluation.evaluator import Evaluator, material_row
 from ..evaluation.mechanics import Ops
 from ..evaluation.model import build_condition, build_sizing
-from ..fitness.fitness import (FEASIBILITY_TOL, OBJECTIVES, SCORE_CLIP, SENSES, FitnessSettings, Normalisation,
-                               fitness, fitness_settings)
+from ..fitness.fitness import (
+    FEASIBILITY_TOL,
+    OBJECTIVES,
+    SCORE_CLIP,
+    SENSES,
+    FitnessSettings,
+    Normalisation,
+    fitness,
+    fitness_settings,
+)
 from ..spec._checks import SpecError
 from ..spec.mixing_arm import MixingArmSpec
 from ..spec.problem import ProblemSpec, default_problem_spec, load_problem_spec

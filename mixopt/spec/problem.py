@@ -48,7 +48,9 @@ from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 
-from ._checks import SpecError, check_keys as _check_keys, finite, named_source as _named, vector
+from ._checks import SpecError, finite, vector
+from ._checks import check_keys as _check_keys
+from ._checks import named_source as _named
 from .config import mixing_arm_from_dict
 from .mixing_arm import MixingArmSpec
 
