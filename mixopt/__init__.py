@@ -12,6 +12,8 @@ Public API (see README)::
     problem.evaluate(X)                   # X: (n_pop, n_var) -> objectives, constraints, fitness
 """
 
+from typing import Any
+
 from .spec import ArmSpec, SpecError, load_arm, reference_arm, reference_mixing_arm
 
 __version__ = "0.1.0"
@@ -19,7 +21,10 @@ __all__ = ["ArmSpec", "MixingArmProblem", "SpecError", "__version__", "load_arm"
            "reference_mixing_arm"]
 
 
-def __getattr__(name: str) -> type:  # lazy: importing mixopt should not build the evaluation model
+# lazy: importing mixopt should not build the evaluation model. Any: the class MixingArmProblem or the
+# function load_problem; naming them, even in a type-only import, would put the problem layer into every
+# source hash that follows this __init__ (mixopt.spec.provenance reads type-only imports too)
+def __getattr__(name: str) -> Any:
     if name == "MixingArmProblem":
         from .problem import MixingArmProblem
 

@@ -8,6 +8,7 @@ from dataclasses import MISSING, dataclass, fields, replace
 from functools import cache
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 from ..spec._checks import SpecError, finite, positive, vector
 from ..spec.constants import STANDARD_GRAVITY_M_PER_S2
@@ -139,7 +140,7 @@ class EvaluationConfig:
 def with_overrides(config: EvaluationConfig, sections: dict, source: str = "<overrides>") -> EvaluationConfig:
     """``config`` with some keys of its file's sections replaced (``{section: {key: value}}``),
     validated as the file itself would be; errors name ``source``, the section and the key."""
-    changes = {}
+    changes: dict[str, Any] = {}  # raw file values: EvaluationConfig checks each, as it does a file's
     names = {f.name for f in fields(EvaluationConfig)}
     for sec, table in sections.items():
         if sec not in _SECTIONS:

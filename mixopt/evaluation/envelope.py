@@ -162,8 +162,9 @@ class Envelope:
 def _partition(names: tuple[str, ...], how: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Indices of the metrics that aggregate by the mean, the maximum and the minimum."""
     kinds = [aggregation(n, how) for n in names]
-    return tuple(np.array([i for i, k in enumerate(kinds) if k == want], dtype=np.intp)
-                 for want in ("mean", "max", "min"))
+    mean, top, bottom = (np.array([i for i, k in enumerate(kinds) if k == want], dtype=np.intp)
+                         for want in ("mean", "max", "min"))
+    return mean, top, bottom
 
 
 @cache

@@ -89,8 +89,8 @@ class Normalisation:
         if d.get("objectives") != list(objectives) or stored_senses != list(senses):
             raise SpecError(f"normalisation objectives must be {list(objectives)} with senses {list(senses)}, got "
                             f"{d.get('objectives')!r} with senses {stored_senses!r}")
-        return cls(*(np.array(d[k], float) for k in ("min", "max", "mean", "std")), d.get("provenance", {}),
-                   tuple(objectives), tuple(senses))
+        minimum, maximum, mean, std = (np.array(d[k], float) for k in ("min", "max", "mean", "std"))
+        return cls(minimum, maximum, mean, std, d.get("provenance", {}), tuple(objectives), tuple(senses))
 
 
 @dataclass(frozen=True)

@@ -208,7 +208,7 @@ class ArmDynamics:
         w = self._wrench(f_ext, q.shape[1] if q.ndim == 2 else None)
         return self._call("forward_dynamics", q, qd, tau, w)
 
-    def forward_kinematics(self, q) -> np.ndarray:
+    def forward_kinematics(self, q: ArrayLike) -> np.ndarray:
         """4x4 homogeneous world-to-tool transform (paper Eq. 8, between the base transform and
         the tool rotation); ``(N, 4, 4)`` for a batch."""
         T = self._matrix("forward_kinematics", 4, self._state("q", q))
@@ -218,7 +218,7 @@ class ArmDynamics:
             T = T @ self._tool
         return T
 
-    def jacobian(self, q) -> np.ndarray:
+    def jacobian(self, q: ArrayLike) -> np.ndarray:
         """6 x n geometric Jacobian of the tool point (linear rows first), world frame."""
         J = self._matrix("jacobian", 6, self._state("q", q))
         if self._R_base is not None:

@@ -25,7 +25,7 @@ import time
 import types
 import weakref
 from collections import OrderedDict
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Hashable, Iterable, Mapping
 from dataclasses import asdict, dataclass, field
 from typing import Any, TypeVar
 
@@ -175,9 +175,10 @@ class ProblemCache:
 
     def __init__(self, size: int):
         self.size = int(size)
-        self._by_problem: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+        # the values are whatever each method builds (CasADi functions, solvers, tuples of them): Any
+        self._by_problem: weakref.WeakKeyDictionary[object, OrderedDict[Hashable, Any]] = weakref.WeakKeyDictionary()
 
-    def get(self, problem, key, build: Callable):
+    def get(self, problem: object, key: Hashable, build: Callable[[], Any]) -> Any:
         while isinstance(problem, BudgetedProblem):  # run() wraps the problem anew for every run
             problem = problem.problem
         cache = self._by_problem.setdefault(problem, OrderedDict())
@@ -432,7 +433,7 @@ def run(problem: Problem, method: str, *, budget: int = DEFAULT_BUDGET, seconds:
     counted.deadline = time.perf_counter() + float(seconds)
     asked = [False]
 
-    def timed(history) -> bool:
+    def timed(history: History) -> bool:
         asked[0] = asked[0] or bool(callback is not None and callback(history))
         return asked[0] or counted.out_of_time
 

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..evaluation.evaluator import material_row
 from ..spec._checks import SpecError
-from ..spec.materials import Catalogue
+from ..spec.materials import Catalogue, Material
 from ..spec.mixing_arm import MixingArmSpec
 
 LENGTH_MM = (820.0, 1460.0)
@@ -105,7 +105,7 @@ class DesignSpace:
             return (tuple(self.catalogue.keys),) * self.n_seg
         return tuple(tuple(m) for m in self.materials)
 
-    def material(self, s: int, value) -> object:
+    def material(self, s: int, value: float) -> Material:
         """The :class:`~mixopt.spec.materials.Material` of segment ``s`` at gene value ``value``."""
         return self.catalogue[self.segment_materials[s][int(round(value))]]
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cache
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -84,12 +85,13 @@ class MixingArmProblem:
         ``mixopt/spec/data/mixing_arm_problem.toml``); see :func:`load_problem`
     """
 
-    objective_names = OBJECTIVES
-    objective_senses = SENSES
+    objective_names: tuple[str, ...] = OBJECTIVES
+    objective_senses: tuple[int, ...] = SENSES
 
     def __init__(self, base: MixingArmSpec | None = None, config: EvaluationConfig | None = None, *,
-                 settings: FitnessSettings | None = None, weights=None, normalisation: Normalisation | None = None,
-                 compiled: bool | None = None, condition=None, spec: ProblemSpec | None = None):
+                 settings: FitnessSettings | None = None, weights: ArrayLike | None = None,
+                 normalisation: Normalisation | None = None, compiled: bool | None = None,
+                 condition: ArrayLike | None = None, spec: ProblemSpec | None = None):
         self.spec = spec = spec or default_problem_spec()
         self.base = base or spec.arm
         self.evaluator = Evaluator(config or spec_config(spec), self.base, compiled=compiled)
@@ -201,7 +203,7 @@ class MixingArmProblem:
     def decode(self, x: ArrayLike) -> MixingArmSpec:
         return self.space.decode(x)
 
-    def describe(self, x) -> dict:
+    def describe(self, x: ArrayLike) -> dict[str, Any]:
         """Design ``x`` in words: each segment's tube and material, and the joint range (JSON-friendly)."""
         arm = self.decode(x)
         return {"segments": [{"name": t.label, "length_mm": t.length_m * 1e3,
@@ -419,7 +421,7 @@ def default_fingerprint() -> str:
     return problem_fingerprint(MixingArmProblem(normalisation=_PLACEHOLDER))
 
 
-def load_problem(path, **kwargs) -> MixingArmProblem:
+def load_problem(path: str | Path, **kwargs: Any) -> MixingArmProblem:
     """The design problem of a problem file (see :mod:`mixopt.spec.problem`); keyword
     arguments as :class:`MixingArmProblem`. Every check of the file runs here, at load time."""
     return MixingArmProblem(spec=load_problem_spec(path), **kwargs)

@@ -7,7 +7,7 @@ and repeats the offending value, so a user can find the bad line of a config fil
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence, Set
 from contextlib import contextmanager
 from typing import TypeVar
 
@@ -60,7 +60,13 @@ def vector(field: str, value: object, size: int) -> tuple[float, ...]:
 INERTIA_KEYS = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
 
 
-def matrix3(field: str, value) -> tuple[tuple[float, float, float], ...]:
+def _row3(field: str, arr: np.ndarray, i: int) -> tuple[float, float, float]:
+    # row i of a 3x3 object array, each entry checked (unpacked so its length is in the type)
+    x, y, z = (finite(f"{field}[{i}][{j}]", arr[i, j]) for j in range(3))
+    return (x, y, z)
+
+
+def matrix3(field: str, value: object) -> tuple[tuple[float, float, float], ...]:
     """A 3x3 matrix from a nested sequence, or from a table of the named :data:`INERTIA_KEYS`.
 
     A flat 6-vector is accepted only when its three products are zero: toolboxes order them
@@ -88,10 +94,10 @@ def matrix3(field: str, value) -> tuple[tuple[float, float, float], ...]:
     if arr.shape != (3, 3):
         raise SpecError(f"{field} must be a 3x3 matrix, a table of {list(INERTIA_KEYS)!r}, or a diagonal "
                         f"(ixx, iyy, izz, 0, 0, 0), got {value!r}")
-    return tuple(tuple(finite(f"{field}[{i}][{j}]", arr[i, j]) for j in range(3)) for i in range(3))
+    return tuple(_row3(field, arr, i) for i in range(3))
 
 
-def inertia_tensor(field: str, value, *, massless: bool = False) -> tuple[tuple[float, float, float], ...]:
+def inertia_tensor(field: str, value: object, *, massless: bool = False) -> tuple[tuple[float, float, float], ...]:
     """A physical rotational inertia: symmetric, positive semi-definite, triangle inequality.
 
     Semi-definite, not definite: a thin rod has a zero moment about its axis, a point mass none
@@ -118,12 +124,12 @@ def inertia_tensor(field: str, value, *, massless: bool = False) -> tuple[tuple[
     return m
 
 
-def rotation(field: str, value) -> tuple[tuple[float, float, float], ...]:
+def rotation(field: str, value: object) -> tuple[tuple[float, float, float], ...]:
     """A proper rotation matrix (orthonormal, determinant +1)."""
     arr = np.asarray(value, dtype=object)
     if arr.shape != (3, 3):
         raise SpecError(f"{field} must be a 3x3 rotation matrix, got {value!r}")
-    m = tuple(tuple(finite(f"{field}[{i}][{j}]", arr[i, j]) for j in range(3)) for i in range(3))
+    m = tuple(_row3(field, arr, i) for i in range(3))
     a = np.array(m)
     if np.abs(a @ a.T - np.eye(3)).max() > 1e-9 or np.linalg.det(a) < 0:
         raise SpecError(f"{field} must be a rotation matrix (orthonormal, det +1), got {m!r}")
@@ -136,7 +142,7 @@ def one_of(field: str, value: _T, choices: Sequence[_T]) -> _T:
     return value
 
 
-def check_keys(where: str, table: dict, allowed: set[str], required: set[str] = frozenset()):
+def check_keys(where: str, table: object, allowed: Set[str], required: Set[str] = frozenset()) -> None:
     """A config table's keys: no unknown ones (a typo must not be ignored), none missing."""
     if not isinstance(table, dict):
         raise SpecError(f"{where} must be a table, got {table!r}")
@@ -149,7 +155,7 @@ def check_keys(where: str, table: dict, allowed: set[str], required: set[str] = 
 
 
 @contextmanager
-def named_source(source: str):
+def named_source(source: str) -> Iterator[None]:
     """Prefix the file to a field error that does not name it yet (checks deep in the spec
     classes know the field, not the file)."""
     try:

@@ -65,7 +65,7 @@ class Inertial:
     inertia_kg_m2: tuple[tuple[float, float, float], ...]
     label: str = "link"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "mass_kg", non_negative(f"{self.label}.mass_kg", self.mass_kg))
         object.__setattr__(self, "com_m", vector(f"{self.label}.com_m", self.com_m, 3))
         object.__setattr__(self, "inertia_kg_m2", inertia_tensor(f"{self.label}.inertia_kg_m2", self.inertia_kg_m2,
@@ -77,7 +77,8 @@ class Inertial:
         m = sum(p[0] for p in parts)
         if m == 0.0:
             return Inertial(0.0, (0.0, 0.0, 0.0), ((0.0,) * 3,) * 3, label)
-        c = sum(p[0] * np.asarray(p[1], float) for p in parts) / m
+        # a sum of arrays is an array (mypy sees sum's int start); asarray returns it as is
+        c = np.asarray(sum(p[0] * np.asarray(p[1], float) for p in parts) / m)
         inertia = np.zeros((3, 3))
         for mi, ci, ii in parts:
             r = np.asarray(ci, float) - c
@@ -107,7 +108,7 @@ class Drive:
     coulomb_friction_nm: float = 0.0
     label: str = "drive"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "gear_ratio", positive(f"{self.label}.gear_ratio", self.gear_ratio))
         for f in ("rotor_inertia_kg_m2", "viscous_friction_nm_s_per_rad", "coulomb_friction_nm"):
             object.__setattr__(self, f, non_negative(f"{self.label}.{f}", getattr(self, f)))
@@ -117,7 +118,7 @@ class Drive:
         """Rotor inertia reflected to the joint, ``J_m G^2`` (added to ``M_jj``)."""
         return self.rotor_inertia_kg_m2 * self.gear_ratio**2
 
-    def friction_torque_nm(self, qd):
+    def friction_torque_nm(self, qd: float | np.ndarray) -> float | np.ndarray:
         """Joint-side friction torque opposing ``qd`` (rad/s): ``b qd + tau_c sign(qd)``."""
         return self.viscous_friction_nm_s_per_rad * qd + self.coulomb_friction_nm * np.sign(qd)
 
@@ -141,7 +142,7 @@ class Link:
     inertial: Inertial
     drive: Drive = Drive()
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not isinstance(self.drive, Drive):
             raise SpecError(f"{self.name}.drive must be a Drive, got {self.drive!r}")
         for f in ("a_m", "alpha_rad", "d_m", "theta_offset_rad", "q_min_rad", "q_max_rad"):
@@ -257,8 +258,8 @@ class ArmSpec:
         return replace(self, **changes)
 
 
-def dh_link(name: str, *, a_m=0.0, alpha_deg=0.0, d_m=0.0, theta_offset_deg=0.0,
-            q_min_deg=-180.0, q_max_deg=180.0, inertial: Inertial, drive: Drive | None = None) -> Link:
+def dh_link(name: str, *, a_m: float = 0.0, alpha_deg: float = 0.0, d_m: float = 0.0, theta_offset_deg: float = 0.0,
+            q_min_deg: float = -180.0, q_max_deg: float = 180.0, inertial: Inertial, drive: Drive | None = None) -> Link:
     """Build a :class:`Link` from degrees (the unit configs use)."""
     rad = math.radians
     lo, hi = finite(f"{name}.q_min_deg", q_min_deg), finite(f"{name}.q_max_deg", q_max_deg)

@@ -81,8 +81,11 @@ def arm_from_dict(data: dict[str, Any], *, source: str = "<dict>", base: Path | 
         return mixing_arm_from_dict(data, source=source, base=base).to_arm()
 
 
-def _rotation(data: dict, prefix: str):
-    """``{prefix}_rpy_deg`` (URDF roll-pitch-yaw) or ``{prefix}_rotation`` (3x3), not both."""
+def _rotation(data: dict[str, Any], prefix: str) -> Any:
+    """``{prefix}_rpy_deg`` (URDF roll-pitch-yaw) or ``{prefix}_rotation`` (3x3), not both.
+
+    Any: the 3x3 is passed on unchecked, :class:`~mixopt.spec.arm.ArmSpec` validates it (and names the field).
+    """
     rpy, mat = f"{prefix}_rpy_deg", f"{prefix}_rotation"
     if rpy in data and mat in data:
         raise SpecError(f"give {rpy!r} or {mat!r}, not both; got {data[rpy]!r} and {data[mat]!r}")
@@ -91,7 +94,7 @@ def _rotation(data: dict, prefix: str):
     return data.get(mat, IDENTITY3)
 
 
-def _dh_arm(data: dict, source: str) -> ArmSpec:
+def _dh_arm(data: dict[str, Any], source: str) -> ArmSpec:
     _check_keys(source, data, _DH_ARM_FIELDS, {"link"})
     rows = data["link"]
     if not isinstance(rows, list) or not rows:

@@ -238,8 +238,8 @@ def _sphere(mass_kg: float, radius_m: float) -> np.ndarray:
     return np.eye(3) * (0.4 * mass_kg * radius_m**2)
 
 
-def tube_from_mm(label: str, *, length_mm, outer_diameter_mm, wall_thickness_mm, material: str,
-                 catalogue: Catalogue, line_mass_kg_per_m=0.0) -> Tube:
+def tube_from_mm(label: str, *, length_mm: float, outer_diameter_mm: float, wall_thickness_mm: float, material: str,
+                 catalogue: Catalogue, line_mass_kg_per_m: float = 0.0) -> Tube:
     """Build a tube from config units (mm), naming the field on bad input."""
     length = positive(f"{label}.length_mm", length_mm) / 1e3
     d = positive(f"{label}.outer_diameter_mm", outer_diameter_mm) / 1e3

@@ -47,6 +47,7 @@ import tomllib
 from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 from ._checks import SpecError, finite, vector
 from ._checks import check_keys as _check_keys
@@ -119,7 +120,7 @@ class ProblemSpec:
         return tuple(o.criterion for o in self.objectives)
 
 
-def _bounds(field: str, value) -> tuple[float, float]:
+def _bounds(field: str, value: object) -> tuple[float, float]:
     lo, hi = vector(field, value, 2)
     if not lo < hi:
         raise SpecError(f"{field} must be [low, high] with low < high (did you swap the limits?), got {value!r}")
@@ -140,13 +141,13 @@ def load_problem_spec(path: str | Path) -> ProblemSpec:
     return problem_spec_from_dict(data, source=str(path), base=path.parent)
 
 
-def problem_spec_from_dict(data: dict, *, source: str = "<dict>", base: Path | None = None) -> ProblemSpec:
+def problem_spec_from_dict(data: dict[str, Any], *, source: str = "<dict>", base: Path | None = None) -> ProblemSpec:
     """A :class:`ProblemSpec` from parsed TOML; every error names ``source`` and the field."""
     with _named(source):
         return _problem(data, source, base or Path("."))
 
 
-def _problem(data: dict, source: str, base: Path) -> ProblemSpec:
+def _problem(data: dict[str, Any], source: str, base: Path) -> ProblemSpec:
     _check_keys(source, data, _TOP_KEYS, {"kind", "arm", "objective", "ahp"})
     if data["kind"] != "problem":
         raise SpecError(f"kind must be 'problem' in a problem file, got {data['kind']!r}")
@@ -163,7 +164,8 @@ def _problem(data: dict, source: str, base: Path) -> ProblemSpec:
     else:
         raise SpecError(f"arm must be a path to a mixing-arm file or an inline [arm] table, got {arm_field!r}")
     if "gravity_m_per_s2" in data:
-        arm = replace(arm, gravity_m_per_s2=vector("gravity_m_per_s2", data["gravity_m_per_s2"], 3))
+        gx, gy, gz = vector("gravity_m_per_s2", data["gravity_m_per_s2"], 3)
+        arm = replace(arm, gravity_m_per_s2=(gx, gy, gz))
     catalogue_keys = tuple(arm.catalogue.keys)
 
     design = data.get("design", {})
@@ -172,7 +174,7 @@ def _problem(data: dict, source: str, base: Path) -> ProblemSpec:
     if not isinstance(rows, list) or len(rows) != len(arm.segments):
         raise SpecError(f"design.segment must hold one table per segment of the arm ({len(arm.segments)}), got {rows!r}")
 
-    def materials(field: str, value) -> tuple[str, ...]:
+    def materials(field: str, value: object) -> tuple[str, ...]:
         if not isinstance(value, list) or not value or len(set(value)) != len(value):
             raise SpecError(f"{field} must be a non-empty list of distinct catalogue keys, got {value!r}")
         unknown = [k for k in value if k not in catalogue_keys]
@@ -249,7 +251,8 @@ def _problem(data: dict, source: str, base: Path) -> ProblemSpec:
                        families, model_path, tuple(overrides), samples, seed, source)
 
 
-def _freeze(v):
+def _freeze(v: object) -> object:
+    # TOML arrays (lists) become tuples, at any depth: the frozen spec holds no mutable value
     return tuple(_freeze(x) for x in v) if isinstance(v, list) else v
 
 

@@ -56,7 +56,9 @@ def _origin(T: np.ndarray) -> str:
     return f'<origin xyz="{xyz}" rpy="{rpy}"/>'
 
 
-def urdf_omissions(arm) -> list[str]:
+# ``arm`` is an ArmSpec, left as Any: arm.py imports this module, and naming the class here would close a
+# circle (tests/test_architecture.py counts type-only imports too)
+def urdf_omissions(arm: Any) -> list[str]:
     """What the URDF of ``arm`` does not carry (empty when nothing is lost but gravity)."""
     out = ["gravity (URDF has none; set it in the engine)"]
     arm_kg_m2 = [l.drive.armature_kg_m2 for l in arm.links]
@@ -66,7 +68,8 @@ def urdf_omissions(arm) -> list[str]:
     return out
 
 
-def arm_to_urdf(arm, path: str | Path | None = None, *, continuous: bool = False) -> str:
+# ``arm``: an ArmSpec, Any for the reason given above urdf_omissions
+def arm_to_urdf(arm: Any, path: str | Path | None = None, *, continuous: bool = False) -> str:
     """Write the URDF of ``arm`` to ``path`` (if given) and return it as a string.
 
     ``continuous=True`` writes joints without limits (useful for engines that would add
