@@ -168,5 +168,5 @@ def test_aggregate_metrics_is_bitwise_one_metric_at_a_time(n_pop, shape, how, se
     # and a design's row does not depend on the batch it came in, nor on the memory layout
     # (the evaluator hands over a slice when it pads the loads)
     assert np.array_equal(env.aggregate_metrics(v[:1], names), ref[:1])
-    strided = np.concatenate([v, v], axis=2)[:, :, :shape[1]]
+    strided = np.repeat(v, 2, axis=-1)[..., ::2]  # the same values, every other element in memory
     assert not strided.flags.c_contiguous and np.array_equal(env.aggregate_metrics(strided, names), ref)

@@ -35,15 +35,11 @@ One run of ``ipopt-enum``::
   pruning is as sound as the bound. No bound is computed here: a local solve of a relaxation
   of a non-convex NLP (the mixing arm's) may stop below the relaxation's maximum, so it is
   not a bound, and pruning on it could skip the optimum.
-* **Order** (``order="model"``, the default): the assignments are solved most promising
-  first, ranked by the exact model's unpenalised fitness ``fitness_raw`` at the first start
-  point (one batch of counted evaluations, one per assignment). This is an ordering, not a
-  pruning: every assignment is still solved while the budget lasts, so it decides only what
-  a run that stops early has already seen (best-first node selection, as in branch and
-  bound). The unpenalised value is used because each solve starts there and repairs
-  feasibility itself: an assignment whose designs are infeasible at the start may hold the
-  optimum (on the mixing arm, all-CFRP: it ranks first unpenalised and last penalised at the
-  baseline's geometry). ``order="lexicographic"`` keeps the enumeration order.
+* **Order** (``order="model"``, the default): most promising first, by the exact model's
+  unpenalised ``fitness_raw`` at the first start (one counted evaluation per assignment): an
+  ordering, not a pruning (best-first node selection; every assignment is still solved while
+  the budget lasts). Unpenalised, as each solve repairs feasibility: the mixing arm's all-CFRP
+  optimum ranks first so and last penalised. ``order="lexicographic"`` keeps enumeration order.
 * **Smoothing continuation** as :mod:`mixopt.studies.reference`: KS ``smooth`` for every
   assignment, then ``continuation`` levels for the ``refine`` best.
 
@@ -469,13 +465,11 @@ def run_ipopt_enum(problem, *, budget: int, rng=None, callback=None, **options):
             r = nxt
     if not results and ledger.out_of_time():  # a wall budget spent before the first solve: the start, as is
         lo, hi = continuous_bounds(problem)
-        x0 = assemble(problem, lo + z0s[0] * (hi - lo), todo[0])
-        ledger.nfev += 1
+        x0, ledger.nfev = assemble(problem, lo + z0s[0] * (hi - lo), todo[0]), ledger.nfev + 1
         ev = problem.evaluate(x0[None, :])
         results.append({"materials": list(todo[0]), "smooth": opts["smooth"], "x": x0, "fitness": float(ev.fitness[0]),
-                        "feasible": bool(ev.feasible[0]), "fitness_model": None, "status": STATUS_MAX_ITER,
-                        "return_status": "wall budget spent before the first solve", "nit": 0, "nfev": 1, "njev": 0,
-                        "stage": 0})
+                        "feasible": bool(ev.feasible[0]), "fitness_model": None, "status": STATUS_MAX_ITER, "nit": 0,
+                        "return_status": "wall budget spent before the first solve", "nfev": 1, "njev": 0, "stage": 0})
     if not results:
         raise ValueError(f"ipopt-enum: budget {budget} cannot pay one solve (an evaluation, a gradient and the exact "
                          f"re-evaluation at cost_ratio {opts['cost_ratio']})")
