@@ -71,8 +71,6 @@ MAX_LINES = 500
 LONG_MODULES: dict[str, str] = {
     "studies/surfaces.py": "the surface study and its C14/C15 readings (about 520 lines since the as-built grid and "
                            "the mixing-condition reading moved in); its C14 reading belongs in its own module next",
-    "studies/sizing_gp.py": "the GP sub-problem and its declared gene kinds for the optimisers (about 510 lines); the "
-                            "SizingProblem wrapper belongs in its own module next",
 }
 
 

@@ -170,6 +170,18 @@ def violation(constraints: np.ndarray) -> np.ndarray:
     return np.sum(np.where(np.isnan(g), NAN_VIOLATION, np.maximum(g - FEASIBILITY_TOL, 0.0)), axis=1)
 
 
+def penalised(raw: np.ndarray, constraints: np.ndarray, floor: float,
+              extra_violation: np.ndarray | float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(penalised, feasible, violation)``: every problem's one penalty rule.
+
+    ``violation`` is :func:`violation` (one tolerance, NaN a large violation) plus
+    ``extra_violation``; a feasible design keeps ``raw``, an infeasible one scores ``floor -
+    violation``, below every feasible one when ``floor`` is below every feasible ``raw``."""
+    v = violation(constraints) + extra_violation
+    feasible = v == 0
+    return np.where(feasible, raw, floor - v), feasible, v
+
+
 def fitness(objectives: np.ndarray, constraints: np.ndarray, norm: Normalisation, weights: np.ndarray):
     """``(raw F, penalised F, feasible, violation)`` for a population, never NaN."""
     # an elementwise weighted sum, not ``scores @ weights``: BLAS rounds a matrix-vector
@@ -177,9 +189,6 @@ def fitness(objectives: np.ndarray, constraints: np.ndarray, norm: Normalisation
     # the batch it was evaluated in (run records serve it from the evaluated population)
     s, w = norm.scores(objectives), np.asarray(weights, float)
     raw = sum(s[:, k] * w[k] for k in range(s.shape[1]))
-    v = violation(constraints)
     bad = ~np.all(np.isfinite(objectives), axis=1)
-    v = v + np.where(bad, NAN_VIOLATION, 0.0)
-    feasible = v == 0
-    penalised = np.where(feasible, raw, SCORE_CLIP[0] - v)
-    return raw, penalised, feasible, v
+    pen, feasible, v = penalised(raw, constraints, SCORE_CLIP[0], np.where(bad, NAN_VIOLATION, 0.0))
+    return raw, pen, feasible, v

@@ -38,25 +38,11 @@ global optimum among 11^5 local ones.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import casadi as ca
 import numpy as np
 
 from ..problem.design_space import CONTINUOUS, INTEGER, repair_box
-
-
-@dataclass(frozen=True)
-class TestEvaluation:
-    """What ``evaluate`` returns: the protocol's arrays for ``n_pop`` points."""
-
-    X: np.ndarray
-    objectives: np.ndarray  # (n_pop, n_obj) raw objective values
-    constraints: np.ndarray  # (n_pop, n_constr), <= 0 feasible
-    fitness: np.ndarray  # (n_pop,) penalised, maximised
-    fitness_raw: np.ndarray
-    feasible: np.ndarray
-    violation: np.ndarray
+from ..problem.problem import Evaluation
 
 
 class TextbookProblem:
@@ -137,15 +123,13 @@ class TextbookProblem:
         """``fitness_raw``: the mean of the objectives oriented to 'larger is better'."""
         return sum(s * o for s, o in zip(self.objective_senses, objectives)) / len(objectives)
 
-    def evaluate(self, X) -> TestEvaluation:
+    def evaluate(self, X) -> Evaluation:
         X = self.check(X)
         objs, cons = self.formulas([X[:, i] for i in range(self.n_var)], np)
         O = np.column_stack(objs)
         G = np.column_stack(cons) if cons else np.zeros((len(X), 0))
         raw = self.scalar([O[:, k] for k in range(O.shape[1])])
-        viol = np.maximum(G, 0.0).sum(axis=1)
-        feas = viol == 0
-        return TestEvaluation(X, O, G, np.where(feas, raw, self.fitness_floor - viol), raw, feas, viol)
+        return Evaluation.scored(X, O, G, raw, self.fitness_floor)
 
     def casadi_model(self, materials, smooth=None):
         """``(x, F, g)`` over the continuous genes with the integer genes set to ``materials``."""

@@ -33,6 +33,7 @@ from ..fitness.fitness import (
     Normalisation,
     fitness,
     fitness_settings,
+    penalised,
 )
 from ..spec._checks import SpecError
 from ..spec.mixing_arm import MixingArmSpec
@@ -43,7 +44,10 @@ from .normalisation import normalisation_for, problem_fingerprint
 
 @dataclass(frozen=True)
 class Evaluation:
-    """What ``evaluate`` returns for a population of ``n_pop`` designs (rows)."""
+    """What ``evaluate`` returns for a population of ``n_pop`` designs (rows): the one record
+    of every problem in the package (the mixing arm, the sizing sub-problem, the textbook test
+    problems). ``metrics`` and the names are the mixing arm's extra (None / empty elsewhere);
+    :meth:`scored` computes the penalty, the one rule of :func:`mixopt.fitness.fitness.penalised`."""
 
     X: np.ndarray  # (n_pop, n_var) genes
     objectives: np.ndarray  # (n_pop, n_obj): the problem's objectives (default: mass, stiffness, strength, efficiency)
@@ -52,17 +56,27 @@ class Evaluation:
     fitness_raw: np.ndarray  # (n_pop,) the weighted sum F, whatever the constraints
     feasible: np.ndarray  # (n_pop,) bool
     violation: np.ndarray  # (n_pop,) sum of positive constraint values
-    metrics: np.ndarray  # (n_pop, n_metrics) every metric of the evaluation model
-    metric_names: tuple[str, ...]
-    constraint_names: tuple[str, ...]
+    metrics: np.ndarray | None = None  # (n_pop, n_metrics) every metric of the evaluation model
+    metric_names: tuple[str, ...] = ()
+    constraint_names: tuple[str, ...] = ()
+
+    @classmethod
+    def scored(cls, X: np.ndarray, objectives: np.ndarray, constraints: np.ndarray, raw: np.ndarray,
+               floor: float) -> Evaluation:
+        """The record of designs whose unpenalised fitness is ``raw``, penalised below ``floor``."""
+        pen, feasible, viol = penalised(raw, constraints, floor)
+        return cls(X, objectives, constraints, pen, raw, feasible, viol)
 
     def metric(self, name: str) -> np.ndarray:
+        if self.metrics is None:
+            raise KeyError(f"this evaluation carries no metrics, so none named {name!r}")
         return self.metrics[..., self.metric_names.index(name)]
 
     def row(self, i: int) -> dict[str, float | bool]:
         d: dict[str, float | bool] = {"fitness": float(self.fitness[i]), "fitness_raw": float(self.fitness_raw[i]),
              "feasible": bool(self.feasible[i]), "violation": float(self.violation[i])}
-        d.update({k: float(v) for k, v in zip(self.metric_names, self.metrics[i])})
+        if self.metrics is not None:
+            d.update({k: float(v) for k, v in zip(self.metric_names, self.metrics[i])})
         d.update({f"g_{k}": float(v) for k, v in zip(self.constraint_names, self.constraints[i])})
         return d
 

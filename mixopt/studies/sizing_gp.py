@@ -77,9 +77,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..fitness.fitness import violation
 from ..problem import MixingArmProblem
 from ..problem.design_space import CATEGORICAL, CONTINUOUS, repair_box
+from ..problem.problem import Evaluation
 from ..spec.constants import STANDARD_GRAVITY_M_PER_S2
 
 G_ACC = STANDARD_GRAVITY_M_PER_S2
@@ -407,17 +407,6 @@ class SizingGP:
 
 
 # -- the same sub-problem for the GA and NSGA-II ------------------------------------------------------
-@dataclass(frozen=True)
-class SizingEvaluation:
-    X: np.ndarray
-    objectives: np.ndarray  # (n, 2): tube_mass_kg, stiffness_n_per_mm
-    constraints: np.ndarray  # (n, n_constr), <= 0 feasible
-    fitness: np.ndarray
-    fitness_raw: np.ndarray
-    feasible: np.ndarray
-    violation: np.ndarray
-
-
 class SizingProblem:
     """The sizing sub-problem in the problem protocol of :mod:`mixopt.optimisers.base`.
 
@@ -487,7 +476,7 @@ class SizingProblem:
             np.rint(X[:, 2 * SEG:]).astype(int)
         return D, t, mats
 
-    def evaluate(self, X) -> SizingEvaluation:
+    def evaluate(self, X) -> Evaluation:
         X = np.atleast_2d(np.asarray(X, float))
         if X.shape[1] != self.n_var:
             raise ValueError(f"X must have {self.n_var} columns {list(self.var_names)}, got shape {X.shape}")
@@ -497,14 +486,11 @@ class SizingProblem:
         if self.target is not None:
             parts.append((1 - m["stiffness_n_per_mm"] / self.target)[:, None])
         g = np.hstack(parts)
-        viol = violation(g)
-        feas = viol == 0
         lo, hi = self.mass_range
         raw = (hi - m["tube_mass_kg"]) / (hi - lo)
-        fit = np.where(feas, raw, -1.0 - viol)
         obj = np.column_stack([m["tube_mass_kg"], m["stiffness_n_per_mm"]])
-        return SizingEvaluation(X, obj, g, fit, raw, feas, viol)
+        return Evaluation.scored(X, obj, g, raw, -1.0)
 
 
-__all__ = ["G_ACC", "SEG", "SizingEvaluation", "SizingGP", "SizingProblem", "SizingSpec", "build_spec", "cycle_poses",
+__all__ = ["G_ACC", "SEG", "SizingGP", "SizingProblem", "SizingSpec", "build_spec", "cycle_poses",
            "planar_points", "props", "sizing_metrics"]
