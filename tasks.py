@@ -1,5 +1,13 @@
 #!/usr/bin/env python3
-"""Bootstrap and run: ``python3 tasks.py compare`` (main job) or ``python3 tasks.py test``.
+"""Bootstrap and run everything from the project's venv.
+
+- ``python3 tasks.py compare [args]``: the main job (``mixopt compare``);
+- ``python3 tasks.py test [args]``: the test suite;
+- ``python3 tasks.py run <command> [args]``: any command of ``mixopt/commands/`` (``run`` alone
+  lists them), exactly what ``mixopt <command>`` runs in the activated venv;
+- ``python3 tasks.py notebook [args]``: installs the ``notebook`` extra (JupyterLab, ipywidgets)
+  and opens ``notebooks/tradeoffs.ipynb`` in JupyterLab (args go to JupyterLab, e.g.
+  ``--no-browser``).
 
 On first use (or when ``pyproject.toml`` / ``constraints.txt`` change) it creates ``.venv``
 beside this file and installs the package with its test extra, pinned by ``constraints.txt``.
@@ -27,10 +35,16 @@ PY = VENV / ("Scripts/python.exe" if os.name == "nt" else "bin/python")
 STAMP = VENV / ".mixopt-installed"
 #: present while an install runs; left behind by one that failed or was interrupted
 PENDING = VENV / ".mixopt-installing"
+#: the notebook extra is installed on demand (``tasks.py notebook``), with its own stamp
+NOTEBOOK_STAMP = VENV / ".mixopt-notebook-installed"
+NOTEBOOK = ROOT / "notebooks" / "tradeoffs.ipynb"
 
+#: task -> the venv python's arguments before the user's; ``run`` and ``notebook`` are built in
 COMMANDS = {
-    "compare": ["-m", "benchmarks.compare"],
+    "compare": ["-m", "mixopt.cli", "compare"],
     "test": ["-m", "pytest", "-n", "auto"],
+    "run": ["-m", "mixopt.cli"],
+    "notebook": ["-m", "jupyterlab", str(NOTEBOOK)],
 }
 
 
@@ -83,6 +97,18 @@ def bootstrap() -> None:
         PENDING.unlink()
 
 
+def install_notebook() -> None:
+    """Install the ``notebook`` extra into the (bootstrapped) venv, once per fingerprint."""
+    if NOTEBOOK_STAMP.exists() and NOTEBOOK_STAMP.read_text() == _fingerprint():
+        return
+    print("[tasks] installing the notebook extra (JupyterLab, ipywidgets; first run only)", flush=True)
+    NOTEBOOK_STAMP.unlink(missing_ok=True)
+    pip = [str(PY), "-m", "pip", "install", "--disable-pip-version-check", "-q"]
+    cons = ["-c", str(ROOT / "constraints.txt")] if (ROOT / "constraints.txt").exists() else []
+    subprocess.check_call([*pip, *cons, "-e", f"{ROOT}[test,notebook]"])
+    NOTEBOOK_STAMP.write_text(_fingerprint())
+
+
 def main(argv: list[str]) -> int:
     if tuple(sys.version_info[:2]) < MIN_PYTHON:
         print(f"tasks: error: mixopt needs Python {'.'.join(map(str, MIN_PYTHON))} or newer; this is "
@@ -94,6 +120,8 @@ def main(argv: list[str]) -> int:
         return 2
     try:
         bootstrap()
+        if argv[0] == "notebook":
+            install_notebook()
     except subprocess.CalledProcessError as e:
         print(f"tasks: error: installing into {VENV} failed (exit status {e.returncode}); the next run will "
               "retry it", file=sys.stderr)

@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("reference")
-    res = subprocess.run([sys.executable, "-m", "benchmarks.reference", "--quick", "--quiet", "--out", str(out)],
+    res = subprocess.run([sys.executable, "-m", "benchmarks.reference", "--quick", "--no-progress", "--out", str(out)],
                          cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-3000:]
     return out, json.loads((out / "reference.json").read_text())

@@ -20,7 +20,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m benchmarks.before_after", description=__doc__.splitlines()[0])
+    p = _Parser(prog="mixopt before_after", description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="smoke-test size (3 loads x 3 angles, coarse MuJoCo step, "
                                                         "no FE check)")
     p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")

@@ -18,7 +18,7 @@ from mixopt.evaluation.calibration import calibrate
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="mixopt calibrate", description=__doc__.splitlines()[0])
     ap.add_argument("--write", action="store_true", help="write the solved constants into model.toml")
     args = ap.parse_args(argv)
     cfg = default_config()

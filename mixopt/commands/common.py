@@ -20,7 +20,7 @@ RESULTS = ROOT / "results"
 #: where ``--quick`` (smoke-test) studies go by default: never over the committed full studies
 QUICK_RESULTS = RESULTS / "quick"
 
-__all__ = ["QUICK_RESULTS", "RESULTS", "ROOT", "OneLineParser", "atomic_write", "best_time", "check_out",
+__all__ = ["QUICK_RESULTS", "RESULTS", "ROOT", "OneLineParser", "add_no_progress", "atomic_write", "best_time", "check_out",
            "default_jobs", "input_file", "markdown_table", "missing_runs_error", "output_folder", "quick_input_error",
            "run_study_command", "study_input", "write_json"]
 
@@ -69,6 +69,15 @@ def quick_input_error(path: Path, allow_quick: bool) -> str | None:
         return (f"{path} is a quick (smoke-test) study, not the full one; pass --allow-quick to use it anyway, "
                 "or run the full study")
     return None
+
+
+def add_no_progress(parser: argparse.ArgumentParser) -> None:
+    """The one spelling of "no progress output", ``--no-progress`` (dest ``no_progress``);
+    ``--quiet``, its old name in ``reference`` and ``sizing_front``, stays as a hidden alias
+    so that existing scripts keep working."""
+    parser.add_argument("--no-progress", dest="no_progress", action="store_true",
+                        help="no progress bar or progress lines")
+    parser.add_argument("--quiet", dest="no_progress", action="store_true", help=argparse.SUPPRESS)
 
 
 class OneLineParser(argparse.ArgumentParser):

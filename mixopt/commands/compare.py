@@ -32,7 +32,7 @@ import sys
 import time
 from pathlib import Path
 
-from mixopt.commands.common import (OneLineParser, check_out, default_jobs, input_file, missing_runs_error,
+from mixopt.commands.common import (OneLineParser, add_no_progress, check_out, default_jobs, input_file, missing_runs_error,
                                     output_folder, write_json)
 
 QUICK = {"runs": 3, "budget": 1000}
@@ -44,7 +44,7 @@ CI_CHECK = {"runs": 6, "budget": 15_000, "seed": 1}
 
 
 def parser() -> argparse.ArgumentParser:
-    p = OneLineParser(prog="python -m benchmarks.compare", description=__doc__.splitlines()[0])
+    p = OneLineParser(prog="mixopt compare", description=__doc__.splitlines()[0])
     p.add_argument("--runs", type=int, default=None,
                    help="runs per method (default 20; --quick: 3); --suite extended: per project method (default 10; "
                         "--quick: 2)")
@@ -64,7 +64,7 @@ def parser() -> argparse.ArgumentParser:
                    help="worker processes (default: the CPUs this process may use)")
     p.add_argument("--scheduler", default=None, help="address of a running Dask scheduler to run on instead")
     p.add_argument("--quick", action="store_true", help="a small study (3 runs, 1000 evaluations) for a smoke test")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_no_progress(p)
     return p
 
 

@@ -79,10 +79,11 @@ def measure(problem, *, smooth: float = 100.0, batch: int = 100, repeats: int = 
 
 
 def main(argv=None) -> int:
-    ap = OneLineParser(prog="benchmarks.cost_ratio", description=__doc__.splitlines()[0])
-    ap.add_argument("--smooth", type=float, default=100.0)
-    ap.add_argument("--batch", type=int, default=100)
-    ap.add_argument("--repeats", type=int, default=5)
+    ap = OneLineParser(prog="mixopt cost_ratio", description=__doc__.splitlines()[0])
+    ap.add_argument("--smooth", type=float, default=100.0,
+                    help="KS (Kreisselmeier-Steinhauser) sharpness of the smoothed max / min (default 100)")
+    ap.add_argument("--batch", type=int, default=100, help="designs per evaluate() batch timed for t_eval (default 100)")
+    ap.add_argument("--repeats", type=int, default=5, help="timings per loop; the best is kept (default 5)")
     ap.add_argument("--compiled", action="store_true", help="also time the functions compiled to C")
     ap.add_argument("--out", type=Path, default=Path("cost_ratio.json"),
                     help="JSON to write (default ./cost_ratio.json)")

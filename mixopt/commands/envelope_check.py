@@ -22,7 +22,7 @@ from mixopt.problem import MixingArmProblem
 
 
 def parser() -> OneLineParser:
-    p = OneLineParser(prog="envelope_check", description=__doc__.splitlines()[0])
+    p = OneLineParser(prog="mixopt envelope_check", description=__doc__.splitlines()[0])
     p.add_argument("--density", type=int, default=4, help="grid refinement per axis over the optimisation grid")
     p.add_argument("--results", default=str(RESULTS), help="folder holding compare.json / league.json / reference.json")
     p.add_argument("--out", default=None, help="output folder (default: the --results folder)")

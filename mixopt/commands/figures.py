@@ -82,7 +82,7 @@ def contract(module: str):
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m benchmarks.figures", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="mixopt figures", description=__doc__.splitlines()[0])
     p.add_argument("--results", default=None, help="results folder to read and write (default: results/)")
     p.add_argument("--allow-quick", action="store_true", help="redraw a quick (smoke-test) comparison too")
     args = p.parse_args(argv)

@@ -34,9 +34,10 @@ HEADER = ["method", "fitness", "feasible", "mass kg", "stiffness N/mm", "nfev", 
 
 
 def main(argv=None) -> int:
-    ap = OneLineParser(prog="python -m benchmarks.optimisers_table", description=__doc__.splitlines()[0])
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--budget", type=int, default=DEFAULT_BUDGET)
+    ap = OneLineParser(prog="mixopt optimisers_table", description=__doc__.splitlines()[0])
+    ap.add_argument("--seed", type=int, default=0, help="seed of every method's run (default 0)")
+    ap.add_argument("--budget", type=int, default=DEFAULT_BUDGET,
+                    help=f"evaluations per method, >= 100 (default {DEFAULT_BUDGET})")
     ap.add_argument("--write", action="store_true", help="write results/optimisers_table.{md,json}")
     args = ap.parse_args(argv)
     if args.seed < 0:

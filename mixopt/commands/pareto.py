@@ -13,7 +13,7 @@ import argparse
 import sys
 import time
 
-from mixopt.commands.common import default_jobs, missing_runs_error
+from mixopt.commands.common import add_no_progress, default_jobs, missing_runs_error
 
 QUICK = {"seeds": 2, "budget": 400, "options": {"population": 20}}
 
@@ -25,7 +25,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m benchmarks.pareto", description=__doc__.splitlines()[0])
+    p = _Parser(prog="mixopt pareto", description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=None, help="NSGA-II runs (default 4; --quick: 2)")
     p.add_argument("--budget", type=int, default=None,
                    help="evaluations per run (default 15000 = 100 x 150; --quick: 400 = 20 x 20)")
@@ -39,7 +39,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="2 runs of population 20 x 20 generations")
     p.add_argument("--allow-quick", action="store_true",
                    help="accept a quick (smoke-test) compare.json as input (implied by --quick)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_no_progress(p)
     return p
 
 

@@ -28,9 +28,9 @@ from mixopt.commands.common import best_time
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="mixopt perf_dynamics", description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=10_000, help="batch size N (default 10000)")
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=5, help="timings per variant; the best is kept (default 5)")
     ap.add_argument("--json", help="also write the figures to this JSON file")
     args = ap.parse_args(argv)
     if args.samples < 1 or args.repeats < 1:

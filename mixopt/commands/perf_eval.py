@@ -81,7 +81,7 @@ def call_overhead(repeats: int) -> float:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="perf_eval", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="mixopt perf_eval", description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7, help="best of this many timings per round")
     ap.add_argument("--rounds", type=int, default=5, help="rounds of alternating timings")
     ap.add_argument("--json", help="also write the figures to this JSON file")

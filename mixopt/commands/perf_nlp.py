@@ -54,10 +54,12 @@ def fingerprint(problem, smooth: float) -> tuple:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="mixopt perf_nlp", description=__doc__.splitlines()[0])
     ap.add_argument("--assignments", type=int, default=16, help="material assignments solved (default 16)")
-    ap.add_argument("--smooth", type=float, default=100.0)
-    ap.add_argument("--hessian", default="limited-memory", choices=["limited-memory", "exact"])
+    ap.add_argument("--smooth", type=float, default=100.0,
+                    help="KS (Kreisselmeier-Steinhauser) sharpness of the smoothed max / min (default 100)")
+    ap.add_argument("--hessian", default="limited-memory", choices=["limited-memory", "exact"],
+                    help="IPOPT's Hessian: L-BFGS or the exact one (default limited-memory)")
     ap.add_argument("--flags", help="compiler flags of the NLP library, e.g. '-O0' (default: nlp_flags(), -O1; "
                                     "a cold build of this model takes tens of minutes)")
     ap.add_argument("--json", help="also write the figures to this JSON file")

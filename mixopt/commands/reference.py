@@ -15,6 +15,8 @@ import json
 import os
 import sys
 
+from mixopt.commands.common import add_no_progress
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):
@@ -25,7 +27,7 @@ class _Parser(argparse.ArgumentParser):
 def parser() -> argparse.ArgumentParser:
     from mixopt.studies.reference import DEFAULTS
 
-    p = _Parser(prog="python -m benchmarks.reference", description=__doc__.splitlines()[0])
+    p = _Parser(prog="mixopt reference", description=__doc__.splitlines()[0])
     p.add_argument("--starts", type=int, default=None,
                    help=f"starts per assignment, the baseline + random ones (default {DEFAULTS['starts']}; --quick: 1)")
     p.add_argument("--seed", type=int, default=DEFAULTS["seed"],
@@ -37,7 +39,7 @@ def parser() -> argparse.ArgumentParser:
                    help="a smoke test: 2 assignments (baseline Q345 and all-CFRP) x 1 start, no continuation")
     p.add_argument("--gaps", default=None, metavar="COMPARE_JSON",
                    help="print the optimality gaps of the runs in COMPARE_JSON against the reference and exit")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_no_progress(p)
     return p
 
 
@@ -102,7 +104,7 @@ def main(argv=None) -> int:
         settings["starts"] = args.starts
     if args.no_continuation:
         settings["continuation"] = ()
-    say = None if args.quiet else (lambda msg: print(msg, flush=True))
+    say = None if args.no_progress else (lambda msg: print(msg, flush=True))
     doc = best_known_optimum(assignments=assignments, progress=say, **settings)
     doc = {"code_version": code_version(), "machine": machine(), "quick": bool(args.quick), **doc}
     os.makedirs(out, exist_ok=True)

@@ -98,7 +98,7 @@ def envelope_convergence_study(n_designs: int = 12, seed: int = 7, points=(2, 3,
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="mixopt sampling", description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=None, help="sample size (default: fitness.toml)")
     ap.add_argument("--seed", type=int, default=None, help="seed (default: fitness.toml)")
     ap.add_argument("--write-normalisation", action="store_true", help="store the sample's min/max for the fitness")

@@ -63,7 +63,7 @@ def measure(n: int) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = OneLineParser(prog="python -m benchmarks.scale_dynamics", description=__doc__.splitlines()[0])
+    ap = OneLineParser(prog="mixopt scale_dynamics", description=__doc__.splitlines()[0])
     ap.add_argument("--joints", default="6,12", help="comma-separated numbers of joints (default 6,12)")
     ap.add_argument("--json", help="also write the figures to this JSON file")
     args = ap.parse_args(argv)

@@ -14,7 +14,7 @@ import argparse
 import sys
 import time
 
-from mixopt.commands.common import default_jobs, missing_runs_error
+from mixopt.commands.common import add_no_progress, default_jobs, missing_runs_error
 
 QUICK = {"pc": (0.75, 0.85), "pm": (0.03, 0.08), "seeds": 2, "budget": 400, "options": {"population": 20}}
 
@@ -33,7 +33,7 @@ def _floats(text: str) -> tuple[float, ...]:
 
 
 def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m benchmarks.sensitivity", description=__doc__.splitlines()[0])
+    p = _Parser(prog="mixopt sensitivity", description=__doc__.splitlines()[0])
     p.add_argument("--pc", type=_floats, default=None, help="crossover rates (default 0.7,0.75,0.8,0.85,0.9)")
     p.add_argument("--pm", type=_floats, default=None, help="mutation rates (default 0.02,0.04,0.06,0.08,0.1)")
     p.add_argument("--seeds", type=int, default=None, help="runs per cell (default 10; --quick: 2)")
@@ -45,7 +45,7 @@ def parser() -> argparse.ArgumentParser:
                    help="worker processes (default: the CPUs this process may use)")
     p.add_argument("--scheduler", default=None, help="address of a running Dask scheduler to run on instead")
     p.add_argument("--quick", action="store_true", help="a 2 x 2 grid, 2 seeds, population 20 x 20 generations")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_no_progress(p)
     return p
 
 

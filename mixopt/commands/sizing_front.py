@@ -15,6 +15,8 @@ import argparse
 import os
 import sys
 import time
+
+from mixopt.commands.common import add_no_progress
 from mixopt.harness.io import fmt as _f
 
 QUICK = dict(n_targets=12, budget=1000, nsga2_seeds=1, ga_seeds=1, ga_target_fractions=(0.5,))
@@ -27,13 +29,13 @@ class _Parser(argparse.ArgumentParser):
 
 
 def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m benchmarks.sizing_front", description=__doc__.splitlines()[0])
+    p = _Parser(prog="mixopt sizing_front", description=__doc__.splitlines()[0])
     p.add_argument("--budget", type=int, default=None, help="evaluations per optimiser run (default 15000)")
     p.add_argument("--seeds", type=int, default=None, help="runs per optimiser and target (default 5)")
     p.add_argument("--targets", type=int, default=None, help="stiffness targets of the GP sweep (default 120)")
     p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
     p.add_argument("--quick", action="store_true", help="a smoke test: baseline materials only, small budgets")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_no_progress(p)
     return p
 
 
@@ -200,7 +202,7 @@ def main(argv=None) -> int:
         settings["nsga2_seeds"] = settings["ga_seeds"] = args.seeds
     if args.targets is not None:
         settings["n_targets"] = args.targets
-    say = None if args.quiet else (lambda msg: print(msg, flush=True))
+    say = None if args.no_progress else (lambda msg: print(msg, flush=True))
     t0 = time.perf_counter()
     spec = build_spec()
     base_mats = [spec.materials.index(m) for m in ("Q345", "Q345", "Q345")]

@@ -20,7 +20,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m benchmarks.surfaces", description=__doc__.splitlines()[0])
+    p = _Parser(prog="mixopt surfaces", description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="smoke-test size (4 x 4 grid, 4 coarse-step MuJoCo runs)")
     p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
     p.add_argument("--allow-quick", action="store_true",

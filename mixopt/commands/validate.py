@@ -19,7 +19,7 @@ from mixopt.commands.common import OneLineParser
 
 
 def parser() -> argparse.ArgumentParser:
-    p = OneLineParser(prog="python -m benchmarks.validate", description=__doc__.splitlines()[0])
+    p = OneLineParser(prog="mixopt validate", description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="smoke-test size (two cycles, coarse steps, few designs)")
     p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
     p.add_argument("--allow-quick", action="store_true",
