@@ -126,7 +126,8 @@ def main(argv: list[str]) -> int:
         print(f"tasks: error: installing into {VENV} failed (exit status {e.returncode}); the next run will "
               "retry it", file=sys.stderr)
         return 1
-    cmd = [str(PY), *COMMANDS[argv[0]], *argv[1:]]
+    rest = argv[1:] if argv[1:] or argv[0] != "run" else ["--help"]  # `run` alone lists the commands
+    cmd = [str(PY), *COMMANDS[argv[0]], *rest]
     return subprocess.call(cmd, cwd=ROOT)
 
 
