@@ -22,7 +22,7 @@ QUICK_RESULTS = RESULTS / "quick"
 
 __all__ = ["QUICK_RESULTS", "RESULTS", "ROOT", "OneLineParser", "add_no_progress", "atomic_write", "best_time", "check_out",
            "default_jobs", "input_file", "markdown_table", "missing_runs_error", "output_folder", "quick_input_error",
-           "run_study_command", "study_input", "write_json"]
+           "run_study_command", "study_input", "timing_fields", "write_json"]
 
 
 def default_jobs() -> int:
@@ -120,6 +120,38 @@ def run_study_command(name: str, run, write_outputs, out: Path) -> int:
     for k, c in doc["claims"].items():
         print(f"  {k}: {c['verdict']}")
     return 0
+
+
+def timing_fields(study, wall: float, previous: Path) -> dict:
+    """The timing a study document records: this invocation's wall time (``study_wall_time_s``)
+    and the runs it computed, the summed compute time of all the runs, and the wall time of
+    the invocations that computed them (:meth:`mixopt.harness.runner.Study.timing`).
+
+    Runs computed before invocations were logged have no such record; then the previous
+    document ``previous`` of the same study (same ``study_key``) supplies it: its own
+    ``computing_wall_time_s``, or, for a document written before these fields existed, its
+    ``study_wall_time_s`` (the wall time of the invocation that wrote it). Otherwise None."""
+    t = study.timing()
+    inv = study.invocations()
+    out = {"study_wall_time_s": wall, "runs_computed": inv[-1]["runs_computed"] if inv else None,
+           "compute_time_s": t["compute_time_s"], "runs_on_disk": t["runs"],
+           "computing_wall_time_s": t["computing_wall_time_s"],
+           "computing_wall_time_source": "invocations.jsonl of the runs folder"}
+    if out["computing_wall_time_s"] is None and Path(previous).is_file():
+        try:
+            doc = json.loads(Path(previous).read_text())
+        except ValueError:
+            doc = None
+        if isinstance(doc, dict) and doc.get("study_key") == study.key:
+            if doc.get("computing_wall_time_s") is not None:
+                out["computing_wall_time_s"] = doc["computing_wall_time_s"]
+                out["computing_wall_time_source"] = doc.get("computing_wall_time_source", f"the previous {previous.name}")
+            elif "runs_computed" not in doc and doc.get("study_wall_time_s") is not None:
+                out["computing_wall_time_s"] = doc["study_wall_time_s"]
+                out["computing_wall_time_source"] = f"the {previous.name} written before invocations were logged"
+    if out["computing_wall_time_s"] is None:
+        out["computing_wall_time_source"] = "not recorded (the runs predate invocations.jsonl)"
+    return out
 
 
 def input_file(out: Path, name: str) -> Path:

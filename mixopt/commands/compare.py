@@ -32,8 +32,8 @@ import sys
 import time
 from pathlib import Path
 
-from mixopt.commands.common import (OneLineParser, add_no_progress, check_out, default_jobs, input_file, missing_runs_error,
-                                    output_folder, write_json)
+from mixopt.commands.common import (OneLineParser, add_no_progress, check_out, default_jobs, input_file,
+                                    missing_runs_error, output_folder, timing_fields, write_json)
 
 QUICK = {"runs": 3, "budget": 1000}
 FULL = {"runs": 20, "budget": 15_000}
@@ -133,7 +133,8 @@ def main(argv=None) -> int:
     # the best-known optimum: the output folder's, else the committed one (a quick study in
     # results/quick/ still measures its gaps against results/reference.json)
     analysis = analyse(records, study.settings, reference=str(input_file(out, "reference.json")))
-    paths = write_outputs(out, analysis, records, {"study_key": study.key, "study_wall_time_s": wall,
+    timing = timing_fields(study, wall, out / "compare.json")
+    paths = write_outputs(out, analysis, records, {"study_key": study.key, **timing,
                                                   "jobs": args.jobs, "scheduler": args.scheduler, "quick": quick})
     print(f"{len(records)} runs ({len(study.tasks)} in the study) in {wall:.1f} s; wrote:")
     for p in paths:
@@ -214,7 +215,8 @@ def main_extended(args) -> int:
     if missing_runs_error("compare", study):
         return 1
     analysis = L.analyse(records, study.settings, reference=str(input_file(out, "reference.json")))
-    paths = write_outputs(out, analysis, records, {"study_key": study.key, "study_wall_time_s": wall,
+    timing = timing_fields(study, wall, out / "league.json")
+    paths = write_outputs(out, analysis, records, {"study_key": study.key, **timing,
                                                   "jobs": args.jobs, "scheduler": args.scheduler, "quick": quick,
                                                   "cost_ratio_measurement": ratio_doc})
     print(f"{len(records)} runs ({len(study.tasks)} in the study) in {wall:.1f} s; wrote:")

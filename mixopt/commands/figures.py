@@ -27,6 +27,7 @@ CONTRACT_STUDIES = (
     ("sensitivity", "mixopt.studies.sensitivity"),
     ("Pareto front", "mixopt.studies.pareto"),
     ("reference designs", "mixopt.studies.reference"),
+    ("league", "mixopt.studies.league_report"),
 )
 
 
@@ -35,10 +36,13 @@ def comparison(results: Path) -> list[Path]:
     if not p.exists():
         return []
     from mixopt.studies.compare import report
+    from mixopt.studies.compare_ecdf import refresh_ecdf
     from mixopt.studies.compare_figures import compare_figures
     from mixopt.harness.io import atomic_write
 
-    doc = json.loads(p.read_text())
+    # the ECDF from the stored runs under the current targets (a JSON analysed before they
+    # changed redraws right; `mixopt compare` rewrites the JSON itself)
+    doc = refresh_ecdf(json.loads(p.read_text()))
     return compare_figures(doc, results) + [atomic_write(results / "compare.md", report(doc))]
 
 

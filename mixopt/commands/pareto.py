@@ -13,7 +13,7 @@ import argparse
 import sys
 import time
 
-from mixopt.commands.common import add_no_progress, default_jobs, missing_runs_error
+from mixopt.commands.common import add_no_progress, default_jobs, missing_runs_error, timing_fields
 
 QUICK = {"seeds": 2, "budget": 400, "options": {"population": 20}}
 
@@ -103,7 +103,8 @@ def main(argv=None) -> int:
     if missing_runs_error("pareto", study):
         return 1
     analysis = analyse(records, study.settings, MixingArmProblem(), ga)
-    paths = write_outputs(out, analysis, {"study_key": study.key, "study_wall_time_s": wall, "jobs": args.jobs,
+    timing = timing_fields(study, wall, out / "pareto.json")
+    paths = write_outputs(out, analysis, {"study_key": study.key, **timing, "jobs": args.jobs,
                                           "scheduler": args.scheduler, "runs_reused": reused})
     m = analysis["merged"]
     print(f"{len(records)} runs in {wall:.1f} s; wrote:")

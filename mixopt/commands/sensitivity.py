@@ -14,7 +14,7 @@ import argparse
 import sys
 import time
 
-from mixopt.commands.common import add_no_progress, default_jobs, missing_runs_error
+from mixopt.commands.common import add_no_progress, default_jobs, missing_runs_error, timing_fields
 
 QUICK = {"pc": (0.75, 0.85), "pm": (0.03, 0.08), "seeds": 2, "budget": 400, "options": {"population": 20}}
 
@@ -102,7 +102,8 @@ def main(argv=None) -> int:
     if missing_runs_error("sensitivity", study):
         return 1
     analysis = analyse(records, study.settings)
-    paths = write_outputs(out, analysis, {"study_key": study.key, "study_wall_time_s": wall, "jobs": args.jobs,
+    timing = timing_fields(study, wall, out / "sensitivity.json")
+    paths = write_outputs(out, analysis, {"study_key": study.key, **timing, "jobs": args.jobs,
                                           "scheduler": args.scheduler,
                                           "runs_reused": reused,
                                           "run_wall_time_s_sum": sum(r.get("wall_time_s", 0.0) for r in records)})

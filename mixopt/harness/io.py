@@ -56,3 +56,22 @@ def rebuild_from_json(results_dir: str | Path, name: str, build) -> list[Path]:
     if not p.exists():
         return []
     return build(json.loads(p.read_text()), d)
+
+
+def timing_sentence(doc: dict, cpus: int | None = None) -> str:
+    """How long a study took, from its document: the summed compute time of its runs, the wall
+    time of the invocations that computed them, and this invocation's own wall time (which only
+    reused runs found on disk when it computed none). A document written before these fields
+    existed gives its one wall time, as it was recorded."""
+    on = f" on {cpus} CPUs" if cpus else ""
+    if "compute_time_s" not in doc:
+        return f"wall time of the study {fmt(doc.get('study_wall_time_s'))} s{on}"
+    n = doc.get("runs_on_disk")
+    made = doc.get("computing_wall_time_s")
+    parts = [f"compute time of the runs {doc['compute_time_s']:.0f} s (summed over {n or 'the'} runs)",
+             (f"wall time of their computation {made:.0f} s{on}" if made is not None else
+              f"wall time of their computation not recorded ({doc.get('computing_wall_time_source', '')})")]
+    k = doc.get("runs_computed")
+    this = f"this invocation {fmt(doc.get('study_wall_time_s'), 3)} s"
+    parts.append(this + (f", computing {k} runs" if k else ", reusing every run from disk" if k == 0 else ""))
+    return "; ".join(parts)

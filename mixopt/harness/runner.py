@@ -95,6 +95,8 @@ def write_atomic(path: Path, data: dict) -> None:
 
 
 _PROBLEMS: dict = {}
+#: one JSON line per Study.run in the study folder (not *.json: it is no run file)
+INVOCATIONS = "invocations.jsonl"
 
 
 def execute(task: Task, factory: Callable) -> dict:
@@ -150,6 +152,7 @@ class Study:
         self.key = study_key(settings)
         self.folder = Path(root) / self.key
         self.tasks = list(tasks)
+        self._stored = 0  # runs stored by this object's run() calls (computed, not reused)
         self.factory = factory
         names = [t.name for t in self.tasks]
         dup = sorted({n for n in names if names.count(n) > 1})
@@ -212,6 +215,37 @@ class Study:
 
     def _store(self, rec: dict) -> None:
         write_atomic(self.folder / f"{Task(**rec['task']).name}.json", rec)
+        self._stored += 1
+
+    def invocations(self) -> list[dict]:
+        """Every :meth:`run` of this study so far, oldest first: its wall time, the runs it
+        computed (the others it found on disk), its jobs and when it ended (one JSON line each
+        in ``invocations.jsonl``; a line that does not parse is skipped)."""
+        out = []
+        try:
+            lines = (self.folder / INVOCATIONS).read_text().splitlines()
+        except FileNotFoundError:
+            return out
+        for line in lines:
+            try:
+                rec = json.loads(line)
+            except ValueError:
+                continue
+            if isinstance(rec, dict) and {"wall_time_s", "runs_computed"} <= set(rec):
+                out.append(rec)
+        return out
+
+    def timing(self) -> dict:
+        """What the study's runs cost: ``compute_time_s``, the sum of the runs' own wall times
+        (whichever invocation ran them), and ``computing_wall_time_s``, the summed wall time of
+        the invocations that computed at least one run (None when none is recorded: the runs
+        predate ``invocations.jsonl``). A run reused from disk costs this invocation nothing,
+        so neither number is the wall time of an invocation that only reused runs."""
+        recs = self.results()
+        computing = [i for i in self.invocations() if i["runs_computed"] > 0]
+        return {"compute_time_s": float(sum(r.get("wall_time_s") or 0.0 for r in recs)), "runs": len(recs),
+                "computing_wall_time_s": float(sum(i["wall_time_s"] for i in computing)) if computing else None,
+                "computing_invocations": len(computing)}
 
     def run(self, *, jobs: int = 1, scheduler: str | None = None, progress: bool = True) -> list[dict]:
         """Execute the pending tasks (failed runs included) and return every result on disk.
@@ -225,6 +259,7 @@ class Study:
             stale.unlink(missing_ok=True)
         todo = self.pending()
         bar = _progress(len(self.tasks), len(self.tasks) - len(todo), progress)
+        t0, stored0 = time.perf_counter(), self._stored
         try:
             if scheduler:
                 self._run_dask(todo, scheduler, bar)
@@ -236,6 +271,12 @@ class Study:
                 self._run_pool(todo, jobs, bar)
         finally:
             bar.close()
+            # appended even when interrupted: the runs stored so far cost this much wall time
+            line = {"wall_time_s": time.perf_counter() - t0, "runs_computed": self._stored - stored0,
+                    "runs_reused": len(self.tasks) - len(todo), "jobs": jobs, "scheduler": scheduler,
+                    "ended": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+            with open(self.folder / INVOCATIONS, "a") as fh:
+                fh.write(json.dumps(line) + "\n")
         return self.results()
 
     def _run_pool(self, todo: list[Task], jobs: int, bar, retried: bool = False) -> None:

@@ -18,7 +18,8 @@ import numpy as np
 
 from ..fitness.fitness import OBJECTIVES
 from ..harness import statistics as S
-from ..harness.io import atomic_write, fmt as _f, markdown_table
+from ..harness.io import atomic_write, fmt as _f, markdown_table, timing_sentence
+from .compare_ecdf import ecdf_section, ecdf_sentence
 from ..harness.machine import machine
 from ..harness.runner import Study, Task, code_version, task_seed
 from ..optimisers.base import DEFAULT_BUDGET, STATUS_ERROR
@@ -133,13 +134,9 @@ def analyse(records: list[dict], settings: dict, reference=None, *, allow_missin
         }
     rows = S.pairwise(finals)
     rank = S.ranking(finals, rows, ALPHA_RANKING)
-    targets = _targets(finals, f_ref)
-    ecdf = {m: S.ecdf_of_targets(curves[m], targets).tolist() if len(curves[m]) else [] for m in methods}
     out = {"settings": settings, "per_method": per_method, "pairwise": rows, "ranking": rank,
-           "ecdf": {"nfev": grid.tolist(), "targets": targets.tolist(), "fraction": ecdf,
-                    "target_kind": "reference" if f_ref is not None else "pooled"}}
+           "ecdf": ecdf_section(curves, grid, finals, f_ref)}
     if f_ref is not None:
-        out["ecdf"]["target_gaps_pct"] = [100 * g for g in GAP_TARGETS]
         out["reference"] = reference_summary(ref_doc, reference)
         for m in methods:
             per_method[m]["gap"] = optimality_gaps(finals[m], f_ref)
@@ -167,7 +164,7 @@ def _nanq(c: np.ndarray, q: float) -> list:
     return [None if not np.isfinite(v) else float(v) for v in out]
 
 
-#: relative gaps to the reference (fractions) used as ECDF targets and reported as "within"
+#: relative gaps to the reference (fractions) reported as "within" (the ECDF's targets: :mod:`.compare_ecdf`)
 GAP_TARGETS = (0.05, 0.01, 0.001)
 
 
@@ -200,20 +197,6 @@ def reference_summary(doc: dict, source=None) -> dict:
             "total_starts": p.get("total_starts"), "n_starts_within": p.get("n_starts_within"),
             "assignments": p.get("assignments"), "quick": bool(doc.get("quick", False)),
             "objectives": r.get("objectives"), "design": r.get("design")}
-
-
-def _targets(finals: dict[str, np.ndarray], f_ref: float | None = None) -> np.ndarray:
-    """Fitness targets for the ECDF: with a reference, ``F_ref (1 - g)`` for the gaps ``g`` of
-    :data:`GAP_TARGETS` (5 %, 1 %, 0.1 %; written ``F_ref - g |F_ref|`` so that they stay below
-    ``F_ref`` whatever its sign); without one, 10 levels from the worst to the best final
-    fitness seen."""
-    if f_ref is not None:
-        return np.array([f_ref - g * abs(f_ref) for g in GAP_TARGETS])
-    arrays = [v for v in finals.values() if len(v)]
-    pooled = np.concatenate(arrays) if arrays else np.zeros(0)
-    if len(pooled) == 0:
-        return np.zeros(0)
-    return np.linspace(np.percentile(pooled, 5), pooled.max(), 10)
 
 
 def _mean(out, m, key, sub=None):
@@ -374,7 +357,7 @@ def report(doc: dict) -> str:
          f"{st['runs']} runs per method, budget {st['budget']} evaluations per stochastic run (GA population "
          f"100 x {st['budget'] // 100} generations), study seed {st['seed']}; SQP: run 0 from the baseline, the "
          f"others from random starts, materials fixed to the baseline's. Code version `{doc['code_version']}`; "
-         f"wall time of the study {_f(doc.get('study_wall_time_s'))} s on {doc['machine']['cpus']} CPUs.", "",
+         f"{timing_sentence(doc, doc['machine']['cpus'])}.", "",
          "Fitness is the penalised AHP-weighted sum F (feasible designs score F; infeasible ones "
          "-1 - violation). Our model is not the paper's: the normalisation comes from our own Latin "
          "hypercube sample, so absolute fitness values are on our scale, not the paper's.", "",
@@ -444,8 +427,7 @@ def _gaps_md(doc: dict) -> list[str]:
         rows.append([m, g.get("n", 0), _f(g.get("median_pct"), 3), _f(g.get("best_pct"), 3), _f(g.get("worst_pct"), 3),
                      _f(w.get("0.1"), 3), _f(w.get("1"), 3), _f(w.get("5"), 3), _f(g.get("better_than_reference"))])
     L += [markdown_table(hdr, rows), "",
-          "ECDF targets (`compare_ecdf.png`): F_ref (1 - 0.05), F_ref (1 - 0.01), F_ref (1 - 0.001) = " +
-          ", ".join(f"{t:.5f}" for t in doc["ecdf"]["targets"]) + "."]
+          ecdf_sentence(doc["ecdf"])]
     return L
 
 
@@ -486,3 +468,4 @@ def _claims_md(paper: dict) -> list[str]:
           "reproduced* = a tie or the opposite. For C11 a row is reproduced when our mean falls inside the paper's "
           "range."]
     return L
+

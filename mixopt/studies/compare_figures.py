@@ -7,7 +7,11 @@ from pathlib import Path
 import numpy as np
 
 from ..fitness.fitness import OBJECTIVES
-from ..harness.plotting import COLORS, DPI, LABELS, pyplot
+from ..harness.plotting import COLORS, DPI, LABELS, legend_proxy, pyplot
+
+
+def _value(run: dict, key: str) -> float:
+    return run["fitness"] if key == "fitness" else run["objectives"][key]
 
 
 def compare_figures(doc: dict, out_dir: Path) -> list[Path]:
@@ -39,14 +43,26 @@ def compare_figures(doc: dict, out_dir: Path) -> list[Path]:
     fig.savefig(paths[-1], dpi=DPI)
     plt.close(fig)
 
-    fig, axes = plt.subplots(1, 5, figsize=(14, 3.6))
+    fig, axes = plt.subplots(1, 5, figsize=(14, 3.9))
     runs = [r for r in doc["runs"] if "fitness" in r]
+    # Boxes over the feasible runs only: an infeasible run's penalised fitness (-1 - violation)
+    # would squash the feasible ones flat. Infeasible runs are counted under each method and,
+    # on the objective panels, drawn as red crosses (their designs, not part of the boxes).
+    n_inf = {m: sum(1 for r in runs if r["method"] == m and not r["feasible"]) for m in methods}
+    ticks = [m.upper() + (f"\n{n_inf[m]} infeasible" if n_inf[m] else "") for m in methods]
     for ax, key in zip(axes, ["fitness", *OBJECTIVES]):
-        data = [[(r["fitness"] if key == "fitness" else r["objectives"][key]) for r in runs if r["method"] == m]
-                for m in methods]
-        ax.boxplot(data, tick_labels=[m.upper() for m in methods])
-        ax.set_title("final fitness F (-)" if key == "fitness" else LABELS[key], fontsize=10)
+        data = [[_value(r, key) for r in runs if r["method"] == m and r["feasible"]] or [np.nan] for m in methods]
+        ax.boxplot(data, tick_labels=ticks)
+        if key != "fitness":
+            for i, m in enumerate(methods, 1):
+                bad = [_value(r, key) for r in runs if r["method"] == m and not r["feasible"]]
+                ax.plot([i] * len(bad), bad, "x", color="#d62728", markersize=5, alpha=0.8)
+        ax.set_title("final fitness F (-), feasible runs" if key == "fitness" else LABELS[key], fontsize=10)
+        ax.tick_params(axis="x", labelsize=8)
         ax.grid(alpha=0.3, axis="y")
+    handles = [legend_proxy(color="k", label="box: feasible runs"),
+               legend_proxy(color="#d62728", marker="x", ls="none", label="infeasible run's design")]
+    fig.legend(handles=handles, loc="upper right", fontsize=8, frameon=False)
     fig.suptitle("Final designs over runs")
     fig.tight_layout()
     paths.append(out_dir / "compare_boxplots.png")
@@ -61,8 +77,10 @@ def compare_figures(doc: dict, out_dir: Path) -> list[Path]:
     ax.set_xlabel("function evaluations")
     ax.set_ylabel("fraction of (run, target) pairs reached")
     ax.set_ylim(0, 1.02)
-    t = e["targets"]
-    if t:
+    t, g = e["targets"], e.get("target_gaps_pct")
+    if g:
+        ax.set_title(f"ECDF over {len(g)} targets: gap to F_ref {g[0]:g} % -> {g[-1]:g} %", fontsize=10)
+    elif t:
         ax.set_title(f"ECDF over {len(t)} fitness targets {t[0]:.3f}-{t[-1]:.3f}")
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")

@@ -14,6 +14,8 @@ STYLES = {"gradient": "-", "hybrid": "-.", "evolutionary": "--"}
 
 def league_figures(doc: dict, out_dir: Path) -> list[Path]:
     plt = pyplot()
+    from matplotlib.ticker import FuncFormatter, LogLocator  # lazy with pyplot (start-up cost)
+
     methods, per = doc["settings"]["methods"], doc["per_method"]
     cmap = plt.get_cmap("tab20")
     colour = {m: cmap(i % 20) for i, m in enumerate(methods)}  # one palette: 18 distinct colours
@@ -57,12 +59,28 @@ def league_figures(doc: dict, out_dir: Path) -> list[Path]:
     ax.boxplot(data, tick_labels=labels)
     finite = np.concatenate([np.asarray(d, float) for d in data])
     finite = finite[np.isfinite(finite)]
-    # symmetric log: gaps span 0.001 % to tens of %, and a run may beat F_ref (negative gap)
-    small = np.abs(finite[finite != 0])
-    ax.set_yscale("symlog", linthresh=float(max(small.min(), 1e-4)) if len(small) else 1e-3)
+    if len(finite) and finite.min() > 0 and finite.max() / finite.min() < 10:
+        # within one decade: a linear axis reads best
+        pad = 0.05 * (finite.max() - finite.min())
+        ax.set_ylim(finite.min() - pad, finite.max() + pad)
+    elif len(finite) and finite.min() > 0:
+        # every gap positive over decades: a log axis with plain-number ticks at 1-2-5 steps
+        # (a bare 10^1 tick alone says nothing)
+        ax.set_yscale("log")
+        ax.set_ylim(finite.min() / 1.15, finite.max() * 1.15)
+        ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+        ax.yaxis.set_minor_locator(LogLocator(base=10, subs=np.arange(1, 10)))
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _: ""))
+    else:
+        # symmetric log: a run beat F_ref (a gap <= 0) while others are tens of % short
+        small = np.abs(finite[finite != 0])
+        ax.set_yscale("symlog", linthresh=float(max(small.min(), 1e-4)) if len(small) else 1e-3)
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
     ax.set_ylabel("gap to F_ref (%), feasible runs")
-    ax.tick_params(axis="x", labelrotation=60, labelsize=7)
-    ax.grid(alpha=0.3, axis="y")
+    ax.tick_params(axis="x", labelsize=8)
+    plt.setp(ax.get_xticklabels(), rotation=40, ha="right", rotation_mode="anchor")
+    ax.grid(alpha=0.3, axis="y", which="both")
     ax.set_title(f"Final gap to F_ref = {doc['reference_fitness']:.5f} per method")
     fig.tight_layout()
     paths.append(out_dir / "league_boxplot.png")

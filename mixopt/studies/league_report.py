@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..harness.io import atomic_write, fmt as _f, markdown_table
+from ..harness.io import atomic_write, fmt as _f, markdown_table, rebuild_from_json, timing_sentence
 from ..harness.machine import machine
 from ..harness.runner import code_version
 from .league import ERT_GAPS, WALL_REFERENCE, family, library_of
@@ -50,6 +50,14 @@ def write_outputs(out_dir, analysis: dict, records: list[dict], extra: dict) -> 
     paths.append(atomic_write(out_dir / "league.md", report(doc)))
     paths += league_figures(doc, out_dir)
     return paths
+
+
+def figures_from_results(results_dir) -> list[Path]:
+    """``league.md`` and the league's figures redrawn from ``league.json`` (no run); ``[]``
+    when the league has not been run (the ``mixopt figures`` contract)."""
+    def build(doc, out):
+        return [atomic_write(out / "league.md", report(doc)), *league_figures(doc, out)]
+    return rebuild_from_json(results_dir, "league.json", build)
 
 
 def _json(v):
@@ -106,8 +114,8 @@ def report(doc: dict) -> str:
          f"{doc['reference_fitness']:.6f}, gap = (F_ref - F) / |F_ref|):", "", *answer_sentences(doc), "",
          f"Budget {st['budget']} evaluation-equivalents per run; one gradient evaluation = {_f(doc['cost_ratio'], 4)} "
          "evaluation-equivalents (measured on this machine, `benchmarks.cost_ratio`). Study seed "
-         f"{st['seed']}; code `{doc['code_version']}`; {doc['machine'].get('cpus')} CPUs; study wall time "
-         f"{_f(doc.get('study_wall_time_s'), 3)} s with {doc.get('jobs')} jobs"
+         f"{st['seed']}; code `{doc['code_version']}`; {doc['machine'].get('cpus')} CPUs; "
+         f"{timing_sentence(doc)}, {doc.get('jobs')} jobs"
          f"{'; a QUICK study (smoke test), not the full league' if doc.get('quick') else ''}.", "",
          "Families: gradient = sqp (baseline materials), ipopt-enum, minlp; hybrid = memetic; evolutionary = every "
          "other method (population-based, derivative-free). Each family's champion is its method with the smallest "

@@ -20,7 +20,7 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from ..fitness.fitness import OBJECTIVES, SENSES
-from ..harness.io import atomic_write, fmt as _fmt, markdown_table, rebuild_from_json
+from ..harness.io import atomic_write, fmt as _fmt, markdown_table, rebuild_from_json, timing_sentence
 from ..harness.machine import machine
 from ..harness.plotting import DPI, LABELS, pyplot
 from ..harness.runner import Study, Task, code_version, task_seed
@@ -269,7 +269,7 @@ def report(doc: dict) -> str:
     L = ["# Pareto trade-offs of the four objectives (NSGA-II)", "",
          f"{st['seeds']} NSGA-II runs (DEAP, constrained domination), budget {st['budget']} evaluations each "
          f"(population {pop} x {st['budget'] // pop} generations), study seed {st['seed']}; code version "
-         f"`{doc['code_version']}`; wall time {_fmt(doc.get('study_wall_time_s'))} s with {doc.get('jobs')} worker "
+         f"`{doc['code_version']}`; {timing_sentence(doc)}, {doc.get('jobs')} worker "
          f"process(es). Objectives: mass (minimised), stiffness, strength margin and energy efficiency (maximised). "
          "Each run's final feasible non-dominated set is merged into one non-dominated set (duplicates removed).", "",
          f"Hypervolume: in the space of 1 - normalised score per objective (scores over the stored design-space "

@@ -23,7 +23,7 @@ import numpy as np
 from scipy.stats import kruskal, mannwhitneyu
 
 from ..harness import statistics as S
-from ..harness.io import atomic_write, fmt as _fmt, markdown_table, rebuild_from_json
+from ..harness.io import atomic_write, fmt as _fmt, markdown_table, rebuild_from_json, timing_sentence
 from ..harness.machine import machine
 from ..harness.runner import Study, Task, code_version, task_seed
 from ..optimisers.base import DEFAULT_BUDGET, STATUS_ERROR
@@ -365,7 +365,7 @@ def report(doc: dict) -> str:
          f"populations); budget {st['budget']} evaluations (population {pop} x {st['budget'] // pop} generations); "
          f"every other GA setting at its default (the paper's: hybrid selection at 0.74, elite 2, non-uniform "
          f"mutation with the adaptive rate). Study seed {st['seed']}, code version `{doc['code_version']}`; "
-         f"wall time {_fmt(doc.get('study_wall_time_s'))} s with {doc.get('jobs')} worker process(es) on "
+         f"{timing_sentence(doc)}, {doc.get('jobs')} worker process(es) on "
          f"{doc['machine']['cpus']} CPUs ({sum(map(sum, doc['n_runs']))} runs, "
          f"{sum(map(sum, doc['n_failed']))} failed{_reused(doc)}).", "",
          "Fitness is the penalised AHP-weighted sum F on our model and our normalisation (not the paper's scale). "

@@ -66,7 +66,9 @@ def surface_figures(doc: dict, out_dir: Path) -> list[Path]:
     fig, axes = plt.subplots(1, len(names), figsize=(6.4 * len(names), 5.0), squeeze=False, sharey=True)
     from matplotlib.ticker import MaxNLocator  # lazy with pyplot (start-up cost)
 
-    levels = MaxNLocator(nbins=14).tick_values(zmin, zmax)
+    # eight colour bands spanning exactly the data's range (no band beyond the data), so the
+    # colour bar starts at the lowest fitness on the maps and ends at the highest
+    levels = np.linspace(zmin, zmax, 9)
     for ax, n in zip(axes[0], names):
         r = doc["designs"][n]
         F = grids[n]
@@ -77,9 +79,10 @@ def surface_figures(doc: dict, out_dir: Path) -> list[Path]:
         rel = r["c14"]["relative_threshold"]
         if np.nanmin(F) < rel < np.nanmax(F):
             ax.contour(AA, LL, F, levels=[rel], colors="w", linewidths=1.2, linestyles=":")
-        if (~mech).any():
-            ax.contourf(AA, LL, (~mech).astype(float), levels=[0.5, 1.5], colors="none", hatches=["xx"])
-            ax.contour(AA, LL, (~mech).astype(float), levels=[0.5], colors="k", linewidths=0.8)
+        if (~mech).any():  # a light veil and its outline: the colours beneath stay readable
+            ax.contourf(AA, LL, (~mech).astype(float), levels=[0.5, 1.5], colors=["0.85"], alpha=0.45)
+            ax.contourf(AA, LL, (~mech).astype(float), levels=[0.5, 1.5], colors="none", hatches=["//"])
+            ax.contour(AA, LL, (~mech).astype(float), levels=[0.5], colors="0.1", linewidths=0.9)
         b = r["workspace_band_deg"]
         if b["lo_deg"] is not None:  # at least 1.5 deg wide, so that a sliver stays visible
             mid, half = 0.5 * (b["lo_deg"] + b["hi_deg"]), max(0.5 * b["width_deg"], 0.75)
@@ -93,11 +96,14 @@ def surface_figures(doc: dict, out_dir: Path) -> list[Path]:
         ax.set_xlim(A.min(), A.max())
     axes[0][0].set_ylabel("tool load L (N)")
     fig.subplots_adjust(left=0.07, right=0.88, bottom=0.24, top=0.9, wspace=0.08)
-    fig.colorbar(cs, cax=fig.add_axes([0.9, 0.24, 0.015, 0.66]), label="fitness F (-)")
+    cbar = fig.colorbar(cs, cax=fig.add_axes([0.9, 0.24, 0.015, 0.66]),
+                        label="fitness F (-); above 1: better than every sampled design")
+    cbar.set_ticks([t for t in MaxNLocator(nbins=8).tick_values(zmin, zmax) if zmin <= t <= zmax])
+    cbar.ax.set_ylim(zmin, zmax)
     handles = [legend_proxy(color="w", ls="--", lw=1.8, label="F = 0.7 (paper's threshold)"),
                legend_proxy(color="w", ls=":", lw=1.2, label="F = 0.7/0.9 x our max (relative)"),
                legend_proxy(patch=True, facecolor="#ff7f0e", alpha=0.55, label="tool reaches the pan"),
-               legend_proxy(patch=True, facecolor="none", hatch="xx", edgecolor="k",
+               legend_proxy(patch=True, facecolor="0.85", hatch="//", edgecolor="0.1",
                              label="drive overload / constraint broken"),
                legend_proxy(color="m", ls="-.", lw=1.2, label="best angle band"),
                legend_proxy(patch=True, facecolor="0.15", label="paper's 60-120 deg band (bar at the top)")]
