@@ -45,3 +45,32 @@ def test_tradeoffs_notebook_executes_without_error(tmp_path, monkeypatch):
     images = [o for o in outputs if o.output_type == "display_data" and "image/png" in o.get("data", {})]
     assert len(images) >= 4, f"expected the notebook's figures, got {len(images)} images"
     assert wall < 120, f"the notebook took {wall:.0f} s (budget: two minutes)"
+
+
+def saved_copy_problems(nb) -> list[str]:
+    """Why a saved notebook would not read before it is run (empty: it reads)."""
+    out = []
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    out += [f"code cell {i} was not executed" for i, c in enumerate(code) if c.get("execution_count") is None]
+    out += [f"code cell {i} has no output" for i, c in enumerate(code) if not c.outputs]
+    outputs = [o for c in code for o in c.outputs]
+    out += ["a saved output is an error" for o in outputs if o.output_type == "error"]
+    images = [o for o in outputs if o.output_type == "display_data" and "image/png" in o.get("data", {})]
+    if len(images) < 4:
+        out.append(f"{len(images)} saved figures, expected at least 4")
+    return out
+
+
+def test_the_committed_notebook_is_saved_with_its_outputs():
+    """It reads before it is run (on GitHub, in any viewer): every code cell executed, with its
+    figures saved. Re-save it with ``jupyter execute --inplace notebooks/tradeoffs.ipynb``."""
+    assert saved_copy_problems(nbformat.read(NOTEBOOK, as_version=4)) == []
+
+
+def test_the_saved_copy_check_fails_on_a_cleared_notebook():
+    nb = nbformat.read(NOTEBOOK, as_version=4)
+    for c in nb.cells:
+        if c.cell_type == "code":
+            c.outputs, c.execution_count = [], None
+    problems = saved_copy_problems(nb)
+    assert any("was not executed" in p for p in problems) and any("saved figures" in p for p in problems)
