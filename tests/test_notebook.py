@@ -23,7 +23,9 @@ def _kernel_spec(folder: Path) -> None:
     spec.mkdir(parents=True)
     (spec / "kernel.json").write_text(json.dumps({
         "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
-        "display_name": "mixopt tests", "language": "python", "env": {"PYTHONPATH": str(ROOT)}}))
+        "display_name": "mixopt tests", "language": "python",
+        # no sliders headless: nbclient can block on a cell that opens widgets (jupyter/nbclient#312)
+        "env": {"PYTHONPATH": str(ROOT), "MIXOPT_NO_WIDGETS": "1"}}))
 
 
 def test_tradeoffs_notebook_executes_without_error(tmp_path, monkeypatch):
@@ -63,7 +65,8 @@ def saved_copy_problems(nb) -> list[str]:
 
 def test_the_committed_notebook_is_saved_with_its_outputs():
     """It reads before it is run (on GitHub, in any viewer): every code cell executed, with its
-    figures saved. Re-save it with ``jupyter execute --inplace notebooks/tradeoffs.ipynb``."""
+    figures saved. Re-save it with
+    ``MIXOPT_NO_WIDGETS=1 .venv/bin/jupyter execute --inplace notebooks/tradeoffs.ipynb``."""
     assert saved_copy_problems(nbformat.read(NOTEBOOK, as_version=4)) == []
 
 
