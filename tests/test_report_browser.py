@@ -16,9 +16,11 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+import tempfile
 from pathlib import Path
 
 import pytest
+from filelock import FileLock
 
 webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is in the test extra")
 from selenium.webdriver.chrome.options import Options  # noqa: E402 - after the importorskip
@@ -59,7 +61,10 @@ def _install_chromium() -> str:
 def driver():
     browser, chromedriver = _binaries()
     if browser is None or chromedriver is None:
-        why = _install_chromium()
+        # one install at a time: pytest-xdist workers may reach here together, and dpkg has one lock
+        with FileLock(Path(tempfile.gettempdir()) / "mixopt-chromium-install.lock", timeout=1800):
+            browser, chromedriver = _binaries()
+            why = _install_chromium() if browser is None or chromedriver is None else ""
         browser, chromedriver = _binaries()
         if browser is None or chromedriver is None:
             pytest.skip(why or "chromium installed but not found on PATH")
