@@ -55,9 +55,14 @@ def test_analyse_with_a_reference_reports_gaps_and_reference_targets(tmp_path):
     assert out["per_method"]["pso"]["gap"]["within"]["5"] == pytest.approx(0.75)
     e = out["ecdf"]
     assert e["target_kind"] == "reference"
-    assert e["targets"] == pytest.approx([F_REF * (1 - g) for g in GAP_TARGETS])
-    # the GA reaches all three targets in 2 runs of 4, the 5 % one in all: (3 + 3 + 1 + 1) / 12 at the end
-    assert e["fraction"]["ga"][-1] == pytest.approx(8 / 12)
+    # COCO-style targets: 13 gaps log-spaced from 30 % to 0.01 % of F_ref (harness.statistics.gap_targets)
+    gaps = np.geomspace(0.30, 1e-4, 13)
+    assert e["targets"] == pytest.approx([F_REF * (1 - g) for g in gaps])
+    assert e["target_gaps_pct"] == pytest.approx(100 * gaps)
+    # at the end a GA run reaches every target whose gap is at least its own final gap
+    final_gaps = np.array([0, 0.05, 1.25, 4.375])  # % (test_optimality_gaps above)
+    reached = sum(int(np.sum(100 * gaps >= g - 1e-9)) for g in final_gaps)
+    assert e["fraction"]["ga"][-1] == pytest.approx(reached / (4 * 13))
     # the same from the loaded document
     assert analyse(_records(), SETTINGS, reference=REF_DOC)["ecdf"] == e
 
