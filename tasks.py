@@ -1,5 +1,14 @@
 #!/usr/bin/env python3
-"""Bootstrap and run: ``python3 tasks.py compare`` (main job), ``python3 tasks.py test`` or ``python3 tasks.py docs``.
+"""Bootstrap and run everything from the project's venv.
+
+- ``python3 tasks.py compare [args]``: the main job (``mixopt compare``);
+- ``python3 tasks.py test [args]``: the test suite;
+- ``python3 tasks.py docs``: the documentation site (Sphinx, ``docs/``) into ``docs/_build/html``;
+- ``python3 tasks.py run <command> [args]``: any command of ``mixopt/commands/`` (``run`` alone
+  lists them), exactly what ``mixopt <command>`` runs in the activated venv;
+- ``python3 tasks.py notebook [args]``: installs the ``notebook`` extra (JupyterLab, ipywidgets)
+  and opens ``notebooks/tradeoffs.ipynb`` in JupyterLab (args go to JupyterLab, e.g.
+  ``--no-browser``).
 
 On first use (or when ``pyproject.toml`` / ``constraints.txt`` change) it creates ``.venv``
 beside this file and installs the package with its test extra, pinned by ``constraints.txt``.
@@ -27,12 +36,18 @@ PY = VENV / ("Scripts/python.exe" if os.name == "nt" else "bin/python")
 STAMP = VENV / ".mixopt-installed"
 #: present while an install runs; left behind by one that failed or was interrupted
 PENDING = VENV / ".mixopt-installing"
+#: the notebook extra is installed on demand (``tasks.py notebook``), with its own stamp
+NOTEBOOK_STAMP = VENV / ".mixopt-notebook-installed"
+NOTEBOOK = ROOT / "notebooks" / "tradeoffs.ipynb"
 
+#: task -> the venv python's arguments before the user's; ``run`` and ``notebook`` are built in
 COMMANDS = {
-    "compare": ["-m", "benchmarks.compare"],
+    "compare": ["-m", "mixopt.cli", "compare"],
     "test": ["-m", "pytest", "-n", "auto"],
     # the documentation site (Sphinx, docs/) into docs/_build/html; a warning fails the build
     "docs": ["-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html", "docs", "docs/_build/html"],
+    "run": ["-m", "mixopt.cli"],
+    "notebook": ["-m", "jupyterlab", str(NOTEBOOK)],
 }
 
 
@@ -85,6 +100,18 @@ def bootstrap() -> None:
         PENDING.unlink()
 
 
+def install_notebook() -> None:
+    """Install the ``notebook`` extra into the (bootstrapped) venv, once per fingerprint."""
+    if NOTEBOOK_STAMP.exists() and NOTEBOOK_STAMP.read_text() == _fingerprint():
+        return
+    print("[tasks] installing the notebook extra (JupyterLab, ipywidgets; first run only)", flush=True)
+    NOTEBOOK_STAMP.unlink(missing_ok=True)
+    pip = [str(PY), "-m", "pip", "install", "--disable-pip-version-check", "-q"]
+    cons = ["-c", str(ROOT / "constraints.txt")] if (ROOT / "constraints.txt").exists() else []
+    subprocess.check_call([*pip, *cons, "-e", f"{ROOT}[test,notebook]"])
+    NOTEBOOK_STAMP.write_text(_fingerprint())
+
+
 def main(argv: list[str]) -> int:
     if tuple(sys.version_info[:2]) < MIN_PYTHON:
         print(f"tasks: error: mixopt needs Python {'.'.join(map(str, MIN_PYTHON))} or newer; this is "
@@ -96,11 +123,14 @@ def main(argv: list[str]) -> int:
         return 2
     try:
         bootstrap()
+        if argv[0] == "notebook":
+            install_notebook()
     except subprocess.CalledProcessError as e:
         print(f"tasks: error: installing into {VENV} failed (exit status {e.returncode}); the next run will "
               "retry it", file=sys.stderr)
         return 1
-    cmd = [str(PY), *COMMANDS[argv[0]], *argv[1:]]
+    rest = argv[1:] if argv[1:] or argv[0] != "run" else ["--help"]  # `run` alone lists the commands
+    cmd = [str(PY), *COMMANDS[argv[0]], *rest]
     return subprocess.call(cmd, cwd=ROOT)
 
 

@@ -32,15 +32,8 @@ import sys
 import time
 from pathlib import Path
 
-from mixopt.commands.common import (
-    OneLineParser,
-    check_out,
-    default_jobs,
-    input_file,
-    missing_runs_error,
-    output_folder,
-    write_json,
-)
+from mixopt.commands.common import (OneLineParser, add_no_progress, check_out, default_jobs, input_file,
+                                    missing_runs_error, output_folder, timing_fields, write_json)
 
 QUICK = {"runs": 3, "budget": 1000}
 FULL = {"runs": 20, "budget": 15_000}
@@ -51,7 +44,7 @@ CI_CHECK = {"runs": 6, "budget": 15_000, "seed": 1}
 
 
 def parser() -> argparse.ArgumentParser:
-    p = OneLineParser(prog="python -m benchmarks.compare", description=__doc__.splitlines()[0])
+    p = OneLineParser(prog="mixopt compare", description=__doc__.splitlines()[0])
     p.add_argument("--runs", type=int, default=None,
                    help="runs per method (default 20; --quick: 3); --suite extended: per project method (default 10; "
                         "--quick: 2)")
@@ -71,7 +64,7 @@ def parser() -> argparse.ArgumentParser:
                    help="worker processes (default: the CPUs this process may use)")
     p.add_argument("--scheduler", default=None, help="address of a running Dask scheduler to run on instead")
     p.add_argument("--quick", action="store_true", help="a small study (3 runs, 1000 evaluations) for a smoke test")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_no_progress(p)
     return p
 
 
@@ -140,7 +133,8 @@ def main(argv=None) -> int:
     # the best-known optimum: the output folder's, else the committed one (a quick study in
     # results/quick/ still measures its gaps against results/reference.json)
     analysis = analyse(records, study.settings, reference=str(input_file(out, "reference.json")))
-    paths = write_outputs(out, analysis, records, {"study_key": study.key, "study_wall_time_s": wall,
+    timing = timing_fields(study, wall, out / "compare.json")
+    paths = write_outputs(out, analysis, records, {"study_key": study.key, **timing,
                                                   "jobs": args.jobs, "scheduler": args.scheduler, "quick": quick})
     print(f"{len(records)} runs ({len(study.tasks)} in the study) in {wall:.1f} s; wrote:")
     for p in paths:
@@ -221,7 +215,8 @@ def main_extended(args) -> int:
     if missing_runs_error("compare", study):
         return 1
     analysis = L.analyse(records, study.settings, reference=str(input_file(out, "reference.json")))
-    paths = write_outputs(out, analysis, records, {"study_key": study.key, "study_wall_time_s": wall,
+    timing = timing_fields(study, wall, out / "league.json")
+    paths = write_outputs(out, analysis, records, {"study_key": study.key, **timing,
                                                   "jobs": args.jobs, "scheduler": args.scheduler, "quick": quick,
                                                   "cost_ratio_measurement": ratio_doc})
     print(f"{len(records)} runs ({len(study.tasks)} in the study) in {wall:.1f} s; wrote:")

@@ -27,6 +27,7 @@ CONTRACT_STUDIES = (
     ("sensitivity", "mixopt.studies.sensitivity"),
     ("Pareto front", "mixopt.studies.pareto"),
     ("reference designs", "mixopt.studies.reference"),
+    ("league", "mixopt.studies.league_report"),
 )
 
 
@@ -36,9 +37,12 @@ def comparison(results: Path) -> list[Path]:
         return []
     from mixopt.harness.io import atomic_write
     from mixopt.studies.compare import report
+    from mixopt.studies.compare_ecdf import refresh_ecdf
     from mixopt.studies.compare_figures import compare_figures
 
-    doc = json.loads(p.read_text())
+    # the ECDF from the stored runs under the current targets (a JSON analysed before they
+    # changed redraws right; `mixopt compare` rewrites the JSON itself)
+    doc = refresh_ecdf(json.loads(p.read_text()))
     return compare_figures(doc, results) + [atomic_write(results / "compare.md", report(doc))]
 
 
@@ -82,7 +86,7 @@ def contract(module: str):
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m benchmarks.figures", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="mixopt figures", description=__doc__.splitlines()[0])
     p.add_argument("--results", default=None, help="results folder to read and write (default: results/)")
     p.add_argument("--allow-quick", action="store_true", help="redraw a quick (smoke-test) comparison too")
     args = p.parse_args(argv)

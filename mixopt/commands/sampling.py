@@ -119,7 +119,7 @@ def problem_sample(path: str) -> int:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="mixopt sampling", description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=None, help="sample size (default: the problem file's)")
     ap.add_argument("--seed", type=int, default=None, help="seed (default: the problem file's)")
     ap.add_argument("--write-normalisation", action="store_true", help="store the sample's min/max for the fitness")

@@ -15,7 +15,7 @@ import sys
 import time
 from typing import Any
 
-from mixopt.commands.common import default_jobs, missing_runs_error
+from mixopt.commands.common import add_no_progress, default_jobs, missing_runs_error, timing_fields
 
 QUICK: dict[str, Any] = {"pc": (0.75, 0.85), "pm": (0.03, 0.08), "seeds": 2, "budget": 400, "options": {"population": 20}}
 
@@ -34,7 +34,7 @@ def _floats(text: str) -> tuple[float, ...]:
 
 
 def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m benchmarks.sensitivity", description=__doc__.splitlines()[0])
+    p = _Parser(prog="mixopt sensitivity", description=__doc__.splitlines()[0])
     p.add_argument("--pc", type=_floats, default=None, help="crossover rates (default 0.7,0.75,0.8,0.85,0.9)")
     p.add_argument("--pm", type=_floats, default=None, help="mutation rates (default 0.02,0.04,0.06,0.08,0.1)")
     p.add_argument("--seeds", type=int, default=None, help="runs per cell (default 10; --quick: 2)")
@@ -46,7 +46,7 @@ def parser() -> argparse.ArgumentParser:
                    help="worker processes (default: the CPUs this process may use)")
     p.add_argument("--scheduler", default=None, help="address of a running Dask scheduler to run on instead")
     p.add_argument("--quick", action="store_true", help="a 2 x 2 grid, 2 seeds, population 20 x 20 generations")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_no_progress(p)
     return p
 
 
@@ -102,7 +102,8 @@ def main(argv=None) -> int:
     if missing_runs_error("sensitivity", study):
         return 1
     analysis = analyse(records, study.settings)
-    paths = write_outputs(out, analysis, {"study_key": study.key, "study_wall_time_s": wall, "jobs": args.jobs,
+    timing = timing_fields(study, wall, out / "sensitivity.json")
+    paths = write_outputs(out, analysis, {"study_key": study.key, **timing, "jobs": args.jobs,
                                           "scheduler": args.scheduler,
                                           "runs_reused": reused,
                                           "run_wall_time_s_sum": sum(r.get("wall_time_s", 0.0) for r in records)})
