@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from mixopt.studies.compare import GAP_TARGETS, analyse, gap_pct, optimality_gaps, report, write_outputs
+from mixopt.studies.compare import analyse, gap_pct, optimality_gaps, report, write_outputs
 
 F_REF = 0.8
 

@@ -84,11 +84,12 @@ def test_the_readme_python_blocks_run_as_written(index, tmp_path):
     # (arm.urdf) land there, not in the repository
     shutil.copytree(ROOT / "examples", tmp_path / "examples")
     block = python_blocks(README.read_text())[index]
-    res = subprocess.run([sys.executable, "-c", block], cwd=tmp_path, capture_output=True, text=True, timeout=900)
+    res = subprocess.run([sys.executable, "-c", block], cwd=tmp_path, check=False, capture_output=True, text=True,
+                         timeout=900)
     assert res.returncode == 0, f"README python block {index} failed:\n{block}\n{res.stderr[-3000:]}"
 
 
 def test_a_failing_block_fails_the_check(tmp_path):
     res = subprocess.run([sys.executable, "-c", "import mixopt\nmixopt.load_arm('examples/none.toml')"], cwd=tmp_path,
-                         capture_output=True, text=True, timeout=120)
+                         check=False, capture_output=True, text=True, timeout=120)
     assert res.returncode != 0 and "none.toml" in res.stderr

@@ -49,9 +49,9 @@ def _install_chromium() -> str:
         return "chromium / chromedriver missing and not root with apt-get to install them"
     env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
     cmd = ["apt-get", "install", "-y", "-q", "--no-install-recommends", "chromium", "chromium-driver"]
-    if subprocess.run(cmd, env=env, capture_output=True, timeout=1200).returncode != 0:
-        subprocess.run(["apt-get", "update", "-q"], env=env, capture_output=True, timeout=600)
-        res = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=1200)
+    if subprocess.run(cmd, env=env, check=False, capture_output=True, timeout=1200).returncode != 0:
+        subprocess.run(["apt-get", "update", "-q"], env=env, check=False, capture_output=True, timeout=600)
+        res = subprocess.run(cmd, env=env, check=False, capture_output=True, text=True, timeout=1200)
         if res.returncode != 0:
             return f"apt-get install chromium chromium-driver failed: {res.stderr[-500:]}"
     return ""

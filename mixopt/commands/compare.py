@@ -32,8 +32,17 @@ import sys
 import time
 from pathlib import Path
 
-from mixopt.commands.common import (OneLineParser, add_no_progress, check_out, default_jobs, input_file,
-                                    missing_runs_error, output_folder, timing_fields, write_json)
+from mixopt.commands.common import (
+    OneLineParser,
+    add_no_progress,
+    check_out,
+    default_jobs,
+    input_file,
+    missing_runs_error,
+    output_folder,
+    timing_fields,
+    write_json,
+)
 
 QUICK = {"runs": 3, "budget": 1000}
 FULL = {"runs": 20, "budget": 15_000}

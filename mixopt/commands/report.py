@@ -36,7 +36,7 @@ def main(argv=None) -> int:
         written.append(write_readme_table(results))
     if args.print_table:
         print(verdict_markdown(rows))
-    counts = {}
+    counts: dict[str, int] = {}
     for r in rows:
         counts[r.verdict] = counts.get(r.verdict, 0) + 1
     print("report: " + ", ".join(f"{n} {v}" for v, n in counts.items()) + "; wrote:")

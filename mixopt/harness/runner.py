@@ -219,7 +219,7 @@ class Study:
         """Every :meth:`run` of this study so far, oldest first: its wall time, the runs it
         computed (the others it found on disk), its jobs and when it ended (one JSON line each
         in ``invocations.jsonl``; a line that does not parse is skipped)."""
-        out = []
+        out: list[dict] = []
         try:
             lines = (self.folder / INVOCATIONS).read_text().splitlines()
         except FileNotFoundError:

@@ -19,13 +19,14 @@ import numpy as np
 
 from ..fitness.fitness import OBJECTIVES
 from ..harness import statistics as S
-from ..harness.io import atomic_write, fmt as _f, markdown_table, timing_sentence
-from .compare_ecdf import ecdf_section, ecdf_sentence
+from ..harness.io import atomic_write, markdown_table, timing_sentence
+from ..harness.io import fmt as _f
 from ..harness.machine import machine
 from ..harness.runner import Study, Task, code_version, task_seed
 from ..optimisers.base import DEFAULT_BUDGET, STATUS_ERROR
 from ..problem import MixingArmProblem
 from .claims import claim, rules
+from .compare_ecdf import ecdf_section, ecdf_sentence
 from .compare_figures import compare_figures
 from .reference import load_reference
 
@@ -137,7 +138,7 @@ def analyse(records: list[dict], settings: dict, reference=None, *, allow_missin
     rank = S.ranking(finals, rows, ALPHA_RANKING)
     out: dict[str, Any] = {"settings": settings, "per_method": per_method, "pairwise": rows, "ranking": rank,
                            "ecdf": ecdf_section(curves, grid, finals, f_ref)}
-    if f_ref is not None:
+    if f_ref is not None and ref_doc:  # one implies the other (f_ref is read from ref_doc)
         out["reference"] = reference_summary(ref_doc, reference)
         for m in methods:
             per_method[m]["gap"] = optimality_gaps(finals[m], f_ref)

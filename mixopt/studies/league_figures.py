@@ -69,7 +69,7 @@ def league_figures(doc: dict, out_dir: Path) -> list[Path]:
         ax.set_yscale("log")
         ax.set_ylim(finite.min() / 1.15, finite.max() * 1.15)
         ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
-        ax.yaxis.set_minor_locator(LogLocator(base=10, subs=np.arange(1, 10)))
+        ax.yaxis.set_minor_locator(LogLocator(base=10, subs=[float(k) for k in range(1, 10)]))
         ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
         ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _: ""))
     else:

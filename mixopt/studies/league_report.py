@@ -11,7 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..harness.io import atomic_write, fmt as _f, markdown_table, rebuild_from_json, timing_sentence
+from ..harness.io import atomic_write, markdown_table, rebuild_from_json, timing_sentence
+from ..harness.io import fmt as _f
 from ..harness.machine import machine
 from ..harness.runner import code_version
 from .league import ERT_GAPS, WALL_REFERENCE, family, library_of

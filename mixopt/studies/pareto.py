@@ -21,7 +21,8 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from ..fitness.fitness import OBJECTIVES, SENSES
-from ..harness.io import atomic_write, fmt as _fmt, markdown_table, rebuild_from_json, timing_sentence
+from ..harness.io import atomic_write, markdown_table, rebuild_from_json, timing_sentence
+from ..harness.io import fmt as _fmt
 from ..harness.machine import machine
 from ..harness.plotting import DPI, LABELS, pyplot
 from ..harness.runner import Study, Task, code_version, task_seed

@@ -24,7 +24,8 @@ import numpy as np
 from scipy.stats import kruskal, mannwhitneyu
 
 from ..harness import statistics as S
-from ..harness.io import atomic_write, fmt as _fmt, markdown_table, rebuild_from_json, timing_sentence
+from ..harness.io import atomic_write, markdown_table, rebuild_from_json, timing_sentence
+from ..harness.io import fmt as _fmt
 from ..harness.machine import machine
 from ..harness.runner import Study, Task, code_version, task_seed
 from ..optimisers.base import DEFAULT_BUDGET, STATUS_ERROR

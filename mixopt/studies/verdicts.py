@@ -179,7 +179,7 @@ def verdict_markdown(rows: list[VerdictRow]) -> str:
     header = ["claim", "paper (section)", "ours", "verdict", "command"]
     body = [[r.claim, f"{r.paper} ({r.where})" if r.where else r.paper, r.ours, r.verdict, f"`{r.command}`"]
             for r in rows]
-    counts = {}
+    counts: dict[str, int] = {}
     for r in rows:
         counts[r.verdict] = counts.get(r.verdict, 0) + 1
     tally = ", ".join(f"{n} {v}" for v, n in sorted(counts.items(), key=lambda kv: -kv[1]))
