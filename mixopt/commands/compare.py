@@ -67,6 +67,10 @@ def parser() -> argparse.ArgumentParser:
                         "method family and library adapter (mixopt/studies/league.py)")
     p.add_argument("--peer-runs", type=int, default=None,
                    help="--suite extended: runs per library adapter (default 2, NGOpt 1; --quick: 2)")
+    p.add_argument("--problem", default=None, metavar="FILE",
+                   help="a problem file (TOML, see mixopt/spec/problem.py) instead of the default problem; output "
+                        "goes to results/problems/<file name>/ (--quick: results/quick/problems/<file name>/) and "
+                        "the gaps to F_ref are left out (F_ref is the default problem's); paper suite only")
     p.add_argument("--seed", type=int, default=2024, help="study seed; per-run seeds derive from it (default 2024)")
     p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
     p.add_argument("--jobs", type=int, default=default_jobs(),
@@ -80,7 +84,24 @@ def parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     if args.suite == "extended":
+        if args.problem is not None:
+            print("compare: error: --problem applies to the paper suite only: the league measures every run against "
+                  "F_ref, which benchmarks.reference computes for the default problem", file=sys.stderr)
+            return 2
         return main_extended(args)
+    problem_file = None
+    if args.problem is not None:
+        problem_file = Path(args.problem)
+        if not problem_file.is_file():
+            print(f"compare: error: --problem {args.problem!r} is not a file", file=sys.stderr)
+            return 2
+        try:  # every check of the file runs here, before any run starts
+            from mixopt.spec.problem import load_problem_spec
+
+            load_problem_spec(problem_file)
+        except Exception as e:  # noqa: BLE001 - a bad file is reported with its own message
+            print(f"compare: error: --problem {args.problem}: {e}", file=sys.stderr)
+            return 2
     if args.peer_runs is not None:
         print("compare: error: --peer-runs applies to --suite extended only", file=sys.stderr)
         return 2
@@ -90,6 +111,8 @@ def main(argv=None) -> int:
     quick = args.quick or runs < FULL["runs"] or budget < FULL["budget"]
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     out = output_folder(args.out, args.quick)
+    if problem_file is not None and args.out is None:  # never over the default problem's results
+        out = out / "problems" / problem_file.stem
     err = None
     if runs < 1:
         err = f"--runs must be >= 1, got {runs}"
@@ -127,7 +150,8 @@ def main(argv=None) -> int:
 
     from mixopt.studies.compare import analyse, build_study, write_outputs
 
-    study = build_study(out / "runs", methods=methods, runs=runs, budget=budget, seed=args.seed)
+    study = build_study(out / "runs", methods=methods, runs=runs, budget=budget, seed=args.seed,
+                        problem_file=problem_file)
     t0 = time.perf_counter()
     try:
         records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
@@ -141,7 +165,8 @@ def main(argv=None) -> int:
         return 1
     # the best-known optimum: the output folder's, else the committed one (a quick study in
     # results/quick/ still measures its gaps against results/reference.json)
-    analysis = analyse(records, study.settings, reference=str(input_file(out, "reference.json")))
+    reference = out / "reference.json" if problem_file is not None else input_file(out, "reference.json")
+    analysis = analyse(records, study.settings, reference=str(reference))
     timing = timing_fields(study, wall, out / "compare.json")
     paths = write_outputs(out, analysis, records, {"study_key": study.key, **timing,
                                                   "jobs": args.jobs, "scheduler": args.scheduler, "quick": quick})

@@ -21,7 +21,7 @@ from mixopt.studies.league_report import time_to_target_table
 
 
 def parser() -> OneLineParser:
-    p = OneLineParser(prog="time_to_target", description=__doc__.splitlines()[0])
+    p = OneLineParser(prog="mixopt time_to_target", description=__doc__.splitlines()[0])
     p.add_argument("--league", default=str(RESULTS / "league.json"), help="the league's JSON (with its run records)")
     p.add_argument("--json", default=None, help="also write the figures to this JSON file")
     return p

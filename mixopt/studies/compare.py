@@ -9,6 +9,7 @@ and figures.
 
 from __future__ import annotations
 
+import hashlib
 import csv
 import io
 import json
@@ -24,7 +25,7 @@ from ..harness.io import fmt as _f
 from ..harness.machine import machine
 from ..harness.runner import Study, Task, code_version, task_seed
 from ..optimisers.base import DEFAULT_BUDGET, STATUS_ERROR
-from ..problem import MixingArmProblem
+from ..problem import MixingArmProblem, load_problem
 from .claims import claim, rules
 from .compare_ecdf import ecdf_section, ecdf_sentence
 from .compare_figures import compare_figures
@@ -44,13 +45,22 @@ def method_options(method: str, run: int) -> dict:
 
 
 def build_study(root: str | Path, *, methods=DEFAULT_METHODS, runs: int = 20, budget: int = DEFAULT_BUDGET,
-                seed: int = 2024, options: dict | None = None) -> Study:
+                seed: int = 2024, options: dict | None = None, problem_file: str | Path | None = None) -> Study:
+    """The comparison's runs; ``problem_file``: a problem file (:func:`mixopt.load_problem`)
+    instead of the default problem. Its path and the SHA-256 of its bytes are settings, so an
+    edited file is another study (the arm file it names is read when the problem loads)."""
     options = options or {}
     settings = {"study": "compare", "methods": list(methods), "runs": runs, "budget": budget, "seed": seed,
                 "options": options}
-    tasks = [Task(m, r, task_seed(seed, m, r), budget, {**method_options(m, r), **options.get(m, {})})
+    problem: dict = {}
+    factory = MixingArmProblem
+    if problem_file is not None:
+        path = Path(problem_file).resolve()
+        problem, factory = {"path": str(path)}, load_problem
+        settings["problem_file"] = {"path": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+    tasks = [Task(m, r, task_seed(seed, m, r), budget, {**method_options(m, r), **options.get(m, {})}, problem)
              for m in methods for r in range(runs)]
-    return Study(root, settings, tasks, MixingArmProblem)
+    return Study(root, settings, tasks, factory)
 
 
 # -- analysis -------------------------------------------------------------------------------
@@ -364,6 +374,10 @@ def report(doc: dict) -> str:
          "-1 - violation). Our model is not the paper's: the normalisation comes from our own Latin "
          "hypercube sample, so absolute fitness values are on our scale, not the paper's.", "",
          "## Final fitness per method", ""]
+    if st.get("problem_file"):
+        L[2:2] = [f"**Problem file** `{st['problem_file']['path']}` (sha256 `{st['problem_file']['sha256'][:16]}`), "
+                  "not the default problem: the paper's figures and verdicts below compare another machine with "
+                  "the paper's, and no gap to F_ref is given.", ""]
     hdr = ["method", "runs", "failed", "mean", "std", "median", "best", "worst", "feasible", "nfev (mean)",
            "njev (mean)", "wall s (mean)"]
     rows = []
