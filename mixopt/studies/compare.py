@@ -9,10 +9,11 @@ and figures.
 
 from __future__ import annotations
 
-import hashlib
 import csv
+import hashlib
 import io
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -53,7 +54,7 @@ def build_study(root: str | Path, *, methods=DEFAULT_METHODS, runs: int = 20, bu
     settings = {"study": "compare", "methods": list(methods), "runs": runs, "budget": budget, "seed": seed,
                 "options": options}
     problem: dict = {}
-    factory = MixingArmProblem
+    factory: Callable[..., MixingArmProblem] = MixingArmProblem
     if problem_file is not None:
         path = Path(problem_file).resolve()
         problem, factory = {"path": str(path)}, load_problem
