@@ -38,6 +38,7 @@ from mixopt.commands.common import (
     check_out,
     default_jobs,
     input_file,
+    leave_interrupted,
     missing_runs_error,
     output_folder,
     timing_fields,
@@ -157,9 +158,8 @@ def main(argv=None) -> int:
         records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
     except KeyboardInterrupt:
         done = len(study.tasks) - len(study.pending())
-        print(f"\ncompare: interrupted; queued and in-flight runs cancelled; {done} of {len(study.tasks)} finished "
-              f"runs are saved in {study.folder}; rerun the same command to finish", file=sys.stderr)
-        return 130
+        leave_interrupted(f"\ncompare: interrupted; queued and in-flight runs cancelled; {done} of {len(study.tasks)} finished "
+              f"runs are saved in {study.folder}; rerun the same command to finish")
     wall = time.perf_counter() - t0
     if missing_runs_error("compare", study):
         return 1
@@ -242,9 +242,8 @@ def main_extended(args) -> int:
         records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
     except KeyboardInterrupt:
         done = len(study.tasks) - len(study.pending())
-        print(f"\ncompare: interrupted; {done} of {len(study.tasks)} finished runs are saved in {study.folder}; "
-              "rerun the same command to finish", file=sys.stderr)
-        return 130
+        leave_interrupted(f"\ncompare: interrupted; {done} of {len(study.tasks)} finished runs are saved in {study.folder}; "
+              "rerun the same command to finish")
     wall = time.perf_counter() - t0
     if missing_runs_error("compare", study):
         return 1

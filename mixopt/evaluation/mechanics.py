@@ -60,7 +60,7 @@ class Ops:
         return ca.fabs(x) if self.rho is None else ca.sqrt(x**2 + (1e-3 * scale) ** 2)
 
     def sign(self, x, scale=1.0):
-        """sign(x); smooth: x / |x|_smooth (width 1e-3 * scale)."""
+        """``sign(x)``; smooth: ``x / |x|_smooth`` (width 1e-3 * scale)."""
         return ca.sign(x) if self.rho is None else x / self.abs(x, scale)
 
     def pos(self, x, scale=1.0):

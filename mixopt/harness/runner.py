@@ -93,7 +93,7 @@ def write_atomic(path: Path, data: dict) -> None:
 
 
 _PROBLEMS: dict = {}
-#: one JSON line per Study.run in the study folder (not *.json: it is no run file)
+#: one JSON line per Study.run in the study folder (not ``*.json``: it is no run file)
 INVOCATIONS = "invocations.jsonl"
 
 

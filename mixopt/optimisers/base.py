@@ -168,7 +168,7 @@ class ProblemCache:
     """Objects built for a problem (CasADi functions, solvers), the last ``size`` per problem.
 
     ``get(problem, key, build)`` returns the cached value or ``build()``'s, least recently used
-    first out. Keyed weakly by the problem (the one a :class:`BudgetedProblem` wraps, so that
+    first out. Keyed weakly by the problem (the one a :class:`~mixopt.optimisers.protocol.BudgetedProblem` wraps, so that
     every run on one problem shares them): a problem that goes away takes its solvers along.
     Each method keeps its own cache, so one method's solvers never evict another's.
     """

@@ -66,8 +66,8 @@ class DesignSpace:
     Parameters
     ----------
     base : MixingArmSpec - the baseline arm (its turret, joints and head stay fixed)
-    segment_bounds : optional, per segment ``((lo, hi) length_mm, (lo, hi) outer_diameter_mm,
-        (lo, hi) wall_thickness_mm)``; default: the Table 3 ranges above for every segment
+    segment_bounds : optional, per segment the ``(lo, hi)`` bounds of length_mm,
+        outer_diameter_mm and wall_thickness_mm; default: the Table 3 ranges above for every segment
     range_bounds_deg : optional ``(lo, hi)`` of the joint-range gene; default ``JOINT_RANGE_DEG``
     materials : optional, per segment the catalogue keys its material gene chooses from (in
         catalogue order; value ``k`` is ``materials[s][k]``); default: the whole catalogue

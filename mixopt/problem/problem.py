@@ -93,7 +93,7 @@ class MixingArmProblem:
     weights : array (n_obj,), optional - override the AHP weights (default problem: mass,
         stiffness, strength, efficiency)
     normalisation : Normalisation, optional - default: the problem's own sample
-        (:func:`mixopt.problem.normalisation.normalisation_for`)
+        (``mixopt.problem.normalisation.normalisation_for``)
     compiled : bool, optional - compiled C evaluation (default: if a C compiler is present)
     spec : ProblemSpec, optional - the problem file (default: the shipped
         ``mixopt/spec/data/mixing_arm_problem.toml``); see :func:`load_problem`
@@ -156,7 +156,7 @@ class MixingArmProblem:
         return self._normalisation
 
     def fingerprint(self) -> str:
-        """What the problem's normalisation sample is keyed by (:func:`problem_fingerprint`)."""
+        """What the problem's normalisation sample is keyed by (``problem_fingerprint``)."""
         return problem_fingerprint(self)
 
     @property
@@ -436,7 +436,7 @@ def default_fingerprint() -> str:
 
 
 def load_problem(path: str | Path, **kwargs: Any) -> MixingArmProblem:
-    """The design problem of a problem file (see :mod:`mixopt.spec.problem`); keyword
+    """The design problem of a problem file (see ``mixopt.spec.problem``); keyword
     arguments as :class:`MixingArmProblem`. Every check of the file runs here, at load time."""
     return MixingArmProblem(spec=load_problem_spec(path), **kwargs)
 

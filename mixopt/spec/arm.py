@@ -57,7 +57,7 @@ class Inertial:
     ``mass_kg = 0`` with a zero inertia is a massless link (a pure frame, e.g. a wrist
     offset); the inertia is positive semi-definite (a point mass has none, a thin rod none
     about its axis). ``inertia_kg_m2`` is a 3x3 matrix or a mapping of named keys
-    ``ixx, iyy, izz, ixy, ixz, iyz`` (see :func:`mixopt.spec._checks.matrix3`).
+    ``ixx, iyy, izz, ixy, ixz, iyz`` (see ``mixopt.spec._checks.matrix3``).
     """
 
     mass_kg: float
