@@ -23,26 +23,14 @@ dominates and is the same per design all run long; a library's start-up cost is 
 over the run).
 
 Default runs: the full study must finish within 15 minutes on the 2-core machine. Measured
-(one run of each method at 15,000 evaluation-equivalents on the default problem, seed 123,
-two such measurements side by side on the 2 cores, which other work shared: load 4-5;
-cost ratio 26-35 measured in the same processes), seconds per run::
-
-    ga 14.4   pso 10.8   de 18.5   sqp 52 (about 50 of it building the CasADi functions)
-    ipopt-enum 60 (about 50 building)   minlp 60 (about 50 building)   memetic 70 (a further
-    solver build)   pymoo: GA 14.9, DE 16.0, PSO 28.6, MixedVariableGA 23.8, CMAES 26.8
-    pygmo: sade 39.2, pso_gen 15.8, ihs 22.5, gaco 13.2   cma:bipop 28.2   nevergrad:NGOpt 537 (38 of them evaluating)
-
-Every method spends about the same evaluation time (15,000 x about 1 ms: that is what equal
-evaluation-equivalents means); the library's overhead comes on top. A round of the seven
-project methods is about 110 s once built, a round of the ten adapters other than NGOpt about
-230 s, NGOpt 537 s, and each of the two workers builds the gradient methods' functions and
-solvers once (about 200 s each). With ``R`` project runs, ``P`` adapter runs and one NGOpt run
-the study costs about ``110 R + 230 P + 537 + 400`` core-seconds; 2 cores give 1,800 in 15
-minutes. 20 and 10 runs (NGOpt 10) would take about 110 minutes; the defaults ``R = 10``,
-``P = 2``, NGOpt 1 (:data:`RUN_CAPS`) about 2,500 core-seconds, 21 minutes at the measured
-speed of the shared machine (two measurements and other work on its 2 cores, so about half
-the speed of a quiet one): about 11-13 minutes on a quiet machine. The 0.1 %-in-19-of-20-runs
-check of issue 11 needs ``--runs 20`` (about 10 minutes more).
+on 2026-12-16 (the defaults below, 101 runs, 2 jobs, code ``6f7b5d03ad4a1737``, one core shared
+with a test run for part of it): **498 s**. Median seconds per run: ga 5.4, pso 4.8, de 5.7,
+sqp 6.9, ipopt-enum 6.7, minlp 8.3, memetic 6.1, the pymoo / pygmo / cma adapters 5.3-12.8,
+nevergrad:NGOpt 270 (its own overhead; hence :data:`RUN_CAPS`). Every method's solvers are built
+once per worker (:class:`~mixopt.optimisers.base.ProblemCache`), about 15 s each for the gradient
+methods; before that cache was keyed right, every gradient run rebuilt them and the same study
+took 2,440 s on a loaded machine. ``ipopt-enum`` has 20 runs (:data:`RUN_FLOORS`): issue 11's
+"within 0.1 % of F_ref in 19 of 20 runs" is checked on it.
 """
 
 from __future__ import annotations
