@@ -192,7 +192,8 @@ def test_compare_exits_1_and_names_missing_runs_then_a_rerun_finishes(tmp_path, 
 
 # -- 2. interruption -------------------------------------------------------------------------
 _CHILD = """
-import sys
+import faulthandler, signal, sys
+faulthandler.register(signal.SIGUSR1)  # the test dumps every thread's stack here if the child hangs
 sys.path[:0] = [{tests!r}, {root!r}]
 import test_faults, mixopt.harness.runner as runner
 runner.execute = test_faults.slow_execute
@@ -205,8 +206,10 @@ def _start_compare(tmp_path: Path, jobs: int = 2) -> subprocess.Popen:
     argv = ["--methods", "ga", "--runs", "6", "--budget", "1000", "--jobs", str(jobs), "--no-progress",
             "--out", str(tmp_path)]
     code = _CHILD.format(tests=str(TESTS), root=str(ROOT), argv=argv)
+    # SIGINT as a terminal gives it: an ignored SIGINT is inherited through exec, and a test
+    # process (a pytest-xdist worker, after some library set it) may have it ignored
     return subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def _wait_for(cond, timeout: float) -> bool:
@@ -229,7 +232,14 @@ def test_ctrl_c_cancels_queued_and_in_flight_runs_keeps_finished_ones_and_exits_
         workers = _children(proc.pid)
         t0 = time.monotonic()
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=20)
+        try:
+            _, err = proc.communicate(timeout=20)
+        except subprocess.TimeoutExpired:  # say where it hangs: every thread's stack, then fail
+            proc.send_signal(signal.SIGUSR1)
+            time.sleep(1.0)
+            proc.kill()
+            _, err = proc.communicate(timeout=10)
+            raise AssertionError(f"no exit 20 s after SIGINT; the child's threads:\n{err[-8000:]}") from None
         elapsed = time.monotonic() - t0
     finally:
         proc.kill()
