@@ -9,7 +9,6 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import NoReturn
 
 from mixopt.harness.io import atomic_write, markdown_table, write_json
 
@@ -22,23 +21,8 @@ RESULTS = ROOT / "results"
 QUICK_RESULTS = RESULTS / "quick"
 
 __all__ = ["QUICK_RESULTS", "RESULTS", "ROOT", "OneLineParser", "add_no_progress", "atomic_write", "best_time", "check_out",
-           "default_jobs", "input_file", "leave_interrupted", "markdown_table", "missing_runs_error", "output_folder",
-           "quick_input_error",
+           "default_jobs", "input_file", "markdown_table", "missing_runs_error", "output_folder", "quick_input_error",
            "run_study_command", "study_input", "timing_fields", "write_json"]
-
-
-def leave_interrupted(message: str) -> NoReturn:
-    """After a Ctrl-C: print ``message`` and leave at once with status 130.
-
-    Every finished run is already on disk (written atomically), so nothing is lost by not
-    unwinding. ``sys.exit`` is not used: the interpreter's exit joins ``concurrent.futures``'
-    manager thread of the pool whose workers were just terminated, and under load that join was
-    seen to block for good (tests/test_faults.py's Ctrl-C test, 3 in about 15 loaded runs). Only
-    for a command's own process: library code raises ``KeyboardInterrupt`` as usual."""
-    print(message, file=sys.stderr)
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(130)
 
 
 def default_jobs() -> int:

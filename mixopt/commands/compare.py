@@ -38,7 +38,6 @@ from mixopt.commands.common import (
     check_out,
     default_jobs,
     input_file,
-    leave_interrupted,
     missing_runs_error,
     output_folder,
     timing_fields,
@@ -158,8 +157,9 @@ def main(argv=None) -> int:
         records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
     except KeyboardInterrupt:
         done = len(study.tasks) - len(study.pending())
-        leave_interrupted(f"\ncompare: interrupted; queued and in-flight runs cancelled; {done} of {len(study.tasks)} finished "
-              f"runs are saved in {study.folder}; rerun the same command to finish")
+        print(f"\ncompare: interrupted; queued and in-flight runs cancelled; {done} of {len(study.tasks)} finished "
+              f"runs are saved in {study.folder}; rerun the same command to finish", file=sys.stderr)
+        return 130
     wall = time.perf_counter() - t0
     if missing_runs_error("compare", study):
         return 1
@@ -242,8 +242,9 @@ def main_extended(args) -> int:
         records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
     except KeyboardInterrupt:
         done = len(study.tasks) - len(study.pending())
-        leave_interrupted(f"\ncompare: interrupted; {done} of {len(study.tasks)} finished runs are saved in {study.folder}; "
-              "rerun the same command to finish")
+        print(f"\ncompare: interrupted; {done} of {len(study.tasks)} finished runs are saved in {study.folder}; "
+              "rerun the same command to finish", file=sys.stderr)
+        return 130
     wall = time.perf_counter() - t0
     if missing_runs_error("compare", study):
         return 1

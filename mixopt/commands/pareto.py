@@ -14,7 +14,7 @@ import sys
 import time
 from typing import Any
 
-from mixopt.commands.common import add_no_progress, default_jobs, leave_interrupted, missing_runs_error, timing_fields
+from mixopt.commands.common import add_no_progress, default_jobs, missing_runs_error, timing_fields
 
 QUICK: dict[str, Any] = {"seeds": 2, "budget": 400, "options": {"population": 20}}
 
@@ -96,8 +96,9 @@ def main(argv=None) -> int:
         records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
     except KeyboardInterrupt:
         done = len(study.tasks) - len(study.pending())
-        leave_interrupted(f"\npareto: interrupted; {done} of {len(study.tasks)} runs are saved in {study.folder}; "
-              "rerun the same command to finish")
+        print(f"\npareto: interrupted; {done} of {len(study.tasks)} runs are saved in {study.folder}; "
+              "rerun the same command to finish", file=sys.stderr)
+        return 130
     wall = time.perf_counter() - t0
     if missing_runs_error("pareto", study):
         return 1

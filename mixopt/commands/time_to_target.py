@@ -1,10 +1,10 @@
 """Time to optimum per method: ``python -m benchmarks.time_to_target``.
 
-Reads the extended league's run records (``league.json``, written by ``python -m
-benchmarks.compare --suite extended``) and reports, per method, the median over its runs of
-the wall seconds (one core: every run is one process) and of the evaluation-equivalents at
-which a run first came within 1 % and within 0.1 % of F_ref, with the fraction of runs that
-got there (:func:`mixopt.studies.league.time_to_target`). A method half of whose runs never
+Reads the extended league (``league.json``, written by ``python -m benchmarks.compare --suite
+extended``, whose analysis computes these figures from its run records) and reports, per
+method, the median over its runs of the wall seconds (one core: every run is one process) and
+of the evaluation-equivalents at which a run first came within 1 % and within 0.1 % of F_ref,
+with the fraction of runs that got there (:func:`mixopt.studies.league.time_to_target`). A method half of whose runs never
 get there has an ``inf`` median. Nothing is re-run: the figures are those of the league's
 runs (10 seeds per project method, 20 for ``ipopt-enum``, 2 per library adapter by default).
 """
@@ -16,25 +16,19 @@ import sys
 from pathlib import Path
 
 from mixopt.commands.common import RESULTS, OneLineParser, write_json
-from mixopt.studies import league as L
 from mixopt.studies.league_report import time_to_target_table
 
 
 def parser() -> OneLineParser:
     p = OneLineParser(prog="mixopt time_to_target", description=__doc__.splitlines()[0])
-    p.add_argument("--league", default=str(RESULTS / "league.json"), help="the league's JSON (with its run records)")
+    p.add_argument("--league", default=str(RESULTS / "league.json"), help="the league's JSON")
     p.add_argument("--json", default=None, help="also write the figures to this JSON file")
     return p
 
 
 def analyse(doc: dict) -> dict:
-    """``{method: time_to_target}`` from a league document's run records."""
-    f_ref, ratio = float(doc["reference_fitness"]), float(doc["cost_ratio"])
-    out: dict[str, dict] = {}
-    for m in doc["settings"]["methods"]:
-        recs = [{**r, "wall_time_s": r["wall_s"]} for r in doc["runs"] if r["method"] == m and r.get("history")]
-        out[m] = {"runs": len(recs), "time_to_target": L.time_to_target([L.cost_axes(r, ratio) for r in recs], f_ref)}
-    return out
+    """``{method: {"runs", "time_to_target"}}``: what the league's analysis stored per method."""
+    return {m: {"runs": p["runs"], "time_to_target": p["time_to_target"]} for m, p in doc["per_method"].items()}
 
 
 def main(argv=None) -> int:
@@ -48,7 +42,8 @@ def main(argv=None) -> int:
         doc = json.loads(path.read_text())
         per = analyse(doc)
     except (ValueError, KeyError, TypeError) as e:
-        print(f"time_to_target: error: {path} is not a league document with run records ({type(e).__name__}: {e})",
+        print(f"time_to_target: error: {path} is not a league document with time-to-target figures "
+              f"({type(e).__name__}: {e}); regenerate it with `python -m benchmarks.compare --suite extended`",
               file=sys.stderr)
         return 2
     print(f"F_ref = {doc['reference_fitness']:.6f}; league code {doc.get('code_version')}; "
