@@ -60,11 +60,7 @@ LAZY_INTERNAL_PREFIX_REASON = ("each command parses its options before it import
                                "`--help` and a bad option answer at once without loading CasADi")
 
 #: private modules other packages may import, with the reason.
-SHARED_PRIVATE: dict[str, str] = {
-    "mixopt.spec._checks": "the spec layer's field validators, reused by the config loaders above it; the "
-                           "importers (evaluation/config, fitness, problem/design_space) are edited by the lead: "
-                           "rename to mixopt.spec.checks with them",
-}
+SHARED_PRIVATE: dict[str, str] = {}
 
 MAX_LINES = 500
 #: modules allowed over MAX_LINES lines (path inside mixopt/ -> reason).

@@ -419,7 +419,7 @@ def test_triangle_inequality_is_checked_on_principal_moments():
 
 def test_swapped_joint_limits_in_degrees_name_the_given_values():
     """dh_link takes degrees: the message must repeat the values the caller passed (the
-    _checks contract: 'names the field and repeats the offending value, so a user can find
+    checks contract: 'names the field and repeats the offending value, so a user can find
     the bad line of a config file')."""
     with pytest.raises(SpecError, match=r"q_min.*< .*q_max") as err:
         dh_link("elbow", q_min_deg=90.0, q_max_deg=-90.0, inertial=Inertial(1, (0, 0, 0), BOX))

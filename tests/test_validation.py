@@ -65,7 +65,8 @@ def test_internal_wrenches_reproduce_the_evaluation(problem, baseline):
         [baseline.condition_metrics[f"peak_torque_nm_{j}"] for j in range(4)], rel=1e-9)
     vm = vld.root_von_mises(baseline.mixing_arm, w).max(axis=1) / 1e6
     assert vm == pytest.approx([baseline.condition_metrics[f"peak_stress_mpa_{i}"] for i in range(4)], rel=1e-9)
-    energy = V.design_model_energy(tau, qd, cond.period_s / cfg.samples, baseline.rated_torque_nm, cfg)
+    energy = V.design_model_energy(tau, qd, cond.period_s / cfg.samples, baseline.rated_torque_nm,
+                                   V.cycle_constants(problem))
     assert energy == pytest.approx(baseline.condition_metrics["energy_j"], rel=1e-9)
 
 

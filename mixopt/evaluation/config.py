@@ -10,7 +10,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ..spec._checks import SpecError, finite, positive, vector
+from ..spec.checks import SpecError, finite, positive, vector
 from ..spec.constants import STANDARD_GRAVITY_M_PER_S2
 from .envelope import Envelope
 

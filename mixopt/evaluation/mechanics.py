@@ -40,35 +40,40 @@ class Ops:
     the quantity, ``KS = s + scale / rho * log(sum exp(rho (x_i - s) / scale))``; the shift
     ``s`` (the exact max) cancels analytically and only prevents overflow. KS exceeds the true
     max by at most ``scale * log(N) / rho``, and by much less when one sample dominates.
+
+    ``lib`` is the module the operations come from: CasADi (the default, for the graphs) or
+    numpy (``Ops(lib=np)``), so a formula written on ``Ops`` (such as :func:`drive_energy`)
+    also runs, elementwise, on numpy arrays; the two share every name used here.
     """
 
     rho: float | None = None
+    lib: Any = ca
 
     def max(self, xs, scale=1.0):
         xs = list(xs)
         shift = xs[0]
         for x in xs[1:]:
-            shift = ca.fmax(shift, x)
+            shift = self.lib.fmax(shift, x)
         if self.rho is None:
             return shift
-        return shift + scale / self.rho * ca.log(sum(ca.exp(self.rho * (x - shift) / scale) for x in xs))
+        return shift + scale / self.rho * self.lib.log(sum(self.lib.exp(self.rho * (x - shift) / scale) for x in xs))
 
     def min(self, xs, scale=1.0):
         return -self.max([-x for x in xs], scale)
 
     def abs(self, x, scale=1.0):
-        return ca.fabs(x) if self.rho is None else ca.sqrt(x**2 + (1e-3 * scale) ** 2)
+        return self.lib.fabs(x) if self.rho is None else self.lib.sqrt(x**2 + (1e-3 * scale) ** 2)
 
     def sign(self, x, scale=1.0):
         """``sign(x)``; smooth: ``x / |x|_smooth`` (width 1e-3 * scale)."""
-        return ca.sign(x) if self.rho is None else x / self.abs(x, scale)
+        return self.lib.sign(x) if self.rho is None else x / self.abs(x, scale)
 
     def pos(self, x, scale=1.0):
         """max(0, x); smooth: softplus with a width of 1e-3 * scale."""
         if self.rho is None:
-            return ca.fmax(x, 0)
+            return self.lib.fmax(x, 0)
         s = 1e-3 * scale
-        return s * ca.log1p(ca.exp(-ca.fabs(x) / s)) + ca.fmax(x, 0)
+        return s * self.lib.log1p(self.lib.exp(-self.lib.fabs(x) / s)) + self.lib.fmax(x, 0)
 
 
 def tubes(X: dict, K: dict, n_seg: int) -> list[dict]:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..spec._checks import SpecError
+from ..spec.checks import SpecError
 
 #: Saaty's random consistency index for n = 1..10 (1980).
 RANDOM_INDEX = (0.0, 0.0, 0.58, 0.90, 1.12, 1.24, 1.32, 1.41, 1.45, 1.49)

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..spec._checks import SpecError
+from ..spec.checks import SpecError
 from ..spec.problem import default_problem_spec
 from .ahp import AHPResult, ahp, from_upper_triangle
 

@@ -17,8 +17,8 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..spec._checks import SpecError
 from ..spec.arm import ArmSpec
+from ..spec.checks import SpecError
 from . import compiled as _compiled
 from . import symbolic
 

@@ -27,7 +27,7 @@ from functools import cached_property
 import numpy as np
 
 from ..evaluation.evaluator import material_row
-from ..spec._checks import SpecError
+from ..spec.checks import SpecError
 from ..spec.materials import Catalogue, Material
 from ..spec.mixing_arm import MixingArmSpec
 

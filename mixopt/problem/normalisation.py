@@ -28,7 +28,7 @@ import numpy as np
 from ..fitness.fitness import Normalisation, load_normalisation
 from ..fitness.provenance import model_fingerprint
 from ..model.libcache import cache_dir
-from ..spec._checks import SpecError
+from ..spec.checks import SpecError
 
 NORMALISATION_DIR = "normalisation"
 

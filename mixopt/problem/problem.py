@@ -35,7 +35,7 @@ from ..fitness.fitness import (
     fitness_settings,
     penalised,
 )
-from ..spec._checks import SpecError
+from ..spec.checks import SpecError
 from ..spec.mixing_arm import MixingArmSpec
 from ..spec.problem import ProblemSpec, default_problem_spec, load_problem_spec
 from .design_space import DesignSpace

@@ -1,7 +1,7 @@
 """Layer 1: immutable, validated descriptions (materials, arms, tubes). Knows nothing of optimisation."""
 
-from ._checks import SpecError
 from .arm import GLOBAL_PARAMS, LINK_PARAMS, ArmSpec, Drive, Inertial, Link, dh_link, n_params, rotation_from_rpy
+from .checks import SpecError
 from .config import arm_from_dict, load_arm, mixing_arm_from_dict, reference_arm, reference_mixing_arm
 from .constants import DEFAULT_GRAVITY_M_PER_S2, STANDARD_GRAVITY_M_PER_S2
 from .materials import Catalogue, Material, default_catalogue, load_catalogue

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ._checks import SpecError, finite, inertia_tensor, non_negative, positive, rotation, vector
+from .checks import SpecError, finite, inertia_tensor, non_negative, positive, rotation, vector
 from .constants import DEFAULT_GRAVITY_M_PER_S2
 
 if TYPE_CHECKING:  # for the annotation only: loading a spec never loads the model (ALLOWED_EDGES)
@@ -57,7 +57,7 @@ class Inertial:
     ``mass_kg = 0`` with a zero inertia is a massless link (a pure frame, e.g. a wrist
     offset); the inertia is positive semi-definite (a point mass has none, a thin rod none
     about its axis). ``inertia_kg_m2`` is a 3x3 matrix or a mapping of named keys
-    ``ixx, iyy, izz, ixy, ixz, iyz`` (see ``mixopt.spec._checks.matrix3``).
+    ``ixx, iyy, izz, ixy, ixz, iyz`` (see ``mixopt.spec.checks.matrix3``).
     """
 
     mass_kg: float

@@ -46,10 +46,10 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ._checks import SpecError, finite, one_of, positive, vector
-from ._checks import check_keys as _check_keys
-from ._checks import named_source as _named
 from .arm import IDENTITY3, ArmSpec, Drive, Inertial, dh_link, rotation_from_rpy
+from .checks import SpecError, finite, one_of, positive, vector
+from .checks import check_keys as _check_keys
+from .checks import named_source as _named
 from .constants import DEFAULT_GRAVITY_M_PER_S2
 from .materials import Catalogue, default_catalogue, load_catalogue
 from .mixing_arm import ArmJoint, MixingArmSpec, tube_from_mm

@@ -10,7 +10,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ._checks import SpecError, non_negative, positive
+from .checks import SpecError, non_negative, positive
 
 
 @dataclass(frozen=True, slots=True)

@@ -19,8 +19,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ._checks import SpecError, finite, non_negative, positive
 from .arm import ArmSpec, Drive, Inertial, Link
+from .checks import SpecError, finite, non_negative, positive
 from .constants import DEFAULT_GRAVITY_M_PER_S2
 from .materials import Catalogue, Material, default_catalogue
 

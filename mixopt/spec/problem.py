@@ -49,9 +49,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ._checks import SpecError, finite, vector
-from ._checks import check_keys as _check_keys
-from ._checks import named_source as _named
+from .checks import SpecError, finite, vector
+from .checks import check_keys as _check_keys
+from .checks import named_source as _named
 from .config import mixing_arm_from_dict
 from .mixing_arm import MixingArmSpec
 

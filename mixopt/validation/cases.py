@@ -33,6 +33,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from ..evaluation import mechanics as mech
 from ..evaluation import model as evmodel
 from ..evaluation.cycle import cycle_samples
 from ..spec.arm import ArmSpec
@@ -288,15 +289,18 @@ def reference_motion(problem, design: DesignCase, cond: CycleCondition, t) -> di
             "tau": tau}
 
 
-# -- our drive-energy model, in numpy -----------------------------------------------------------------
-def design_model_energy(tau: np.ndarray, qd: np.ndarray, dt: float, rated: np.ndarray, config) -> float:
-    """Electrical energy (J) by the evaluation's drive model: gear efficiency both ways, copper
-    loss ``c tau^2 / rated``, no regeneration (per joint); rectangle rule at step ``dt``."""
-    p_mech = tau * qd
-    eta = config.gear_efficiency
-    p_motor = np.maximum(p_mech, 0) / eta - np.maximum(-p_mech, 0) * eta
-    p_cu = config.copper_loss_w_per_nm * tau**2 / np.asarray(rated, float)[:, None]
-    return float(np.maximum(p_motor + p_cu, 0).sum() * dt)
+# -- our drive-energy model, on numpy arrays ---------------------------------------------------------
+def design_model_energy(tau: np.ndarray, qd: np.ndarray, dt: float, rated: np.ndarray, constants: dict) -> float:
+    """Electrical energy (J) by the evaluation's own drive model,
+    :func:`mixopt.evaluation.mechanics.drive_energy` (joint friction, gear efficiency both
+    ways, copper loss ``c tau^2 / rated``, no regeneration, per joint), run on numpy:
+    ``tau`` and ``qd`` are ``(n_joint, n_t)`` histories at step ``dt`` (rectangle rule), and
+    ``constants`` the evaluation's named constants (:func:`cycle_constants`)."""
+    tau, qd = np.asarray(tau, float), np.asarray(qd, float)
+    # one "sample" whose entries are whole histories: the formula runs elementwise over time
+    per_step = mech.drive_energy([[t] for t in tau], [list(qd)], list(np.asarray(rated, float)), constants, dt,
+                                 mech.Ops(lib=np))
+    return float(np.sum(per_step))
 
 
 def useful_work(cond: CycleCondition, v_tool: np.ndarray, load_shape: np.ndarray, dt: float) -> float:

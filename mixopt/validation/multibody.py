@@ -35,6 +35,7 @@ from .cases import (
     CycleCase,
     CycleTrajectory,
     DesignCase,
+    cycle_constants,
     design_model_energy,
     grid_samples,
     nominal_pose,
@@ -272,14 +273,14 @@ def _summary(problem, design, cond, res: SimResult, ref, last, effects, dt) -> d
     per_joint = 100 * np.sqrt((err**2).mean(1)) / rms_model
     overall = 100 * np.sqrt((err**2).sum() / (res.tau_model**2).sum())
     pos_err = np.linalg.norm(res.p_tool - res.p_ref, axis=0) * 1e3
-    cfg = problem.evaluator.config
+    constants = cycle_constants(problem)
     rated = design.rated_torque_nm
-    e_model = design_model_energy(res.tau_model, ref["qd"][:, last], dt, rated, cfg)
+    e_model = design_model_energy(res.tau_model, ref["qd"][:, last], dt, rated, constants)
     w_model = useful_work(cond, ref["v_tool"][:, last], ref["shape"][last], dt)
     v_sim = tool_velocity(design.dynamics, res.q, res.qd)
     w_sim = useful_work(cond, v_sim, ref["shape"][last], dt)
     if effects is None:
-        e_sim = design_model_energy(res.tau, res.qd, dt, rated, cfg)
+        e_sim = design_model_energy(res.tau, res.qd, dt, rated, constants)
     else:
         e_sim = effects.electrical_energy(res.tau, res.qd, dt, rated)
     return {"design": design.name, "cycle": res.cycle, "effects": res.effects, "timestep_s": dt,
