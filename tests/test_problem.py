@@ -1,12 +1,14 @@
 """The design space and MixingArmProblem: encoding, validation, batching."""
 
+from dataclasses import dataclass
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import mixopt
-from mixopt.problem import MixingArmProblem
+from mixopt.problem import Evaluation, MixingArmProblem
 from mixopt.spec import SpecError
 
 
@@ -99,3 +101,45 @@ def test_casadi_model_matches_evaluate_without_smoothing(problem):
 def test_bad_weights_are_rejected():
     with pytest.raises(ValueError, match="weights"):
         MixingArmProblem(weights=[0.5, 0.5, 0.5, 0.5])
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 12), st.integers(0, 3), st.data())
+def test_evaluation_take_and_concat_are_inverse(n, n_metrics, data):
+    """Splitting a record into row blocks (take) and joining them (concat) gives it back exactly,
+    metrics included; a record without X or metrics (a plug-in's own type) is read by ``of``."""
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**31 - 1)))
+    ev = Evaluation(rng.random((n, 3)), rng.random((n, 2)), rng.random((n, 4)) - 0.5, rng.random(n), rng.random(n),
+                    rng.random(n) > 0.5, rng.random(n), rng.random((n, n_metrics)) if n_metrics else None,
+                    tuple(f"m{i}" for i in range(n_metrics)), ("a", "b", "c", "d"))
+    cuts = sorted(data.draw(st.lists(st.integers(0, n), max_size=4)))
+    edges = [0, *cuts, n]
+    back = Evaluation.concat(ev.take(slice(a, b)) for a, b in zip(edges[:-1], edges[1:]))
+    for k in ("X", "objectives", "constraints", "fitness", "fitness_raw", "feasible", "violation", "metrics"):
+        a, b = getattr(ev, k), getattr(back, k)
+        assert (a is None and b is None) or np.array_equal(a, b), k
+    assert back.metric_names == ev.metric_names and back.constraint_names == ev.constraint_names
+    idx = rng.permutation(n)[: max(1, n // 2)]
+    assert np.array_equal(ev.take(idx).fitness, ev.fitness[idx])
+
+    @dataclass(frozen=True)
+    class Foreign:  # the six arrays of the optimiser protocol, nothing else
+        fitness: list
+        fitness_raw: list
+        feasible: list
+        violation: list
+        objectives: list
+        constraints: list
+
+    f = Foreign(*(getattr(ev, k).tolist() for k in ("fitness", "fitness_raw", "feasible", "violation", "objectives",
+                                                    "constraints")))
+    got = Evaluation.of(f)
+    assert got.X.shape == (n, 0) and got.metrics is None
+    assert np.array_equal(got.objectives, ev.objectives) and got.feasible.dtype == bool
+    # a counter keeps no metrics per design; a record that has none is returned as it is
+    assert Evaluation.of(ev, metrics=False).metrics is None and Evaluation.of(got) is got
+
+
+def test_evaluation_concat_refuses_nothing():
+    with pytest.raises(ValueError, match="at least one part"):
+        Evaluation.concat([])

@@ -138,8 +138,8 @@ class Envelope:
 
     @property
     def weights(self) -> np.ndarray:
-        """``(n_angles, n_loads)`` quadrature weights of the mean over the rectangle."""
-        return np.outer(grid_weights(len(self.angles_rad)), grid_weights(len(self.loads_n)))
+        """``(n_angles, n_loads)`` quadrature weights of the mean over the rectangle (read-only, cached)."""
+        return _weights(self.shape)
 
     def conditions(self) -> np.ndarray:
         """``(n_angles * n_loads, 3)`` rows ``(resistance, concrete weight, boom angle)``, angle-major."""

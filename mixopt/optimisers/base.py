@@ -32,6 +32,7 @@ from typing import Any, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..problem.problem import Evaluation
 from .protocol import BudgetedProblem, Describable, EvaluationLike, Problem, check_problem, preserved_global_rng
 
 #: what ``rng`` may be: an int seed, a Generator, or None (fresh entropy)
@@ -261,44 +262,23 @@ def uniform_population(problem: Problem, n: int, gen: np.random.Generator) -> np
     return X
 
 
-@dataclass(frozen=True)
-class Batch:
-    """The arrays of an evaluation that the adapters use, for ``n_pop`` designs."""
-
-    fitness: np.ndarray  # (n_pop,) penalised, maximised
-    fitness_raw: np.ndarray
-    feasible: np.ndarray
-    violation: np.ndarray
-    objectives: np.ndarray  # (n_pop, n_obj)
-    constraints: np.ndarray  # (n_pop, n_constr)
-
-    @classmethod
-    def of(cls, ev: EvaluationLike) -> Batch:
-        return cls(*(np.asarray(getattr(ev, k)) for k in ("fitness", "fitness_raw", "feasible", "violation",
-                                                          "objectives", "constraints")))
-
-    @classmethod
-    def concat(cls, parts: Iterable[Batch]) -> Batch:
-        parts = list(parts)
-        return cls(*(np.concatenate([getattr(p, k) for p in parts]) for k in cls.__dataclass_fields__))
-
-
 def evaluate_population(problem: Problem, X: ArrayLike, map_fn: Callable[..., Iterable[EvaluationLike]] | None = None,
-                        chunks: int = 1) -> Batch:
+                        chunks: int = 1) -> Evaluation:
     """Evaluate a population. Default: one ``problem.evaluate`` call for all of ``X``.
 
     ``map_fn`` (``map``, ``multiprocessing.Pool.map``, a Dask client's map...) is the hook for
     parallel evaluation: ``X`` is split into ``chunks`` blocks and ``map_fn(problem.evaluate,
     blocks)`` evaluates them. The evaluation is a pure function of the genes, so results are
-    identical, bit for bit, serial or parallel.
+    identical, bit for bit, serial or parallel. Whatever record the problem returns, the
+    result is the problem layer's :class:`~mixopt.problem.problem.Evaluation`.
     """
     X = np.asarray(X, float)
     if map_fn is None or chunks <= 1 or len(X) <= 1:
-        return Batch.of(problem.evaluate(X))
+        return Evaluation.of(problem.evaluate(X))
     if isinstance(problem, BudgetedProblem):  # count here; the wrapped problem goes to the workers
-        return Batch.concat(Batch.of(ev) for ev in problem.evaluate_blocks(X, map_fn, chunks))
+        return Evaluation.concat(Evaluation.of(ev) for ev in problem.evaluate_blocks(X, map_fn, chunks))
     blocks = [b for b in np.array_split(X, min(int(chunks), len(X))) if len(b)]
-    return Batch.concat(Batch.of(ev) for ev in map_fn(problem.evaluate, blocks))
+    return Evaluation.concat(Evaluation.of(ev) for ev in map_fn(problem.evaluate, blocks))
 
 
 def with_random(fn: types.FunctionType, rnd: random.Random) -> types.FunctionType:

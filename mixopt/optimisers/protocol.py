@@ -55,6 +55,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..problem.design_space import CATEGORICAL, CONTINUOUS, INTEGER, KINDS, repair_box
+from ..problem.problem import Evaluation
 
 __all__ = ["CATEGORICAL", "CONTINUOUS", "INTEGER", "KINDS", "BudgetExhausted", "BudgetedProblem", "Describable",
            "EvaluationLike", "GradientProblem", "Problem", "check_problem", "preserved_global_rng", "repair_box"]
@@ -180,28 +181,6 @@ class BudgetExhausted(Exception):
         self.evaluation = evaluation
 
 
-class _Batch:
-    """The arrays of one evaluate call that a run record needs (metrics dropped)."""
-
-    __slots__ = ("fitness", "fitness_raw", "feasible", "violation", "objectives", "constraints")
-    fitness: np.ndarray
-    fitness_raw: np.ndarray
-    feasible: np.ndarray
-    violation: np.ndarray
-    objectives: np.ndarray
-    constraints: np.ndarray
-
-    def __init__(self, ev: EvaluationLike) -> None:
-        for k in self.__slots__:
-            setattr(self, k, np.asarray(getattr(ev, k)))
-
-    def take(self, idx: slice | np.ndarray) -> _Batch:
-        out = object.__new__(_Batch)
-        for k in self.__slots__:
-            setattr(out, k, getattr(self, k)[idx])
-        return out
-
-
 class BudgetedProblem:
     """``problem`` behind a counter: at most ``budget`` evaluated designs (rows).
 
@@ -225,7 +204,7 @@ class BudgetedProblem:
         self.eval_time_s = 0.0
         self.best_x: np.ndarray | None = None
         self.best_fitness = -np.inf
-        self._cache: dict[bytes, tuple[_Batch, int]] = {}
+        self._cache: dict[bytes, tuple[Evaluation, int]] = {}
         #: ``time.perf_counter()`` at which a wall-time budget runs out (None: no wall budget)
         self.deadline: float | None = None
 
@@ -276,7 +255,7 @@ class BudgetedProblem:
         self.nfev += len(X)
         self.n_calls += 1
         self.eval_time_s += dt
-        b = _Batch(ev)
+        b = Evaluation.of(ev, metrics=False)  # the metrics are not kept per design
         for i, row in enumerate(X):
             self._cache.setdefault(row.tobytes(), (b, i))
         if len(X):
@@ -315,7 +294,7 @@ class BudgetedProblem:
                                   f"of {len(X)}")
         return evs
 
-    def lookup(self, x: ArrayLike) -> _Batch | None:
+    def lookup(self, x: ArrayLike) -> Evaluation | None:
         """The cached evaluation (one-row arrays) of design ``x``, or None if never evaluated."""
         hit = self._cache.get(np.asarray(x, float).tobytes())
         return None if hit is None else hit[0].take(slice(hit[1], hit[1] + 1))

@@ -10,7 +10,7 @@ derivatives are exact.
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -41,6 +41,9 @@ from ..spec.problem import ProblemSpec, default_problem_spec, load_problem_spec
 from .design_space import DesignSpace
 from .normalisation import normalisation_for, problem_fingerprint
 
+#: the per-design arrays of an :class:`Evaluation` (what ``take`` and ``concat`` index and join)
+_ROWS = ("X", "objectives", "constraints", "fitness", "fitness_raw", "feasible", "violation", "metrics")
+
 
 @dataclass(frozen=True)
 class Evaluation:
@@ -66,6 +69,40 @@ class Evaluation:
         """The record of designs whose unpenalised fitness is ``raw``, penalised below ``floor``."""
         pen, feasible, viol = penalised(raw, constraints, floor)
         return cls(X, objectives, constraints, pen, raw, feasible, viol)
+
+    @classmethod
+    def of(cls, ev: Any, *, metrics: bool = True) -> Evaluation:
+        """Any record carrying the optimiser protocol's six arrays (``EvaluationLike``: a
+        plug-in problem's own type) as an :class:`Evaluation` of numpy arrays; ``X`` is empty
+        (zero columns) when the record has none, and ``metrics=False`` drops the metrics (what
+        a budget counter keeps per design)."""
+        if isinstance(ev, cls) and (metrics or ev.metrics is None):
+            return ev
+        a = {k: np.asarray(getattr(ev, k)) for k in _ROWS[1:-1]}
+        X = getattr(ev, "X", None)
+        m = getattr(ev, "metrics", None) if metrics else None
+        return cls(np.empty((len(a["fitness"]), 0)) if X is None else np.asarray(X), a["objectives"], a["constraints"],
+                   a["fitness"], a["fitness_raw"], a["feasible"], a["violation"],
+                   None if m is None else np.asarray(m), tuple(getattr(ev, "metric_names", ())) if m is not None else (),
+                   tuple(getattr(ev, "constraint_names", ())))
+
+    def take(self, idx: slice | np.ndarray) -> Evaluation:
+        """The designs (rows) ``idx``: every per-design array indexed alike."""
+        rows: dict[str, Any] = {k: getattr(self, k)[idx] for k in _ROWS if getattr(self, k) is not None}
+        return replace(self, **rows)
+
+    @classmethod
+    def concat(cls, parts: Iterable[Evaluation]) -> Evaluation:
+        """The designs of ``parts``, in order, as one record (the names are the first part's;
+        metrics are kept only when every part has them)."""
+        parts = list(parts)
+        if not parts:
+            raise ValueError("Evaluation.concat needs at least one part, got none")
+        rows: dict[str, Any] = {k: np.concatenate([getattr(p, k) for p in parts]) for k in _ROWS
+                                if all(getattr(p, k) is not None for p in parts)}
+        if "metrics" not in rows:
+            rows.update(metrics=None, metric_names=())
+        return replace(parts[0], **rows)
 
     def metric(self, name: str) -> np.ndarray:
         if self.metrics is None:
