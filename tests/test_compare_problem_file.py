@@ -29,12 +29,19 @@ def test_the_problem_file_is_a_setting_and_reaches_every_task(tmp_path):
     assert build_study(tmp_path, methods=("ga",), runs=2, budget=200, problem_file=copy).key != st.key
 
 
+def exit_code(argv: list[str]) -> int:
+    try:
+        return compare_main(argv)
+    except SystemExit as stop:  # a bad --problem exits from the shared check (commands/common.py)
+        return int(stop.code)
+
+
 def test_bad_problem_files_are_refused_before_any_run(tmp_path, capsys):
-    assert compare_main(["--problem", str(tmp_path / "none.toml"), "--quick", "--out", str(tmp_path)]) == 2
+    assert exit_code(["--problem", str(tmp_path / "none.toml"), "--quick", "--out", str(tmp_path)]) == 2
     assert "is not a file" in capsys.readouterr().err
     bad = tmp_path / "bad.toml"
     bad.write_text("[arm]\nfile = 'missing_arm.toml'\n")
-    assert compare_main(["--problem", str(bad), "--quick", "--out", str(tmp_path)]) == 2
+    assert exit_code(["--problem", str(bad), "--quick", "--out", str(tmp_path)]) == 2
     assert "--problem" in capsys.readouterr().err
     assert compare_main(["--problem", str(shipped_problem_path("pump_boom")), "--suite", "extended", "--quick"]) == 2
     assert "paper suite only" in capsys.readouterr().err

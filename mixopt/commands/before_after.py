@@ -12,15 +12,23 @@ from __future__ import annotations
 import argparse
 import sys
 
+from mixopt.commands.common import (
+    OneLineParser,
+    add_problem,
+    check_timestep,
+    output_folder,
+    problem_file,
+    run_study_command,
+    study_input,
+)
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit status 2, no usage dump
-        print(f"before_after: error: {message}", file=sys.stderr)
-        sys.exit(2)
+#: why this study serves the default problem only (``--problem`` is refused with it)
+REFUSED = ("it sets the mixing arm's baseline against the paper's Table 6 and prototype numbers (claims C1-C8, "
+           "C13, C19) and reads the default problem's compare.json and validation.json")
 
 
 def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="mixopt before_after", description=__doc__.splitlines()[0])
+    p = OneLineParser(prog="mixopt before_after", description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="smoke-test size (3 loads x 3 angles, coarse MuJoCo step, "
                                                         "no FE check)")
     p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
@@ -31,15 +39,14 @@ def parser() -> argparse.ArgumentParser:
                         "a Latin hypercube sample ('lhs'), or compare if available else lhs ('auto', default)")
     p.add_argument("--timestep", type=float, default=None,
                    help="MuJoCo step (s); default: the converged step of validation.json, else 0.001")
+    add_problem(p, refused=REFUSED)
     return p
 
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    if args.timestep is not None and not 0 < args.timestep <= 0.01:
-        print(f"before_after: error: --timestep must be in (0, 0.01] s, got {args.timestep}", file=sys.stderr)
-        return 2
-    from mixopt.commands.common import output_folder, run_study_command, study_input
+    problem_file("before_after", args)  # refused, with the reason, before any work
+    check_timestep("before_after", args.timestep)
     from mixopt.studies.before_after import BeforeAfterSettings, run_before_after
     from mixopt.studies.before_after_report import write_outputs
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import sys
@@ -11,6 +12,7 @@ import time
 from pathlib import Path
 
 from mixopt.harness.io import atomic_write, markdown_table, write_json
+from mixopt.spec.problem import load_problem_spec
 
 #: the checkout this package runs from (mixopt/commands/common.py -> the root), else the working
 #: directory: an installed package writes into ./results
@@ -20,9 +22,14 @@ RESULTS = ROOT / "results"
 #: where ``--quick`` (smoke-test) studies go by default: never over the committed full studies
 QUICK_RESULTS = RESULTS / "quick"
 
-__all__ = ["QUICK_RESULTS", "RESULTS", "ROOT", "OneLineParser", "add_no_progress", "atomic_write", "best_time", "check_out",
-           "default_jobs", "input_file", "markdown_table", "missing_runs_error", "output_folder", "quick_input_error",
+__all__ = ["PROBLEMS", "QUICK_RESULTS", "RESULTS", "ROOT", "OneLineParser", "add_no_progress", "add_problem",
+           "atomic_write", "best_time", "check_out", "check_timestep", "default_jobs", "input_file", "markdown_table",
+           "missing_runs_error", "other_problem_error", "output_folder", "problem_file", "quick_input_error", "run_interruptible",
            "run_study_command", "study_input", "timing_fields", "write_json"]
+
+#: the sub-folder of the results that holds the studies of other problem files, one folder per
+#: file (named by the file's stem): never over the default problem's results
+PROBLEMS = "problems"
 
 
 def default_jobs() -> int:
@@ -34,9 +41,79 @@ def default_jobs() -> int:
         return os.cpu_count() or 1
 
 
-def output_folder(out: str | None, quick: bool) -> Path:
-    """``--out`` if given, else ``results/`` (``results/quick/`` for a ``--quick`` run)."""
-    return Path(out) if out else (QUICK_RESULTS if quick else RESULTS)
+def output_folder(out: str | None, quick: bool, problem: Path | None = None) -> Path:
+    """``--out`` if given, else ``results/`` (``results/quick/`` for a ``--quick`` run); for a
+    ``--problem`` file without ``--out``, its own folder ``<that>/problems/<file stem>/``."""
+    if out:
+        return Path(out)
+    base = QUICK_RESULTS if quick else RESULTS
+    return base if problem is None else base / PROBLEMS / Path(problem).stem
+
+
+def add_problem(parser: argparse.ArgumentParser, refused: str | None = None, note: str = "") -> None:
+    """The one ``--problem FILE`` option (dest ``problem``). ``refused``: the study cannot
+    serve another problem, and the help says why (:func:`problem_file` then refuses it);
+    ``note``: what else the help must say of this study."""
+    if refused is None:
+        text = ("a problem file (TOML, see mixopt/spec/problem.py) instead of the default problem; output goes to "
+                "results/problems/<file name>/ (--quick: results/quick/problems/<file name>/) unless --out is given"
+                + (f"; {note}" if note else ""))
+    else:
+        text = f"a problem file: refused by this study, because {refused}"
+    parser.add_argument("--problem", default=None, metavar="FILE", help=text)
+    parser.set_defaults(problem_refused=refused)
+
+
+def problem_file(command: str, args: argparse.Namespace) -> Path | None:
+    """The ``--problem`` file of ``args``, every check of it run now, before any work (None:
+    the default problem). A missing or bad file, or a study that cannot serve another problem
+    (:func:`add_problem` ``refused``), prints one line naming the reason and exits 2."""
+    value = getattr(args, "problem", None)
+    if value is None:
+        return None
+    refused = getattr(args, "problem_refused", None)
+    if refused is not None:
+        err = f"--problem: this study serves the default problem only: {refused}"
+    elif not Path(value).is_file():
+        err = f"--problem {value!r} is not a file"
+    else:
+        try:
+            load_problem_spec(value)
+            return Path(value)
+        except ValueError as e:  # SpecError: the message names the file and the field
+            err = f"--problem {value}: {e}"
+    print(f"{command}: error: {err}", file=sys.stderr)
+    sys.exit(2)
+
+
+def other_problem_error(path: Path, problem: Path | None) -> str | None:
+    """One line if the study document ``path`` (e.g. a ``compare.json``) is of another problem
+    than ``problem`` (None: the default one), judged by the problem file's SHA-256 it records
+    (``problem_file``, in its settings or at its top); None if it is of the same problem, or absent."""
+    if not Path(path).is_file():
+        return None
+    try:
+        doc = json.loads(Path(path).read_text())
+    except ValueError as e:
+        return f"{path} is not valid JSON ({e})"
+    doc = doc if isinstance(doc, dict) else {}
+    settings = doc.get("settings")
+    theirs = doc.get("problem_file") or (settings.get("problem_file") if isinstance(settings, dict) else None)
+    # reference.json records the problem file at its top, the run studies in their settings
+    mine = None if problem is None else hashlib.sha256(Path(problem).read_bytes()).hexdigest()
+    if (theirs or {}).get("sha256") == mine:
+        return None
+    what = [f"problem file {theirs['path']}" if theirs else "the default problem",
+            f"problem file {problem}" if problem is not None else "the default problem"]
+    return f"{path} is a study of {what[0]}, this one is of {what[1]}: give that problem's own study document"
+
+
+def check_timestep(command: str, timestep: float | None) -> None:
+    """``--timestep`` of the MuJoCo studies: None (the default) or in (0, 0.01] s; else one
+    line and exit 2."""
+    if timestep is not None and not 0 < timestep <= 0.01:
+        print(f"{command}: error: --timestep must be in (0, 0.01] s, got {timestep}", file=sys.stderr)
+        sys.exit(2)
 
 
 def check_out(out: str | Path) -> str | None:
@@ -120,6 +197,21 @@ def run_study_command(name: str, run, write_outputs, out: Path) -> int:
     for k, c in doc["claims"].items():
         print(f"  {k}: {c['verdict']}")
     return 0
+
+
+def run_interruptible(command: str, study, args: argparse.Namespace):
+    """``study.run`` with the command's ``--jobs``, ``--scheduler`` and ``--no-progress``;
+    ``(records, wall time s)``, or None after Ctrl-C (the finished runs are kept, and a line
+    says how many and where)."""
+    t0 = time.perf_counter()
+    try:
+        records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
+    except KeyboardInterrupt:
+        done = len(study.tasks) - len(study.pending())
+        print(f"\n{command}: interrupted; {done} of {len(study.tasks)} runs are saved in {study.folder}; "
+              "rerun the same command to finish", file=sys.stderr)
+        return None
+    return records, time.perf_counter() - t0
 
 
 def timing_fields(study, wall: float, previous: Path) -> dict:

@@ -35,11 +35,14 @@ from pathlib import Path
 from mixopt.commands.common import (
     OneLineParser,
     add_no_progress,
+    add_problem,
     check_out,
     default_jobs,
     input_file,
     missing_runs_error,
+    other_problem_error,
     output_folder,
+    problem_file,
     timing_fields,
     write_json,
 )
@@ -67,10 +70,8 @@ def parser() -> argparse.ArgumentParser:
                         "method family and library adapter (mixopt/studies/league.py)")
     p.add_argument("--peer-runs", type=int, default=None,
                    help="--suite extended: runs per library adapter (default 2, NGOpt 1; --quick: 2)")
-    p.add_argument("--problem", default=None, metavar="FILE",
-                   help="a problem file (TOML, see mixopt/spec/problem.py) instead of the default problem; output "
-                        "goes to results/problems/<file name>/ (--quick: results/quick/problems/<file name>/) and "
-                        "the gaps to F_ref are left out (F_ref is the default problem's); paper suite only")
+    add_problem(p, note="paper suite only; the gaps to F_ref need that problem's reference.json (benchmarks.reference "
+                       "--problem) in the output folder")
     p.add_argument("--seed", type=int, default=2024, help="study seed; per-run seeds derive from it (default 2024)")
     p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
     p.add_argument("--jobs", type=int, default=default_jobs(),
@@ -89,19 +90,7 @@ def main(argv=None) -> int:
                   "F_ref, which benchmarks.reference computes for the default problem", file=sys.stderr)
             return 2
         return main_extended(args)
-    problem_file = None
-    if args.problem is not None:
-        problem_file = Path(args.problem)
-        if not problem_file.is_file():
-            print(f"compare: error: --problem {args.problem!r} is not a file", file=sys.stderr)
-            return 2
-        try:  # every check of the file runs here, before any run starts
-            from mixopt.spec.problem import load_problem_spec
-
-            load_problem_spec(problem_file)
-        except Exception as e:  # noqa: BLE001 - a bad file is reported with its own message
-            print(f"compare: error: --problem {args.problem}: {e}", file=sys.stderr)
-            return 2
+    problem = problem_file("compare", args)  # every check of the file, before any run
     if args.peer_runs is not None:
         print("compare: error: --peer-runs applies to --suite extended only", file=sys.stderr)
         return 2
@@ -110,9 +99,7 @@ def main(argv=None) -> int:
     budget = args.budget if args.budget is not None else (QUICK["budget"] if args.quick else FULL["budget"])
     quick = args.quick or runs < FULL["runs"] or budget < FULL["budget"]
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    out = output_folder(args.out, args.quick)
-    if problem_file is not None and args.out is None:  # never over the default problem's results
-        out = out / "problems" / problem_file.stem
+    out = output_folder(args.out, args.quick, problem)  # never over the default problem's results
     err = None
     if runs < 1:
         err = f"--runs must be >= 1, got {runs}"
@@ -142,6 +129,8 @@ def main(argv=None) -> int:
         err = check_out(out)
     if err is None and quick:
         err = _full_study_error(out)
+    if err is None and problem is not None:  # the gaps are measured against this problem's reference only
+        err = other_problem_error(out / "reference.json", problem)
     if err is None and args.scheduler:
         err = check_scheduler(args.scheduler)
     if err:
@@ -151,7 +140,7 @@ def main(argv=None) -> int:
     from mixopt.studies.compare import analyse, build_study, write_outputs
 
     study = build_study(out / "runs", methods=methods, runs=runs, budget=budget, seed=args.seed,
-                        problem_file=problem_file)
+                        problem_file=problem)
     t0 = time.perf_counter()
     try:
         records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
@@ -165,7 +154,7 @@ def main(argv=None) -> int:
         return 1
     # the best-known optimum: the output folder's, else the committed one (a quick study in
     # results/quick/ still measures its gaps against results/reference.json)
-    reference = out / "reference.json" if problem_file is not None else input_file(out, "reference.json")
+    reference = out / "reference.json" if problem is not None else input_file(out, "reference.json")
     analysis = analyse(records, study.settings, reference=str(reference))
     timing = timing_fields(study, wall, out / "compare.json")
     paths = write_outputs(out, analysis, records, {"study_key": study.key, **timing,

@@ -17,21 +17,36 @@ from pathlib import Path
 
 import numpy as np
 
-from mixopt.commands.common import RESULTS, OneLineParser, atomic_write, check_out, markdown_table, write_json
-from mixopt.problem import MixingArmProblem
+from mixopt.commands.common import (
+    OneLineParser,
+    add_problem,
+    atomic_write,
+    check_out,
+    markdown_table,
+    other_problem_error,
+    output_folder,
+    problem_file,
+    write_json,
+)
+from mixopt.spec.problem import default_problem_path
+from mixopt.studies.problem_file import study_problem
 
 
 def parser() -> OneLineParser:
     p = OneLineParser(prog="mixopt envelope_check", description=__doc__.splitlines()[0])
     p.add_argument("--density", type=int, default=4, help="grid refinement per axis over the optimisation grid")
-    p.add_argument("--results", default=str(RESULTS), help="folder holding compare.json / league.json / reference.json")
+    p.add_argument("--results", default=None,
+                   help="folder holding compare.json / league.json / reference.json (default: results/; with "
+                        "--problem: results/problems/<file name>/)")
     p.add_argument("--out", default=None, help="output folder (default: the --results folder)")
+    add_problem(p, note="the designs come from that problem's compare.json and reference.json")
     return p
 
 
 def designs(results: Path, problem) -> list[tuple[str, str, np.ndarray]]:
     """``(name, source, x)`` of the baseline, each method's best run and the F_ref design."""
-    out = [("baseline", "the shipped reference arm", problem.baseline_x)]
+    base = "the shipped reference arm" if problem.spec.source == str(default_problem_path()) else "the problem's base arm"
+    out = [("baseline", base, problem.baseline_x)]
     for fname in ("compare.json", "league.json"):
         p = results / fname
         if not p.is_file():
@@ -54,13 +69,16 @@ def main(argv=None) -> int:
     if args.density < 1:
         print(f"envelope_check: error: --density must be >= 1, got {args.density}", file=sys.stderr)
         return 2
-    results = Path(args.results)
+    problem_path = problem_file("envelope_check", args)  # every check of the file, before any evaluation
+    results = output_folder(args.results, False, problem_path)
     out = Path(args.out) if args.out else results
     err = check_out(out)
+    for name in ("compare.json", "league.json", "reference.json"):  # designs of this problem only
+        err = err or other_problem_error(results / name, problem_path)
     if err:
         print(f"envelope_check: error: {err}", file=sys.stderr)
         return 2
-    problem = MixingArmProblem()
+    problem = study_problem(problem_path)
     env = problem.envelope
     cases = designs(results, problem)
     checks = problem.envelope_check(np.vstack([x for _, _, x in cases]), density=args.density)

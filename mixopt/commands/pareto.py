@@ -11,28 +11,37 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
+from pathlib import Path
 from typing import Any
 
-from mixopt.commands.common import add_no_progress, default_jobs, missing_runs_error, timing_fields
+from mixopt.commands.common import (
+    RESULTS,
+    OneLineParser,
+    add_no_progress,
+    add_problem,
+    check_out,
+    default_jobs,
+    missing_runs_error,
+    other_problem_error,
+    output_folder,
+    problem_file,
+    quick_input_error,
+    run_interruptible,
+    timing_fields,
+)
 
 QUICK: dict[str, Any] = {"seeds": 2, "budget": 400, "options": {"population": 20}}
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit status 2, no usage dump
-        print(f"pareto: error: {message}", file=sys.stderr)
-        sys.exit(2)
-
-
 def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="mixopt pareto", description=__doc__.splitlines()[0])
+    p = OneLineParser(prog="mixopt pareto", description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=None, help="NSGA-II runs (default 4; --quick: 2)")
     p.add_argument("--budget", type=int, default=None,
                    help="evaluations per run (default 15000 = 100 x 150; --quick: 400 = 20 x 20)")
     p.add_argument("--seed", type=int, default=2024, help="study seed; per-run seeds derive from it (default 2024)")
     p.add_argument("--compare", default=None,
-                   help="compare.json holding the GA runs (default: <out>/compare.json, else results/compare.json)")
+                   help="compare.json holding the GA runs (default: <out>/compare.json, else results/compare.json; "
+                        "with --problem: <out>/compare.json only)")
     p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
     p.add_argument("--jobs", type=int, default=default_jobs(),
                    help="worker processes (default: the CPUs this process may use)")
@@ -40,13 +49,14 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="2 runs of population 20 x 20 generations")
     p.add_argument("--allow-quick", action="store_true",
                    help="accept a quick (smoke-test) compare.json as input (implied by --quick)")
+    add_problem(p, note="the GA optimum comes from that problem's compare.json")
     add_no_progress(p)
     return p
 
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    from mixopt.commands.common import RESULTS, check_out, output_folder, quick_input_error
+    problem_path = problem_file("pareto", args)  # every check of the file, before any run
     from mixopt.commands.compare import check_scheduler
 
     q: dict[str, Any] = QUICK if args.quick else {}
@@ -63,7 +73,7 @@ def main(argv=None) -> int:
         err = f"--jobs must be >= 1, got {args.jobs}"
     elif args.seed < 0:
         err = f"--seed must be >= 0, got {args.seed}"
-    out = output_folder(args.out, args.quick)
+    out = output_folder(args.out, args.quick, problem_path)
     if err is None:
         err = check_out(out)
     if err is None and args.scheduler:
@@ -72,37 +82,34 @@ def main(argv=None) -> int:
         print(f"pareto: error: {err}", file=sys.stderr)
         return 2
 
-    from pathlib import Path
-
-    from mixopt.problem import MixingArmProblem
     from mixopt.studies.pareto import analyse, build_study, ga_optimum, write_outputs
+    from mixopt.studies.problem_file import study_problem
 
     if args.compare:
         compare = Path(args.compare)
+    elif problem_path is not None:  # never the default problem's compare.json
+        compare = out / "compare.json"
     else:
         compare = next((p for p in (out / "compare.json", RESULTS / "compare.json") if p.exists()),
                        out / "compare.json")
-    refused = quick_input_error(compare, args.allow_quick or args.quick)
+    refused = quick_input_error(compare, args.allow_quick or args.quick) or other_problem_error(compare, problem_path)
     if refused:
         print(f"pareto: error: {refused}", file=sys.stderr)
         return 2
-    ga = ga_optimum(compare)
+    problem = study_problem(problem_path)
+    ga = ga_optimum(compare, problem.objective_names)
     if ga is None:
         print(f"pareto: warning: no GA runs in {compare}; the GA optimum is left out", file=sys.stderr)
-    study = build_study(out / "runs", seeds=seeds, budget=budget, seed=args.seed, options=options)
+    study = build_study(out / "runs", seeds=seeds, budget=budget, seed=args.seed, options=options,
+                        problem_file=problem_path)
     reused = len(study.tasks) - len(study.pending())
-    t0 = time.perf_counter()
-    try:
-        records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
-    except KeyboardInterrupt:
-        done = len(study.tasks) - len(study.pending())
-        print(f"\npareto: interrupted; {done} of {len(study.tasks)} runs are saved in {study.folder}; "
-              "rerun the same command to finish", file=sys.stderr)
+    done = run_interruptible("pareto", study, args)
+    if done is None:
         return 130
-    wall = time.perf_counter() - t0
+    records, wall = done
     if missing_runs_error("pareto", study):
         return 1
-    analysis = analyse(records, study.settings, MixingArmProblem(), ga)
+    analysis = analyse(records, study.settings, problem, ga)
     timing = timing_fields(study, wall, out / "pareto.json")
     paths = write_outputs(out, analysis, {"study_key": study.key, **timing, "jobs": args.jobs,
                                           "scheduler": args.scheduler, "runs_reused": reused})

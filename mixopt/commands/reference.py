@@ -15,19 +15,13 @@ import json
 import os
 import sys
 
-from mixopt.commands.common import add_no_progress
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        print(f"reference: error: {message}", file=sys.stderr)
-        sys.exit(2)
+from mixopt.commands.common import OneLineParser, add_no_progress, add_problem, problem_file
 
 
 def parser() -> argparse.ArgumentParser:
     from mixopt.studies.reference import DEFAULTS
 
-    p = _Parser(prog="mixopt reference", description=__doc__.splitlines()[0])
+    p = OneLineParser(prog="mixopt reference", description=__doc__.splitlines()[0])
     p.add_argument("--starts", type=int, default=None,
                    help=f"starts per assignment, the baseline + random ones (default {DEFAULTS['starts']}; --quick: 1)")
     p.add_argument("--seed", type=int, default=DEFAULTS["seed"],
@@ -39,6 +33,7 @@ def parser() -> argparse.ArgumentParser:
                    help="a smoke test: 2 assignments (baseline Q345 and all-CFRP) x 1 start, no continuation")
     p.add_argument("--gaps", default=None, metavar="COMPARE_JSON",
                    help="print the optimality gaps of the runs in COMPARE_JSON against the reference and exit")
+    add_problem(p, note="benchmarks.compare --problem then measures its gaps against this reference")
     add_no_progress(p)
     return p
 
@@ -70,9 +65,10 @@ def gaps_table(compare_path: str, reference_path: str) -> str:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
+    problem_path = problem_file("reference", args)  # every check of the file, before any solve
     from mixopt.commands.common import check_out, output_folder, write_json
 
-    out = str(output_folder(args.out, args.quick))
+    out = str(output_folder(args.out, args.quick, problem_path))
     if args.gaps:
         try:
             print(gaps_table(args.gaps, os.path.join(out, "reference.json")))
@@ -94,20 +90,24 @@ def main(argv=None) -> int:
     from mixopt.harness.io import atomic_write
     from mixopt.harness.machine import machine
     from mixopt.harness.runner import code_version
-    from mixopt.studies.reference import QUICK, QUICK_ASSIGNMENTS, best_known_optimum, report
+    from mixopt.studies.problem_file import problem_setting, study_problem
+    from mixopt.studies.reference import QUICK, best_known_optimum, quick_assignments, report
 
+    problem = study_problem(problem_path)
     settings = {"seed": args.seed}
     assignments = None
     if args.quick:
         settings.update(QUICK)
-        assignments = QUICK_ASSIGNMENTS
+        assignments = quick_assignments(problem)
     if args.starts is not None:
         settings["starts"] = args.starts
     if args.no_continuation:
         settings["continuation"] = ()
     say = None if args.no_progress else (lambda msg: print(msg, flush=True))
-    doc = best_known_optimum(assignments=assignments, progress=say, **settings)
+    doc = best_known_optimum(problem, assignments=assignments, progress=say, **settings)
     doc = {"code_version": code_version(), "machine": machine(), "quick": bool(args.quick), **doc}
+    if problem_path is not None:
+        doc["problem_file"] = problem_setting(problem_path)
     os.makedirs(out, exist_ok=True)
     pj = write_json(os.path.join(out, "reference.json"), doc, indent=1)
     pm = atomic_write(os.path.join(out, "reference.md"), report(doc))

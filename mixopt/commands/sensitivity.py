@@ -12,18 +12,20 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from typing import Any
 
-from mixopt.commands.common import add_no_progress, default_jobs, missing_runs_error, timing_fields
+from mixopt.commands.common import (
+    OneLineParser,
+    add_no_progress,
+    add_problem,
+    default_jobs,
+    missing_runs_error,
+    problem_file,
+    run_interruptible,
+    timing_fields,
+)
 
 QUICK: dict[str, Any] = {"pc": (0.75, 0.85), "pm": (0.03, 0.08), "seeds": 2, "budget": 400, "options": {"population": 20}}
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit status 2, no usage dump
-        print(f"sensitivity: error: {message}", file=sys.stderr)
-        sys.exit(2)
 
 
 def _floats(text: str) -> tuple[float, ...]:
@@ -32,9 +34,13 @@ def _floats(text: str) -> tuple[float, ...]:
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
 
+#: why this study serves the default problem only (``--problem`` is refused with it)
+REFUSED = ("its verdict is claim C12, which reads the GA's fitness and convergence generation against the "
+           "paper's numbers for the mixing arm")
+
 
 def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="mixopt sensitivity", description=__doc__.splitlines()[0])
+    p = OneLineParser(prog="mixopt sensitivity", description=__doc__.splitlines()[0])
     p.add_argument("--pc", type=_floats, default=None, help="crossover rates (default 0.7,0.75,0.8,0.85,0.9)")
     p.add_argument("--pm", type=_floats, default=None, help="mutation rates (default 0.02,0.04,0.06,0.08,0.1)")
     p.add_argument("--seeds", type=int, default=None, help="runs per cell (default 10; --quick: 2)")
@@ -46,12 +52,14 @@ def parser() -> argparse.ArgumentParser:
                    help="worker processes (default: the CPUs this process may use)")
     p.add_argument("--scheduler", default=None, help="address of a running Dask scheduler to run on instead")
     p.add_argument("--quick", action="store_true", help="a 2 x 2 grid, 2 seeds, population 20 x 20 generations")
+    add_problem(p, refused=REFUSED)
     add_no_progress(p)
     return p
 
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
+    problem_file("sensitivity", args)  # refused, with the reason, before any work
     from mixopt.commands.common import check_out, output_folder
     from mixopt.commands.compare import check_scheduler
 
@@ -90,15 +98,10 @@ def main(argv=None) -> int:
     study = build_study(out / "runs", pc=sorted(pc), pm=sorted(pm), seeds=seeds, budget=budget,
                         seed=args.seed, options=options)
     reused = len(study.tasks) - len(study.pending())  # runs finished by an earlier invocation
-    t0 = time.perf_counter()
-    try:
-        records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
-    except KeyboardInterrupt:
-        done = len(study.tasks) - len(study.pending())
-        print(f"\nsensitivity: interrupted; {done} of {len(study.tasks)} runs are saved in {study.folder}; "
-              "rerun the same command to finish", file=sys.stderr)
+    done = run_interruptible("sensitivity", study, args)
+    if done is None:
         return 130
-    wall = time.perf_counter() - t0
+    records, wall = done
     if missing_runs_error("sensitivity", study):
         return 1
     analysis = analyse(records, study.settings)

@@ -17,25 +17,24 @@ import sys
 import time
 from typing import Any
 
-from mixopt.commands.common import add_no_progress
+from mixopt.commands.common import OneLineParser, add_no_progress, add_problem, problem_file
 from mixopt.harness.io import fmt as _f
 
 QUICK = dict(n_targets=12, budget=1000, nsga2_seeds=1, ga_seeds=1, ga_target_fractions=(0.5,))
 
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        print(f"sizing_front: error: {message}", file=sys.stderr)
-        sys.exit(2)
+#: why this study serves the default problem only (``--problem`` is refused with it)
+REFUSED = ("its sizing sub-problem (mixopt/studies/sizing_gp.py) is the 3-segment mixing arm's static sizing at "
+           "the baseline's lengths and pose")
 
 
 def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="mixopt sizing_front", description=__doc__.splitlines()[0])
+    p = OneLineParser(prog="mixopt sizing_front", description=__doc__.splitlines()[0])
     p.add_argument("--budget", type=int, default=None, help="evaluations per optimiser run (default 15000)")
     p.add_argument("--seeds", type=int, default=None, help="runs per optimiser and target (default 5)")
     p.add_argument("--targets", type=int, default=None, help="stiffness targets of the GP sweep (default 120)")
     p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
     p.add_argument("--quick", action="store_true", help="a smoke test: baseline materials only, small budgets")
+    add_problem(p, refused=REFUSED)
     add_no_progress(p)
     return p
 
@@ -179,6 +178,7 @@ def figure(doc: dict, path) -> None:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
+    problem_file("sizing_front", args)  # refused, with the reason, before any work
     from mixopt.commands.common import check_out, output_folder, write_json
 
     for name in ("budget", "seeds", "targets"):

@@ -12,15 +12,23 @@ from __future__ import annotations
 import argparse
 import sys
 
+from mixopt.commands.common import (
+    OneLineParser,
+    add_problem,
+    check_timestep,
+    output_folder,
+    problem_file,
+    run_study_command,
+    study_input,
+)
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit status 2, no usage dump
-        print(f"surfaces: error: {message}", file=sys.stderr)
-        sys.exit(2)
+#: why this study serves the default problem only (``--problem`` is refused with it)
+REFUSED = ("it draws the paper's Figures 4 and 5 (claims C14, C15) for the mixing arm and reads the default "
+           "problem's compare.json and validation.json")
 
 
 def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="mixopt surfaces", description=__doc__.splitlines()[0])
+    p = OneLineParser(prog="mixopt surfaces", description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="smoke-test size (4 x 4 grid, 4 coarse-step MuJoCo runs)")
     p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
     p.add_argument("--allow-quick", action="store_true",
@@ -32,15 +40,14 @@ def parser() -> argparse.ArgumentParser:
                    help="response-surface basis (default cubic; --quick: quadratic)")
     p.add_argument("--timestep", type=float, default=None,
                    help="MuJoCo step (s); default: the converged step of validation.json, else 0.001")
+    add_problem(p, refused=REFUSED)
     return p
 
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    if args.timestep is not None and not 0 < args.timestep <= 0.01:
-        print(f"surfaces: error: --timestep must be in (0, 0.01] s, got {args.timestep}", file=sys.stderr)
-        return 2
-    from mixopt.commands.common import output_folder, run_study_command, study_input
+    problem_file("surfaces", args)  # refused, with the reason, before any work
+    check_timestep("surfaces", args.timestep)
     from mixopt.studies.surfaces import SurfaceSettings, run_surfaces
     from mixopt.studies.surfaces_report import write_outputs
 

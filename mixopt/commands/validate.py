@@ -15,7 +15,11 @@ import json
 import sys
 from pathlib import Path
 
-from mixopt.commands.common import OneLineParser
+from mixopt.commands.common import OneLineParser, add_problem, problem_file
+
+#: why this study serves the default problem only (``--problem`` is refused with it)
+REFUSED = ('its MuJoCo, frame and calibration models are built for the mixing arm and checked against the '
+           "paper's numbers")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -31,6 +35,7 @@ def parser() -> argparse.ArgumentParser:
                    help="evaluation time-sampling study: reuse results/sampling.json if it matches the model "
                         "(default), run it, or skip it")
     p.add_argument("--seed", type=int, default=2024, help="seed of every random draw (default 2024)")
+    add_problem(p, refused=REFUSED)
     return p
 
 
@@ -54,6 +59,7 @@ def cycle_convergence(mode: str, quick: bool, sampling_path: Path) -> tuple[dict
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
+    problem_file("validate", args)  # refused, with the reason, before any work
     from mixopt.commands.common import RESULTS, check_out, output_folder, run_study_command, study_input
     from mixopt.studies.claims import claims
     from mixopt.validation.report import write_outputs

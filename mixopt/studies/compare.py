@@ -10,10 +10,8 @@ and figures.
 from __future__ import annotations
 
 import csv
-import hashlib
 import io
 import json
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -26,10 +24,10 @@ from ..harness.io import fmt as _f
 from ..harness.machine import machine
 from ..harness.runner import Study, Task, code_version, task_seed
 from ..optimisers.base import DEFAULT_BUDGET, STATUS_ERROR
-from ..problem import MixingArmProblem, load_problem
 from .claims import claim, rules
 from .compare_ecdf import ecdf_section, ecdf_sentence
 from .compare_figures import compare_figures
+from .problem_file import problem_setting, problem_task
 from .reference import load_reference
 
 DEFAULT_METHODS = ("ga", "pso", "de", "sqp")
@@ -48,17 +46,15 @@ def method_options(method: str, run: int) -> dict:
 def build_study(root: str | Path, *, methods=DEFAULT_METHODS, runs: int = 20, budget: int = DEFAULT_BUDGET,
                 seed: int = 2024, options: dict | None = None, problem_file: str | Path | None = None) -> Study:
     """The comparison's runs; ``problem_file``: a problem file (:func:`mixopt.load_problem`)
-    instead of the default problem. Its path and the SHA-256 of its bytes are settings, so an
-    edited file is another study (the arm file it names is read when the problem loads)."""
+    instead of the default problem; its path and SHA-256, and those of the arm and model files it
+    names, are settings (:func:`mixopt.studies.problem_file.problem_setting`), so an edited file
+    is another study."""
     options = options or {}
     settings = {"study": "compare", "methods": list(methods), "runs": runs, "budget": budget, "seed": seed,
                 "options": options}
-    problem: dict = {}
-    factory: Callable[..., MixingArmProblem] = MixingArmProblem
+    problem, factory = problem_task(problem_file)
     if problem_file is not None:
-        path = Path(problem_file).resolve()
-        problem, factory = {"path": str(path)}, load_problem
-        settings["problem_file"] = {"path": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+        settings["problem_file"] = problem_setting(problem_file)
     tasks = [Task(m, r, task_seed(seed, m, r), budget, {**method_options(m, r), **options.get(m, {})}, problem)
              for m in methods for r in range(runs)]
     return Study(root, settings, tasks, factory)

@@ -29,31 +29,38 @@ from ..harness.runner import Study, Task, code_version, task_seed
 from ..optimisers.base import DEFAULT_BUDGET, STATUS_ERROR
 from ..optimisers.nsga2 import NORMALISED_REFERENCE, hypervolume, nondominated
 from ..problem import MixingArmProblem
+from .problem_file import problem_setting, problem_task
 
 DEFAULT_SEEDS = 4
 UNITS = {"mass_kg": "kg", "stiffness_n_per_mm": "N/mm", "strength_margin_mpa": "MPa", "efficiency_pct": "%"}
 
 
 def build_study(root: str | Path, *, seeds: int = DEFAULT_SEEDS, budget: int = DEFAULT_BUDGET, seed: int = 2024,
-                options: dict | None = None) -> Study:
+                options: dict | None = None, problem_file: str | Path | None = None) -> Study:
+    """The NSGA-II runs; ``problem_file``: a problem file instead of the default problem (a
+    setting: :func:`mixopt.studies.problem_file.problem_setting`)."""
     options = dict(options or {})
     settings = {"study": "pareto", "method": "nsga2", "seeds": int(seeds), "budget": int(budget), "seed": int(seed),
                 "options": options}
-    tasks = [Task("nsga2", r, task_seed(seed, "nsga2", r), budget, options) for r in range(seeds)]
-    return Study(root, settings, tasks, MixingArmProblem)
+    if problem_file is not None:
+        settings["problem_file"] = problem_setting(problem_file)
+    problem, factory = problem_task(problem_file)
+    tasks = [Task("nsga2", r, task_seed(seed, "nsga2", r), budget, options, problem) for r in range(seeds)]
+    return Study(root, settings, tasks, factory)
 
 
 # -- geometry of fronts -------------------------------------------------------------------------
-def oriented(objectives) -> np.ndarray:
-    """Objectives turned so that larger is better in every column (mass negated)."""
-    return np.asarray(objectives, float) * np.asarray(SENSES, float)
+def oriented(objectives, senses=SENSES) -> np.ndarray:
+    """Objectives turned so that larger is better in every column (``senses``: +1 larger is
+    better, -1 smaller; default the default problem's, where mass is negated)."""
+    return np.asarray(objectives, float) * np.asarray(senses, float)
 
 
-def dominated_by(point, front) -> int:
+def dominated_by(point, front, senses=SENSES) -> int:
     """Number of rows of ``front`` (raw objectives) that Pareto-dominate ``point``."""
     if len(front) == 0:
         return 0
-    p, f = oriented(point), oriented(front)
+    p, f = oriented(point, senses), oriented(front, senses)
     return int(np.sum(np.all(f >= p, axis=1) & np.any(f > p, axis=1)))
 
 
@@ -65,26 +72,26 @@ def front_hypervolume(objectives, norm) -> float:
     return hypervolume(1.0 - norm.scores(O), np.full(O.shape[1], NORMALISED_REFERENCE))
 
 
-def merge_fronts(fronts: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def merge_fronts(fronts: list[tuple[np.ndarray, np.ndarray]], senses=SENSES) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Merge ``(X, objectives)`` fronts into one non-dominated set; returns ``(X, O, origin)``
     with ``origin`` the index of the front each kept design came from (first one for duplicates)."""
     parts = [(np.asarray(X, float), np.asarray(O, float), k) for k, (X, O) in enumerate(fronts) if len(X)]
     if not parts:
-        return np.zeros((0, 0)), np.zeros((0, len(OBJECTIVES))), np.zeros(0, int)
+        return np.zeros((0, 0)), np.zeros((0, len(senses))), np.zeros(0, int)
     X = np.vstack([p[0] for p in parts])
     O = np.vstack([p[1] for p in parts])
     origin = np.concatenate([np.full(len(p[0]), p[2]) for p in parts])
     _, first = np.unique(np.round(O, 9), axis=0, return_index=True)  # same objectives: one design
     first = np.sort(first)
     X, O, origin = X[first], O[first], origin[first]
-    keep = nondominated(oriented(O))
-    order = np.argsort(O[keep, 0], kind="stable")  # by mass, for readable tables
+    keep = nondominated(oriented(O, senses))
+    order = np.argsort(O[keep, 0], kind="stable")  # by the first objective (mass), for readable tables
     keep = keep[order]
     return X[keep], O[keep], origin[keep]
 
 
 # -- the GA's optimum ---------------------------------------------------------------------------
-def ga_optimum(compare_path: str | Path) -> dict | None:
+def ga_optimum(compare_path: str | Path, objectives=OBJECTIVES) -> dict | None:
     """The best GA run of a ``compare.json`` (highest penalised fitness), or None."""
     p = Path(compare_path)
     if not p.exists():
@@ -97,7 +104,7 @@ def ga_optimum(compare_path: str | Path) -> dict | None:
     r = max(ga, key=lambda r: r["fitness"])
     return {"source": str(p.name), "compare_code_version": doc.get("code_version"), "run": r["task"]["run"],
             "seed": r["task"]["seed"], "x": r["x"], "fitness_stored": r["fitness"],
-            "objectives_stored": [r.get("objectives", {}).get(k) for k in OBJECTIVES], "runs": len(ga)}
+            "objectives_stored": [r.get("objectives", {}).get(k) for k in objectives], "runs": len(ga)}
 
 
 def _point(problem, x) -> dict:
@@ -109,6 +116,7 @@ def _point(problem, x) -> dict:
 # -- analysis -----------------------------------------------------------------------------------
 def analyse(records: list[dict], settings: dict, problem: MixingArmProblem, ga: dict | None) -> dict:
     norm, w = problem.normalisation, problem.weights
+    names, senses = problem.objective_names, problem.objective_senses
     ok = sorted((r for r in records if r.get("status") != STATUS_ERROR and "extra" in r),
                 key=lambda r: r["task"]["run"])
     per_seed, fronts = [], []
@@ -120,36 +128,37 @@ def analyse(records: list[dict], settings: dict, problem: MixingArmProblem, ga: 
                          "hypervolume": r["extra"]["hypervolume"], "hypervolume_recomputed": front_hypervolume(O, norm),
                          "best_fitness_on_front": float(np.max(norm.scores(O) @ w)) if len(O) else None,
                          "nfev": r["nfev"], "wall_time_s": r["wall_time_s"]})
-    X, O, origin = merge_fronts(fronts)
+    X, O, origin = merge_fronts(fronts, senses)
     F = norm.scores(O) @ w if len(O) else np.zeros(0)
     runs = [r["task"]["run"] for r in ok]
     merged = {"size": len(O), "hypervolume": front_hypervolume(O, norm), "X": X.tolist(), "objectives": O.tolist(),
               "scores": norm.scores(O).tolist() if len(O) else [], "fitness": F.tolist(),
               "origin_run": [int(runs[k]) for k in origin],
               "from_each_run": {str(r): int(np.sum(origin == k)) for k, r in enumerate(runs)},
-              "ranges": {k: [float(O[:, i].min()), float(O[:, i].max())] for i, k in enumerate(OBJECTIVES)}
+              "ranges": {k: [float(O[:, i].min()), float(O[:, i].max())] for i, k in enumerate(names)}
               if len(O) else {}}
     if len(O) >= 3:
         rho = spearmanr(O).statistic
-        merged["spearman"] = {f"{a}|{b}": float(rho[i, j]) for i, a in enumerate(OBJECTIVES)
-                              for j, b in enumerate(OBJECTIVES) if i < j}
-        merged["extremes"] = {k: {"index": int(np.argmax(oriented(O)[:, i])),
-                                  "objectives": O[int(np.argmax(oriented(O)[:, i]))].tolist(),
-                                  "fitness": float(F[int(np.argmax(oriented(O)[:, i]))])}
-                              for i, k in enumerate(OBJECTIVES)}
+        merged["spearman"] = {f"{a}|{b}": float(rho[i, j]) for i, a in enumerate(names)
+                              for j, b in enumerate(names) if i < j}
+        best_of = np.argmax(oriented(O, senses), axis=0)
+        merged["extremes"] = {k: {"index": int(best_of[i]), "objectives": O[int(best_of[i])].tolist(),
+                                  "fitness": float(F[int(best_of[i])])}
+                              for i, k in enumerate(names)}
     best = int(np.argmax(F)) if len(F) else None
     base = _point(problem, problem.baseline_x)
-    base["dominated_by"] = dominated_by(base["objectives"], O)
+    base["dominated_by"] = dominated_by(base["objectives"], O, senses)
     ga_doc = None
     if ga is not None:
         pt = _point(problem, ga["x"])
-        ga_doc = {**ga, **pt, "dominated_by": dominated_by(pt["objectives"], O),
+        ga_doc = {**ga, **pt, "dominated_by": dominated_by(pt["objectives"], O, senses),
                   "reevaluation_matches": bool(np.isclose(pt["fitness"], ga["fitness_stored"], rtol=0, atol=1e-9)),
                   "hypervolume_alone": front_hypervolume([pt["objectives"]], norm)}
-    out: dict[str, Any] = {"settings": settings, "objectives": list(OBJECTIVES), "senses": list(SENSES), "units": UNITS,
+    out: dict[str, Any] = {"settings": settings, "objectives": list(names), "senses": list(senses),
+           "units": {k: UNITS.get(k, "") for k in names},
            "weights": [float(v) for v in w],
            "normalisation": {"min": norm.minimum.tolist(), "max": norm.maximum.tolist()},
-           "hv": {"space": "1 - normalised score", "reference": [NORMALISED_REFERENCE] * len(OBJECTIVES)},
+           "hv": {"space": "1 - normalised score", "reference": [NORMALISED_REFERENCE] * len(names)},
            "per_seed": per_seed, "failed": len(records) - len(ok), "merged": merged, "baseline": base,
            "ga_optimum": ga_doc,
            "best_on_front": None if best is None else {"index": best, "objectives": O[best].tolist(),
@@ -218,12 +227,12 @@ def figures(doc: dict, out_dir: Path) -> list[Path]:
                     ax.scatter(ga_o[j], ga_o[i], marker="*", s=150, color="red", edgecolor="white", linewidths=0.6,
                                zorder=6)
                 if j == 0:
-                    ax.set_ylabel(LABELS[names[i]], fontsize=9)
+                    ax.set_ylabel(LABELS.get(names[i], names[i]), fontsize=9)
                 else:
                     ax.set_yticklabels([])
             ax.tick_params(labelsize=7)
             if i == n - 1:
-                ax.set_xlabel(LABELS[names[j]], fontsize=9)
+                ax.set_xlabel(LABELS.get(names[j], names[j]), fontsize=9)
             else:
                 ax.set_xticklabels([])
             ax.grid(alpha=0.25)
@@ -264,6 +273,13 @@ def figures(doc: dict, out_dir: Path) -> list[Path]:
     return paths
 
 
+def objectives_sentence(names, senses) -> str:
+    """The objectives in words: the default problem's as the paper names them, others by metric."""
+    if tuple(names) == tuple(OBJECTIVES) and tuple(senses) == tuple(SENSES):
+        return "mass (minimised), stiffness, strength margin and energy efficiency (maximised)"
+    return ", ".join(f"{k} ({'maximised' if v > 0 else 'minimised'})" for k, v in zip(names, senses))
+
+
 def report(doc: dict) -> str:
     st, m = doc["settings"], doc["merged"]
     pop = st["options"].get("population", 100)
@@ -272,12 +288,15 @@ def report(doc: dict) -> str:
          f"{st['seeds']} NSGA-II runs (DEAP, constrained domination), budget {st['budget']} evaluations each "
          f"(population {pop} x {st['budget'] // pop} generations), study seed {st['seed']}; code version "
          f"`{doc['code_version']}`; {timing_sentence(doc)}, {doc.get('jobs')} worker "
-         f"process(es). Objectives: mass (minimised), stiffness, strength margin and energy efficiency (maximised). "
+         f"process(es). Objectives: {objectives_sentence(names, doc['senses'])}. "
          "Each run's final feasible non-dominated set is merged into one non-dominated set (duplicates removed).", "",
          f"Hypervolume: in the space of 1 - normalised score per objective (scores over the stored design-space "
          f"sample, larger better), reference point {NORMALISED_REFERENCE} in every objective (fixed, so runs "
          f"compare; the largest possible value for scores in [0, 1] is {NORMALISED_REFERENCE ** len(names):.4g}).",
          "", "## Per run", ""]
+    if st.get("problem_file"):
+        L[2:2] = [f"**Problem file** `{st['problem_file']['path']}` (sha256 `{st['problem_file']['sha256'][:16]}`), "
+                  "not the default problem; the objectives are that file's.", ""]
     rows = [[s["run"], s["front_size"], _fmt(s["hypervolume"]), _fmt(s["best_fitness_on_front"]), s["nfev"],
              _fmt(s["wall_time_s"], 3)] for s in doc["per_seed"]]
     L += [markdown_table(["run", "front size", "hypervolume", "best F on front (AHP)", "nfev", "wall s"], rows), "",

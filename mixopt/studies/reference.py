@@ -51,6 +51,13 @@ QUICK = dict(starts=1, continuation=(), local_samples=200)
 QUICK_ASSIGNMENTS = ((0, 0, 0), (3, 3, 3))
 
 
+def quick_assignments(problem) -> tuple[tuple[int, ...], ...]:
+    """The quick run's two assignments: every segment's first choice, then every segment's
+    last (:data:`QUICK_ASSIGNMENTS` for the default problem: all Q345 and all CFRP)."""
+    choices = problem.space.segment_materials
+    return tuple(c for c in ((0,) * len(choices), tuple(len(m) - 1 for m in choices)))
+
+
 class ParametricSolver:
     """IPOPT on the scaled parametric NLP: ``max F(z; p)`` s.t. ``g(z; p) <= -margin``, ``0 <= z <= 1``."""
 
@@ -113,11 +120,15 @@ def best_known_optimum(problem=None, *, assignments=None, progress=None, **setti
     clock = time.perf_counter()
     problem = problem or MixingArmProblem()
     integ = np.asarray(problem.integrality, bool)
-    n_mat = len(problem.space.catalogue)
-    keys = problem.space.catalogue.keys
+    # gene value k of segment s is its k-th material choice (a problem file may restrict them)
+    choices = problem.space.segment_materials
+    every = list(itertools.product(*(range(len(c)) for c in choices)))
     if assignments is None:
-        assignments = list(itertools.product(range(n_mat), repeat=int(integ.sum())))
+        assignments = every
     assignments = [tuple(int(m) for m in a) for a in assignments]
+
+    def keys_of(mats: tuple[int, ...]) -> list[str]:
+        return [choices[s][m] for s, m in enumerate(mats)]
 
     levels = [float(st["smooth"]), *[float(r) for r in st["continuation"]]]
     solvers = []
@@ -150,13 +161,13 @@ def best_known_optimum(problem=None, *, assignments=None, progress=None, **setti
                     z = r["z"]
             ok = [i for i, s in enumerate(stages) if s["feasible"]]
             best = max(ok, key=lambda i: stages[i]["fitness"]) if ok else None
-            solves.append({"assignment": list(mats), "keys": [keys[m] for m in mats], "start": name,
+            solves.append({"assignment": list(mats), "keys": keys_of(mats), "start": name,
                            "stages": stages, "best_stage": best,
                            "fitness": stages[best]["fitness"] if best is not None else None,
                            "iterations": int(sum(s["iterations"] for s in stages)),
                            "time_s": float(sum(s["time_s"] for s in stages))})
         done = [s["fitness"] for s in solves if s["fitness"] is not None]
-        say(f"[{ai + 1}/{len(assignments)}] {'-'.join(keys[m] for m in mats)}: best "
+        say(f"[{ai + 1}/{len(assignments)}] {'-'.join(keys_of(mats))}: best "
             f"{max((s['fitness'] for s in solves[-len(starts):] if s['fitness'] is not None), default=float('nan')):.6f}"
             f"; overall {max(done, default=float('nan')):.6f}")
     solve_time = time.perf_counter() - t_solve
@@ -177,7 +188,7 @@ def best_known_optimum(problem=None, *, assignments=None, progress=None, **setti
         rs = [s for s in solves if tuple(s["assignment"]) == mats]
         fs = [s["fitness"] for s in rs if s["fitness"] is not None]
         b = max(fs) if fs else None
-        per_assign.append({"assignment": list(mats), "keys": [keys[m] for m in mats], "best_fitness": b,
+        per_assign.append({"assignment": list(mats), "keys": keys_of(mats), "best_fitness": b,
                            "feasible_starts": len(fs),
                            "converged_first_stage": sum(s["stages"][0]["success"] for s in rs),
                            "starts_within_1e-4_of_own_best": sum(f >= b - within for f in fs) if b is not None else 0,
@@ -204,7 +215,8 @@ def best_known_optimum(problem=None, *, assignments=None, progress=None, **setti
                        "n_starts_within_same_assignment": sum(s["assignment"] == ref["assignment"] for s in near),
                        "assignments_within": sorted({"-".join(s["keys"]) for s in near}),
                        "total_solves": len(solves) * len(solvers), "total_starts": len(solves),
-                       "assignments": len(assignments), "starts_per_assignment": len(starts),
+                       "assignments": len(assignments), "assignments_in_space": len(every),
+                       "starts_per_assignment": len(starts),
                        "feasible_starts": len(feasible), "wall_time_s": wall, "build_time_s": build_time,
                        "solve_time_s": solve_time},
         "settings": {**st, "continuation": list(st["continuation"]), "smoothing_levels": levels,
@@ -262,11 +274,15 @@ def report(doc: dict) -> str:
         return "-" if v is None else (f"{v:.{nd}g}" if isinstance(v, float) else str(v))
 
     d = r["design"]
+    every = p["assignments"] == p.get("assignments_in_space", 4 ** 3)
+    pf = doc.get("problem_file")
     L = ["# Best-known optimum of the full design problem", "",
+         *([f"**Problem file** `{pf['path']}` (sha256 `{pf['sha256'][:16]}`), not the default problem.", ""]
+           if pf else []),
          f"**F_ref = {r['fitness']:.6f}** (exact model, feasible: {r['feasible']}), materials "
          f"{' / '.join(p['assignment_keys'])}, from start `{p['start']}`.", "",
-         f"Method: {'every material assignment (' if p['assignments'] == 64 else ''}{p['assignments']} "
-         f"assignment{'s' if p['assignments'] != 1 else ''}{')' if p['assignments'] == 64 else ' (a subset)'} x "
+         f"Method: {'every material assignment (' if every else ''}{p['assignments']} "
+         f"assignment{'s' if p['assignments'] != 1 else ''}{')' if every else ' (a subset)'} x "
          f"{p['starts_per_assignment']} starts (the baseline's continuous genes + "
          f"{p['starts_per_assignment'] - 1} random points from seed {s['seed']}, the same for every assignment); "
          f"IPOPT ({s['hessian']} Hessian, tol {s['tol']:g}, max_iter {s['max_iter']}) on one parametric CasADi graph "
@@ -318,12 +334,13 @@ def report(doc: dict) -> str:
                  f"{f(lc['best_improvement'], 3)}).")
     n_all = len(doc["per_assignment"])
     agree = sum(a["starts_within_1e-4_of_own_best"] == a["feasible_starts"] for a in doc["per_assignment"])
-    if p["assignments"] == 4 ** 3:
+    n_space = p.get("assignments_in_space", 4 ** 3)  # documents before it was recorded: the default problem's
+    if p["assignments"] == n_space:
         L.append("- Every material assignment was searched, so the categorical part is exhaustive; what remains is "
                  "local to the continuous genes of each assignment (a non-convex NLP, multi-started): in "
                  f"{agree} of the {n_all} assignments every start ended within 1e-4 of that assignment's best.")
     else:
-        L.append(f"- Only {p['assignments']} of the 64 material assignments were searched (a quick run).")
+        L.append(f"- Only {p['assignments']} of the {n_space} material assignments were searched (a quick run).")
     L += ["",
           "## Best per material assignment", "",
           markdown_table(["rank", "materials", "best F", "feasible starts", "within 1e-4 of own best", "best start"],
@@ -334,7 +351,7 @@ def report(doc: dict) -> str:
 
 
 __all__ = ["DEFAULTS", "ParametricSolver", "QUICK", "QUICK_ASSIGNMENTS", "best_known_optimum", "load_reference",
-           "local_check", "report"]
+           "local_check", "quick_assignments", "report"]
 
 
 def figures_from_results(results_dir) -> list:
