@@ -13,6 +13,12 @@ radius of 55 mm); joint range 25-170 deg (Table 3). Table 3's fourth gene, "mate
 strength 340-815 MPa", is a material choice in disguise: it becomes one categorical gene per
 segment over the Table 1 catalogue (index into ``Catalogue.materials``).
 
+A problem may fix continuous genes at the base arm's values (``fixed``, e.g.
+``("joint_range_deg", "length_mm_2")``): they leave the gene vector, which keeps the order
+above with those genes left out, so the optimisers see fewer variables; the evaluation still
+receives the full design (:meth:`DesignSpace.expand`). A material is fixed by giving its
+segment one choice.
+
 The joint range is the angle the slew sweeps in one mixing stroke (see
 :mod:`mixopt.evaluation.cycle`): a wider range does more mixing work per stroke (efficiency)
 but raises speeds and inertial loads (actuator mass, torque, stress).
@@ -71,12 +77,15 @@ class DesignSpace:
     range_bounds_deg : optional ``(lo, hi)`` of the joint-range gene; default ``JOINT_RANGE_DEG``
     materials : optional, per segment the catalogue keys its material gene chooses from (in
         catalogue order; value ``k`` is ``materials[s][k]``); default: the whole catalogue
+    fixed : optional, names of continuous genes held at the base arm's values and left out
+        of the gene vector (default: none)
     """
 
     base: MixingArmSpec
     segment_bounds: tuple | None = None
     range_bounds_deg: tuple[float, float] | None = None
     materials: tuple[tuple[str, ...], ...] | None = None
+    fixed: tuple[str, ...] = ()
 
     def __post_init__(self):
         S = len(self.base.segments)
@@ -89,6 +98,14 @@ class DesignSpace:
                 if not mats or any(k not in keys for k in mats) or list(mats) != sorted(set(mats), key=keys.index):
                     raise SpecError(f"design space materials[{s}] must be distinct catalogue keys in catalogue order "
                                     f"({keys!r}), got {mats!r}")
+        continuous = self._all_names[:3 * S + 1]
+        wrong = [g for g in self.fixed if g not in continuous]
+        if wrong or len(set(self.fixed)) != len(self.fixed):
+            raise SpecError(f"design space fixed must name distinct continuous genes of {list(continuous)!r} (a "
+                            f"material is fixed by giving its segment one choice), got {list(self.fixed)!r}")
+        if len(self.fixed) == len(continuous):
+            raise SpecError(f"design space fixed names every continuous gene; at least one must stay free, got "
+                            f"{list(self.fixed)!r}")
 
     @property
     def n_seg(self) -> int:
@@ -116,20 +133,53 @@ class DesignSpace:
         lo = [b[0] for seg in segs for b in seg] + [rng[0]] + [0.0] * self.n_seg
         hi = ([b[1] for seg in segs for b in seg] + [rng[1]]
               + [float(len(m) - 1) for m in self.segment_materials])
-        return np.array(lo, float), np.array(hi, float)
+        free = self._free
+        return np.array(lo, float)[free], np.array(hi, float)[free]
 
-    @property
-    def names(self) -> tuple[str, ...]:
+    @cached_property
+    def _all_names(self) -> tuple[str, ...]:
+        """Every gene of the layout, the fixed ones included."""
         geo = [f"{k}_{s}" for s in range(self.n_seg) for k in ("length_mm", "outer_diameter_mm", "wall_thickness_mm")]
         return tuple(geo + ["joint_range_deg"] + [f"material_{s}" for s in range(self.n_seg)])
 
+    @cached_property
+    def _free(self) -> np.ndarray:
+        """Over the whole layout: True for a gene of the gene vector, False for a fixed one."""
+        return _frozen(np.array([k not in self.fixed for k in self._all_names]))
+
+    @cached_property
+    def _fixed_values(self) -> np.ndarray:
+        """The whole layout at the base arm (where the fixed genes take their values)."""
+        return _frozen(self._encode_all(self.base))
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(k for k in self._all_names if k not in self.fixed)
+
     @property
     def n_var(self) -> int:
-        return 4 * self.n_seg + 1
+        return 4 * self.n_seg + 1 - len(self.fixed)
 
     @property
     def n_continuous(self) -> int:
-        return 3 * self.n_seg + 1
+        return 3 * self.n_seg + 1 - len(self.fixed)
+
+    def expand(self, X) -> np.ndarray:
+        """Gene rows ``(n, n_var)`` -> rows of the whole layout ``(n, 4 S + 1)``, the fixed
+        genes at the base arm's values (``X`` itself when nothing is fixed)."""
+        X = np.asarray(X, float)
+        if not self.fixed:
+            return X
+        full = np.broadcast_to(self._fixed_values, X.shape[:-1] + self._fixed_values.shape).copy()
+        full[..., self._free] = X
+        return full
+
+    def full_continuous(self, values: list) -> list:
+        """The continuous genes of the whole layout from the free ones ``values`` (any scalar
+        type, e.g. CasADi symbols): the fixed ones are the base arm's floats."""
+        it = iter(values)
+        n = 3 * self.n_seg + 1
+        return [next(it) if f else float(v) for f, v in zip(self._free[:n], self._fixed_values[:n])]
 
     @property
     def integrality(self) -> np.ndarray:
@@ -222,7 +272,7 @@ class DesignSpace:
 
         ``checked=True``: ``X`` has passed :meth:`check` already (skip the second check).
         """
-        X = X if checked else self.check(X)
+        X = self.expand(X if checked else self.check(X))
         S = self.n_seg
         geo = X[:, :3 * S] / 1e3
         rng = np.radians(X[:, 3 * S:3 * S + 1])
@@ -234,7 +284,18 @@ class DesignSpace:
         return np.hstack([geo, rng, mats])
 
     def encode(self, arm: MixingArmSpec) -> np.ndarray:
-        """An arm's gene vector (its materials must be in this space's catalogue)."""
+        """An arm's gene vector (its materials must be in this space's choices, its fixed genes
+        at the base arm's values)."""
+        x = self._encode_all(arm)
+        if self.fixed:
+            off = ~self._free & ~np.isclose(x, self._fixed_values, rtol=1e-12, atol=0.0)
+            if off.any():
+                i = int(np.argmax(off))
+                raise SpecError(f"gene {self._all_names[i]!r} is fixed at {self._fixed_values[i]:g} in this design "
+                                f"space, the arm has {x[i]:g}")
+        return x[self._free]
+
+    def _encode_all(self, arm: MixingArmSpec) -> np.ndarray:
         geo = [v for t in arm.segments for v in (t.length_m * 1e3, t.section.outer_diameter_m * 1e3,
                                                  t.section.wall_thickness_m * 1e3)]
         mats = []
@@ -247,7 +308,7 @@ class DesignSpace:
 
     def decode(self, x) -> MixingArmSpec:
         """A gene vector's arm (turret, joints, head from the base arm)."""
-        x = self.check(np.asarray(x, dtype=float)[None, :])[0]
+        x = self.expand(self.check(np.asarray(x, dtype=float)[None, :]))[0]
         arm = self.base
         S = self.n_seg
         for s in range(S):

@@ -116,7 +116,7 @@ class MixingArmProblem:
             raise SpecError(f"{spec.source}: the design space has {len(bounds)} segments, the arm "
                             f"{len(self.base.segments)}")
         self.space = DesignSpace(self.base, bounds, spec.joint_range_deg,
-                                 None if all(m == all_keys for m in mats) else mats)
+                                 None if all(m == all_keys for m in mats) else mats, spec.fixed_genes)
         metric_names = self.evaluator.metric_names
         unknown = [k for k in spec.objective_names if k not in metric_names]
         if unknown:
@@ -342,7 +342,8 @@ class MixingArmProblem:
         samples = ev.config.samples
         x = ca.SX.sym("x", self.space.n_continuous)
         p = ca.SX.sym("materials", 5 * S)
-        design = ca.vertcat(x[:3 * S] / 1e3, x[3 * S] * np.pi / 180, p)
+        xs = ca.vertcat(*self.space.full_continuous(ca.vertsplit(x))) if self.space.fixed else x  # + fixed genes
+        design = ca.vertcat(xs[:3 * S] / 1e3, xs[3 * S] * np.pi / 180, p)
         consts = ca.DM(ev.constants)
         env = ev.envelope
         cond = condition if condition is not None else self.condition

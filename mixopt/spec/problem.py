@@ -14,6 +14,8 @@ A problem file (TOML, ``kind = "problem"``) holds::
     wall_thickness_mm = [4, 20]
     joint_range_deg = [25, 170]
     materials = ["Q345", "Q460"]   # optional: the material choices (default: the whole catalogue)
+    fixed = ["joint_range_deg", "length_mm_2"]   # optional: genes held at the base arm's values
+                                   # (continuous genes; a material is fixed by giving one choice)
     [[design.segment]]             # optional, one per segment, in order: per-segment bounds and choices
     length_mm = [1000, 1400]
 
@@ -106,6 +108,8 @@ class ProblemSpec:
     normalisation_samples: int
     normalisation_seed: int
     source: str = "<dict>"
+    #: continuous genes held at the base arm's values (``[design] fixed``), in layout order
+    fixed_genes: tuple[str, ...] = ()
 
     @property
     def objective_names(self) -> tuple[str, ...]:
@@ -169,7 +173,8 @@ def _problem(data: dict[str, Any], source: str, base: Path) -> ProblemSpec:
     catalogue_keys = tuple(arm.catalogue.keys)
 
     design = data.get("design", {})
-    _check_keys("design", design, {*SEGMENT_GENES, RANGE_GENE, "materials", "segment"}, {*SEGMENT_GENES, RANGE_GENE})
+    _check_keys("design", design, {*SEGMENT_GENES, RANGE_GENE, "materials", "segment", "fixed"},
+                {*SEGMENT_GENES, RANGE_GENE})
     rows = design.get("segment", [{}] * len(arm.segments))
     if not isinstance(rows, list) or len(rows) != len(arm.segments):
         raise SpecError(f"design.segment must hold one table per segment of the arm ({len(arm.segments)}), got {rows!r}")
@@ -192,6 +197,7 @@ def _problem(data: dict[str, Any], source: str, base: Path) -> ProblemSpec:
         mats = materials(f"{where}.materials", row["materials"]) if "materials" in row else default_mats
         segments.append(SegmentGenes(**bounds, materials=mats))
     joint_range = _bounds(f"design.{RANGE_GENE}", design[RANGE_GENE])
+    fixed = _fixed_genes(design.get("fixed", []), len(arm.segments))
 
     objectives = data["objective"]
     if not isinstance(objectives, list) or not objectives:
@@ -248,7 +254,25 @@ def _problem(data: dict[str, Any], source: str, base: Path) -> ProblemSpec:
         if isinstance(v, bool) or not isinstance(v, int) or v < lo:
             raise SpecError(f"{field} must be an integer >= {lo}, got {v!r}")
     return ProblemSpec(str(data.get("name", Path(source).stem)), arm, tuple(segments), joint_range, tuple(objs), upper,
-                       families, model_path, tuple(overrides), samples, seed, source)
+                       families, model_path, tuple(overrides), samples, seed, source, fixed)
+
+
+def _fixed_genes(value: object, n_seg: int) -> tuple[str, ...]:
+    """``design.fixed``: distinct continuous gene names, returned in gene-layout order."""
+    layout = [f"{g}_{s}" for s in range(n_seg) for g in SEGMENT_GENES] + [RANGE_GENE]
+    if not isinstance(value, list) or any(not isinstance(v, str) for v in value) or len(set(value)) != len(value):
+        raise SpecError(f"design.fixed must be a list of distinct gene names, got {value!r}")
+    materials = [v for v in value if v.startswith("material_")]
+    if materials:
+        raise SpecError(f"design.fixed names material genes {materials!r}: fix a material by giving its segment one "
+                        "choice (design.segment[s].materials = [\"<key>\"])")
+    unknown = [v for v in value if v not in layout]
+    if unknown:
+        raise SpecError(f"design.fixed names unknown genes {unknown!r}; the continuous genes of this "
+                        f"{n_seg}-segment arm are {layout!r}")
+    if len(value) == len(layout):
+        raise SpecError(f"design.fixed names every continuous gene; at least one must stay free, got {value!r}")
+    return tuple(g for g in layout if g in value)
 
 
 def _freeze(v: object) -> object:
