@@ -49,6 +49,26 @@ def test_tradeoffs_notebook_executes_without_error(tmp_path, monkeypatch):
     assert wall < 120, f"the notebook took {wall:.0f} s (budget: two minutes)"
 
 
+def test_the_notebook_follows_problem_to_the_pump_boom(tmp_path, monkeypatch):
+    """``PROBLEM = "pump_boom"`` in the marked first cell: every later cell runs on the second
+    machine (no committed studies of it: the notebook runs its own small NSGA-II and GA)."""
+    _kernel_spec(tmp_path)
+    monkeypatch.setenv("JUPYTER_PATH", str(tmp_path))
+    nb = nbformat.read(NOTEBOOK, as_version=4)
+    first = next(c for c in nb.cells if c.cell_type == "code")
+    assert 'PROBLEM = "default"' in first.source
+    first.source = first.source.replace('PROBLEM = "default"', 'PROBLEM = "pump_boom"')
+    client = NotebookClient(nb, kernel_name=KERNEL, timeout=600, resources={"metadata": {"path": str(NOTEBOOK.parent)}})
+    client.execute()
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
+    text = "".join(o.get("text", "") for o in outputs if o.output_type == "stream")
+    assert not [o for o in outputs if o.output_type == "error"]
+    assert "problem: 4-section concrete pump boom (17 genes" in text
+    assert "section4" in text and "tool_arm" not in text  # the pump boom's arms are drawn, not the mixing arm's
+    images = [o for o in outputs if o.output_type == "display_data" and "image/png" in o.get("data", {})]
+    assert len(images) >= 4, f"expected the notebook's figures, got {len(images)} images"
+
+
 def saved_copy_problems(nb) -> list[str]:
     """Why a saved notebook would not read before it is run (empty: it reads)."""
     out = []
