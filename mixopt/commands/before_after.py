@@ -14,12 +14,13 @@ import sys
 
 from mixopt.commands.common import (
     OneLineParser,
+    add_design_study_options,
     add_problem,
+    add_timestep,
     check_timestep,
-    output_folder,
+    design_study_inputs,
     problem_file,
     run_study_command,
-    study_input,
 )
 
 #: why this study serves the default problem only (``--problem`` is refused with it)
@@ -29,16 +30,8 @@ REFUSED = ("it sets the mixing arm's baseline against the paper's Table 6 and pr
 
 def parser() -> argparse.ArgumentParser:
     p = OneLineParser(prog="mixopt before_after", description=__doc__.splitlines()[0])
-    p.add_argument("--quick", action="store_true", help="smoke-test size (3 loads x 3 angles, coarse MuJoCo step, "
-                                                        "no FE check)")
-    p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
-    p.add_argument("--allow-quick", action="store_true",
-                   help="accept a quick (smoke-test) compare.json / validation.json as input (implied by --quick)")
-    p.add_argument("--optimised", default="auto", choices=("auto", "compare", "lhs"),
-                   help="the optimised design: best GA run of compare.json ('compare'), the fittest feasible design of "
-                        "a Latin hypercube sample ('lhs'), or compare if available else lhs ('auto', default)")
-    p.add_argument("--timestep", type=float, default=None,
-                   help="MuJoCo step (s); default: the converged step of validation.json, else 0.001")
+    add_design_study_options(p, "smoke-test size (3 loads x 3 angles, coarse MuJoCo step, no FE check)")
+    add_timestep(p)
     add_problem(p, refused=REFUSED)
     return p
 
@@ -50,13 +43,7 @@ def main(argv=None) -> int:
     from mixopt.studies.before_after import BeforeAfterSettings, run_before_after
     from mixopt.studies.before_after_report import write_outputs
 
-    out = output_folder(args.out, args.quick)
-    allow = args.allow_quick or args.quick  # a quick run writes to the quick folder
-    compare = study_input("before_after", out, "compare.json", allow)
-    validation = study_input("before_after", out, "validation.json", allow)
-    kw = dict(optimised=args.optimised, compare_path=str(compare), validation_path=str(validation))
-    if args.timestep is not None:
-        kw["timestep_s"] = args.timestep
+    out, kw = design_study_inputs("before_after", args)
     settings = BeforeAfterSettings.quick_settings(**kw) if args.quick else BeforeAfterSettings(**kw)
     return run_study_command("before_after", lambda progress: run_before_after(settings, progress=progress),
                              write_outputs, out)

@@ -22,10 +22,12 @@ RESULTS = ROOT / "results"
 #: where ``--quick`` (smoke-test) studies go by default: never over the committed full studies
 QUICK_RESULTS = RESULTS / "quick"
 
-__all__ = ["PROBLEMS", "QUICK_RESULTS", "RESULTS", "ROOT", "OneLineParser", "add_no_progress", "add_problem",
-           "atomic_write", "best_time", "check_out", "check_timestep", "default_jobs", "input_file", "markdown_table",
-           "missing_runs_error", "other_problem_error", "output_folder", "problem_file", "quick_input_error", "run_interruptible",
-           "run_study_command", "study_input", "timing_fields", "write_json"]
+__all__ = ["PROBLEMS", "QUICK_RESULTS", "RESULTS", "ROOT", "OneLineParser", "add_design_study_options",
+           "add_no_progress", "add_problem", "add_timestep",
+           "atomic_write", "best_time", "check_out", "check_scheduler", "check_timestep", "default_jobs",
+           "design_study_inputs", "input_file", "markdown_table", "missing_runs_error", "other_problem_error", "output_folder",
+           "problem_file", "quick_input_error", "run_interruptible", "run_study_command", "seeded_study_error",
+           "study_input", "timing_fields", "write_json"]
 
 #: the sub-folder of the results that holds the studies of other problem files, one folder per
 #: file (named by the file's stem): never over the default problem's results
@@ -106,6 +108,71 @@ def other_problem_error(path: Path, problem: Path | None) -> str | None:
     what = [f"problem file {theirs['path']}" if theirs else "the default problem",
             f"problem file {problem}" if problem is not None else "the default problem"]
     return f"{path} is a study of {what[0]}, this one is of {what[1]}: give that problem's own study document"
+
+
+def check_scheduler(address: str) -> str | None:
+    """Why the Dask scheduler at ``address`` cannot take the runs (one line), or None."""
+    try:
+        from distributed import Client
+    except ImportError:
+        return "--scheduler needs dask.distributed (pip install 'dask[distributed]')"
+    try:
+        Client(address, timeout="5s").close()
+    except Exception as e:  # noqa: BLE001 - unreachable, refused, bad address: each is one error line
+        return f"cannot reach Dask scheduler {address!r}: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
+    return None
+
+
+def seeded_study_error(seeds: int, budget: int, population: int, args: argparse.Namespace, out: Path,
+                       extra: str | None = None) -> str | None:
+    """The first error (one line) of a study of seeded runs (``pareto``, ``sensitivity``), in
+    order: ``--seeds``, ``--budget`` (two generations of ``population`` at least), ``--jobs``,
+    ``--seed``, the study's own check ``extra``, ``out`` (:func:`check_out`), ``--scheduler``;
+    None if there is none."""
+    if seeds < 1:
+        return f"--seeds must be >= 1, got {seeds}"
+    if budget < 2 * population:
+        return f"--budget must allow at least 2 generations of {population}, got {budget}"
+    if args.jobs < 1:
+        return f"--jobs must be >= 1, got {args.jobs}"
+    if args.seed < 0:
+        return f"--seed must be >= 0, got {args.seed}"
+    return extra or check_out(out) or (check_scheduler(args.scheduler) if args.scheduler else None)
+
+
+def add_design_study_options(parser: argparse.ArgumentParser, quick_help: str) -> None:
+    """``--quick``, ``--out``, ``--allow-quick`` and ``--optimised``: the options of the studies
+    that set the optimised design against the baseline (``before_after``, ``surfaces``,
+    ``validate``); read back by :func:`design_study_inputs`."""
+    parser.add_argument("--quick", action="store_true", help=quick_help)
+    parser.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
+    parser.add_argument("--allow-quick", action="store_true",
+                        help="accept a quick (smoke-test) compare.json / validation.json as input (implied by --quick)")
+    parser.add_argument("--optimised", default="auto", choices=("auto", "compare", "lhs"),
+                        help="the optimised design: best GA run of compare.json ('compare'), the fittest feasible "
+                             "design of a Latin hypercube sample ('lhs'), or compare if available else lhs ('auto', "
+                             "default)")
+
+
+def add_timestep(parser: argparse.ArgumentParser) -> None:
+    """``--timestep`` of the MuJoCo studies (checked by :func:`check_timestep`)."""
+    parser.add_argument("--timestep", type=float, default=None,
+                        help="MuJoCo step (s); default: the converged step of validation.json, else 0.001")
+
+
+def design_study_inputs(command: str, args: argparse.Namespace,
+                        names: tuple[str, ...] = ("compare.json", "validation.json")) -> tuple[Path, dict]:
+    """The output folder of a study given :func:`add_design_study_options`, and its settings'
+    keyword arguments: ``optimised``, ``<name>_path`` for each input ``names`` (:func:`study_input`:
+    a quick one is refused unless allowed) and ``timestep_s`` when ``--timestep`` was given."""
+    out = output_folder(args.out, args.quick)
+    allow = args.allow_quick or args.quick  # a quick run writes to the quick folder
+    kw: dict = {"optimised": args.optimised}
+    for name in names:
+        kw[f"{Path(name).stem}_path"] = str(study_input(command, out, name, allow))
+    if getattr(args, "timestep", None) is not None:
+        kw["timestep_s"] = args.timestep
+    return out, kw
 
 
 def check_timestep(command: str, timestep: float | None) -> None:
@@ -199,16 +266,17 @@ def run_study_command(name: str, run, write_outputs, out: Path) -> int:
     return 0
 
 
-def run_interruptible(command: str, study, args: argparse.Namespace):
+def run_interruptible(command: str, study, args: argparse.Namespace, *, note: str = "", what: str = "runs"):
     """``study.run`` with the command's ``--jobs``, ``--scheduler`` and ``--no-progress``;
     ``(records, wall time s)``, or None after Ctrl-C (the finished runs are kept, and a line
-    says how many and where)."""
+    says how many and where: ``"<command>: interrupted; <note><done> of <n> <what> are saved
+    in ..."``)."""
     t0 = time.perf_counter()
     try:
         records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
     except KeyboardInterrupt:
         done = len(study.tasks) - len(study.pending())
-        print(f"\n{command}: interrupted; {done} of {len(study.tasks)} runs are saved in {study.folder}; "
+        print(f"\n{command}: interrupted; {note}{done} of {len(study.tasks)} {what} are saved in {study.folder}; "
               "rerun the same command to finish", file=sys.stderr)
         return None
     return records, time.perf_counter() - t0

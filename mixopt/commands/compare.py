@@ -29,7 +29,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
 from mixopt.commands.common import (
@@ -37,12 +36,14 @@ from mixopt.commands.common import (
     add_no_progress,
     add_problem,
     check_out,
+    check_scheduler,
     default_jobs,
     input_file,
     missing_runs_error,
     other_problem_error,
     output_folder,
     problem_file,
+    run_interruptible,
     timing_fields,
     write_json,
 )
@@ -100,31 +101,7 @@ def main(argv=None) -> int:
     quick = args.quick or runs < FULL["runs"] or budget < FULL["budget"]
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     out = output_folder(args.out, args.quick, problem)  # never over the default problem's results
-    err = None
-    if runs < 1:
-        err = f"--runs must be >= 1, got {runs}"
-    elif budget < 100:
-        err = f"--budget must be >= 100 evaluations, got {budget}"
-    elif args.jobs < 1:
-        err = f"--jobs must be >= 1, got {args.jobs}"
-    elif args.seed < 0:
-        err = f"--seed must be >= 0, got {args.seed}"
-    elif not methods:
-        err = "--methods is empty"
-    elif len(set(methods)) < len(methods):
-        err = f"--methods lists {sorted({m for m in methods if methods.count(m) > 1})} more than once"
-    if err is None:
-        from mixopt.optimisers import methods as available
-        from mixopt.optimisers import resolve
-
-        unknown = []
-        for m in methods:  # "lib:Name" adapters and "package.module:function" load here
-            try:
-                resolve(m)
-            except ValueError as e:
-                unknown.append(m if str(e).startswith("unknown method") else f"{m} ({e})")
-        if unknown:
-            err = f"unknown method(s) {unknown}; available: {list(available())}"
+    err = _common_errors(runs, budget, args, methods)
     if err is None:
         err = check_out(out)
     if err is None and quick:
@@ -141,15 +118,10 @@ def main(argv=None) -> int:
 
     study = build_study(out / "runs", methods=methods, runs=runs, budget=budget, seed=args.seed,
                         problem_file=problem)
-    t0 = time.perf_counter()
-    try:
-        records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
-    except KeyboardInterrupt:
-        done = len(study.tasks) - len(study.pending())
-        print(f"\ncompare: interrupted; queued and in-flight runs cancelled; {done} of {len(study.tasks)} finished "
-              f"runs are saved in {study.folder}; rerun the same command to finish", file=sys.stderr)
+    done = run_interruptible("compare", study, args, note="queued and in-flight runs cancelled; ", what="finished runs")
+    if done is None:
         return 130
-    wall = time.perf_counter() - t0
+    records, wall = done
     if missing_runs_error("compare", study):
         return 1
     # the best-known optimum: the output folder's, else the committed one (a quick study in
@@ -226,15 +198,10 @@ def main_extended(args) -> int:
           f"({out / 'runs' / 'league_cost_ratio.json'})")
     study = L.build_study(out / "runs", cost_ratio=ratio, methods=methods, runs=runs, peer_runs=peer_runs,
                           budget=budget, seed=args.seed)
-    t0 = time.perf_counter()
-    try:
-        records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
-    except KeyboardInterrupt:
-        done = len(study.tasks) - len(study.pending())
-        print(f"\ncompare: interrupted; {done} of {len(study.tasks)} finished runs are saved in {study.folder}; "
-              "rerun the same command to finish", file=sys.stderr)
+    done = run_interruptible("compare", study, args, what="finished runs")
+    if done is None:
         return 130
-    wall = time.perf_counter() - t0
+    records, wall = done
     if missing_runs_error("compare", study):
         return 1
     analysis = L.analyse(records, study.settings, reference=str(input_file(out, "reference.json")))
@@ -288,18 +255,6 @@ def _full_study_error(out: Path, name: str = "compare.json") -> str | None:
     if isinstance(doc, dict) and not doc.get("quick", False):
         return (f"{p} holds a full study; a quick or reduced study would overwrite it: give another --out "
                 f"(--quick alone writes to results/quick/)")
-    return None
-
-
-def check_scheduler(address: str) -> str | None:
-    try:
-        from distributed import Client
-    except ImportError:
-        return "--scheduler needs dask.distributed (pip install 'dask[distributed]')"
-    try:
-        Client(address, timeout="5s").close()
-    except Exception as e:  # noqa: BLE001 - unreachable, refused, bad address: each is one error line
-        return f"cannot reach Dask scheduler {address!r}: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
     return None
 
 

@@ -19,7 +19,6 @@ from mixopt.commands.common import (
     OneLineParser,
     add_no_progress,
     add_problem,
-    check_out,
     default_jobs,
     missing_runs_error,
     other_problem_error,
@@ -27,6 +26,7 @@ from mixopt.commands.common import (
     problem_file,
     quick_input_error,
     run_interruptible,
+    seeded_study_error,
     timing_fields,
 )
 
@@ -57,27 +57,14 @@ def parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     problem_path = problem_file("pareto", args)  # every check of the file, before any run
-    from mixopt.commands.compare import check_scheduler
 
     q: dict[str, Any] = QUICK if args.quick else {}
     seeds = args.seeds if args.seeds is not None else q.get("seeds", 4)
     budget = args.budget if args.budget is not None else q.get("budget", 15_000)
     options = dict(q.get("options", {}))
     pop = options.get("population", 100)
-    err = None
-    if seeds < 1:
-        err = f"--seeds must be >= 1, got {seeds}"
-    elif budget < 2 * pop:
-        err = f"--budget must allow at least 2 generations of {pop}, got {budget}"
-    elif args.jobs < 1:
-        err = f"--jobs must be >= 1, got {args.jobs}"
-    elif args.seed < 0:
-        err = f"--seed must be >= 0, got {args.seed}"
     out = output_folder(args.out, args.quick, problem_path)
-    if err is None:
-        err = check_out(out)
-    if err is None and args.scheduler:
-        err = check_scheduler(args.scheduler)
+    err = seeded_study_error(seeds, budget, pop, args, out)
     if err:
         print(f"pareto: error: {err}", file=sys.stderr)
         return 2

@@ -20,8 +20,10 @@ from mixopt.commands.common import (
     add_problem,
     default_jobs,
     missing_runs_error,
+    output_folder,
     problem_file,
     run_interruptible,
+    seeded_study_error,
     timing_fields,
 )
 
@@ -57,11 +59,20 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+def rate_error(pc, pm) -> str | None:
+    """Why the crossover rates ``pc`` and mutation rates ``pm`` cannot form the grid (one line), or None."""
+    if not all(0 <= v <= 1 for v in (*pc, *pm)):
+        return f"--pc and --pm must be probabilities in [0, 1], got {list(pc)} and {list(pm)}"
+    if max(pm) > 0.14:
+        return f"--pm must stay <= 0.14 (the GA's pm_max, the top of the paper's range), got {max(pm)}"
+    if len(set(pc)) != len(pc) or len(set(pm)) != len(pm):
+        return "--pc and --pm must not repeat a value"
+    return None
+
+
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     problem_file("sensitivity", args)  # refused, with the reason, before any work
-    from mixopt.commands.common import check_out, output_folder
-    from mixopt.commands.compare import check_scheduler
 
     q: dict[str, Any] = QUICK if args.quick else {}
     pc = args.pc or q.get("pc") or (0.70, 0.75, 0.80, 0.85, 0.90)
@@ -69,26 +80,8 @@ def main(argv=None) -> int:
     seeds = args.seeds if args.seeds is not None else q.get("seeds", 10)
     budget = args.budget if args.budget is not None else q.get("budget", 15_000)
     options = dict(q.get("options", {}))
-    err = None
-    if seeds < 1:
-        err = f"--seeds must be >= 1, got {seeds}"
-    elif budget < 2 * options.get("population", 100):
-        err = f"--budget must allow at least 2 generations of {options.get('population', 100)}, got {budget}"
-    elif args.jobs < 1:
-        err = f"--jobs must be >= 1, got {args.jobs}"
-    elif args.seed < 0:
-        err = f"--seed must be >= 0, got {args.seed}"
-    elif not all(0 <= v <= 1 for v in (*pc, *pm)):
-        err = f"--pc and --pm must be probabilities in [0, 1], got {list(pc)} and {list(pm)}"
-    elif max(pm) > 0.14:
-        err = f"--pm must stay <= 0.14 (the GA's pm_max, the top of the paper's range), got {max(pm)}"
-    elif len(set(pc)) != len(pc) or len(set(pm)) != len(pm):
-        err = "--pc and --pm must not repeat a value"
     out = output_folder(args.out, args.quick)
-    if err is None:
-        err = check_out(out)
-    if err is None and args.scheduler:
-        err = check_scheduler(args.scheduler)
+    err = seeded_study_error(seeds, budget, options.get("population", 100), args, out, rate_error(pc, pm))
     if err:
         print(f"sensitivity: error: {err}", file=sys.stderr)
         return 2

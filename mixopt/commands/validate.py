@@ -15,7 +15,7 @@ import json
 import sys
 from pathlib import Path
 
-from mixopt.commands.common import OneLineParser, add_problem, problem_file
+from mixopt.commands.common import OneLineParser, add_design_study_options, add_problem, design_study_inputs, problem_file
 
 #: why this study serves the default problem only (``--problem`` is refused with it)
 REFUSED = ('its MuJoCo, frame and calibration models are built for the mixing arm and checked against the '
@@ -24,13 +24,7 @@ REFUSED = ('its MuJoCo, frame and calibration models are built for the mixing ar
 
 def parser() -> argparse.ArgumentParser:
     p = OneLineParser(prog="mixopt validate", description=__doc__.splitlines()[0])
-    p.add_argument("--quick", action="store_true", help="smoke-test size (two cycles, coarse steps, few designs)")
-    p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
-    p.add_argument("--allow-quick", action="store_true",
-                   help="accept a quick (smoke-test) compare.json / validation.json as input (implied by --quick)")
-    p.add_argument("--optimised", default="auto", choices=("auto", "compare", "lhs"),
-                   help="the optimised design: best GA run of compare.json ('compare'), the fittest feasible design of "
-                        "a Latin hypercube sample ('lhs'), or compare if available else lhs ('auto', default)")
+    add_design_study_options(p, "smoke-test size (two cycles, coarse steps, few designs)")
     p.add_argument("--cycle-convergence", default="reuse", choices=("reuse", "run", "skip"),
                    help="evaluation time-sampling study: reuse results/sampling.json if it matches the model "
                         "(default), run it, or skip it")
@@ -60,7 +54,7 @@ def cycle_convergence(mode: str, quick: bool, sampling_path: Path) -> tuple[dict
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     problem_file("validate", args)  # refused, with the reason, before any work
-    from mixopt.commands.common import RESULTS, check_out, output_folder, run_study_command, study_input
+    from mixopt.commands.common import RESULTS, check_out, output_folder, run_study_command
     from mixopt.studies.claims import claims
     from mixopt.validation.report import write_outputs
     from mixopt.validation.suite import ValidationSettings, run_validation
@@ -70,11 +64,9 @@ def main(argv=None) -> int:
     if err:  # before the convergence study, which can take minutes
         print(f"validate: error: {err}", file=sys.stderr)
         return 2
-    allow = args.allow_quick or args.quick  # a quick run writes to the quick folder
-    compare = study_input("validate", out, "compare.json", allow)
+    _, kw = design_study_inputs("validate", args, ("compare.json",))
     conv, conv_src = cycle_convergence(args.cycle_convergence, args.quick, RESULTS / "sampling.json")
-    kw = dict(optimised=args.optimised, compare_path=str(compare), seed=args.seed, cycle_convergence=conv,
-              cycle_convergence_source=conv_src)
+    kw.update(seed=args.seed, cycle_convergence=conv, cycle_convergence_source=conv_src)
     settings = ValidationSettings.quick_settings(**kw) if args.quick else ValidationSettings(**kw)
     return run_study_command("validate", lambda progress: run_validation(settings, paper=claims(), progress=progress),
                              write_outputs, out)
