@@ -22,12 +22,12 @@ RESULTS = ROOT / "results"
 #: where ``--quick`` (smoke-test) studies go by default: never over the committed full studies
 QUICK_RESULTS = RESULTS / "quick"
 
-__all__ = ["PROBLEMS", "QUICK_RESULTS", "RESULTS", "ROOT", "OneLineParser", "add_design_study_options",
-           "add_no_progress", "add_problem", "add_timestep",
-           "atomic_write", "best_time", "check_out", "check_scheduler", "check_timestep", "default_jobs",
-           "design_study_inputs", "input_file", "markdown_table", "missing_runs_error", "other_problem_error", "output_folder",
-           "problem_file", "quick_input_error", "run_interruptible", "run_study_command", "seeded_study_error",
-           "study_input", "timing_fields", "write_json"]
+__all__ = ["PROBLEMS", "QUICK_RESULTS", "RESULTS", "ROOT", "OneLineParser", "add_design_study_options", "add_json",
+           "add_no_progress", "add_problem", "add_timestep", "atomic_write", "best_time", "check_out",
+           "check_scheduler", "check_timestep", "counts_error", "default_jobs", "design_study_inputs", "input_file",
+           "markdown_table", "missing_runs_error", "other_problem_error", "output_folder", "problem_file",
+           "quick_input_error", "run_interruptible", "run_study_command", "seeded_study_error", "study_input",
+           "timing_fields", "write_json", "write_json_option"]
 
 #: the sub-folder of the results that holds the studies of other problem files, one folder per
 #: file (named by the file's stem): never over the default problem's results
@@ -233,6 +233,27 @@ class OneLineParser(argparse.ArgumentParser):
         sys.exit(2)
 
 
+def add_json(parser: argparse.ArgumentParser) -> None:
+    """``--json PATH`` of the measurement commands (``perf_*``, ``scale_dynamics``): written by
+    :func:`write_json_option`."""
+    parser.add_argument("--json", help="also write the figures to this JSON file")
+
+
+def write_json_option(path: str | None, doc) -> None:
+    """Write ``doc`` to the ``--json`` file ``path`` (atomically, indented), if one was given."""
+    if path:
+        write_json(path, doc)
+
+
+def counts_error(command: str, args: argparse.Namespace, *names: str) -> bool:
+    """If any of the options ``names`` (dests) is below 1, say so in one line on stderr and
+    return True (the command then exits 2): ``"<command>: --a and --b must be >= 1"``."""
+    if all(getattr(args, n) >= 1 for n in names):
+        return False
+    print(f"{command}: {' and '.join('--' + n.replace('_', '-') for n in names)} must be >= 1", file=sys.stderr)
+    return True
+
+
 def best_time(fn, repeats: int) -> float:
     """Best wall time of ``repeats`` calls of ``fn`` (s): the least disturbed measurement."""
     best = float("inf")
@@ -266,11 +287,12 @@ def run_study_command(name: str, run, write_outputs, out: Path) -> int:
     return 0
 
 
-def run_interruptible(command: str, study, args: argparse.Namespace, *, note: str = "", what: str = "runs"):
-    """``study.run`` with the command's ``--jobs``, ``--scheduler`` and ``--no-progress``;
-    ``(records, wall time s)``, or None after Ctrl-C (the finished runs are kept, and a line
-    says how many and where: ``"<command>: interrupted; <note><done> of <n> <what> are saved
-    in ..."``)."""
+def run_interruptible(command: str, study, args: argparse.Namespace, *, note: str = "",
+                      what: str = "runs") -> tuple[list, float] | int:
+    """``study.run`` with the command's ``--jobs``, ``--scheduler`` and ``--no-progress``:
+    ``(records, wall time s)``, or the command's exit status: 130 after Ctrl-C (the finished
+    runs are kept, and a line says how many and where: ``"<command>: interrupted; <note><done>
+    of <n> <what> are saved in ..."``), 1 if some runs have no result (:func:`missing_runs_error`)."""
     t0 = time.perf_counter()
     try:
         records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
@@ -278,8 +300,9 @@ def run_interruptible(command: str, study, args: argparse.Namespace, *, note: st
         done = len(study.tasks) - len(study.pending())
         print(f"\n{command}: interrupted; {note}{done} of {len(study.tasks)} {what} are saved in {study.folder}; "
               "rerun the same command to finish", file=sys.stderr)
-        return None
-    return records, time.perf_counter() - t0
+        return 130
+    wall = time.perf_counter() - t0
+    return 1 if missing_runs_error(command, study) else (records, wall)
 
 
 def timing_fields(study, wall: float, previous: Path) -> dict:

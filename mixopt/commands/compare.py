@@ -39,7 +39,6 @@ from mixopt.commands.common import (
     check_scheduler,
     default_jobs,
     input_file,
-    missing_runs_error,
     other_problem_error,
     output_folder,
     problem_file,
@@ -119,11 +118,9 @@ def main(argv=None) -> int:
     study = build_study(out / "runs", methods=methods, runs=runs, budget=budget, seed=args.seed,
                         problem_file=problem)
     done = run_interruptible("compare", study, args, note="queued and in-flight runs cancelled; ", what="finished runs")
-    if done is None:
-        return 130
+    if isinstance(done, int):  # interrupted, or runs without a result
+        return done
     records, wall = done
-    if missing_runs_error("compare", study):
-        return 1
     # the best-known optimum: the output folder's, else the committed one (a quick study in
     # results/quick/ still measures its gaps against results/reference.json)
     reference = out / "reference.json" if problem is not None else input_file(out, "reference.json")
@@ -199,11 +196,9 @@ def main_extended(args) -> int:
     study = L.build_study(out / "runs", cost_ratio=ratio, methods=methods, runs=runs, peer_runs=peer_runs,
                           budget=budget, seed=args.seed)
     done = run_interruptible("compare", study, args, what="finished runs")
-    if done is None:
-        return 130
+    if isinstance(done, int):  # interrupted, or runs without a result
+        return done
     records, wall = done
-    if missing_runs_error("compare", study):
-        return 1
     analysis = L.analyse(records, study.settings, reference=str(input_file(out, "reference.json")))
     timing = timing_fields(study, wall, out / "league.json")
     paths = write_outputs(out, analysis, records, {"study_key": study.key, **timing,

@@ -20,7 +20,6 @@ from mixopt.commands.common import (
     add_no_progress,
     add_problem,
     default_jobs,
-    missing_runs_error,
     other_problem_error,
     output_folder,
     problem_file,
@@ -91,11 +90,9 @@ def main(argv=None) -> int:
                         problem_file=problem_path)
     reused = len(study.tasks) - len(study.pending())
     done = run_interruptible("pareto", study, args)
-    if done is None:
-        return 130
+    if isinstance(done, int):  # interrupted, or runs without a result
+        return done
     records, wall = done
-    if missing_runs_error("pareto", study):
-        return 1
     analysis = analyse(records, study.settings, problem, ga)
     timing = timing_fields(study, wall, out / "pareto.json")
     paths = write_outputs(out, analysis, {"study_key": study.key, **timing, "jobs": args.jobs,

@@ -14,13 +14,12 @@ Target (DESIGN.md): compiled batched >= 10x faster per sample than the MuJoCo lo
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 import numpy as np
 
 import mixopt
-from mixopt.commands.common import best_time
+from mixopt.commands.common import add_json, best_time, counts_error, write_json_option
 from mixopt.interop.mujoco_engine import inverse_dynamics_loop, mujoco_model
 from mixopt.model import compiled as cmod
 from mixopt.model import dynamics as dmod
@@ -30,10 +29,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="mixopt perf_dynamics", description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=10_000, help="batch size N (default 10000)")
     ap.add_argument("--repeats", type=int, default=5, help="timings per variant; the best is kept (default 5)")
-    ap.add_argument("--json", help="also write the figures to this JSON file")
+    add_json(ap)
     args = ap.parse_args(argv)
-    if args.samples < 1 or args.repeats < 1:
-        print("perf_dynamics: --samples and --repeats must be >= 1", file=sys.stderr)
+    if counts_error("perf_dynamics", args, "samples", "repeats"):
         return 2
 
     arm = mixopt.reference_arm()
@@ -103,9 +101,7 @@ def main(argv=None) -> int:
           f"(max relative torque difference {agree_builds:.1e})")
     print(f"speed-up, interpreted batched vs MuJoCo Python loop: {res['speedup_interpreted_vs_mujoco_loop']:.2f}x")
     print(f"max relative torque difference vs MuJoCo: {agree:.2e}")
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(res, fh, indent=2)
+    write_json_option(args.json, res)
     return 0
 
 

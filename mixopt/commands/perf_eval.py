@@ -21,13 +21,13 @@ Prints, all measured in this run on one core (the batch loop runs in one thread)
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from mixopt.commands.common import add_json, counts_error, write_json_option
 from mixopt.commands.common import best_time as best
 from mixopt.evaluation import model
 from mixopt.evaluation.envelope import Envelope
@@ -85,10 +85,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="mixopt perf_eval", description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7, help="best of this many timings per round")
     ap.add_argument("--rounds", type=int, default=5, help="rounds of alternating timings")
-    ap.add_argument("--json", help="also write the figures to this JSON file")
+    add_json(ap)
     args = ap.parse_args(argv)
-    if args.repeats < 1 or args.rounds < 1:
-        print("perf_eval: --repeats and --rounds must be >= 1", file=sys.stderr)
+    if counts_error("perf_eval", args, "repeats", "rounds"):
         return 2
     problem = MixingArmProblem()
     ev = problem.evaluator
@@ -169,9 +168,7 @@ def main(argv=None) -> int:
     t_over = call_overhead(args.repeats)
     out["compiled_call_overhead_us"] = 1e6 * t_over
     print(f"compiled call overhead (a function doing almost nothing, 1 sample): {1e6 * t_over:.1f} us per call")
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(out, fh, indent=2)
+    write_json_option(args.json, out)
     print(f"fast build vs portable build: {ratio:.2f}x", flush=True)
     return 0
 

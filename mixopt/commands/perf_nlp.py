@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
 import sys
 import time
 from pathlib import Path
@@ -27,6 +26,7 @@ import casadi as ca
 import numpy as np
 
 import mixopt
+from mixopt.commands.common import add_json, counts_error, write_json_option
 from mixopt.evaluation import evaluator as evmod
 from mixopt.model import compiled_nlp
 from mixopt.problem import MixingArmProblem
@@ -63,10 +63,9 @@ def main(argv=None) -> int:
                     help="IPOPT's Hessian: L-BFGS or the exact one (default limited-memory)")
     ap.add_argument("--flags", help="compiler flags of the NLP library, e.g. '-O0' (default: nlp_flags(), -O1; "
                                     "a cold build of this model takes tens of minutes)")
-    ap.add_argument("--json", help="also write the figures to this JSON file")
+    add_json(ap)
     args = ap.parse_args(argv)
-    if args.assignments < 1:
-        print("perf_nlp: --assignments must be >= 1", file=sys.stderr)
+    if counts_error("perf_nlp", args, "assignments"):
         return 2
     problem = MixingArmProblem()
     flags = tuple(args.flags.split()) if args.flags else compiled_nlp.nlp_flags()
@@ -122,9 +121,7 @@ def main(argv=None) -> int:
     print(f"  per solve: SX {1e3 * out['sx_s_per_solve']:.0f} ms, compiled {1e3 * out['compiled_s_per_solve']:.0f} ms "
           f"({out['sx_s_per_solve'] / out['compiled_s_per_solve']:.2f}x)")
     print(f"  largest relative difference of the optima: {max(diffs):.1e}; unsuccessful solves: {fails}")
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(out, fh, indent=2)
+    write_json_option(args.json, out)
     print(f"cached compiled solver build: {t_cached:.3f} s (target < 1 s)")
     return 0
 

@@ -18,7 +18,7 @@ import subprocess
 import sys
 import tempfile
 
-from mixopt.commands.common import ROOT, OneLineParser
+from mixopt.commands.common import ROOT, OneLineParser, add_json, write_json_option
 
 _CHILD = r"""
 import json, resource, sys, time
@@ -65,7 +65,7 @@ def measure(n: int) -> dict:
 def main(argv=None) -> int:
     ap = OneLineParser(prog="mixopt scale_dynamics", description=__doc__.splitlines()[0])
     ap.add_argument("--joints", default="6,12", help="comma-separated numbers of joints (default 6,12)")
-    ap.add_argument("--json", help="also write the figures to this JSON file")
+    add_json(ap)
     args = ap.parse_args(argv)
     try:
         joints = sorted({int(j) for j in args.joints.split(",") if j.strip()})
@@ -83,9 +83,7 @@ def main(argv=None) -> int:
     if len(rows) > 1:
         a, b = rows[0], rows[-1]
         print(f"CPU time, {b['n']} joints / {a['n']} joints: {b['cpu_s'] / a['cpu_s']:.3g}x")
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(rows, fh, indent=2)
+    write_json_option(args.json, rows)
     return 0
 
 

@@ -19,7 +19,6 @@ from mixopt.commands.common import (
     add_no_progress,
     add_problem,
     default_jobs,
-    missing_runs_error,
     output_folder,
     problem_file,
     run_interruptible,
@@ -92,11 +91,9 @@ def main(argv=None) -> int:
                         seed=args.seed, options=options)
     reused = len(study.tasks) - len(study.pending())  # runs finished by an earlier invocation
     done = run_interruptible("sensitivity", study, args)
-    if done is None:
-        return 130
+    if isinstance(done, int):  # interrupted, or runs without a result
+        return done
     records, wall = done
-    if missing_runs_error("sensitivity", study):
-        return 1
     analysis = analyse(records, study.settings)
     timing = timing_fields(study, wall, out / "sensitivity.json")
     paths = write_outputs(out, analysis, {"study_key": study.key, **timing, "jobs": args.jobs,
