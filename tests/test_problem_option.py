@@ -38,17 +38,25 @@ def test_every_study_command_has_the_option(name, capsys):
     assert "--problem FILE" in capsys.readouterr().out
 
 
+#: a bad line in the pump boom's file, and what the refusal must name: a field the spec checks,
+#: and an objective metric only the problem layer knows (checked at load time too)
+BAD = [("wall_thickness_mm = [4.0, 16.0]", "wall_thickness_mm = [16.0, 4.0]", "design.wall_thickness_mm"),
+       ('metric = "mass_kg"', 'metric = "mass_kgx"', "objective metrics ['mass_kgx']")]
+
+
+@pytest.mark.parametrize("line, wrong, named", BAD)
 @pytest.mark.parametrize("name", SERVES)
-def test_a_missing_or_bad_file_is_refused_before_any_work(name, tmp_path, capsys):
+def test_a_missing_or_bad_file_is_refused_before_any_work(name, line, wrong, named, tmp_path, capsys):
     t0 = time.perf_counter()
     assert exit_code(name, ["--problem", str(tmp_path / "none.toml"), "--out", str(tmp_path)]) == 2
     assert "is not a file" in capsys.readouterr().err
     bad = tmp_path / "bad.toml"
     text = PUMP.read_text().replace('arm = "pump_boom_arm.toml"', f'arm = "{PUMP.parent / "pump_boom_arm.toml"}"')
-    bad.write_text(text.replace("wall_thickness_mm = [4.0, 16.0]", "wall_thickness_mm = [16.0, 4.0]"))
+    assert line in text
+    bad.write_text(text.replace(line, wrong))
     assert exit_code(name, ["--problem", str(bad), "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert f"{name}: error: --problem" in err and str(bad) in err and "design.wall_thickness_mm" in err
+    assert err.startswith(f"{name}: error: --problem {bad}: ") and named in err, err
     assert list(tmp_path.iterdir()) == [bad]  # nothing was written
     assert time.perf_counter() - t0 < 30  # refused at load time, not after a study
 

@@ -12,7 +12,6 @@ import time
 from pathlib import Path
 
 from mixopt.harness.io import atomic_write, markdown_table, write_json
-from mixopt.spec.problem import load_problem_spec
 
 #: the checkout this package runs from (mixopt/commands/common.py -> the root), else the working
 #: directory: an installed package writes into ./results
@@ -79,11 +78,15 @@ def problem_file(command: str, args: argparse.Namespace) -> Path | None:
     elif not Path(value).is_file():
         err = f"--problem {value!r} is not a file"
     else:
+        # the whole problem, as the runs will build it (the metric names, the model overrides):
+        # milliseconds, nothing is evaluated or compiled yet
+        from mixopt.problem import load_problem
+
         try:
-            load_problem_spec(value)
+            load_problem(value)
             return Path(value)
         except ValueError as e:  # SpecError: the message names the file and the field
-            err = f"--problem {value}: {e}"
+            err = f"--problem {e}" if str(e).startswith(f"{value}: ") else f"--problem {value}: {e}"
     print(f"{command}: error: {err}", file=sys.stderr)
     sys.exit(2)
 
