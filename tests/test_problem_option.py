@@ -12,9 +12,11 @@ from pathlib import Path
 import pytest
 
 from mixopt.commands.common import QUICK_RESULTS, RESULTS, other_problem_error, output_folder
+from mixopt.problem import MixingArmProblem, load_problem
 from mixopt.spec.problem import shipped_problem_path
 from mixopt.studies.pareto import build_study as pareto_study
 from mixopt.studies.problem_file import problem_setting
+from mixopt.studies.reference import QUICK_ASSIGNMENTS, quick_assignments
 
 PUMP = shipped_problem_path("pump_boom")
 #: the studies that run on any problem file, and those that serve the default problem only
@@ -132,3 +134,13 @@ def test_envelope_check_runs_on_the_pump_boom(tmp_path, capsys):
     doc = json.loads((tmp_path / "envelope_check.json").read_text())
     assert [d["name"] for d in doc["designs"]] == ["baseline"] and len(doc["designs"][0]["x"]) == 17
     assert doc["designs"][0]["source"] == "the problem's base arm"
+    assert doc["problem_file"]["sha256"] == problem_setting(PUMP)["sha256"]
+    assert "Problem file" in (tmp_path / "envelope_check.md").read_text()
+
+
+def test_reference_enumerates_each_segments_own_choices():
+    """The pump boom's segments choose from two steels, not the four-material catalogue."""
+    pump = load_problem(PUMP)
+    assert pump.space.segment_materials == (("Q345", "40Cr"),) * 4
+    assert quick_assignments(pump) == ((0, 0, 0, 0), (1, 1, 1, 1))
+    assert quick_assignments(MixingArmProblem()) == QUICK_ASSIGNMENTS

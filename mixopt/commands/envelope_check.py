@@ -29,7 +29,7 @@ from mixopt.commands.common import (
     write_json,
 )
 from mixopt.spec.problem import default_problem_path
-from mixopt.studies.problem_file import study_problem
+from mixopt.studies.problem_file import problem_setting, study_problem
 
 
 def parser() -> OneLineParser:
@@ -101,6 +101,10 @@ def main(argv=None) -> int:
           "the committed compare.json, league.json and reference.json.", "",
           markdown_table(["design", "serves the envelope", "conditions", "failing", "worst constraint", "value",
                           "at"], rows), ""]
+    if problem_path is not None:  # another problem's check says which, as its studies do
+        doc["problem_file"] = problem_setting(problem_path)
+        md[2:2] = [f"**Problem file** `{doc['problem_file']['path']}` (sha256 `{doc['problem_file']['sha256'][:16]}`), "
+                   "not the default problem.", ""]
     write_json(out / "envelope_check.json", doc)
     atomic_write(out / "envelope_check.md", "\n".join(md))
     print("\n".join(md))
