@@ -144,3 +144,24 @@ def test_reference_enumerates_each_segments_own_choices():
     assert pump.space.segment_materials == (("Q345", "40Cr"),) * 4
     assert quick_assignments(pump) == ((0, 0, 0, 0), (1, 1, 1, 1))
     assert quick_assignments(MixingArmProblem()) == QUICK_ASSIGNMENTS
+
+
+@pytest.mark.slow  # the compiled 4-section library and its IPOPT solver (about 10 s once compiled)
+def test_compare_measures_its_gaps_against_the_same_problems_reference(tmp_path, capsys):
+    assert exit_code("reference", ["--problem", str(PUMP), "--quick", "--out", str(tmp_path), "--no-progress"]) == 0
+    ref = json.loads((tmp_path / "reference.json").read_text())
+    assert ref["problem_file"]["path"] == str(PUMP.resolve()) and len(ref["reference"]["x"]) == 17
+    assert ref["provenance"]["assignments"] == 2 and ref["provenance"]["assignments_in_space"] == 2 ** 4
+    assert "Problem file" in (tmp_path / "reference.md").read_text()
+    argv = ["--problem", str(PUMP), "--quick", "--methods", "ga", "--runs", "2", "--budget", "200", "--jobs", "1",
+            "--no-progress", "--out", str(tmp_path)]
+    assert exit_code("compare", argv) == 0
+    doc = json.loads((tmp_path / "compare.json").read_text())
+    assert doc["reference"]["fitness"] == ref["reference"]["fitness"]
+    assert "to that problem's own reference.json" in (tmp_path / "compare.md").read_text()
+    # the default problem's reference in the same folder is refused, not measured against
+    ref.pop("problem_file")
+    (tmp_path / "reference.json").write_text(json.dumps(ref))
+    capsys.readouterr()
+    assert exit_code("compare", argv) == 2
+    assert "is a study of the default problem" in capsys.readouterr().err

@@ -374,7 +374,8 @@ def report(doc: dict) -> str:
     if st.get("problem_file"):
         L[2:2] = [f"**Problem file** `{st['problem_file']['path']}` (sha256 `{st['problem_file']['sha256'][:16]}`), "
                   "not the default problem: the paper's figures and verdicts below compare another machine with "
-                  "the paper's, and no gap to F_ref is given.", ""]
+                  "the paper's; the gaps to F_ref are " + ("to that problem's own reference.json." if doc.get("reference")
+                                                           else "left out (no reference.json of that problem)."), ""]
     hdr = ["method", "runs", "failed", "mean", "std", "median", "best", "worst", "feasible", "nfev (mean)",
            "njev (mean)", "wall s (mean)"]
     rows = []
