@@ -124,3 +124,22 @@ def test_an_arm_off_a_fixed_value_is_not_encoded_silently(default, fixed):
     arm = default.base.replace_segment(2, length_m=default.base.segments[2].length_m + 0.1)
     with pytest.raises(SpecError, match="'length_mm_2' is fixed"):
         fixed.encode(arm)
+
+
+def test_fixing_other_genes_of_equal_bounds_is_another_normalisation_sample(tmp_path):
+    """The sample is keyed by the problem: two files that fix different genes but leave equal
+    bound vectors (lengths given the diameters' range, then a length or a diameter fixed) must
+    not share a cached sample."""
+    problems = []
+    for k, gene in enumerate(("length_mm_0", "outer_diameter_mm_0")):
+        folder = tmp_path / str(k)
+        folder.mkdir()
+        path = problem_file(folder, f'fixed = ["{gene}"]')
+        text = path.read_text()
+        assert "length_mm = [820.0, 1460.0]" in text
+        path.write_text(text.replace("length_mm = [820.0, 1460.0]", "length_mm = [110.0, 245.0]"))
+        problems.append(load_problem(path))
+    a, b = problems
+    np.testing.assert_array_equal(a.xl, b.xl)
+    np.testing.assert_array_equal(a.xu, b.xu)
+    assert a.fingerprint() != b.fingerprint()

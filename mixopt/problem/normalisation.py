@@ -48,7 +48,9 @@ def problem_data(problem) -> dict:
     cfg = problem.evaluator.config
     space = problem.space
     return {"arm": arm, "model": {f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg)},
-            "space": {"xl": space.xl.tolist(), "xu": space.xu.tolist(), "materials": space.segment_materials},
+            "space": {"xl": space.xl.tolist(), "xu": space.xu.tolist(), "materials": space.segment_materials,
+                      # which genes are fixed (absent when none: the default problem's key stays)
+                      **({"fixed": list(space.fixed)} if space.fixed else {})},
             "objectives": [list(problem.objective_names), list(problem.objective_senses)],
             "sample": [problem.settings.samples, problem.settings.seed]}
 
