@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import sys
@@ -20,9 +21,16 @@ RESULTS = ROOT / "results"
 #: where ``--quick`` (smoke-test) studies go by default: never over the committed full studies
 QUICK_RESULTS = RESULTS / "quick"
 
-__all__ = ["QUICK_RESULTS", "RESULTS", "ROOT", "OneLineParser", "add_no_progress", "atomic_write", "best_time", "check_out",
-           "default_jobs", "input_file", "markdown_table", "missing_runs_error", "output_folder", "quick_input_error",
-           "run_study_command", "study_input", "timing_fields", "write_json"]
+__all__ = ["PROBLEMS", "QUICK_RESULTS", "RESULTS", "ROOT", "OneLineParser", "add_design_study_options", "add_json",
+           "add_no_progress", "add_problem", "add_timestep", "atomic_write", "best_time", "check_out",
+           "check_scheduler", "check_timestep", "counts_error", "default_jobs", "design_study_inputs", "input_file",
+           "markdown_table", "missing_runs_error", "other_problem_error", "output_folder", "problem_file",
+           "quick_input_error", "run_interruptible", "run_study_command", "seeded_study_error", "study_input",
+           "timing_fields", "write_json", "write_json_option"]
+
+#: the sub-folder of the results that holds the studies of other problem files, one folder per
+#: file (named by the file's stem): never over the default problem's results
+PROBLEMS = "problems"
 
 
 def default_jobs() -> int:
@@ -34,9 +42,148 @@ def default_jobs() -> int:
         return os.cpu_count() or 1
 
 
-def output_folder(out: str | None, quick: bool) -> Path:
-    """``--out`` if given, else ``results/`` (``results/quick/`` for a ``--quick`` run)."""
-    return Path(out) if out else (QUICK_RESULTS if quick else RESULTS)
+def output_folder(out: str | None, quick: bool, problem: Path | None = None) -> Path:
+    """``--out`` if given, else ``results/`` (``results/quick/`` for a ``--quick`` run); for a
+    ``--problem`` file without ``--out``, its own folder ``<that>/problems/<file stem>/``."""
+    if out:
+        return Path(out)
+    base = QUICK_RESULTS if quick else RESULTS
+    return base if problem is None else base / PROBLEMS / Path(problem).stem
+
+
+def add_problem(parser: argparse.ArgumentParser, refused: str | None = None, note: str = "") -> None:
+    """The one ``--problem FILE`` option (dest ``problem``). ``refused``: the study cannot
+    serve another problem, and the help says why (:func:`problem_file` then refuses it);
+    ``note``: what else the help must say of this study."""
+    if refused is None:
+        text = ("a problem file (TOML, see mixopt/spec/problem.py) instead of the default problem; output goes to "
+                "results/problems/<file name>/ (--quick: results/quick/problems/<file name>/) unless --out is given"
+                + (f"; {note}" if note else ""))
+    else:
+        text = f"a problem file: refused by this study, because {refused}"
+    parser.add_argument("--problem", default=None, metavar="FILE", help=text)
+    parser.set_defaults(problem_refused=refused)
+
+
+def problem_file(command: str, args: argparse.Namespace) -> Path | None:
+    """The ``--problem`` file of ``args``, every check of it run now, before any work (None:
+    the default problem). A missing or bad file, or a study that cannot serve another problem
+    (:func:`add_problem` ``refused``), prints one line naming the reason and exits 2."""
+    value = getattr(args, "problem", None)
+    if value is None:
+        return None
+    refused = getattr(args, "problem_refused", None)
+    if refused is not None:
+        err = f"--problem: this study serves the default problem only: {refused}"
+    elif not Path(value).is_file():
+        err = f"--problem {value!r} is not a file"
+    else:
+        # the whole problem, as the runs will build it (the metric names, the model overrides):
+        # milliseconds, nothing is evaluated or compiled yet
+        from mixopt.problem import load_problem
+
+        try:
+            load_problem(value)
+            return Path(value)
+        except ValueError as e:  # SpecError: the message names the file and the field
+            err = f"--problem {e}" if str(e).startswith(f"{value}: ") else f"--problem {value}: {e}"
+    print(f"{command}: error: {err}", file=sys.stderr)
+    sys.exit(2)
+
+
+def other_problem_error(path: Path, problem: Path | None) -> str | None:
+    """One line if the study document ``path`` (e.g. a ``compare.json``) is of another problem
+    than ``problem`` (None: the default one), judged by the problem file's SHA-256 it records
+    (``problem_file``, in its settings or at its top); None if it is of the same problem, or absent."""
+    if not Path(path).is_file():
+        return None
+    try:
+        doc = json.loads(Path(path).read_text())
+    except ValueError as e:
+        return f"{path} is not valid JSON ({e})"
+    doc = doc if isinstance(doc, dict) else {}
+    settings = doc.get("settings")
+    theirs = doc.get("problem_file") or (settings.get("problem_file") if isinstance(settings, dict) else None)
+    # reference.json records the problem file at its top, the run studies in their settings
+    mine = None if problem is None else hashlib.sha256(Path(problem).read_bytes()).hexdigest()
+    if (theirs or {}).get("sha256") == mine:
+        return None
+    what = [f"problem file {theirs['path']}" if theirs else "the default problem",
+            f"problem file {problem}" if problem is not None else "the default problem"]
+    return f"{path} is a study of {what[0]}, this one is of {what[1]}: give that problem's own study document"
+
+
+def check_scheduler(address: str) -> str | None:
+    """Why the Dask scheduler at ``address`` cannot take the runs (one line), or None."""
+    try:
+        from distributed import Client
+    except ImportError:
+        return "--scheduler needs dask.distributed (pip install 'dask[distributed]')"
+    try:
+        Client(address, timeout="5s").close()
+    except Exception as e:  # noqa: BLE001 - unreachable, refused, bad address: each is one error line
+        return f"cannot reach Dask scheduler {address!r}: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
+    return None
+
+
+def seeded_study_error(seeds: int, budget: int, population: int, args: argparse.Namespace, out: Path,
+                       extra: str | None = None) -> str | None:
+    """The first error (one line) of a study of seeded runs (``pareto``, ``sensitivity``), in
+    order: ``--seeds``, ``--budget`` (two generations of ``population`` at least), ``--jobs``,
+    ``--seed``, the study's own check ``extra``, ``out`` (:func:`check_out`), ``--scheduler``;
+    None if there is none."""
+    if seeds < 1:
+        return f"--seeds must be >= 1, got {seeds}"
+    if budget < 2 * population:
+        return f"--budget must allow at least 2 generations of {population}, got {budget}"
+    if args.jobs < 1:
+        return f"--jobs must be >= 1, got {args.jobs}"
+    if args.seed < 0:
+        return f"--seed must be >= 0, got {args.seed}"
+    return extra or check_out(out) or (check_scheduler(args.scheduler) if args.scheduler else None)
+
+
+def add_design_study_options(parser: argparse.ArgumentParser, quick_help: str) -> None:
+    """``--quick``, ``--out``, ``--allow-quick`` and ``--optimised``: the options of the studies
+    that set the optimised design against the baseline (``before_after``, ``surfaces``,
+    ``validate``); read back by :func:`design_study_inputs`."""
+    parser.add_argument("--quick", action="store_true", help=quick_help)
+    parser.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
+    parser.add_argument("--allow-quick", action="store_true",
+                        help="accept a quick (smoke-test) compare.json / validation.json as input (implied by --quick)")
+    parser.add_argument("--optimised", default="auto", choices=("auto", "compare", "lhs"),
+                        help="the optimised design: best GA run of compare.json ('compare'), the fittest feasible "
+                             "design of a Latin hypercube sample ('lhs'), or compare if available else lhs ('auto', "
+                             "default)")
+
+
+def add_timestep(parser: argparse.ArgumentParser) -> None:
+    """``--timestep`` of the MuJoCo studies (checked by :func:`check_timestep`)."""
+    parser.add_argument("--timestep", type=float, default=None,
+                        help="MuJoCo step (s); default: the converged step of validation.json, else 0.001")
+
+
+def design_study_inputs(command: str, args: argparse.Namespace,
+                        names: tuple[str, ...] = ("compare.json", "validation.json")) -> tuple[Path, dict]:
+    """The output folder of a study given :func:`add_design_study_options`, and its settings'
+    keyword arguments: ``optimised``, ``<name>_path`` for each input ``names`` (:func:`study_input`:
+    a quick one is refused unless allowed) and ``timestep_s`` when ``--timestep`` was given."""
+    out = output_folder(args.out, args.quick)
+    allow = args.allow_quick or args.quick  # a quick run writes to the quick folder
+    kw: dict = {"optimised": args.optimised}
+    for name in names:
+        kw[f"{Path(name).stem}_path"] = str(study_input(command, out, name, allow))
+    if getattr(args, "timestep", None) is not None:
+        kw["timestep_s"] = args.timestep
+    return out, kw
+
+
+def check_timestep(command: str, timestep: float | None) -> None:
+    """``--timestep`` of the MuJoCo studies: None (the default) or in (0, 0.01] s; else one
+    line and exit 2."""
+    if timestep is not None and not 0 < timestep <= 0.01:
+        print(f"{command}: error: --timestep must be in (0, 0.01] s, got {timestep}", file=sys.stderr)
+        sys.exit(2)
 
 
 def check_out(out: str | Path) -> str | None:
@@ -89,6 +236,27 @@ class OneLineParser(argparse.ArgumentParser):
         sys.exit(2)
 
 
+def add_json(parser: argparse.ArgumentParser) -> None:
+    """``--json PATH`` of the measurement commands (``perf_*``, ``scale_dynamics``): written by
+    :func:`write_json_option`."""
+    parser.add_argument("--json", help="also write the figures to this JSON file")
+
+
+def write_json_option(path: str | None, doc) -> None:
+    """Write ``doc`` to the ``--json`` file ``path`` (atomically, indented), if one was given."""
+    if path:
+        write_json(path, doc)
+
+
+def counts_error(command: str, args: argparse.Namespace, *names: str) -> bool:
+    """If any of the options ``names`` (dests) is below 1, say so in one line on stderr and
+    return True (the command then exits 2): ``"<command>: --a and --b must be >= 1"``."""
+    if all(getattr(args, n) >= 1 for n in names):
+        return False
+    print(f"{command}: {' and '.join('--' + n.replace('_', '-') for n in names)} must be >= 1", file=sys.stderr)
+    return True
+
+
 def best_time(fn, repeats: int) -> float:
     """Best wall time of ``repeats`` calls of ``fn`` (s): the least disturbed measurement."""
     best = float("inf")
@@ -120,6 +288,24 @@ def run_study_command(name: str, run, write_outputs, out: Path) -> int:
     for k, c in doc["claims"].items():
         print(f"  {k}: {c['verdict']}")
     return 0
+
+
+def run_interruptible(command: str, study, args: argparse.Namespace, *, note: str = "",
+                      what: str = "runs") -> tuple[list, float] | int:
+    """``study.run`` with the command's ``--jobs``, ``--scheduler`` and ``--no-progress``:
+    ``(records, wall time s)``, or the command's exit status: 130 after Ctrl-C (the finished
+    runs are kept, and a line says how many and where: ``"<command>: interrupted; <note><done>
+    of <n> <what> are saved in ..."``), 1 if some runs have no result (:func:`missing_runs_error`)."""
+    t0 = time.perf_counter()
+    try:
+        records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
+    except KeyboardInterrupt:
+        done = len(study.tasks) - len(study.pending())
+        print(f"\n{command}: interrupted; {note}{done} of {len(study.tasks)} {what} are saved in {study.folder}; "
+              "rerun the same command to finish", file=sys.stderr)
+        return 130
+    wall = time.perf_counter() - t0
+    return 1 if missing_runs_error(command, study) else (records, wall)
 
 
 def timing_fields(study, wall: float, previous: Path) -> dict:

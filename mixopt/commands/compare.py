@@ -29,17 +29,20 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
 from mixopt.commands.common import (
     OneLineParser,
     add_no_progress,
+    add_problem,
     check_out,
+    check_scheduler,
     default_jobs,
     input_file,
-    missing_runs_error,
+    other_problem_error,
     output_folder,
+    problem_file,
+    run_interruptible,
     timing_fields,
     write_json,
 )
@@ -67,10 +70,8 @@ def parser() -> argparse.ArgumentParser:
                         "method family and library adapter (mixopt/studies/league.py)")
     p.add_argument("--peer-runs", type=int, default=None,
                    help="--suite extended: runs per library adapter (default 2, NGOpt 1; --quick: 2)")
-    p.add_argument("--problem", default=None, metavar="FILE",
-                   help="a problem file (TOML, see mixopt/spec/problem.py) instead of the default problem; output "
-                        "goes to results/problems/<file name>/ (--quick: results/quick/problems/<file name>/) and "
-                        "the gaps to F_ref are left out (F_ref is the default problem's); paper suite only")
+    add_problem(p, note="paper suite only; the gaps to F_ref need that problem's reference.json (benchmarks.reference "
+                       "--problem) in the output folder")
     p.add_argument("--seed", type=int, default=2024, help="study seed; per-run seeds derive from it (default 2024)")
     p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
     p.add_argument("--jobs", type=int, default=default_jobs(),
@@ -89,19 +90,7 @@ def main(argv=None) -> int:
                   "F_ref, which benchmarks.reference computes for the default problem", file=sys.stderr)
             return 2
         return main_extended(args)
-    problem_file = None
-    if args.problem is not None:
-        problem_file = Path(args.problem)
-        if not problem_file.is_file():
-            print(f"compare: error: --problem {args.problem!r} is not a file", file=sys.stderr)
-            return 2
-        try:  # every check of the file runs here, before any run starts
-            from mixopt.spec.problem import load_problem_spec
-
-            load_problem_spec(problem_file)
-        except Exception as e:  # noqa: BLE001 - a bad file is reported with its own message
-            print(f"compare: error: --problem {args.problem}: {e}", file=sys.stderr)
-            return 2
+    problem = problem_file("compare", args)  # every check of the file, before any run
     if args.peer_runs is not None:
         print("compare: error: --peer-runs applies to --suite extended only", file=sys.stderr)
         return 2
@@ -110,38 +99,14 @@ def main(argv=None) -> int:
     budget = args.budget if args.budget is not None else (QUICK["budget"] if args.quick else FULL["budget"])
     quick = args.quick or runs < FULL["runs"] or budget < FULL["budget"]
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    out = output_folder(args.out, args.quick)
-    if problem_file is not None and args.out is None:  # never over the default problem's results
-        out = out / "problems" / problem_file.stem
-    err = None
-    if runs < 1:
-        err = f"--runs must be >= 1, got {runs}"
-    elif budget < 100:
-        err = f"--budget must be >= 100 evaluations, got {budget}"
-    elif args.jobs < 1:
-        err = f"--jobs must be >= 1, got {args.jobs}"
-    elif args.seed < 0:
-        err = f"--seed must be >= 0, got {args.seed}"
-    elif not methods:
-        err = "--methods is empty"
-    elif len(set(methods)) < len(methods):
-        err = f"--methods lists {sorted({m for m in methods if methods.count(m) > 1})} more than once"
-    if err is None:
-        from mixopt.optimisers import methods as available
-        from mixopt.optimisers import resolve
-
-        unknown = []
-        for m in methods:  # "lib:Name" adapters and "package.module:function" load here
-            try:
-                resolve(m)
-            except ValueError as e:
-                unknown.append(m if str(e).startswith("unknown method") else f"{m} ({e})")
-        if unknown:
-            err = f"unknown method(s) {unknown}; available: {list(available())}"
+    out = output_folder(args.out, args.quick, problem)  # never over the default problem's results
+    err = _common_errors(runs, budget, args, methods)
     if err is None:
         err = check_out(out)
     if err is None and quick:
         err = _full_study_error(out)
+    if err is None and problem is not None:  # the gaps are measured against this problem's reference only
+        err = other_problem_error(out / "reference.json", problem)
     if err is None and args.scheduler:
         err = check_scheduler(args.scheduler)
     if err:
@@ -151,21 +116,14 @@ def main(argv=None) -> int:
     from mixopt.studies.compare import analyse, build_study, write_outputs
 
     study = build_study(out / "runs", methods=methods, runs=runs, budget=budget, seed=args.seed,
-                        problem_file=problem_file)
-    t0 = time.perf_counter()
-    try:
-        records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
-    except KeyboardInterrupt:
-        done = len(study.tasks) - len(study.pending())
-        print(f"\ncompare: interrupted; queued and in-flight runs cancelled; {done} of {len(study.tasks)} finished "
-              f"runs are saved in {study.folder}; rerun the same command to finish", file=sys.stderr)
-        return 130
-    wall = time.perf_counter() - t0
-    if missing_runs_error("compare", study):
-        return 1
+                        problem_file=problem)
+    done = run_interruptible("compare", study, args, note="queued and in-flight runs cancelled; ", what="finished runs")
+    if isinstance(done, int):  # interrupted, or runs without a result
+        return done
+    records, wall = done
     # the best-known optimum: the output folder's, else the committed one (a quick study in
     # results/quick/ still measures its gaps against results/reference.json)
-    reference = out / "reference.json" if problem_file is not None else input_file(out, "reference.json")
+    reference = out / "reference.json" if problem is not None else input_file(out, "reference.json")
     analysis = analyse(records, study.settings, reference=str(reference))
     timing = timing_fields(study, wall, out / "compare.json")
     paths = write_outputs(out, analysis, records, {"study_key": study.key, **timing,
@@ -237,17 +195,10 @@ def main_extended(args) -> int:
           f"({out / 'runs' / 'league_cost_ratio.json'})")
     study = L.build_study(out / "runs", cost_ratio=ratio, methods=methods, runs=runs, peer_runs=peer_runs,
                           budget=budget, seed=args.seed)
-    t0 = time.perf_counter()
-    try:
-        records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
-    except KeyboardInterrupt:
-        done = len(study.tasks) - len(study.pending())
-        print(f"\ncompare: interrupted; {done} of {len(study.tasks)} finished runs are saved in {study.folder}; "
-              "rerun the same command to finish", file=sys.stderr)
-        return 130
-    wall = time.perf_counter() - t0
-    if missing_runs_error("compare", study):
-        return 1
+    done = run_interruptible("compare", study, args, what="finished runs")
+    if isinstance(done, int):  # interrupted, or runs without a result
+        return done
+    records, wall = done
     analysis = L.analyse(records, study.settings, reference=str(input_file(out, "reference.json")))
     timing = timing_fields(study, wall, out / "league.json")
     paths = write_outputs(out, analysis, records, {"study_key": study.key, **timing,
@@ -299,18 +250,6 @@ def _full_study_error(out: Path, name: str = "compare.json") -> str | None:
     if isinstance(doc, dict) and not doc.get("quick", False):
         return (f"{p} holds a full study; a quick or reduced study would overwrite it: give another --out "
                 f"(--quick alone writes to results/quick/)")
-    return None
-
-
-def check_scheduler(address: str) -> str | None:
-    try:
-        from distributed import Client
-    except ImportError:
-        return "--scheduler needs dask.distributed (pip install 'dask[distributed]')"
-    try:
-        Client(address, timeout="5s").close()
-    except Exception as e:  # noqa: BLE001 - unreachable, refused, bad address: each is one error line
-        return f"cannot reach Dask scheduler {address!r}: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
     return None
 
 

@@ -12,18 +12,21 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from typing import Any
 
-from mixopt.commands.common import add_no_progress, default_jobs, missing_runs_error, timing_fields
+from mixopt.commands.common import (
+    OneLineParser,
+    add_no_progress,
+    add_problem,
+    default_jobs,
+    output_folder,
+    problem_file,
+    run_interruptible,
+    seeded_study_error,
+    timing_fields,
+)
 
 QUICK: dict[str, Any] = {"pc": (0.75, 0.85), "pm": (0.03, 0.08), "seeds": 2, "budget": 400, "options": {"population": 20}}
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit status 2, no usage dump
-        print(f"sensitivity: error: {message}", file=sys.stderr)
-        sys.exit(2)
 
 
 def _floats(text: str) -> tuple[float, ...]:
@@ -32,9 +35,13 @@ def _floats(text: str) -> tuple[float, ...]:
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
 
+#: why this study serves the default problem only (``--problem`` is refused with it)
+REFUSED = ("its verdict is claim C12, which reads the GA's fitness and convergence generation against the "
+           "paper's numbers for the mixing arm")
+
 
 def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="mixopt sensitivity", description=__doc__.splitlines()[0])
+    p = OneLineParser(prog="mixopt sensitivity", description=__doc__.splitlines()[0])
     p.add_argument("--pc", type=_floats, default=None, help="crossover rates (default 0.7,0.75,0.8,0.85,0.9)")
     p.add_argument("--pm", type=_floats, default=None, help="mutation rates (default 0.02,0.04,0.06,0.08,0.1)")
     p.add_argument("--seeds", type=int, default=None, help="runs per cell (default 10; --quick: 2)")
@@ -46,14 +53,25 @@ def parser() -> argparse.ArgumentParser:
                    help="worker processes (default: the CPUs this process may use)")
     p.add_argument("--scheduler", default=None, help="address of a running Dask scheduler to run on instead")
     p.add_argument("--quick", action="store_true", help="a 2 x 2 grid, 2 seeds, population 20 x 20 generations")
+    add_problem(p, refused=REFUSED)
     add_no_progress(p)
     return p
 
 
+def rate_error(pc, pm) -> str | None:
+    """Why the crossover rates ``pc`` and mutation rates ``pm`` cannot form the grid (one line), or None."""
+    if not all(0 <= v <= 1 for v in (*pc, *pm)):
+        return f"--pc and --pm must be probabilities in [0, 1], got {list(pc)} and {list(pm)}"
+    if max(pm) > 0.14:
+        return f"--pm must stay <= 0.14 (the GA's pm_max, the top of the paper's range), got {max(pm)}"
+    if len(set(pc)) != len(pc) or len(set(pm)) != len(pm):
+        return "--pc and --pm must not repeat a value"
+    return None
+
+
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    from mixopt.commands.common import check_out, output_folder
-    from mixopt.commands.compare import check_scheduler
+    problem_file("sensitivity", args)  # refused, with the reason, before any work
 
     q: dict[str, Any] = QUICK if args.quick else {}
     pc = args.pc or q.get("pc") or (0.70, 0.75, 0.80, 0.85, 0.90)
@@ -61,26 +79,8 @@ def main(argv=None) -> int:
     seeds = args.seeds if args.seeds is not None else q.get("seeds", 10)
     budget = args.budget if args.budget is not None else q.get("budget", 15_000)
     options = dict(q.get("options", {}))
-    err = None
-    if seeds < 1:
-        err = f"--seeds must be >= 1, got {seeds}"
-    elif budget < 2 * options.get("population", 100):
-        err = f"--budget must allow at least 2 generations of {options.get('population', 100)}, got {budget}"
-    elif args.jobs < 1:
-        err = f"--jobs must be >= 1, got {args.jobs}"
-    elif args.seed < 0:
-        err = f"--seed must be >= 0, got {args.seed}"
-    elif not all(0 <= v <= 1 for v in (*pc, *pm)):
-        err = f"--pc and --pm must be probabilities in [0, 1], got {list(pc)} and {list(pm)}"
-    elif max(pm) > 0.14:
-        err = f"--pm must stay <= 0.14 (the GA's pm_max, the top of the paper's range), got {max(pm)}"
-    elif len(set(pc)) != len(pc) or len(set(pm)) != len(pm):
-        err = "--pc and --pm must not repeat a value"
     out = output_folder(args.out, args.quick)
-    if err is None:
-        err = check_out(out)
-    if err is None and args.scheduler:
-        err = check_scheduler(args.scheduler)
+    err = seeded_study_error(seeds, budget, options.get("population", 100), args, out, rate_error(pc, pm))
     if err:
         print(f"sensitivity: error: {err}", file=sys.stderr)
         return 2
@@ -90,17 +90,10 @@ def main(argv=None) -> int:
     study = build_study(out / "runs", pc=sorted(pc), pm=sorted(pm), seeds=seeds, budget=budget,
                         seed=args.seed, options=options)
     reused = len(study.tasks) - len(study.pending())  # runs finished by an earlier invocation
-    t0 = time.perf_counter()
-    try:
-        records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
-    except KeyboardInterrupt:
-        done = len(study.tasks) - len(study.pending())
-        print(f"\nsensitivity: interrupted; {done} of {len(study.tasks)} runs are saved in {study.folder}; "
-              "rerun the same command to finish", file=sys.stderr)
-        return 130
-    wall = time.perf_counter() - t0
-    if missing_runs_error("sensitivity", study):
-        return 1
+    done = run_interruptible("sensitivity", study, args)
+    if isinstance(done, int):  # interrupted, or runs without a result
+        return done
+    records, wall = done
     analysis = analyse(records, study.settings)
     timing = timing_fields(study, wall, out / "sensitivity.json")
     paths = write_outputs(out, analysis, {"study_key": study.key, **timing, "jobs": args.jobs,
