@@ -28,6 +28,7 @@ from ..spec.provenance import source_files
 from . import model
 from .config import EvaluationConfig, default_config
 from .envelope import Envelope, worst
+from .mechanics import DEFAULT_LAYOUT, Layout
 
 #: the graphs' sources, found by following the imports of the graph module and the compiler
 #: the files the compiled library's code comes from: the graph builders and the batch loop, with
@@ -51,6 +52,31 @@ def _condition_block(loads: tuple[float, ...], angles: tuple[float, ...], weight
     return block
 
 
+def _topology(shape: tuple, layout: Layout) -> tuple:
+    # the default layout keeps the key it always had: its graph is the same
+    return shape if layout == DEFAULT_LAYOUT else (*shape, layout.key())
+
+
+def layout_of(base: MixingArmSpec) -> Layout:
+    """The structure the evaluation graph takes from ``base``: gravity's unit direction (its
+    magnitude is a numeric input) and the turret joint's D-H row but its height.
+
+    Raises
+    ------
+    ValueError
+        if ``base.gravity_m_per_s2`` is not a finite, non-zero vector (the evaluation measures
+        stiffness, weight and tip height along it).
+    """
+    g = tuple(float(v) for v in base.gravity_m_per_s2)
+    norm = math.hypot(*g) if len(g) == 3 and all(map(math.isfinite, g)) else 0.0
+    if not norm > 0:
+        raise ValueError(f"{base.name}: gravity_m_per_s2 must be a finite, non-zero 3-vector (the evaluation "
+                         f"measures stiffness, weight and tip height along it), got {base.gravity_m_per_s2!r}")
+    # + 0.0: a signed zero would key another library for the same graph
+    direction = (g[0] / norm + 0.0, g[1] / norm + 0.0, g[2] / norm + 0.0)
+    return Layout(direction, base.turret_a_m, base.turret_alpha_rad, base.joints[0].theta_offset_rad)
+
+
 def _load(name: str, topology: tuple, build, compiled: bool, portable: bool | None, what: str):
     if compiled:
         return _compiled.load_or_build("mixopt_eval", topology, GRAPH_SOURCES, lambda: {name: build()},
@@ -60,21 +86,24 @@ def _load(name: str, topology: tuple, build, compiled: bool, portable: bool | No
 
 @cache
 def sizing_function(n_seg: int, samples: int, n_angles: int, smooth: float | None, compiled: bool,
-                    portable: bool | None = None):
-    """The compiled drive-sizing graph (``portable``: the portable build; default: the environment's)."""
+                    portable: bool | None = None, layout: Layout = DEFAULT_LAYOUT):
+    """The compiled drive-sizing graph (``portable``: the portable build; default: the
+    environment's; ``layout``: the base arm's structure, part of the library's key)."""
     name = model.sizing_function_name(n_seg, samples, n_angles, smooth)
-    return _load(name, ("size", n_seg, samples, n_angles, smooth),
-                 lambda: model.build_sizing(n_seg, samples, n_angles, smooth=smooth), compiled, portable,
+    return _load(name, _topology(("size", n_seg, samples, n_angles, smooth), layout),
+                 lambda: model.build_sizing(n_seg, samples, n_angles, smooth=smooth, layout=layout), compiled, portable,
                  f"the drive-sizing graph over {n_angles} boom angles, a minute or two")
 
 
 @cache
 def condition_function(n_seg: int, samples: int, n_loads: int, smooth: float | None, compiled: bool,
-                       portable: bool | None = None):
-    """The compiled per-condition graph (``portable``: the portable build; default: the environment's)."""
+                       portable: bool | None = None, layout: Layout = DEFAULT_LAYOUT):
+    """The compiled per-condition graph (``portable``: the portable build; default: the
+    environment's; ``layout``: the base arm's structure, part of the library's key)."""
     name = model.condition_function_name(n_seg, samples, n_loads, smooth)
-    return _load(name, ("condition", n_seg, samples, n_loads, smooth),
-                 lambda: model.build_condition(n_seg, samples, n_loads, smooth=smooth), compiled, portable,
+    return _load(name, _topology(("condition", n_seg, samples, n_loads, smooth), layout),
+                 lambda: model.build_condition(n_seg, samples, n_loads, smooth=smooth, layout=layout), compiled,
+                 portable,
                  f"the per-condition evaluation graph ({n_loads} loads), two or three minutes")
 
 
@@ -99,6 +128,8 @@ class Evaluator:
         self.config = config or default_config()
         self.base = base or reference_mixing_arm()
         self.n_seg = len(self.base.segments)
+        #: the base arm's structure the graphs bake in (gravity's direction, the turret's row)
+        self.layout = layout_of(self.base)
         if len(self.config.nominal_pose_deg) != self.n_seg + 1:
             raise ValueError(f"model.nominal_pose_deg has {len(self.config.nominal_pose_deg)} entries, the arm has "
                              f"{self.n_seg + 1} joints")
@@ -124,7 +155,7 @@ class Evaluator:
             "turret_wall_thickness_m": tur.section.wall_thickness_m,
             **{f"turret_{k}": v for k, v in zip(model.SEGMENT_MATERIAL, material_row(tur.material))},
             "head_mass_kg": base.head_mass_kg, "head_radius_m": base.head_radius_m,
-            "gravity_m_per_s2": -float(base.gravity_m_per_s2[2]),
+            "gravity_m_per_s2": math.hypot(*base.gravity_m_per_s2),
             "period_s": cfg.period_s, "mixing_resistance_variation": cfg.mixing_resistance_variation,
             "drag_regularisation_m_per_s": cfg.drag_regularisation_m_per_s, "max_tool_load_n": cfg.max_tool_load_n,
             "gear_efficiency": cfg.gear_efficiency, "copper_loss_w_per_nm": cfg.copper_loss_w_per_nm,
@@ -139,8 +170,6 @@ class Evaluator:
             "material_cost_budget_abs": cfg.material_cost_budget * self.baseline_cost(),
             "required_reach_m": cfg.required_reach_m, "max_tip_height_m": cfg.max_tip_height_m,
         }
-        if tuple(base.gravity_m_per_s2[:2]) != (0.0, 0.0):
-            raise ValueError(f"the mixing-arm evaluation needs gravity along -z, got {base.gravity_m_per_s2!r}")
         vals["tool_pitch_rad"] = math.radians(cfg.tool_pitch_deg)
         for s, seg in enumerate(base.segments):
             vals[f"line_mass_kg_per_m_{s}"] = seg.line_mass_kg_per_m
@@ -193,7 +222,8 @@ class Evaluator:
         """Rated torque per joint ``(n_pop, n_joints)``, sized over every condition of ``envelope``."""
         D = self._designs(designs)
         env = envelope or self.envelope
-        fn = sizing_function(self.n_seg, self.config.samples, len(env.angles_rad), self.smooth, self.compiled)
+        fn = sizing_function(self.n_seg, self.config.samples, len(env.angles_rad), self.smooth, self.compiled,
+                             layout=self.layout)
         lo, hi = env.load_range_n
         sizing = np.array([*env.angles_rad, env.concrete_weight_n, lo, hi])
         if len(D) == 0:
@@ -225,7 +255,7 @@ class Evaluator:
         # columns: design-major, then angle, then load group (one design's block, repeated)
         idx_d = np.repeat(np.arange(P), A * n_groups)
         cond = np.tile(_condition_block(tuple(loads), tuple(angles), weight, L), (P, 1))
-        fn = condition_function(self.n_seg, self.config.samples, L, self.smooth, self.compiled)
+        fn = condition_function(self.n_seg, self.config.samples, L, self.smooth, self.compiled, layout=self.layout)
         metrics, constraints = fn(np.ascontiguousarray(D[idx_d].T), np.ascontiguousarray(R[idx_d].T),
                                   np.ascontiguousarray(cond.T), self.constants, N=len(idx_d))
         m = metrics.T.reshape(P, A, n_groups * L, n_m)[:, :, :len(loads)]
@@ -250,7 +280,7 @@ class Evaluator:
         if len(D) == 0:
             return np.empty((0, n_m)), np.empty((0, n_c))
         cond = np.column_stack([C[:, 2], C[:, 1], np.repeat(C[:, :1], L, axis=1)])
-        fn = condition_function(self.n_seg, self.config.samples, L, self.smooth, self.compiled)
+        fn = condition_function(self.n_seg, self.config.samples, L, self.smooth, self.compiled, layout=self.layout)
         metrics, constraints = fn(np.ascontiguousarray(D.T), np.ascontiguousarray(R.T), np.ascontiguousarray(cond.T),
                                   self.constants, N=len(D))
         return metrics.T[:, :n_m], constraints.T[:, :n_c]

@@ -76,11 +76,86 @@ class Ops:
         return s * self.lib.log1p(self.lib.exp(-self.lib.fabs(x) / s)) + self.lib.fmax(x, 0)
 
 
-def tubes(X: dict, K: dict, n_seg: int) -> list[dict]:
+@dataclass(frozen=True)
+class Layout:
+    """What of the base arm the evaluation graph bakes in as structure (with the segment count,
+    it selects the compiled library): the unit direction of gravity and the turret joint's D-H
+    row but its height ``d`` (a numeric input, the turret tube's length).
+
+    Structure, not inputs, so that the default - gravity along ``-z``, the turret row ``(0,
+    pi/2, d, 0)`` - builds the very graph it always did (zeros and ones fold away), and its
+    outputs stay bit for bit; gravity's magnitude stays a numeric input.
+    """
+
+    gravity_direction: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    turret_a_m: float = 0.0
+    turret_alpha_rad: float = math.pi / 2
+    turret_theta_offset_rad: float = 0.0
+
+    @property
+    def up(self) -> tuple[float, ...]:
+        """The direction heights are measured along (``-gravity``)."""
+        return tuple(-u + 0.0 for u in self.gravity_direction)  # + 0.0: no signed zeros
+
+    @property
+    def straight_turret(self) -> bool:
+        """The turret row of the default: no offset, the next axes turned horizontal."""
+        return self.turret_a_m == 0.0 and self.turret_alpha_rad == math.pi / 2
+
+    @property
+    def turret_axis(self) -> tuple[float, float, float]:
+        """The slew axis ``z_0`` in frame 1 (``Rx(alpha)^T z``): the turret tube's axis."""
+        if self.straight_turret:
+            return (0.0, 1.0, 0.0)
+        return (0.0, math.sin(self.turret_alpha_rad), math.cos(self.turret_alpha_rad))
+
+    def key(self) -> tuple:
+        return (tuple(self.gravity_direction), self.turret_a_m, self.turret_alpha_rad, self.turret_theta_offset_rad)
+
+
+DEFAULT_LAYOUT = Layout()
+
+
+def scaled(direction, magnitude) -> ca.SX:
+    """``magnitude * direction`` (a constant unit vector), zeros and unit entries folded exactly."""
+    return ca.vertcat(*[_times(u, magnitude) for u in direction])
+
+
+def _times(u: float, x):
+    if u == 0.0:
+        return 0
+    if u == 1.0:
+        return x
+    if u == -1.0:
+        return -x
+    return u * x
+
+
+def along(v, direction):
+    """``direction . v`` for a constant unit ``direction`` (an axis picks the entry itself)."""
+    terms = [_times(u, v[i]) for i, u in enumerate(direction) if u != 0.0]
+    out = terms[0]
+    for t in terms[1:]:
+        out = out + t
+    return out
+
+
+def quadratic(C, direction):
+    """``direction^T C direction`` for a constant unit ``direction`` (an axis picks ``C_kk``)."""
+    nz = [i for i, u in enumerate(direction) if u != 0.0]
+    if len(nz) == 1 and abs(direction[nz[0]]) == 1.0:
+        return C[nz[0], nz[0]]
+    u = ca.DM(list(direction))
+    return ca.mtimes([u.T, C, u])
+
+
+def tubes(X: dict, K: dict, n_seg: int, layout: Layout = DEFAULT_LAYOUT) -> list[dict]:
     """Turret (index 0) and segments: geometry, material, section properties, mass, axis, COM.
 
-    Link frames: the turret lies along ``y_1`` (spans ``[-d, 0]``); segment ``i`` along ``x_i``
-    (spans ``[-a, 0]``).
+    Link frames: the turret lies along the slew axis, ``layout.turret_axis`` in frame 1 (spans
+    ``[-d, 0]`` along it from the turret top ``(-a, 0, 0)``; the offset ``a`` is a rigid
+    bracket); segment ``i`` along ``x_i`` (spans ``[-a, 0]``). ``axis`` is the tube's axis in
+    its link frame, ``axis_index`` the coordinate it lies along (None: oblique).
     """
     out = [dict(L=K["turret_height_m"], D=K["turret_outer_diameter_m"], t=K["turret_wall_thickness_m"],
                 rho=K["turret_density_kg_per_m3"], E=K["turret_youngs_modulus_pa"], G=K["turret_shear_modulus_pa"],
@@ -96,32 +171,53 @@ def tubes(X: dict, K: dict, n_seg: int) -> list[dict]:
         # what the segment carries (a pump boom's concrete-filled pipe) weighs and moves with
         # it, distributed as the tube; it adds no stiffness, strength or material cost
         tb["m"] = tb["m_material"] if i == 0 else tb["m_material"] + K[f"line_mass_kg_per_m_{i - 1}"] * tb["L"]
-    out[0]["axis"], out[0]["com"] = 1, ca.vertcat(0, -out[0]["L"] / 2, 0)
+    e = layout.turret_axis
+    out[0]["axis"] = e
+    if layout.straight_turret:
+        out[0]["axis_index"], out[0]["com"] = 1, ca.vertcat(0, -out[0]["L"] / 2, 0)
+    else:
+        out[0]["axis_index"] = None
+        out[0]["com"] = ca.vertcat(-layout.turret_a_m, 0, 0) - out[0]["L"] / 2 * ca.DM(list(e))
     for tb in out[1:]:
-        tb["axis"], tb["com"] = 0, ca.vertcat(-tb["L"] / 2, 0, 0)
+        tb["axis"], tb["axis_index"], tb["com"] = (1.0, 0.0, 0.0), 0, ca.vertcat(-tb["L"] / 2, 0, 0)
     return out
 
 
-def dh_rows(tbs: list[dict]) -> list[tuple]:
-    """``(a, alpha, d)`` per joint: slew about the turret axis, then pitch joints along the tubes."""
-    return [(0, math.pi / 2, tbs[0]["L"])] + [(tbs[i]["L"], 0, 0) for i in range(1, len(tbs))]
+def tube_inertia(tb: dict) -> ca.SX:
+    """A tube's 3x3 inertia about its COM in its link frame (any axis direction)."""
+    if tb["axis_index"] is not None:
+        return st.tube_inertia_about_com(tb["m"], tb["L"], tb["ro"], tb["ri"], tb["axis_index"])
+    axial = tb["m"] * (tb["ro"] ** 2 + tb["ri"] ** 2) / 2
+    transverse = tb["m"] * (3 * (tb["ro"] ** 2 + tb["ri"] ** 2) + tb["L"] ** 2) / 12
+    e = ca.DM(list(tb["axis"]))
+    ee = ca.mtimes(e, e.T)
+    return transverse * (ca.DM.eye(3) - ee) + axial * ee
 
 
-def gravity(K: dict) -> ca.SX:
-    return ca.vertcat(0, 0, -K["gravity_m_per_s2"])
+def dh_rows(tbs: list[dict], layout: Layout = DEFAULT_LAYOUT) -> list[tuple]:
+    """``(a, alpha, d, theta_offset)`` per joint: slew about the turret axis (the base arm's row,
+    its height the turret's length), then pitch joints along the tubes."""
+    turret = (layout.turret_a_m, layout.turret_alpha_rad, tbs[0]["L"], layout.turret_theta_offset_rad)
+    return [turret] + [(tbs[i]["L"], 0, 0, 0) for i in range(1, len(tbs))]
 
 
-def parameter_vector(K: dict, dh: list[tuple], inertials: list | None = None) -> ca.SX:
+def gravity(K: dict, layout: Layout = DEFAULT_LAYOUT) -> ca.SX:
+    """Gravity in the base frame: the layout's direction times the numeric magnitude."""
+    return scaled(layout.gravity_direction, K["gravity_m_per_s2"])
+
+
+def parameter_vector(K: dict, dh: list[tuple], inertials: list | None = None,
+                     layout: Layout = DEFAULT_LAYOUT) -> ca.SX:
     """The dynamics parameter vector (:mod:`mixopt.spec.arm` layout): kinematic rows with unit
     placeholder inertias, or the given ``(mass, com, inertia)`` per link; no armature (the
     evaluation's drives are sized from torques, their rotors are not modelled)."""
-    rows = [gravity(K), ca.SX.zeros(3)]
-    for i, (a, alpha, d) in enumerate(dh):
+    rows = [gravity(K, layout), ca.SX.zeros(3)]
+    for i, (a, alpha, d, offset) in enumerate(dh):
         if inertials is None:
-            rows.append(ca.vertcat(a, alpha, d, 0, 1, 0, 0, 0, 1, 1, 1, 0, 0, 0, 0))
+            rows.append(ca.vertcat(a, alpha, d, offset, 1, 0, 0, 0, 1, 1, 1, 0, 0, 0, 0))
         else:
             mass, com, inertia = inertials[i]
-            rows.append(ca.vertcat(a, alpha, d, 0, mass, com, inertia[0, 0], inertia[1, 1], inertia[2, 2],
+            rows.append(ca.vertcat(a, alpha, d, offset, mass, com, inertia[0, 0], inertia[1, 1], inertia[2, 2],
                                    inertia[0, 1], inertia[0, 2], inertia[1, 2], 0))
     return ca.vertcat(*rows)
 
@@ -162,8 +258,9 @@ def unit_drag(kin: CycleKinematics, K: dict) -> list:
             for k in range(kin.samples)]
 
 
-def weight_force(concrete_weight_n) -> ca.SX:
-    return ca.vertcat(0, 0, -concrete_weight_n)
+def weight_force(concrete_weight_n, layout: Layout = DEFAULT_LAYOUT) -> ca.SX:
+    """The concrete's weight on the tool: along gravity."""
+    return scaled(layout.gravity_direction, concrete_weight_n)
 
 
 def actuator_mass(rated, K: dict):
@@ -175,7 +272,7 @@ def link_inertial(i: int, tbs: list[dict], act_mass_next, K: dict):
     """Link ``i``: its tube plus the actuator of joint ``i+1`` (a solid sphere at the joint) or,
     on the last link, the mixing head."""
     tb = tbs[i]
-    parts = [(tb["m"], tb["com"], st.tube_inertia_about_com(tb["m"], tb["L"], tb["ro"], tb["ri"], tb["axis"]))]
+    parts = [(tb["m"], tb["com"], tube_inertia(tb))]
     if i + 1 < len(tbs):
         r_a = (3 * act_mass_next / (4 * math.pi * K["actuator_density_kg_per_m3"])) ** (1 / 3)
         parts.append((act_mass_next, ca.SX.zeros(3), ca.SX.eye(3) * 0.4 * act_mass_next * r_a**2))
@@ -253,14 +350,19 @@ def inward_pass(kin_list: list[CycleKinematics], tbs: list[dict], K: dict, ops: 
     return InwardPass(tau, root_f, root_m, rated_out, peak, act_mass, inertials)
 
 
-def tool_compliance(kin: CycleKinematics, k: int, tbs: list[dict], k_joint: list, K: dict) -> ca.SX:
+def tool_compliance(kin: CycleKinematics, k: int, tbs: list[dict], k_joint: list, K: dict,
+                    layout: Layout = DEFAULT_LAYOUT) -> ca.SX:
     """3x3 tool-point compliance (m/N) at sample ``k``: tubes by the unit-load method plus the
-    joint compliance ``J_v K^-1 J_v^T``."""
+    joint compliance ``J_v K^-1 J_v^T``. The turret runs from the base to its top, ``a`` short
+    of ``o_1`` along ``x_1`` (the bracket is rigid)."""
     ch = kin.chains[k]
     tool = ch.o[-1]
+    ends = list(ch.o)
+    if layout.turret_a_m != 0.0:
+        ends[1] = ch.o[1] - layout.turret_a_m * ch.R[1][:, 0]
     Cm = ca.SX.zeros(3, 3)
     for i, tb in enumerate(tbs):
-        Cm += st.segment_compliance(ch.o[i], ch.o[i + 1], tool, tb["E"], tb["G"], tb["A"], tb["I"], tb["J"],
+        Cm += st.segment_compliance(ch.o[i], ends[i + 1], tool, tb["E"], tb["G"], tb["A"], tb["I"], tb["J"],
                                     K["shear_coefficient"])
     Jv = kin.jacobians[k][:3, :]
     for j in range(len(tbs)):
@@ -302,6 +404,7 @@ def dunkerley_inverse_w2(kin: CycleKinematics, k: int, M, compliance) -> ca.SX:
     return ca.trace(ca.solve(A, compliance))
 
 
-__all__ = ["CycleKinematics", "InwardPass", "Ops", "actuator_mass", "cycle_kinematics", "dh_rows", "drive_energy",
-           "dunkerley_inverse_w2", "gravity", "inward_pass", "link_inertial", "nominal_tool_position",
-           "parameter_vector", "tool_compliance", "tubes", "unit_drag", "weight_force"]
+__all__ = ["DEFAULT_LAYOUT", "CycleKinematics", "InwardPass", "Layout", "Ops", "actuator_mass", "along",
+           "cycle_kinematics", "dh_rows", "drive_energy", "dunkerley_inverse_w2", "gravity", "inward_pass",
+           "link_inertial", "nominal_tool_position", "parameter_vector", "quadratic", "scaled", "tool_compliance",
+           "tube_inertia", "tubes", "unit_drag", "weight_force"]

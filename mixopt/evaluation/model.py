@@ -21,19 +21,22 @@ Per condition the graph
 * samples the mixing cycle (:mod:`mixopt.evaluation.cycle`) at ``N`` instants;
 * turns each tube's root wrench into von Mises stress;
 * assembles the tool-point compliance (tubes by the unit-load method plus gear compliance
-  ``J_v K^-1 J_v^T``) at every sample and takes the stiffness along gravity;
+  ``J_v K^-1 J_v^T``) at every sample and takes the stiffness along gravity (the base arm's
+  gravity direction, structure of the graph: :class:`~mixopt.evaluation.mechanics.Layout`);
 * integrates electrical input power (joint friction, gear losses both ways, copper loss, no
   regeneration) and the useful work done on the concrete;
 * estimates the first natural frequency (Dunkerley's lower bound on the tool-point lumped
   model, ``1/w1^2 <= trace(C Lambda)``) at four poses of the cycle;
-* checks that the tool is in the pan at the nominal pose (reach and tip height).
+* checks that the tool is in the pan at the nominal pose (reach from the slew axis, tip
+  height along -gravity).
 
 Peaks over the cycle are exact maxima by default; ``smooth=rho`` replaces every max by a
 Kreisselmeier-Steinhauser aggregate and every ``|x|`` / ``max(0, x)`` by a smooth version,
 for the gradient-based solvers.
 
 Everything numeric is an input (layouts in the ``*_names`` functions below), so one compiled
-library serves every configuration of the same topology (segments, samples, angles, loads).
+library serves every configuration of the same topology (segments, samples, angles, loads) and
+layout (gravity's direction, the turret's D-H row but its height).
 """
 
 from __future__ import annotations
@@ -116,13 +119,13 @@ def constraint_names(n_seg: int) -> tuple[str, ...]:
                "tip_height"))
 
 
-def _symbols(n_seg: int):
+def _symbols(n_seg: int, layout: mech.Layout):
     x = ca.SX.sym("design", len(design_names(n_seg)))
     c = ca.SX.sym("constants", len(constant_names(n_seg)))
     X = dict(zip(design_names(n_seg), ca.vertsplit(x)))
     K = dict(zip(constant_names(n_seg), ca.vertsplit(c)))
-    tbs = mech.tubes(X, K, n_seg)
-    dh = mech.dh_rows(tbs)
+    tbs = mech.tubes(X, K, n_seg, layout)
+    dh = mech.dh_rows(tbs, layout)
     return x, c, X, K, tbs, dh
 
 
@@ -138,18 +141,20 @@ def condition_function_name(n_seg: int, samples: int, n_loads: int, smooth: floa
     return f"condition_{n_seg}seg_{samples}s_{n_loads}l" + _suffix(smooth)
 
 
-def build_sizing(n_seg: int, samples: int, n_angles: int, *, smooth: float | None = None) -> ca.Function:
+def build_sizing(n_seg: int, samples: int, n_angles: int, *, smooth: float | None = None,
+                 layout: mech.Layout = mech.DEFAULT_LAYOUT) -> ca.Function:
     """``(design, sizing, constants) -> rated``: drives sized over every boom angle and both
-    ends of the load range (layout of ``sizing``: :func:`sizing_names`)."""
+    ends of the load range (layout of ``sizing``: :func:`sizing_names`; ``layout``: the base
+    arm's structure, :class:`~mixopt.evaluation.mechanics.Layout`)."""
     ops = mech.Ops(smooth)
     n = n_seg + 1
-    x, c, X, K, tbs, dh = _symbols(n_seg)
+    x, c, X, K, tbs, dh = _symbols(n_seg, layout)
     s = ca.SX.sym("sizing", len(sizing_names(n_angles)))
     Z = dict(zip(sizing_names(n_angles), ca.vertsplit(s)))
-    p_kin = mech.parameter_vector(K, dh)
+    p_kin = mech.parameter_vector(K, dh, layout=layout)
     kins = [mech.cycle_kinematics(samples, n, X["joint_range_rad"], Z[f"boom_angle_rad_{a}"], K, p_kin)
             for a in range(n_angles)]
-    w = mech.weight_force(Z["concrete_weight_n"])
+    w = mech.weight_force(Z["concrete_weight_n"], layout)
     drags = [mech.unit_drag(kin, K) for kin in kins]
     columns = [([[w + Z[key] * d for d in drag] for drag in drags], True) for key in ("load_lo_n", "load_hi_n")]
     res = mech.inward_pass(kins, tbs, K, ops, columns)
@@ -157,25 +162,27 @@ def build_sizing(n_seg: int, samples: int, n_angles: int, *, smooth: float | Non
                        ["design", "sizing", "constants"], ["rated_torque"], {"cse": True})
 
 
-def build_condition(n_seg: int, samples: int, n_loads: int, *, smooth: float | None = None) -> ca.Function:
+def build_condition(n_seg: int, samples: int, n_loads: int, *, smooth: float | None = None,
+                    layout: mech.Layout = mech.DEFAULT_LAYOUT) -> ca.Function:
     """``(design, rated, condition, constants) -> (metrics, constraints)`` of the arm as built
     at one boom angle and ``n_loads`` mixing resistances (layout of ``condition``:
-    :func:`condition_input_names`). Outputs stack one column per load:
+    :func:`condition_input_names`; ``layout``: the base arm's structure,
+    :class:`~mixopt.evaluation.mechanics.Layout`). Outputs stack one column per load:
     ``metrics`` is ``(n_metrics * n_loads,)`` in column-major order, likewise ``constraints``.
     """
     ops = mech.Ops(smooth)
     n = n_seg + 1
-    x, c, X, K, tbs, dh = _symbols(n_seg)
+    x, c, X, K, tbs, dh = _symbols(n_seg, layout)
     r = ca.SX.sym("rated", n)
     w_in = ca.SX.sym("condition", len(condition_input_names(n_loads)))
     W = dict(zip(condition_input_names(n_loads), ca.vertsplit(w_in)))
     rated = ca.vertsplit(r)
     loads = [W[f"mixing_resistance_mean_n_{l}"] for l in range(n_loads)]
 
-    p_kin = mech.parameter_vector(K, dh)
+    p_kin = mech.parameter_vector(K, dh, layout=layout)
     kin = mech.cycle_kinematics(samples, n, X["joint_range_rad"], W["boom_angle_rad"], K, p_kin)
     S = kin.samples
-    w = mech.weight_force(W["concrete_weight_n"])
+    w = mech.weight_force(W["concrete_weight_n"], layout)
     drag = mech.unit_drag(kin, K)
     res = mech.inward_pass([kin], tbs, K, ops, [([[w] * S], True), ([drag], False)], rated=rated)
     tau0, tau1 = res.tau[0], res.tau[1]
@@ -189,30 +196,34 @@ def build_condition(n_seg: int, samples: int, n_loads: int, *, smooth: float | N
 
     # Static stiffness along the static load (gravity: the concrete's weight, and the vertical
     # test load of a static load test), worst pose of the cycle. The deflection limit takes
-    # the maximum tool load along the worst of the arm's three working directions - vertical,
-    # radial and tangential (slew) - which co-rotate with the slew, so that their compliances
+    # the maximum tool load along the worst of the arm's three working directions - vertical
+    # (along gravity), radial and tangential (slew; in the machine's slew plane, from its slew
+    # angle) - which co-rotate with the slew, so that their compliances
     # are smooth in time; the mixing load's own direction swings quickly where the slew
     # reverses, and its worst case would need hundreds of samples to resolve.
     k_joint = [K["joint_stiffness_per_rated_torque"] * rated[j] for j in range(n)]
     compliances, comp_vertical, comp_dirs = [], [], []
     for k in range(S):
-        Cm = mech.tool_compliance(kin, k, tbs, k_joint, K)
+        Cm = mech.tool_compliance(kin, k, tbs, k_joint, K, layout)
         compliances.append(Cm)
-        comp_vertical.append(Cm[2, 2])
+        comp_vertical.append(mech.quadratic(Cm, layout.gravity_direction))
         q_slew = kin.cycle.q[k][0]
+        if layout.turret_theta_offset_rad:  # x_1's azimuth
+            q_slew = q_slew + layout.turret_theta_offset_rad
         radial = ca.vertcat(ca.cos(q_slew), ca.sin(q_slew), 0)
         tangential = ca.vertcat(-ca.sin(q_slew), ca.cos(q_slew), 0)
-        comp_dirs += [Cm[2, 2], ca.mtimes([radial.T, Cm, radial]), ca.mtimes([tangential.T, Cm, tangential])]
+        comp_dirs += [comp_vertical[-1], ca.mtimes([radial.T, Cm, radial]), ca.mtimes([tangential.T, Cm, tangential])]
     stiffness = 1e-3 / ops.max(comp_vertical, 1e-6)  # N/mm
     worst_compliance = ops.max(comp_dirs, 1e-6)  # m/N
     worst_direction_stiffness = 1e-3 / worst_compliance
     deflection_mm = K["max_tool_load_n"] * worst_compliance * 1e3
 
     tool_nom = mech.nominal_tool_position(kin, K, n)
+    # reach: from the slew axis (the machine's own frame); tip height: along -gravity
     reach = ca.sqrt(tool_nom[0] ** 2 + tool_nom[1] ** 2)
-    tip_height = tool_nom[2]
+    tip_height = mech.along(tool_nom, layout.up)
 
-    p_full = mech.parameter_vector(K, dh, res.inertials)
+    p_full = mech.parameter_vector(K, dh, res.inertials, layout)
     assert p_full.numel() == n_params(n)
     fM = symbolic_functions(n)["mass_matrix"]
     inv_w2 = [mech.dunkerley_inverse_w2(kin, k, fM(kin.cycle.q[k], p_full), compliances[k])
@@ -230,7 +241,7 @@ def build_condition(n_seg: int, samples: int, n_loads: int, *, smooth: float | N
         peak = [ops.max([ops.abs(t, 100.0) for t in tau[j]], 1000.0) for j in range(n)]
         peak_stress, margins, sfs = [], [], []
         for i, tb in enumerate(tbs):
-            axis = ca.vertcat(0, 1, 0) if tb["axis"] == 1 else ca.vertcat(1, 0, 0)
+            axis = ca.vertcat(*tb["axis"])
             f0, f1_, m0, m1 = res.root_f[0][i][0], res.root_f[1][i][0], res.root_m[0][i][0], res.root_m[1][i][0]
             s_max = ops.max([st.von_mises_root(f0[k] + L * f1_[k], m0[k] + L * m1[k], axis, tb["A"], tb["I"], tb["J"],
                                                tb["ro"]) for k in range(S)], 1e7)

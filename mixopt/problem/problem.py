@@ -348,8 +348,8 @@ class MixingArmProblem:
         cond = condition if condition is not None else self.condition
         lo, hi = env.load_range_n
         sizing = ca.DM([*env.angles_rad, env.concrete_weight_n, lo, hi])
-        rated = build_sizing(S, samples, len(env.angles_rad), smooth=smooth)(design, sizing, consts)
-        fc = build_condition(S, samples, ev.n_loads, smooth=smooth)
+        rated = build_sizing(S, samples, len(env.angles_rad), smooth=smooth, layout=ev.layout)(design, sizing, consts)
+        fc = build_condition(S, samples, ev.n_loads, smooth=smooth, layout=ev.layout)
         n_m, n_c = len(ev.metric_names), len(ev.constraint_names)
         obj_idx = [ev.metric_names.index(k) for k in self.objective_names]
         senses = self.objective_senses

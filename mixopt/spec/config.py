@@ -35,6 +35,10 @@ then be left out).
 ``kind = "mixing_arm"``: the tube-level description of :mod:`mixopt.spec.mixing_arm`
 (see ``mixopt/spec/data/reference_arm.toml``); a segment may carry non-structural mass along
 it, ``line_mass_kg_per_m`` (a pump boom's concrete-filled pipe, see ``pump_boom_arm.toml``).
+The slew joint's D-H row is the turret's: ``d`` its ``height_mm``, the optional ``a_mm``
+(default 0: the first pitch axis offset from the slew axis, a rigid bracket) and ``alpha_deg``
+(default 90: horizontal pitch axes) in ``[turret]``, the theta offset the slew joint's
+``theta_offset_deg``.
 """
 
 from __future__ import annotations
@@ -135,7 +139,7 @@ def _mixing_arm(data: dict[str, Any], source: str, base: Path | None) -> MixingA
         catalogue = load_catalogue((base or Path(".")) / data["materials"])
     tube_keys = {"name", "length_mm", "outer_diameter_mm", "wall_thickness_mm", "material"}
     turret = dict(data["turret"])
-    _check_keys(f"{source}: turret", turret, tube_keys - {"length_mm"} | {"height_mm"},
+    _check_keys(f"{source}: turret", turret, tube_keys - {"length_mm"} | {"height_mm", "a_mm", "alpha_deg"},
                 tube_keys - {"name", "length_mm"} | {"height_mm"})
     turret_tube = tube_from_mm("turret", length_mm=turret["height_mm"],
                                outer_diameter_mm=turret["outer_diameter_mm"],
@@ -164,7 +168,9 @@ def _mixing_arm(data: dict[str, Any], source: str, base: Path | None) -> MixingA
     return MixingArmSpec(data.get("name", "mixing arm"), turret_tube, tuple(segments), tuple(joints),
                          head["mass_kg"], positive("head.radius_mm", head["radius_mm"]) / 1e3,
                          tuple(data.get("gravity_m_per_s2", DEFAULT_GRAVITY_M_PER_S2)), catalogue,
-                         math.radians(positive("working_range_deg", data.get("working_range_deg", 100.0))))
+                         math.radians(positive("working_range_deg", data.get("working_range_deg", 100.0))),
+                         finite("turret.a_mm", turret.get("a_mm", 0.0)) / 1e3,
+                         math.radians(finite("turret.alpha_deg", turret.get("alpha_deg", 90.0))))
 
 
 @cache

@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .arm import ArmSpec, Drive, Inertial, Link
-from .checks import SpecError, finite, non_negative, positive
+from .checks import SpecError, finite, non_negative, positive, vector
 from .constants import DEFAULT_GRAVITY_M_PER_S2
 from .materials import Catalogue, Material, default_catalogue
 
@@ -164,6 +164,11 @@ class MixingArmSpec:
     catalogue: Catalogue = default_catalogue()
     #: angular range the slew sweeps in the mixing cycle (the paper's "joint angle" gene)
     working_range_rad: float = math.radians(100.0)
+    #: the slew joint's D-H row besides the turret height ``d`` (and the slew joint's theta
+    #: offset): ``a`` offsets the first pitch axis from the slew axis (a rigid bracket on the
+    #: turret top), ``alpha`` turns it (``+90 deg``: horizontal pitch axes)
+    turret_a_m: float = 0.0
+    turret_alpha_rad: float = math.pi / 2
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "segments", tuple(self.segments))
@@ -178,6 +183,9 @@ class MixingArmSpec:
         object.__setattr__(self, "head_mass_kg", positive("head.mass_kg", self.head_mass_kg))
         object.__setattr__(self, "head_radius_m", positive("head.radius", self.head_radius_m))
         object.__setattr__(self, "working_range_rad", positive("working_range", self.working_range_rad))
+        object.__setattr__(self, "gravity_m_per_s2", vector("gravity_m_per_s2", self.gravity_m_per_s2, 3))
+        for f in ("turret_a_m", "turret_alpha_rad"):
+            object.__setattr__(self, f, finite(f"turret.{f}", getattr(self, f)))
 
     @property
     def tubes(self) -> tuple[Tube, ...]:
@@ -209,9 +217,8 @@ class MixingArmSpec:
         for i in range(n):
             joint = self.joints[i]
             if i == 0:
-                tube, a, alpha, d = self.turret, 0.0, math.pi / 2, self.turret.length_m
-                # frame 1: y_1 is the base vertical; the turret spans y_1 in [-d, 0]
-                parts = [(tube.mass_kg, np.array([0.0, -d / 2, 0.0]), tube.inertia_about_com(axis=1))]
+                tube, a, alpha, d = self.turret, self.turret_a_m, self.turret_alpha_rad, self.turret.length_m
+                parts = [_turret_inertial(tube, a, alpha)]
             else:
                 tube, a, alpha, d = self.segments[i - 1], self.segments[i - 1].length_m, 0.0, 0.0
                 parts = [(tube.mass_kg, np.array([-a / 2, 0.0, 0.0]), tube.inertia_about_com(axis=0))]
@@ -228,6 +235,19 @@ class MixingArmSpec:
                               Drive(viscous_friction_nm_s_per_rad=joint.viscous_friction_nm_s_per_rad,
                                     coulomb_friction_nm=joint.coulomb_friction_nm, label=f"{joint.name}.drive")))
         return ArmSpec(self.name, tuple(links), self.gravity_m_per_s2, (0.0, 0.0, 0.0), structure=self)
+
+
+def _turret_inertial(tube: Tube, a: float, alpha: float) -> tuple[float, np.ndarray, np.ndarray]:
+    """The turret tube in frame 1 (as ``mixopt.evaluation.mechanics.tubes``): along the slew
+    axis ``z_0 = Rx(alpha)^T z`` from its top ``(-a, 0, 0)`` (the bracket ``a`` is rigid)."""
+    d = tube.length_m
+    if a == 0.0 and alpha == math.pi / 2:  # y_1 is the slew axis; the turret spans y_1 in [-d, 0]
+        return tube.mass_kg, np.array([0.0, -d / 2, 0.0]), tube.inertia_about_com(axis=1)
+    e = np.array([0.0, math.sin(alpha), math.cos(alpha)])
+    along_axis = tube.inertia_about_com(axis=0)  # axial first: rotate it onto e
+    axial, transverse = along_axis[0, 0], along_axis[1, 1]
+    ee = np.outer(e, e)
+    return tube.mass_kg, np.array([-a, 0.0, 0.0]) - d / 2 * e, transverse * (np.eye(3) - ee) + axial * ee
 
 
 def _actuator_radius(mass_kg: float) -> float:
