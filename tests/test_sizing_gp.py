@@ -9,7 +9,7 @@ import pytest
 
 from mixopt.evaluation import structure as st
 from mixopt.studies.sizing_front import gp_fronts, mass_bounds, run_study
-from mixopt.studies.sizing_gp import SEG, SizingGP, SizingProblem, build_spec, sizing_metrics
+from mixopt.studies.sizing_gp import SizingGP, SizingProblem, build_spec, sizing_metrics
 
 
 @pytest.fixture(scope="module")
@@ -54,12 +54,12 @@ def test_compliance_is_the_unit_load_model_at_the_pose(spec):
     compliance (``segment_compliance``, vertical entry) with the same thin-wall sections,
     plus the turret and the frozen joints."""
     rng = np.random.default_rng(3)
-    D = rng.uniform(0.11, 0.245, SEG)
-    t = rng.uniform(0.004, 0.02, SEG)
+    D = rng.uniform(0.11, 0.245, spec.n_seg)
+    t = rng.uniform(0.004, 0.02, spec.n_seg)
     mats = (1, 2, 3)
     pts = [ca.DM([p[0], 0.0, p[1]]) for p in spec.points_xz]
     total = spec.fixed_compliance_m_per_n
-    for s in range(SEG):
+    for s in range(spec.n_seg):
         A, I = math.pi * D[s] * t[s], math.pi * D[s] ** 3 * t[s] / 8
         E, G = spec.youngs[mats[s]], spec.shear[mats[s]]
         C = np.array(ca.evalf(st.segment_compliance(pts[s + 1], pts[s + 2], pts[4], E, G, A, I, 2 * I,

@@ -12,7 +12,7 @@ import numpy as np
 from ..optimisers import run
 from ..optimisers.nsga2 import hypervolume
 from ..problem import MixingArmProblem
-from .sizing_gp import SEG, SizingGP, SizingProblem, SizingSpec, build_spec
+from .sizing_gp import SizingGP, SizingProblem, SizingSpec, build_spec
 
 #: the sweep's last target sits this far (relative) below an assignment's maximum stiffness,
 #: where the minimum-mass GP is still solidly feasible
@@ -230,9 +230,9 @@ def full_model_check(spec: SizingSpec, designs: list[dict], problem=None) -> lis
     X = []
     for d in designs:
         x = base.copy()
-        for s in range(SEG):
+        for s in range(spec.n_seg):
             x[3 * s + 1], x[3 * s + 2] = d["D_mm"][s], d["t_mm"][s]
-            x[3 * SEG + 1 + s] = d["materials"][s]
+            x[3 * spec.n_seg + 1 + s] = d["materials"][s]
         X.append(np.clip(x, problem.xl, problem.xu))
     ev = problem.evaluate(np.array(X))
     out = []
@@ -312,7 +312,7 @@ def run_study(spec: SizingSpec | None = None, *, progress=None, **settings) -> d
             runs.append({"seed": seed, "feasible": rec.feasible, "tube_mass_kg": m,
                          "stiffness_n_per_mm": rec.objectives["stiffness_n_per_mm"],
                          "materials": [spec.materials[int(round(v))]
-                                       for v in (rec.x[2 * SEG:] if fixed is None else fixed)],
+                                       for v in (rec.x[2 * spec.n_seg:] if fixed is None else fixed)],
                          "x": rec.x,
                          "mass_gap_pct": 100 * (m - mstar) / mstar if rec.feasible else None, "nfev": rec.nfev,
                          "wall_time_s": rec.wall_time_s})

@@ -1,32 +1,33 @@
 """A certified mass-stiffness front: the static sizing sub-problem as a geometric program.
 
-With the segment lengths, the materials and the pose fixed, choosing the three tube sections
+With the segment lengths, the materials and the pose fixed, choosing the tube sections
 (outer diameter ``D_s`` and wall ``t_s``) for minimum tube mass subject to a tool-stiffness
 target, stress limits and the material-cost budget is a geometric program (GP) under the beam
 assumptions below. A GP becomes convex in the logarithms of its variables, so cvxpy's
 disciplined geometric programming (``prob.solve(gp=True)``, Boyd et al., "A tutorial on
 geometric programming", Optim. Eng. 8, 2007; Agrawal, Diamond & Boyd, "Disciplined geometric
 programming", Optim. Lett. 13, 2019) returns its *global* optimum. Swept over stiffness
-targets, for each of the 4^3 = 64 material assignments, it gives the exact mass-stiffness front
-of the sub-problem, against which the GA and NSGA-II, run on the same sub-problem
-(:class:`SizingProblem`, numpy, the same formulas), are measured.
+targets, for each of the ``M^S`` material assignments (64 on the 3-segment reference arm), it
+gives the exact mass-stiffness front of the sub-problem, against which the GA and NSGA-II, run
+on the same sub-problem (:class:`SizingProblem`, numpy, the same formulas), are measured.
 
 The sub-problem (every number from the evaluation model's configuration and the baseline):
 
-* **Geometry.** Segment lengths fixed at the baseline's (1300, 1150, 950 mm); turret, head
-  and joint layout as in the evaluation model. Planar: slew angle 0, the arm in the x-z plane.
+* **Geometry.** The problem's ``S`` segments at the baseline's lengths (1300, 1150, 950 mm on
+  the reference arm); turret, head and joints as in the evaluation model, gravity along ``-z``,
+  a straight turret. Planar: slew angle 0, the arm in the x-z plane.
 * **Pose.** One fixed pose: the sample of the baseline's mixing cycle with the largest
   vertical tool compliance (sample 1 of 64, joint angles 0 / 30.8 / -69.3 / -37.5 deg: the
   kneading swings the tool arm out to -76 deg from the horizontal, so the horizontal lever
   arms are near their largest, and all of them are positive). The full model takes the
   worst of 64 poses for every design; here the pose is frozen.
 * **Sections.** Thin-walled tubes: ``A = pi D t``, ``I = pi D^3 t / 8`` (outer diameter ``D``;
-  exact: ``A = pi (D - t) t``, ``I = pi (D - t) t ((D - t)^2 + t^2) / 8``). The thin-wall
-  forms over-estimate ``A`` by ``t / (D - t)`` and ``I`` by about ``3 t / D``: 1.7-3.8 % and
-  5-12 % at 4 mm walls (the light designs of the front), up to 22 % and 74 % at 20 mm on
-  110 mm. The turret is fixed and keeps its exact section. Mass, weight and cost use the
-  same thin-wall area. (With the mean diameter as variable both would be exact posynomials,
-  but the bound ``D >= 110 mm`` on the outer diameter would then not be a GP constraint.)
+  exact: ``A = pi (D - t) t``, ``I = pi (D - t) t ((D - t)^2 + t^2) / 8``), over-estimating
+  ``A`` by ``t / (D - t)`` and ``I`` by about ``3 t / D``: 1.7-3.8 % and 5-12 % at 4 mm walls
+  (the light designs of the front), up to 22 % and 74 % at 20 mm on 110 mm. The fixed turret
+  keeps its exact section. Mass, weight and cost use the thin-wall area. (With the mean
+  diameter as variable both would be exact posynomials, but a bound on the outer diameter
+  would not be a GP constraint.)
 * **Stiffness.** Vertical tool compliance by the unit-load method, as in the evaluation model
   (:func:`mixopt.evaluation.structure.segment_compliance`): for a tube from lever arm ``a``
   to ``b`` (horizontal distances to the tool) inclined at ``theta``,
@@ -49,12 +50,11 @@ The sub-problem (every number from the evaluation model's configuration and the 
   stays in the GP, and a test with a 60 kN tool load checks it where it binds.
 * **Cost.** ``sum c_s rho_s A_s L_s <= 2 x baseline cost - turret cost`` (posynomial <= const),
   as the full model's material-cost constraint.
-* **Bounds.** ``D`` 110-245 mm, ``t`` 4-20 mm (the design space's).
-* **Left out** (they are not GP-compatible or do not depend on the sections at a fixed
-  pose): the joint range and segment lengths (fixed), actuator re-sizing, energy, natural
-  frequency, the deflection limit along the horizontal directions, joint speed, reach, the
-  AHP fitness. The objective is the tube mass of the three segments (the actuators, head
-  and turret add a constant in this sub-problem).
+* **Bounds and materials.** The design space's (``D`` 110-245 mm, ``t`` 4-20 mm, 4 materials).
+* **Left out** (not GP-compatible, or independent of the sections at a fixed pose): the
+  joint range and segment lengths (fixed), actuator re-sizing, energy, natural frequency, the
+  horizontal deflection limits, joint speed, reach, the AHP fitness. The objective is the
+  segments' tube mass (actuators, head and turret add a constant here).
 
 Measured departure (``full_model_check``, certified designs evaluated with the full model):
 the full model's tube mass is 2-6 % below the sub-problem's (thin-wall area) and its
@@ -62,10 +62,9 @@ stiffness 7-14 % below (exact sections, worst pose of the design's own cycle, jo
 re-sized with the lighter arm); designs at low stiffness targets fail the full model's
 deflection limit (which takes the worst of the vertical, radial and tangential directions).
 
-:class:`SizingProblem` is the same sub-problem as a problem-protocol class (genes in mm,
-``evaluate(X)`` in numpy with exactly these formulas), so the GA and NSGA-II are compared
-with the GP on the same problem: bi-objective (tube mass, stiffness) for NSGA-II, or single
-objective (mass) with the stiffness target as a constraint for the GA.
+:class:`SizingProblem` is the same sub-problem in the problem protocol (genes in mm, numpy,
+exactly these formulas), so the GA and NSGA-II meet the GP on it: bi-objective (tube mass,
+stiffness) for NSGA-II, or mass with the stiffness target as a constraint for the GA.
 """
 
 from __future__ import annotations
@@ -83,7 +82,6 @@ from ..problem.problem import Evaluation
 from ..spec.constants import STANDARD_GRAVITY_M_PER_S2
 
 G_ACC = STANDARD_GRAVITY_M_PER_S2
-SEG = 3  # segments of the reference arm (the sub-problem is written for it)
 
 
 # -- the sub-problem's constants --------------------------------------------------------------
@@ -91,38 +89,42 @@ SEG = 3  # segments of the reference arm (the sub-problem is written for it)
 class SizingSpec:
     """Every constant of the sizing sub-problem, SI units (see the module docstring)."""
 
-    lengths_m: np.ndarray  # (3,)
-    pose_rad: np.ndarray  # (4,) slew, shoulder, elbow, wrist
-    points_xz: np.ndarray  # (5, 2) joint origins o_0..o_4 (o_4 = tool) in the arm plane
-    angles_rad: np.ndarray  # (3,) absolute inclination of each segment
-    c_bend: np.ndarray  # (3,) m^3: L (a^2 + a b + b^2) / 3
-    c_axial: np.ndarray  # (3,) m: L sin^2
-    c_shear: np.ndarray  # (3,) m: L cos^2
+    lengths_m: np.ndarray  # (S,) segments
+    pose_rad: np.ndarray  # (S + 1,) slew, then the pitch joints
+    points_xz: np.ndarray  # (S + 2, 2) joint origins o_0..o_{S+1} (the last: the tool) in the arm plane
+    angles_rad: np.ndarray  # (S,) absolute inclination of each segment
+    c_bend: np.ndarray  # (S,) m^3: L (a^2 + a b + b^2) / 3
+    c_axial: np.ndarray  # (S,) m: L sin^2
+    c_shear: np.ndarray  # (S,) m: L cos^2
     shear_coefficient: float
     fixed_compliance_m_per_n: float  # turret + joints
     turret_compliance_m_per_n: float
     joint_compliance_m_per_n: float
     # stress at the root of each segment: M_s = m0[s] + sum_k mw[s, k] W_k, and the sum of
     # downstream weights S_s = w0[s] + sum_k ww[s, k] W_k (W_k: weight of tube k, N)
-    m0: np.ndarray  # (3,) N m
-    mw: np.ndarray  # (3, 3) m
-    w0: np.ndarray  # (3,) N
-    ww: np.ndarray  # (3, 3) 0/1
+    m0: np.ndarray  # (S,) N m
+    mw: np.ndarray  # (S, S) m
+    w0: np.ndarray  # (S,) N
+    ww: np.ndarray  # (S, S) 0/1
     safety_factor: float
-    cost_budget: float  # for the three segments (relative cost units)
+    cost_budget: float  # for the segments (relative cost units)
     materials: tuple  # catalogue keys
     density: np.ndarray  # (4,)
     youngs: np.ndarray
     shear: np.ndarray
     yield_pa: np.ndarray
     cost_per_kg: np.ndarray
-    d_bounds_m: tuple = (0.110, 0.245)
+    d_bounds_m: tuple = (0.110, 0.245)  # the design space's
     t_bounds_m: tuple = (0.004, 0.020)
     notes: dict = field(default_factory=dict)
 
     @property
+    def n_seg(self) -> int:
+        return len(self.lengths_m)
+
+    @property
     def assignments(self) -> list[tuple[int, ...]]:
-        return list(itertools.product(range(len(self.materials)), repeat=SEG))
+        return list(itertools.product(range(len(self.materials)), repeat=self.n_seg))
 
     def to_json(self) -> dict:
         out = {}
@@ -146,7 +148,7 @@ def cycle_poses(config, n_joints: int, samples: int | None = None) -> np.ndarray
     """The pitch angles of the mixing cycle's samples (slew set to 0), as the model's cycle."""
     samples = samples or config.samples
     nominal = [0.0] + [math.radians(v) for v in config.nominal_pose_deg[1:n_joints - 1]]
-    nominal.append(-math.pi / 2 - sum(nominal[1:]))
+    nominal.append(math.radians(config.tool_pitch_deg) - sum(nominal[1:]))  # the tool arm's pitch, as the cycle
     amp = np.radians(config.knead_amplitude_deg)
     ph = np.radians(config.knead_phase_deg)
     out = []
@@ -165,38 +167,41 @@ def build_spec(problem=None, *, pose: str | np.ndarray = "worst", max_tool_load_
     """The sizing sub-problem of ``problem`` (default: the reference :class:`MixingArmProblem`).
 
     ``pose``: ``"worst"`` (the baseline cycle's sample of largest vertical compliance),
-    ``"nominal"`` or four joint angles (rad).
-    """
+    ``"nominal"`` or one angle per joint (rad). Planar and vertical: the arm's gravity must be
+    along ``-z`` and its turret straight."""
     problem = problem or MixingArmProblem()
     base, ev = problem.base, problem.evaluator
-    cfg = ev.config
-    if len(base.segments) != SEG:
-        raise ValueError(f"the sizing sub-problem is written for {SEG} segments, the arm has {len(base.segments)}")
+    cfg, SEG, lay = ev.config, len(base.segments), ev.layout
+    if lay.gravity_direction != (0.0, 0.0, -1.0) or not lay.straight_turret:
+        raise ValueError(f"the sizing sub-problem is planar and vertical: it needs gravity along -z and a straight "
+                         f"turret (a = 0, alpha = 90 deg), got gravity {base.gravity_m_per_s2!r}, turret a = "
+                         f"{base.turret_a_m!r} m, alpha = {math.degrees(base.turret_alpha_rad)!r} deg")
     L = np.array([s.length_m for s in base.segments])
-    tur = base.turret
-    kappa = cfg.shear_coefficient
-    cat = base.catalogue
-    mats = list(cat)
-    density = np.array([m.density_kg_per_m3 for m in mats])
-    youngs = np.array([m.youngs_modulus_pa for m in mats])
-    shear = np.array([m.shear_modulus_pa for m in mats])
-    yld = np.array([m.yield_strength_pa for m in mats])
-    cost = np.array([m.relative_cost_per_kg for m in mats])
+    tur, kappa, cat, ix = base.turret, cfg.shear_coefficient, base.catalogue, problem.var_names.index
+    # the design space's section box and material list, the same for every segment
+    box = {tuple(v[ix(f"{k}_mm_{s}")] / 1e3 for v in (problem.xl, problem.xu) for k in ("outer_diameter", "wall_thickness"))
+           for s in range(SEG)}
+    if len(box) != 1 or len(set(problem.space.segment_materials)) != 1:
+        raise ValueError(f"the sizing sub-problem needs one section box and material list for all segments, got "
+                         f"{sorted(box)!r}, {problem.space.segment_materials!r}")
+    (d_lo, t_lo, d_hi, t_hi), keys = box.pop(), problem.space.segment_materials[0]
+    mats = [cat[k] for k in keys]
+    density, youngs, shear, yld, cost = (np.array([getattr(m, f) for m in mats]) for f in (
+        "density_kg_per_m3", "youngs_modulus_pa", "shear_modulus_pa", "yield_strength_pa", "relative_cost_per_kg"))
     metrics = dict(zip(ev.metric_names, problem.evaluate_metrics(problem.baseline_x[None, :])[0][0]))
     k_joint = np.array([cfg.joint_stiffness_per_rated_torque * metrics[f"rated_torque_nm_{j}"] for j in range(SEG + 1)])
     act = np.array([metrics[f"actuator_mass_kg_{j}"] for j in range(SEG + 1)])
-    At, It = _exact_section(tur.section.outer_diameter_m, tur.section.wall_thickness_m)
-    Et = tur.material.youngs_modulus_pa
+    (At, It), Et = _exact_section(tur.section.outer_diameter_m, tur.section.wall_thickness_m), tur.material.youngs_modulus_pa
 
     def fixed_parts(points):
-        lever_t = points[4, 0] - points[1, 0]  # turret: vertical, lever constant = tool's x
+        lever_t = points[-1, 0] - points[1, 0]  # turret: vertical, lever constant = tool's x
         c_tur = tur.length_m * lever_t**2 / (Et * It) + tur.length_m / (Et * At)
-        c_j = sum((points[4, 0] - points[j, 0]) ** 2 / k_joint[j] for j in range(1, SEG + 1))
+        c_j = sum((points[-1, 0] - points[j, 0]) ** 2 / k_joint[j] for j in range(1, SEG + 1))
         return c_tur, c_j
 
     def coefficients(points, angles):
-        a = points[4, 0] - points[1:4, 0]
-        b = points[4, 0] - points[2:5, 0]
+        a = points[-1, 0] - points[1:-1, 0]
+        b = points[-1, 0] - points[2:, 0]
         return L * (a**2 + a * b + b**2) / 3, L * np.sin(angles) ** 2, L * np.cos(angles) ** 2
 
     if isinstance(pose, str):
@@ -218,26 +223,23 @@ def build_spec(problem=None, *, pose: str | np.ndarray = "worst", max_tool_load_
             q = np.radians(cfg.nominal_pose_deg)
             pose_name = "nominal"
         else:
-            raise ValueError(f"pose must be 'worst', 'nominal' or 4 angles, got {pose!r}")
+            raise ValueError(f"pose must be 'worst', 'nominal' or {SEG + 1} angles, got {pose!r}")
     else:
-        q = np.asarray(pose, float)
-        pose_name = "given"
+        q, pose_name = np.asarray(pose, float), "given"
     pts, ang = planar_points(L, tur.length_m, q)
     cb, cax, csh = coefficients(pts, ang)
     c_tur, c_j = fixed_parts(pts)
 
-    # static load case: the tube weights W_k act at mid-length, the elbow / wrist actuators at
-    # o_2 / o_3 (on the boom / stick, as in the evaluation model), head + concrete + the
-    # maximum tool load at the tool
+    # static load case: tube weights W_k at mid-length, the actuators of joints 2..S at their joints (on the
+    # segment before them, as in the evaluation model), head + concrete + the maximum tool load at the tool
     tool_load = (base.head_mass_kg + cfg.concrete_mass_kg) * G_ACC + (
         cfg.max_tool_load_n if max_tool_load_n is None else max_tool_load_n)
-    mid = (pts[1:4, 0] + pts[2:5, 0]) / 2
-    m0, w0 = np.zeros(SEG), np.zeros(SEG)
-    mw, ww = np.zeros((SEG, SEG)), np.zeros((SEG, SEG))
+    mid = (pts[1:-1, 0] + pts[2:, 0]) / 2
+    m0, w0, mw, ww = np.zeros(SEG), np.zeros(SEG), np.zeros((SEG, SEG)), np.zeros((SEG, SEG))
     for s in range(SEG):
         root = pts[s + 1, 0]
         w0[s] = tool_load
-        m0[s] = tool_load * (pts[4, 0] - root)
+        m0[s] = tool_load * (pts[-1, 0] - root)
         for j in range(s + 2, SEG + 1):  # actuators of joints beyond segment s's root joint
             w0[s] += act[j] * G_ACC
             m0[s] += act[j] * G_ACC * (pts[j, 0] - root)
@@ -253,12 +255,13 @@ def build_spec(problem=None, *, pose: str | np.ndarray = "worst", max_tool_load_
              "tool_load_n": tool_load, "frozen_actuator_mass_kg": act.tolist(),
              "frozen_joint_stiffness_nm_per_rad": k_joint.tolist(), "cost_budget_segments": budget}
     return SizingSpec(L, q, pts, ang, cb, cax, csh, kappa, c_tur + c_j, c_tur, c_j, m0, mw, w0, ww,
-                      cfg.min_safety_factor, budget, cat.keys, density, youngs, shear, yld, cost, notes=notes)
+                      cfg.min_safety_factor, budget, tuple(keys), density, youngs, shear, yld, cost, (d_lo, d_hi),
+                      (t_lo, t_hi), notes=notes)
 
 
 # -- numpy: the same formulas ----------------------------------------------------------------
 def props(spec: SizingSpec, materials) -> dict:
-    """Material property arrays ``(n, 3)`` for material indices ``(n, 3)`` (or ``(3,)``)."""
+    """Material property arrays ``(n, S)`` for material indices ``(n, S)`` (or ``(S,)``)."""
     m = np.asarray(materials, int)
     return {"rho": spec.density[m], "E": spec.youngs[m], "G": spec.shear[m], "yld": spec.yield_pa[m],
             "c": spec.cost_per_kg[m]}
@@ -267,7 +270,7 @@ def props(spec: SizingSpec, materials) -> dict:
 def sizing_metrics(spec: SizingSpec, D, t, materials) -> dict:
     """Tube mass (kg), compliance (m/N), stiffness (N/mm), stress ratios and cost, vectorised.
 
-    ``D``, ``t``: ``(n, 3)`` in metres; ``materials``: ``(n, 3)`` or ``(3,)`` indices.
+    ``D``, ``t``: ``(n, S)`` in metres; ``materials``: ``(n, S)`` or ``(S,)`` indices.
     """
     D, t = np.atleast_2d(np.asarray(D, float)), np.atleast_2d(np.asarray(t, float))
     p = props(spec, materials)
@@ -308,7 +311,7 @@ class SizingGP:
         import cvxpy as cp  # lazy: cvxpy takes seconds to import and only the GP solve needs it
 
         self.spec, self.cp, self.solver = spec, cp, solver
-        S = SEG
+        S = spec.n_seg
         self.D = D = cp.Variable(S, pos=True, name="D")
         self.t = t = cp.Variable(S, pos=True, name="t")
         par = lambda name: cp.Parameter(S, pos=True, name=name)  # noqa: E731 - one line: the module is at its size cap
@@ -347,8 +350,8 @@ class SizingGP:
     def set_bounds(self, bounds=None):
         s = self.spec
         if bounds is None:
-            bounds = [(s.d_bounds_m, s.t_bounds_m)] * SEG
-        b = np.array(bounds, float)  # (3, 2, 2)
+            bounds = [(s.d_bounds_m, s.t_bounds_m)] * s.n_seg
+        b = np.array(bounds, float)  # (S, 2, 2)
         self.p_dlo.value, self.p_dhi.value = b[:, 0, 0], b[:, 0, 1]
         self.p_tlo.value, self.p_thi.value = b[:, 1, 0], b[:, 1, 1]
 
@@ -410,11 +413,11 @@ class SizingGP:
 class SizingProblem:
     """The sizing sub-problem in the problem protocol of :mod:`mixopt.optimisers.base`.
 
-    Genes (mm): ``D_0, t_0, D_1, t_1, D_2, t_2`` and, with ``materials=None``, three material
+    Genes (mm): ``D_0, t_0, ..., D_{S-1}, t_{S-1}`` and, with ``materials=None``, ``S`` material
     indices (categorical, as in the full problem). ``target_n_per_mm``: None for the
     bi-objective problem (NSGA-II: minimise tube mass, maximise stiffness), or a stiffness
     target, which becomes the constraint ``1 - k / target <= 0`` (the GA). Constraints:
-    ``stress_ratio_s - 1`` (3), ``cost / budget - 1`` and the target. Fitness (maximised):
+    ``stress_ratio_s - 1`` (S), ``cost / budget - 1`` and the target. Fitness (maximised):
     the mass score ``(m_hi - m) / (m_hi - m_lo)`` (``m_lo``, ``m_hi``: the lightest and
     heaviest designs of the box for any material) when feasible, ``-1 - violation`` otherwise
     (feasible designs always rank above infeasible ones, as in the full problem).
@@ -428,6 +431,7 @@ class SizingProblem:
         self.materials = None if materials is None else tuple(int(m) for m in materials)
         self.target = None if target_n_per_mm is None else float(target_n_per_mm)
         (dl, dh), (tl, th) = spec.d_bounds_m, spec.t_bounds_m
+        SEG = spec.n_seg
         geo_l = [dl * 1e3, tl * 1e3] * SEG
         geo_h = [dh * 1e3, th * 1e3] * SEG
         nm = len(spec.materials)
@@ -470,7 +474,7 @@ class SizingProblem:
         return len(self.constraint_names)
 
     def split(self, X):
-        X = np.atleast_2d(np.asarray(X, float))
+        X, SEG = np.atleast_2d(np.asarray(X, float)), self.spec.n_seg
         D, t = X[:, 0:2 * SEG:2] / 1e3, X[:, 1:2 * SEG:2] / 1e3
         mats = np.broadcast_to(np.array(self.materials), (len(X), SEG)) if self.materials is not None else \
             np.rint(X[:, 2 * SEG:]).astype(int)
@@ -492,5 +496,5 @@ class SizingProblem:
         return Evaluation.scored(X, obj, g, raw, -1.0)
 
 
-__all__ = ["G_ACC", "SEG", "SizingGP", "SizingProblem", "SizingSpec", "build_spec", "cycle_poses",
+__all__ = ["G_ACC", "SizingGP", "SizingProblem", "SizingSpec", "build_spec", "cycle_poses",
            "planar_points", "props", "sizing_metrics"]
