@@ -44,9 +44,10 @@ def report(doc: dict) -> str:
     from mixopt.harness.io import markdown_table
 
     spec = doc["spec"]
-    n = spec["notes"]
+    n, S = spec["notes"], len(spec["lengths_m"])
+    acts = " / ".join(f"{m:.1f}" for m in n["frozen_actuator_mass_kg"][2:])
     L = ["# Certified mass-stiffness front of the sizing sub-problem (geometric programming)", "",
-         "The static sizing sub-problem: choose the outer diameter D and wall t of the three segments for minimum "
+         f"The static sizing sub-problem: choose the outer diameter D and wall t of the {S} segments for minimum "
          "tube mass, subject to a tool-stiffness target, the stress limit (safety factor "
          f"{spec['safety_factor']:g}) and the material-cost budget, with the segment lengths fixed at the baseline's "
          f"({', '.join(f'{1e3 * v:.0f}' for v in spec['lengths_m'])} mm), one fixed pose ({n['pose']}: joint angles "
@@ -55,15 +56,14 @@ def report(doc: dict) -> str:
          "constants, turret and joint compliance frozen (joint stiffness from the baseline's rated torques; "
          f"together {spec['fixed_compliance_m_per_n'] * 1e6:.3f} mm/kN, a ceiling of "
          f"{1e-3 / spec['fixed_compliance_m_per_n']:.0f} N/mm), and one static load case "
-         f"(gravity on the tubes, on the elbow and wrist actuators frozen at the baseline's "
-         f"{n['frozen_actuator_mass_kg'][2]:.1f} and {n['frozen_actuator_mass_kg'][3]:.1f} kg, head + concrete + "
+         f"(gravity on the tubes, on the actuators of joints 2-{S} frozen at the baseline's {acts} kg, head + concrete + "
          f"maximum tool load = {n['tool_load_n']:.0f} N at the tool). It is a geometric program, solved to global "
          "optimality by cvxpy (`solve(gp=True)`, Clarabel) for every material assignment over a sweep of stiffness "
          "targets. The optimisers run on the same sub-problem (`SizingProblem`: numpy, the same formulas). The "
          "assumptions and where they depart from the full model are listed in `mixopt/studies/sizing_gp.py`; the "
          "last table below evaluates certified designs with the full model.", ""]
-    for name, title in (("mixed", "Materials free (9 genes: 6 sections + 3 materials)"),
-                        ("baseline_materials", "Baseline materials fixed (6 section genes)")):
+    for name, title in (("mixed", f"Materials free ({3 * S} genes: {2 * S} sections + {S} materials)"),
+                        ("baseline_materials", f"Baseline materials fixed ({2 * S} section genes)")):
         if name not in doc:
             continue
         d = doc[name]
@@ -162,8 +162,9 @@ def figure(doc: dict, path) -> None:
                     first = False
         ax.set_yscale("log")
         ax.set_xlabel("tool stiffness of the sub-problem (N/mm)")
-        ax.set_ylabel("tube mass of the three segments (kg)")
-        ax.set_title("Materials free" if name == "mixed" else "Baseline materials (Q345) fixed")
+        ax.set_ylabel(f"tube mass of the {len(doc['spec']['lengths_m'])} segments (kg)")
+        fixed = ", ".join(dict.fromkeys(doc["spec"]["materials"][int(i)] for i in d["settings"]["materials"] or ()))
+        ax.set_title("Materials free" if name == "mixed" else f"Baseline materials ({fixed}) fixed")
         ax.grid(alpha=0.3, which="both")
         ax.legend(loc="upper left", fontsize=8)
         ax2.set_xlabel("tool stiffness of the sub-problem (N/mm)")
@@ -194,6 +195,7 @@ def main(argv=None) -> int:
     from mixopt.harness.io import atomic_write
     from mixopt.harness.machine import machine
     from mixopt.harness.runner import code_version
+    from mixopt.problem import MixingArmProblem
     from mixopt.studies.sizing_front import run_study
     from mixopt.studies.sizing_gp import build_spec
 
@@ -206,8 +208,9 @@ def main(argv=None) -> int:
         settings["n_targets"] = args.targets
     say = None if args.no_progress else (lambda msg: print(msg, flush=True))
     t0 = time.perf_counter()
-    spec = build_spec()
-    base_mats = [spec.materials.index(m) for m in ("Q345", "Q345", "Q345")]
+    problem = MixingArmProblem()
+    spec = build_spec(problem)
+    base_mats = [spec.materials.index(t.material.key) for t in problem.base.segments]
     doc: dict[str, Any] = {"code_version": code_version(), "machine": machine(), "quick": bool(args.quick),
                            "spec": spec.to_json()}
     if not args.quick:
