@@ -12,7 +12,9 @@ library per layout would cost minutes, and the invariances hold at any sample co
 from __future__ import annotations
 
 import math
+import tomllib
 from dataclasses import replace
+from importlib import resources
 
 import casadi as ca
 import numpy as np
@@ -24,7 +26,7 @@ from mixopt.evaluation.config import default_config
 from mixopt.evaluation.evaluator import Evaluator, layout_of
 from mixopt.spec.arm import rotation_from_rpy
 from mixopt.spec.checks import SpecError
-from mixopt.spec.config import reference_mixing_arm
+from mixopt.spec.config import mixing_arm_from_dict, reference_mixing_arm
 
 G = 9.81
 CFG = default_config().replace(samples=8, envelope_load_points=2, envelope_angle_points=2)
@@ -187,3 +189,15 @@ def test_turret_bracket_moves_the_arm_out_by_its_length():
     for j in range(1, plain.n_seg + 1):
         assert mb[0, k[f"peak_torque_nm_{j}"]] == pytest.approx(mp[0, k[f"peak_torque_nm_{j}"]], rel=1e-12)
     assert mb[0, k["peak_stress_mpa_0"]] > 1.01 * mp[0, k["peak_stress_mpa_0"]]
+
+
+def test_the_turret_row_loads_from_the_arm_file(tmp_path):
+    text = resources.files("mixopt.spec.data").joinpath("reference_arm.toml").read_text()
+    bent = text.replace("height_mm = 900", "height_mm = 900\na_mm = 250\nalpha_deg = 80")
+    arm = mixing_arm_from_dict(tomllib.loads(bent), source="bent.toml")
+    assert (arm.turret_a_m, arm.turret_alpha_rad) == (0.25, math.radians(80.0))
+    plain = mixing_arm_from_dict(tomllib.loads(text), source="plain.toml")
+    assert (plain.turret_a_m, plain.turret_alpha_rad) == (0.0, math.pi / 2)  # the defaults: the old row, exactly
+    with pytest.raises(SpecError, match=r"bad.toml.*turret.alpha_deg must be a number, got 'x'"):
+        mixing_arm_from_dict(tomllib.loads(text.replace("height_mm = 900", 'height_mm = 900\nalpha_deg = "x"')),
+                             source="bad.toml")
