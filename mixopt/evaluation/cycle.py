@@ -11,6 +11,10 @@ One stroke of period ``T`` (``w = 2 pi / T``):
   tool hangs vertical, ``-90 deg``), plus its own kneading term;
 * the mixing resistance varies as ``1 + variation * sin(3 w t)``.
 
+The cycle is the machine's own: its angles, the tool pitch among them, are measured from the
+base's x-y plane (normal to the slew axis), whatever the direction of gravity; the evaluation
+measures the loads, the stiffness and the tip height along gravity.
+
 Samples are uniform over one period, ``t_k = k T / N``; for smooth periodic integrands the
 rectangle rule on such a grid converges spectrally (Trefethen & Weideman, SIAM Review 2014),
 so a few dozen samples suffice; the convergence study in ``benchmarks/sampling.py`` checks it.
