@@ -75,8 +75,8 @@ def test_rotating_gravity_with_the_slew_zero_leaves_every_metric():
     ma, ga = a.evaluate(X)
     mb, gb = b.evaluate(X)
     assert np.all(np.isfinite(ma))
-    np.testing.assert_allclose(mb, ma, rtol=1e-12, atol=1e-9)
-    np.testing.assert_allclose(gb, ga, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(mb, ma, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(gb, ga, rtol=1e-12, atol=0)
     # and the tilt is not a no-op: the vertical machine gives other numbers
     mv, _ = _ev(_arm()).evaluate(X)
     assert np.max(np.abs(mv - ma) / (np.abs(ma) + 1e-9)) > 1e-3
