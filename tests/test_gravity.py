@@ -24,6 +24,9 @@ from mixopt.evaluation import mechanics as mech
 from mixopt.evaluation import model
 from mixopt.evaluation.config import default_config
 from mixopt.evaluation.evaluator import Evaluator, layout_of
+from mixopt.fitness.fitness import Normalisation
+from mixopt.problem import MixingArmProblem
+from mixopt.problem.normalisation import problem_data, problem_fingerprint
 from mixopt.spec.arm import rotation_from_rpy
 from mixopt.spec.checks import SpecError
 from mixopt.spec.config import mixing_arm_from_dict, reference_mixing_arm
@@ -201,3 +204,16 @@ def test_the_turret_row_loads_from_the_arm_file(tmp_path):
     with pytest.raises(SpecError, match=r"bad.toml.*turret.alpha_deg must be a number, got 'x'"):
         mixing_arm_from_dict(tomllib.loads(text.replace("height_mm = 900", 'height_mm = 900\nalpha_deg = "x"')),
                              source="bad.toml")
+
+
+def test_the_turret_row_keys_the_normalisation_sample():
+    """Two problems that differ only in the turret row must not share a cached sample, and the
+    default's key stays what the stored sample was made under."""
+    norm = Normalisation(np.zeros(4), np.ones(4), np.zeros(4), np.ones(4), {})  # given: nothing is sampled here
+    default = MixingArmProblem(compiled=False, normalisation=norm)
+    plain = MixingArmProblem(base=_arm(), compiled=False, normalisation=norm)
+    bracket = MixingArmProblem(base=_arm(turret_a_m=0.25), compiled=False, normalisation=norm)
+    bent = MixingArmProblem(base=_arm(turret_alpha_rad=math.radians(80.0)), compiled=False, normalisation=norm)
+    keys = [problem_fingerprint(p) for p in (default, plain, bracket, bent)]
+    assert keys[0] == keys[1] and len(set(keys[1:])) == 3
+    assert "turret_row" not in problem_data(default)["arm"]

@@ -45,6 +45,9 @@ def problem_data(problem) -> dict:
                        j.viscous_friction_nm_s_per_rad, j.coulomb_friction_nm] for j in base.joints],
            "head": [base.head_mass_kg, base.head_radius_m], "gravity": list(base.gravity_m_per_s2),
            "working_range_rad": base.working_range_rad}
+    layout = problem.evaluator.layout
+    if not layout.straight_turret:  # a bent or offset turret row (absent for the default: its key stays)
+        arm["turret_row"] = [layout.turret_a_m, layout.turret_alpha_rad]
     cfg = problem.evaluator.config
     space = problem.space
     return {"arm": arm, "model": {f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg)},
