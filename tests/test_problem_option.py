@@ -20,8 +20,8 @@ from mixopt.studies.reference import QUICK_ASSIGNMENTS, quick_assignments
 
 PUMP = shipped_problem_path("pump_boom")
 #: the studies that run on any problem file, and those that serve the default problem only
-SERVES = ("compare", "pareto", "reference", "envelope_check")
-REFUSES = ("sensitivity", "surfaces", "before_after", "validate", "sizing_front")
+SERVES = ("compare", "pareto", "reference", "envelope_check", "sizing_front")
+REFUSES = ("sensitivity", "surfaces", "before_after", "validate")
 
 
 def exit_code(name: str, argv: list[str]) -> int:
@@ -126,6 +126,29 @@ def test_pareto_runs_on_the_pump_boom(tmp_path, capsys):
     assert len(doc["baseline"]["x"]) == 4 * 3 + 1 + 4  # the pump boom's genes, not the mixing arm's
     assert doc["merged"]["size"] >= 1
     assert "Problem file" in (tmp_path / "pareto.md").read_text()
+
+
+@pytest.mark.slow  # as above: the compiled 4-section library (its full-model check), once per machine
+def test_sizing_front_runs_on_the_pump_boom(tmp_path, capsys):
+    """The sizing sub-problem of the second machine: its four sections, its own bounds."""
+    assert exit_code("sizing_front", ["--problem", str(PUMP), "--quick", "--no-progress", "--out", str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / "sizing_front.json").read_text())
+    assert doc["problem_file"]["path"] == str(PUMP.resolve())
+    assert len(doc["spec"]["lengths_m"]) == 4 and len(doc["baseline_materials"]["front"]["assignments"]) == 1
+    assert doc["baseline_materials"]["full_model_check"], "the certified designs are checked on the pump boom's model"
+    assert "Problem file" in (tmp_path / "sizing_front.md").read_text()
+
+
+def test_sizing_front_refuses_a_problem_with_fixed_genes(tmp_path, capsys):
+    text = PUMP.read_text()
+    assert "\n[design]\n" in text
+    path = tmp_path / "fixed.toml"
+    arm = text.split('arm = "', 1)[1].split('"', 1)[0]
+    path.write_text(text.replace("\n[design]\n", '\n[design]\nfixed = ["joint_range_deg"]\n')
+                    .replace(f'arm = "{arm}"', f'arm = "{PUMP.parent / arm}"'))
+    assert exit_code("sizing_front", ["--problem", str(path), "--quick", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "fixes genes" in err and "joint_range_deg" in err and str(path) in err
 
 
 @pytest.mark.slow  # as above: the compiled 4-section library, once per machine

@@ -22,11 +22,6 @@ from mixopt.harness.io import fmt as _f
 
 QUICK = dict(n_targets=12, budget=1000, nsga2_seeds=1, ga_seeds=1, ga_target_fractions=(0.5,))
 
-#: why this study serves the default problem only (``--problem`` is refused with it)
-REFUSED = ("its sizing sub-problem (mixopt/studies/sizing_gp.py) is the 3-segment mixing arm's static sizing at "
-           "the baseline's lengths and pose")
-
-
 def parser() -> argparse.ArgumentParser:
     p = OneLineParser(prog="mixopt sizing_front", description=__doc__.splitlines()[0])
     p.add_argument("--budget", type=int, default=None, help="evaluations per optimiser run (default 15000)")
@@ -34,7 +29,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--targets", type=int, default=None, help="stiffness targets of the GP sweep (default 120)")
     p.add_argument("--out", default=None, help="output folder (default: results/; --quick: results/quick/)")
     p.add_argument("--quick", action="store_true", help="a smoke test: baseline materials only, small budgets")
-    add_problem(p, refused=REFUSED)
+    add_problem(p, note="its sub-problem is that arm's static sizing (planar: gravity along -z, a straight turret; "
+                        "no fixed genes)")
     add_no_progress(p)
     return p
 
@@ -124,6 +120,9 @@ def report(doc: dict) -> str:
         L.append("")
     L += ["Figure: `sizing_front.png` (left: per-assignment GP fronts in grey, the certified envelope in black, "
           "NSGA-II fronts and GA optima; right: mass gap at equal stiffness).", ""]
+    if doc.get("problem_file"):  # another problem than the default: say which file, as the other studies do
+        pf = doc["problem_file"]
+        L[2:2] = [f"**Problem file** `{pf['path']}` (sha256 `{pf['sha256'][:16]}`).", ""]
     return "\n".join(L)
 
 
@@ -179,7 +178,7 @@ def figure(doc: dict, path) -> None:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    problem_file("sizing_front", args)  # refused, with the reason, before any work
+    problem_path = problem_file("sizing_front", args)  # every check of the file, before any work
     from mixopt.commands.common import check_out, output_folder, write_json
 
     for name in ("budget", "seeds", "targets"):
@@ -187,7 +186,7 @@ def main(argv=None) -> int:
         if v is not None and v < (100 if name == "budget" else 2 if name == "targets" else 1):
             print(f"sizing_front: error: --{name} too small: {v}", file=sys.stderr)
             return 2
-    out = str(output_folder(args.out, args.quick))
+    out = str(output_folder(args.out, args.quick, problem_path))
     err = check_out(out)
     if err:
         print(f"sizing_front: error: {err}", file=sys.stderr)
@@ -195,7 +194,7 @@ def main(argv=None) -> int:
     from mixopt.harness.io import atomic_write
     from mixopt.harness.machine import machine
     from mixopt.harness.runner import code_version
-    from mixopt.problem import MixingArmProblem
+    from mixopt.studies.problem_file import problem_setting, study_problem
     from mixopt.studies.sizing_front import run_study
     from mixopt.studies.sizing_gp import build_spec
 
@@ -208,14 +207,23 @@ def main(argv=None) -> int:
         settings["n_targets"] = args.targets
     say = None if args.no_progress else (lambda msg: print(msg, flush=True))
     t0 = time.perf_counter()
-    problem = MixingArmProblem()
-    spec = build_spec(problem)
+    problem = study_problem(problem_path)
+    try:
+        if problem.space.fixed:
+            raise ValueError(f"the problem fixes genes {list(problem.space.fixed)!r}; the sizing sub-problem and its "
+                             "full-model check need every segment's section genes")
+        spec = build_spec(problem)
+    except ValueError as e:  # an arm the planar sub-problem cannot describe
+        print(f"sizing_front: error: --problem {problem_path}: {e}", file=sys.stderr)
+        return 2
     base_mats = [spec.materials.index(t.material.key) for t in problem.base.segments]
     doc: dict[str, Any] = {"code_version": code_version(), "machine": machine(), "quick": bool(args.quick),
                            "spec": spec.to_json()}
+    if problem_path is not None:
+        doc["problem_file"] = problem_setting(problem_path)
     if not args.quick:
-        doc["mixed"] = run_study(spec, progress=say, **settings)
-    doc["baseline_materials"] = run_study(spec, progress=say, materials=base_mats, **settings)
+        doc["mixed"] = run_study(spec, problem=problem, progress=say, **settings)
+    doc["baseline_materials"] = run_study(spec, problem=problem, progress=say, materials=base_mats, **settings)
     for d in (doc.get("mixed"), doc["baseline_materials"]):
         if d:
             d.pop("spec", None)

@@ -247,13 +247,16 @@ def full_model_check(spec: SizingSpec, designs: list[dict], problem=None) -> lis
     return out
 
 
-def run_study(spec: SizingSpec | None = None, *, progress=None, **settings) -> dict:
+def run_study(spec: SizingSpec | None = None, *, problem: MixingArmProblem | None = None, progress=None,
+              **settings) -> dict:
     """The certified GP front and the NSGA-II / GA runs on the same sub-problem, with their gaps.
 
     ``settings``: :data:`STUDY_DEFAULTS`. ``materials``: None (default) for the mixed problem
-    (the optimisers choose the three materials too; the certified front is the envelope of
-    the 64 assignments' fronts), or one assignment (three catalogue indices) fixed for
-    everything (a purely continuous 6-gene problem).
+    (the optimisers choose every segment's material too; the certified front is the envelope
+    of every assignment's front), or one assignment (a catalogue index per segment) fixed for
+    everything (a purely continuous problem, two genes per segment). ``problem``: the full problem the
+    sub-problem comes from (default: the reference :class:`MixingArmProblem`); its designs
+    are checked against it.
     """
 
     st = {**STUDY_DEFAULTS, **settings}
@@ -261,7 +264,7 @@ def run_study(spec: SizingSpec | None = None, *, progress=None, **settings) -> d
     if unknown:
         raise TypeError(f"unknown settings {sorted(unknown)}")
     say = progress or (lambda msg: None)
-    spec = spec or build_spec()
+    spec = spec or build_spec(problem)
     gp = SizingGP(spec)
     t0 = time.perf_counter()
     fixed = None if st["materials"] is None else tuple(int(m) for m in st["materials"])
@@ -330,7 +333,7 @@ def run_study(spec: SizingSpec | None = None, *, progress=None, **settings) -> d
         say(f"GA at {k:.0f} N/mm: GP {mstar:.3f} kg; GA gaps {[r['mass_gap_pct'] for r in runs]}")
 
     # where the sub-problem parts from the full model: the certified designs at the GA targets
-    check = full_model_check(spec, [g["gp_design"] for g in ga if g["gp_design"]])
+    check = full_model_check(spec, [g["gp_design"] for g in ga if g["gp_design"]], problem)
     all_gaps = [v for r in nsga for v in r["mass_gap_pct"]]
     return {"settings": {**st, "ga_target_fractions": list(st["ga_target_fractions"]),
                          "materials": None if fixed is None else list(fixed), "assignments": len(assigns)},
