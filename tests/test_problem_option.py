@@ -20,8 +20,8 @@ from mixopt.studies.reference import QUICK_ASSIGNMENTS, quick_assignments
 
 PUMP = shipped_problem_path("pump_boom")
 #: the studies that run on any problem file, and those that serve the default problem only
-SERVES = ("compare", "pareto", "reference", "envelope_check", "sizing_front")
-REFUSES = ("sensitivity", "surfaces", "before_after", "validate")
+SERVES = ("compare", "pareto", "reference", "envelope_check", "sizing_front", "sensitivity")
+REFUSES = ("surfaces", "before_after", "validate")
 
 
 def exit_code(name: str, argv: list[str]) -> int:
@@ -137,6 +137,19 @@ def test_sizing_front_runs_on_the_pump_boom(tmp_path, capsys):
     assert len(doc["spec"]["lengths_m"]) == 4 and len(doc["baseline_materials"]["front"]["assignments"]) == 1
     assert doc["baseline_materials"]["full_model_check"], "the certified designs are checked on the pump boom's model"
     assert "Problem file" in (tmp_path / "sizing_front.md").read_text()
+
+
+@pytest.mark.slow  # as above: the compiled 4-section library, once per machine
+def test_sensitivity_runs_on_the_pump_boom(tmp_path, capsys):
+    """The GA grid on the second machine (the quick 2 x 2 grid, 2 seeds, 400 evaluations a run)."""
+    assert exit_code("sensitivity", ["--problem", str(PUMP), "--quick", "--jobs", "1", "--no-progress",
+                                     "--out", str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / "sensitivity.json").read_text())
+    assert doc["settings"]["problem_file"]["path"] == str(PUMP.resolve())
+    assert sum(map(sum, doc["n_runs"])) == 8 and sum(map(sum, doc["n_failed"])) == 0
+    run = json.loads(next((tmp_path / "runs").rglob("ga-000.json")).read_text())
+    assert len(run["x"]) == 4 * 3 + 1 + 4  # the pump boom's genes, not the mixing arm's
+    assert "Problem file" in (tmp_path / "sensitivity.md").read_text()
 
 
 def test_sizing_front_refuses_a_problem_with_fixed_genes(tmp_path, capsys):

@@ -35,11 +35,6 @@ def _floats(text: str) -> tuple[float, ...]:
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
 
-#: why this study serves the default problem only (``--problem`` is refused with it)
-REFUSED = ("its verdict is claim C12, which reads the GA's fitness and convergence generation against the "
-           "paper's numbers for the mixing arm")
-
-
 def parser() -> argparse.ArgumentParser:
     p = OneLineParser(prog="mixopt sensitivity", description=__doc__.splitlines()[0])
     p.add_argument("--pc", type=_floats, default=None, help="crossover rates (default 0.7,0.75,0.8,0.85,0.9)")
@@ -53,7 +48,7 @@ def parser() -> argparse.ArgumentParser:
                    help="worker processes (default: the CPUs this process may use)")
     p.add_argument("--scheduler", default=None, help="address of a running Dask scheduler to run on instead")
     p.add_argument("--quick", action="store_true", help="a 2 x 2 grid, 2 seeds, population 20 x 20 generations")
-    add_problem(p, refused=REFUSED)
+    add_problem(p, note="the C12 verdict then reads the paper's claim, made for its mixing arm, on that machine")
     add_no_progress(p)
     return p
 
@@ -71,7 +66,7 @@ def rate_error(pc, pm) -> str | None:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    problem_file("sensitivity", args)  # refused, with the reason, before any work
+    problem_path = problem_file("sensitivity", args)  # every check of the file, before any run
 
     q: dict[str, Any] = QUICK if args.quick else {}
     pc = args.pc or q.get("pc") or (0.70, 0.75, 0.80, 0.85, 0.90)
@@ -79,7 +74,7 @@ def main(argv=None) -> int:
     seeds = args.seeds if args.seeds is not None else q.get("seeds", 10)
     budget = args.budget if args.budget is not None else q.get("budget", 15_000)
     options = dict(q.get("options", {}))
-    out = output_folder(args.out, args.quick)
+    out = output_folder(args.out, args.quick, problem_path)
     err = seeded_study_error(seeds, budget, options.get("population", 100), args, out, rate_error(pc, pm))
     if err:
         print(f"sensitivity: error: {err}", file=sys.stderr)
@@ -88,7 +83,7 @@ def main(argv=None) -> int:
     from mixopt.studies.sensitivity import analyse, build_study, write_outputs
 
     study = build_study(out / "runs", pc=sorted(pc), pm=sorted(pm), seeds=seeds, budget=budget,
-                        seed=args.seed, options=options)
+                        seed=args.seed, options=options, problem_file=problem_path)
     reused = len(study.tasks) - len(study.pending())  # runs finished by an earlier invocation
     done = run_interruptible("sensitivity", study, args)
     if isinstance(done, int):  # interrupted, or runs without a result

@@ -29,8 +29,8 @@ from ..harness.io import fmt as _fmt
 from ..harness.machine import machine
 from ..harness.runner import Study, Task, code_version, task_seed
 from ..optimisers.base import DEFAULT_BUDGET, STATUS_ERROR
-from ..problem import MixingArmProblem
 from .claims import claim, rules
+from .problem_file import problem_setting, problem_task
 from .sensitivity_figures import figures
 
 DEFAULT_PC = (0.70, 0.75, 0.80, 0.85, 0.90)
@@ -50,15 +50,21 @@ _EPS = 1e-9
 
 
 def build_study(root: str | Path, *, pc=DEFAULT_PC, pm=DEFAULT_PM, seeds: int = DEFAULT_SEEDS,
-                budget: int = DEFAULT_BUDGET, seed: int = 2024, options: dict | None = None) -> Study:
-    """One GA task per (pc, pm, seed); run indices are unique over the study (file names)."""
+                budget: int = DEFAULT_BUDGET, seed: int = 2024, options: dict | None = None,
+                problem_file: str | Path | None = None) -> Study:
+    """One GA task per (pc, pm, seed); run indices are unique over the study (file names).
+    ``problem_file``: a problem file instead of the default problem (a setting:
+    :func:`mixopt.studies.problem_file.problem_setting`)."""
     options = dict(options or {})
     pc, pm = [float(v) for v in pc], [float(v) for v in pm]
     settings = {"study": "sensitivity", "pc": pc, "pm": pm, "seeds": int(seeds), "budget": int(budget),
                 "seed": int(seed), "options": options}
-    tasks = [Task("ga", i * seeds + s, task_seed(seed, "ga", s), budget, {**options, "pc": a, "pm": b})
+    if problem_file is not None:
+        settings["problem_file"] = problem_setting(problem_file)
+    problem, factory = problem_task(problem_file)
+    tasks = [Task("ga", i * seeds + s, task_seed(seed, "ga", s), budget, {**options, "pc": a, "pm": b}, problem)
              for i, (a, b) in enumerate(itertools.product(pc, pm)) for s in range(seeds)]
-    return Study(root, settings, tasks, MixingArmProblem)
+    return Study(root, settings, tasks, factory)
 
 
 # -- analysis -----------------------------------------------------------------------------------
@@ -384,6 +390,11 @@ def report(doc: dict) -> str:
          "## Share of generations with the adaptive mutation rate raised above pm", "",
          _grid_table(doc, "boosted_share", 2), "", "## Claim C12, measured", "",
          f"**Verdict: {c['verdict']}.** ({c['claim']})", ""]
+    if st.get("problem_file"):  # another machine: say which, and what the verdict then means
+        pf = st["problem_file"]
+        L[2:2] = [f"**Problem file** `{pf['path']}` (sha256 `{pf['sha256'][:16]}`): the grid runs on that problem; "
+                  "the C12 verdict reads the paper's claim, made for its mixing arm, on this machine (the absolute "
+                  "figures, fitness > 0.83 and about 78 generations, are the paper's scale).", ""]
     b = P["best"]
     cells_txt = ", ".join(f"pc {r['pc']:g}/pm {r['pm']:g}" for r in b["region_cells"])
     L.append(f"- **best settings** ({b['claim']}): best mean fitness at pc {b['best_cell']['pc']:g}, pm "
