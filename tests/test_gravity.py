@@ -217,3 +217,26 @@ def test_the_turret_row_keys_the_normalisation_sample():
     keys = [problem_fingerprint(p) for p in (default, plain, bracket, bent)]
     assert keys[0] == keys[1] and len(set(keys[1:])) == 3
     assert "turret_row" not in problem_data(default)["arm"]
+
+
+def test_the_actuator_density_reaches_the_evaluation_and_keys_the_sample():
+    """The arm's actuator density is the evaluation's (not a constant of the code): it moves the
+    drives' rotational inertia, hence the inertial torques, and keys the normalisation sample."""
+    norm = Normalisation(np.zeros(4), np.ones(4), np.zeros(4), np.ones(4), {})
+    plain = MixingArmProblem(base=_arm(), compiled=False, normalisation=norm)
+    dense = MixingArmProblem(base=_arm(actuator_density_kg_per_m3=8000.0), compiled=False, normalisation=norm)
+    names = model.constant_names(plain.evaluator.n_seg)
+    i = names.index("actuator_density_kg_per_m3")
+    assert plain.evaluator.constants[i] == 3000.0 and dense.evaluator.constants[i] == 8000.0
+    ev_p, ev_d = _ev(_arm()), _ev(_arm(actuator_density_kg_per_m3=8000.0))
+    x = _designs(ev_p)
+    m_p, m_d = ev_p.evaluate(x)[0], ev_d.evaluate(x)[0]
+    torque = [k for k, n in enumerate(ev_p.metric_names) if n.startswith("peak_torque_nm_")]
+    # each drive sits at the end of the link below it: its inertia is in the torque of every joint
+    # under it, and not in the last joint's (beyond which only the head is)
+    assert np.all(m_p[:, torque[:-1]] != m_d[:, torque[:-1]])
+    np.testing.assert_array_equal(m_p[:, torque[-1]], m_d[:, torque[-1]])
+    np.testing.assert_array_equal(m_p[:, ev_p.metric_names.index("tube_mass_kg")],
+                                  m_d[:, ev_p.metric_names.index("tube_mass_kg")])
+    assert problem_fingerprint(plain) != problem_fingerprint(dense)
+    assert "actuator_density_kg_per_m3" not in problem_data(plain)["arm"]

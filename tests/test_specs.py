@@ -27,6 +27,8 @@ from mixopt.spec import (
     load_catalogue,
     reference_mixing_arm,
 )
+from mixopt.spec.config import mixing_arm_from_dict
+from mixopt.spec.mixing_arm import ACTUATOR_DENSITY_KG_PER_M3
 
 # Hand formulas and the package evaluate the same closed forms: round-off only.
 RTOL_FORMULA = 1e-13
@@ -575,3 +577,23 @@ def test_urdf_escapes_names():
     assert len(joints) == 2
     names = [l.get("name") for l in root.findall("link")]
     assert len(set(names)) == len(names) == 4
+
+
+def test_actuator_density_comes_from_the_arm_file(tmp_path):
+    """The actuators' effective density is arm data: the default file states today's value, another
+    value changes only the actuators' rotational inertia, and a bad one is refused by name."""
+    text = resources.files("mixopt.spec.data").joinpath("reference_arm.toml").read_text()
+    assert tomllib.loads(text)["actuator_density_kg_per_m3"] == ACTUATOR_DENSITY_KG_PER_M3
+    base = reference_mixing_arm()
+    dense = mixing_arm_from_dict(tomllib.loads(text.replace("actuator_density_kg_per_m3 = 3000",
+                                                            "actuator_density_kg_per_m3 = 8000")), source="dense.toml")
+    assert dense.actuator_density_kg_per_m3 == 8000.0
+    a, b = base.to_arm(), dense.to_arm()
+    for la, lb in zip(a.links[:-1], b.links[:-1]):  # every link carries the next joint's actuator
+        assert la.inertial.mass_kg == lb.inertial.mass_kg
+        np.testing.assert_array_equal(la.inertial.com_m, lb.inertial.com_m)
+        # a denser sphere is smaller: less inertia about its centre, by (3000/8000)^(2/3) for its share
+        assert np.trace(np.array(lb.inertial.inertia_kg_m2)) < np.trace(np.array(la.inertial.inertia_kg_m2))
+    with pytest.raises(SpecError, match=r"bad.toml.*actuator_density_kg_per_m3.*-1"):
+        mixing_arm_from_dict(tomllib.loads(text.replace("actuator_density_kg_per_m3 = 3000",
+                                                        "actuator_density_kg_per_m3 = -1")), source="bad.toml")

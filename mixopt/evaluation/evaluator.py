@@ -23,7 +23,7 @@ import numpy as np
 
 from ..model import compiled as _compiled
 from ..spec.config import reference_mixing_arm
-from ..spec.mixing_arm import ACTUATOR_DENSITY_KG_PER_M3, MixingArmSpec
+from ..spec.mixing_arm import MixingArmSpec
 from ..spec.provenance import source_files
 from . import model
 from .config import EvaluationConfig, default_config
@@ -164,7 +164,7 @@ class Evaluator:
             "actuator_mass_coefficient": cfg.actuator_mass_coefficient,
             "actuator_mass_exponent": cfg.actuator_mass_exponent,
             "joint_stiffness_per_rated_torque": cfg.joint_stiffness_per_rated_torque,
-            "shear_coefficient": cfg.shear_coefficient, "actuator_density_kg_per_m3": ACTUATOR_DENSITY_KG_PER_M3,
+            "shear_coefficient": cfg.shear_coefficient, "actuator_density_kg_per_m3": base.actuator_density_kg_per_m3,
             "min_safety_factor": cfg.min_safety_factor, "max_joint_speed_rad_per_s": cfg.max_joint_speed_rad_per_s,
             "max_deflection_mm": cfg.max_deflection_mm, "frequency_ratio": cfg.frequency_ratio,
             "material_cost_budget_abs": cfg.material_cost_budget * self.baseline_cost(),

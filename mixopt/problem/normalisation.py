@@ -29,6 +29,7 @@ from ..fitness.fitness import Normalisation, load_normalisation
 from ..fitness.provenance import model_fingerprint
 from ..model.libcache import cache_dir
 from ..spec.checks import SpecError
+from ..spec.mixing_arm import ACTUATOR_DENSITY_KG_PER_M3
 
 NORMALISATION_DIR = "normalisation"
 
@@ -45,6 +46,8 @@ def problem_data(problem) -> dict:
                        j.viscous_friction_nm_s_per_rad, j.coulomb_friction_nm] for j in base.joints],
            "head": [base.head_mass_kg, base.head_radius_m], "gravity": list(base.gravity_m_per_s2),
            "working_range_rad": base.working_range_rad}
+    if base.actuator_density_kg_per_m3 != ACTUATOR_DENSITY_KG_PER_M3:  # absent at the default: its key stays
+        arm["actuator_density_kg_per_m3"] = base.actuator_density_kg_per_m3
     layout = problem.evaluator.layout
     if not layout.straight_turret:  # a bent or offset turret row (absent for the default: its key stays)
         arm["turret_row"] = [layout.turret_a_m, layout.turret_alpha_rad]

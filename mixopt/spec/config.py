@@ -38,7 +38,8 @@ it, ``line_mass_kg_per_m`` (a pump boom's concrete-filled pipe, see ``pump_boom_
 The slew joint's D-H row is the turret's: ``d`` its ``height_mm``, the optional ``a_mm``
 (default 0: the first pitch axis offset from the slew axis, a rigid bracket) and ``alpha_deg``
 (default 90: horizontal pitch axes) in ``[turret]``, the theta offset the slew joint's
-``theta_offset_deg``.
+``theta_offset_deg``. The optional top-level ``actuator_density_kg_per_m3`` (default 3000,
+gear motors) gives the actuators' lumped masses their rotational inertia (spheres of it).
 """
 
 from __future__ import annotations
@@ -56,7 +57,7 @@ from .checks import check_keys as _check_keys
 from .checks import named_source as _named
 from .constants import DEFAULT_GRAVITY_M_PER_S2
 from .materials import Catalogue, default_catalogue, load_catalogue
-from .mixing_arm import ArmJoint, MixingArmSpec, tube_from_mm
+from .mixing_arm import ACTUATOR_DENSITY_KG_PER_M3, ArmJoint, MixingArmSpec, tube_from_mm
 
 _DH_LINK_FIELDS = {"name", "a_m", "alpha_deg", "d_m", "theta_offset_deg", "q_min_deg", "q_max_deg",
                    "mass_kg", "com_m", "inertia_kg_m2", "drive"}
@@ -133,7 +134,8 @@ def mixing_arm_from_dict(data: dict[str, Any], *, source: str = "<dict>", base: 
 
 def _mixing_arm(data: dict[str, Any], source: str, base: Path | None) -> MixingArmSpec:
     _check_keys(source, data, {"kind", "name", "gravity_m_per_s2", "materials", "turret", "head", "joint",
-                               "segment", "working_range_deg"}, {"turret", "head", "joint", "segment"})
+                               "segment", "working_range_deg", "actuator_density_kg_per_m3"},
+                {"turret", "head", "joint", "segment"})
     catalogue: Catalogue = default_catalogue()
     if "materials" in data:  # a path to another catalogue, relative to the arm file
         catalogue = load_catalogue((base or Path(".")) / data["materials"])
@@ -170,7 +172,9 @@ def _mixing_arm(data: dict[str, Any], source: str, base: Path | None) -> MixingA
                          tuple(data.get("gravity_m_per_s2", DEFAULT_GRAVITY_M_PER_S2)), catalogue,
                          math.radians(positive("working_range_deg", data.get("working_range_deg", 100.0))),
                          finite("turret.a_mm", turret.get("a_mm", 0.0)) / 1e3,
-                         math.radians(finite("turret.alpha_deg", turret.get("alpha_deg", 90.0))))
+                         math.radians(finite("turret.alpha_deg", turret.get("alpha_deg", 90.0))),
+                         positive("actuator_density_kg_per_m3",
+                                  data.get("actuator_density_kg_per_m3", ACTUATOR_DENSITY_KG_PER_M3)))
 
 
 @cache

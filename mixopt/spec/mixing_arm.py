@@ -24,9 +24,10 @@ from .checks import SpecError, finite, non_negative, positive, vector
 from .constants import DEFAULT_GRAVITY_M_PER_S2
 from .materials import Catalogue, Material, default_catalogue
 
-#: Effective density of a joint actuator (motor + gearbox + housing), kg/m^3, used only to
-#: give its lumped mass a plausible rotational inertia (a sphere). Gear motors are roughly
-#: half cast iron / steel and half air and copper, hence about 40 % of steel.
+#: Default effective density of a joint actuator (motor + gearbox + housing), kg/m^3, used only
+#: to give its lumped mass a plausible rotational inertia (a sphere). Gear motors are roughly
+#: half cast iron / steel and half air and copper, hence about 40 % of steel. An arm file sets
+#: its own with ``actuator_density_kg_per_m3`` (:attr:`MixingArmSpec.actuator_density_kg_per_m3`).
 ACTUATOR_DENSITY_KG_PER_M3 = 3000.0
 
 
@@ -169,6 +170,8 @@ class MixingArmSpec:
     #: turret top), ``alpha`` turns it (``+90 deg``: horizontal pitch axes)
     turret_a_m: float = 0.0
     turret_alpha_rad: float = math.pi / 2
+    #: effective density of the joint actuators (kg/m^3): their lumped masses are spheres of it
+    actuator_density_kg_per_m3: float = ACTUATOR_DENSITY_KG_PER_M3
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "segments", tuple(self.segments))
@@ -186,6 +189,8 @@ class MixingArmSpec:
         object.__setattr__(self, "gravity_m_per_s2", vector("gravity_m_per_s2", self.gravity_m_per_s2, 3))
         for f in ("turret_a_m", "turret_alpha_rad"):
             object.__setattr__(self, f, finite(f"turret.{f}", getattr(self, f)))
+        object.__setattr__(self, "actuator_density_kg_per_m3",
+                           positive("actuator_density_kg_per_m3", self.actuator_density_kg_per_m3))
 
     @property
     def tubes(self) -> tuple[Tube, ...]:
@@ -227,7 +232,7 @@ class MixingArmSpec:
                                   tube.inertia_about_com(axis=0) * (tube.line_mass_kg / tube.mass_kg)))
             if i + 1 < n:  # actuator of the next joint sits at this link's distal end
                 m_act = self.joints[i + 1].actuator_mass_kg
-                parts.append((m_act, np.zeros(3), _sphere(m_act, _actuator_radius(m_act))))
+                parts.append((m_act, np.zeros(3), _sphere(m_act, _actuator_radius(m_act, self.actuator_density_kg_per_m3))))
             else:
                 parts.append((self.head_mass_kg, np.zeros(3), _sphere(self.head_mass_kg, self.head_radius_m)))
             links.append(Link(joint.name, a, alpha, d, joint.theta_offset_rad, joint.q_min_rad, joint.q_max_rad,
@@ -250,8 +255,8 @@ def _turret_inertial(tube: Tube, a: float, alpha: float) -> tuple[float, np.ndar
     return tube.mass_kg, np.array([-a, 0.0, 0.0]) - d / 2 * e, transverse * (np.eye(3) - ee) + axial * ee
 
 
-def _actuator_radius(mass_kg: float) -> float:
-    return float((3 * mass_kg / (4 * math.pi * ACTUATOR_DENSITY_KG_PER_M3)) ** (1 / 3))
+def _actuator_radius(mass_kg: float, density_kg_per_m3: float) -> float:
+    return float((3 * mass_kg / (4 * math.pi * density_kg_per_m3)) ** (1 / 3))
 
 
 def _sphere(mass_kg: float, radius_m: float) -> np.ndarray:
