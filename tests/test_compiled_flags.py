@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from benchmarks.perf_eval import condition_columns, evaluation_function
+from benchmarks.perf_eval import main as perf_eval_main
 from mixopt.evaluation.evaluator import condition_function
 from mixopt.model import compiled
 from mixopt.problem import MixingArmProblem
@@ -78,3 +79,13 @@ def test_fast_and_portable_evaluations_agree_on_1000_random_designs():
         scale = np.max(np.abs(np.where(ok, out_port, 0.0)), axis=1, keepdims=True)
         err = np.abs(np.where(ok, out_fast - out_port, 0.0)) / np.where(scale > 0, scale, 1.0)
         assert err.max() <= 1e-12, f"max relative difference {err.max():.2e}"
+
+
+@pytest.mark.parametrize("value", ["1,8", "8,x", ""])
+def test_perf_eval_refuses_bad_sample_counts_before_any_work(value, capsys):
+    """``--sample-counts`` is checked by the parser: one line naming the option, exit 2, nothing built."""
+    with pytest.raises(SystemExit) as stop:
+        perf_eval_main(["--sample-counts", value])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert "--sample-counts" in err and repr(value) in err

@@ -15,6 +15,10 @@ Prints, all measured in this run on one core (the batch loop runs in one thread)
 - the per-call cost of ``evaluate`` and of the compiled call at batch sizes 1, 10, 100 and
   1,000 (per call and per design), and the call overhead of a compiled function that does
   almost nothing;
+- the per-condition graph's cost per cycle sample at fewer samples per cycle (``--sample-counts``,
+  in alternation with the model's own count): the graph is straight-line code whose size grows
+  with the samples, so this is what its size costs (the gain a compact per-sample loop could
+  bring, at most);
 - last, the line ``fast build vs portable build: N.NNx``.
 """
 
@@ -31,7 +35,7 @@ from mixopt.commands.common import add_json, counts_error, write_json_option
 from mixopt.commands.common import best_time as best
 from mixopt.evaluation import model
 from mixopt.evaluation.envelope import Envelope
-from mixopt.evaluation.evaluator import condition_function, sizing_function
+from mixopt.evaluation.evaluator import Evaluator, condition_function, sizing_function
 from mixopt.model import compiled
 from mixopt.problem import MixingArmProblem
 
@@ -81,10 +85,39 @@ def call_overhead(repeats: int) -> float:
     return per_call(lambda: fn(D, C, K), 2000, repeats)
 
 
+def sample_cost(problem, counts, repeats: int, rounds: int, n_pop: int = 500) -> dict[int, float]:
+    """Seconds per design-angle column per cycle sample of the per-condition graph (fast build)
+    at each count of samples per cycle in ``counts``, on the same ``n_pop`` designs, timed in
+    alternation (:func:`interleaved_best`)."""
+    D = problem.space.to_evaluation(problem.space.latin_hypercube(n_pop, seed=n_pop))
+    calls = {}
+    for s in counts:
+        ev = problem.evaluator if s == problem.evaluator.config.samples else \
+            Evaluator(problem.evaluator.config.replace(samples=s), problem.base)
+        f = evaluation_function(ev, portable=False)
+        cols, n_cols = condition_columns(ev, D)
+        calls[s] = (lambda f=f, cols=cols, n_cols=n_cols: f(*cols, N=n_cols)), n_cols
+    t = interleaved_best({s: fn for s, (fn, _) in calls.items()}, repeats, rounds)
+    return {s: t[s] / calls[s][1] / s for s in counts}
+
+
+def _counts(text: str) -> tuple[int, ...]:
+    try:
+        values = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
+    if any(v < 2 for v in values):
+        raise argparse.ArgumentTypeError(f"sample counts must be >= 2, got {text!r}")
+    return values
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="mixopt perf_eval", description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7, help="best of this many timings per round")
     ap.add_argument("--rounds", type=int, default=5, help="rounds of alternating timings")
+    ap.add_argument("--sample-counts", type=_counts, default=(8, 16),
+                    help="samples per cycle at which to time the per-condition graph against the model's own "
+                         "count (comma-separated; default 8,16; each compiles a small library once)")
     add_json(ap)
     args = ap.parse_args(argv)
     if counts_error("perf_eval", args, "repeats", "rounds"):
@@ -168,6 +201,15 @@ def main(argv=None) -> int:
     t_over = call_overhead(args.repeats)
     out["compiled_call_overhead_us"] = 1e6 * t_over
     print(f"compiled call overhead (a function doing almost nothing, 1 sample): {1e6 * t_over:.1f} us per call")
+
+    # -- what the straight-line code's size costs: per cycle sample, at fewer samples ---------
+    counts = tuple(sorted({*args.sample_counts, N}))
+    per_sample = sample_cost(problem, counts, args.repeats, max(1, args.rounds // 2))
+    out["per_sample_us"] = {s: 1e6 * v for s, v in per_sample.items()}
+    out["per_sample_ratio_to_smallest"] = per_sample[N] / per_sample[counts[0]]
+    print("per-condition graph, per design-angle column per cycle sample: "
+          + ", ".join(f"{s} samples {1e6 * v:.2f} us" for s, v in per_sample.items())
+          + f"; {N} vs {counts[0]} samples: {per_sample[N] / per_sample[counts[0]]:.2f}x per sample")
     write_json_option(args.json, out)
     print(f"fast build vs portable build: {ratio:.2f}x", flush=True)
     return 0
