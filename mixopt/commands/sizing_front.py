@@ -208,10 +208,11 @@ def main(argv=None) -> int:
     say = None if args.no_progress else (lambda msg: print(msg, flush=True))
     t0 = time.perf_counter()
     problem = study_problem(problem_path)
+    if problem.space.fixed:
+        print(f"sizing_front: error: --problem {problem_path}: the problem fixes genes {list(problem.space.fixed)!r}; "
+              "the sizing sub-problem and its full-model check need every segment's section genes", file=sys.stderr)
+        return 2
     try:
-        if problem.space.fixed:
-            raise ValueError(f"the problem fixes genes {list(problem.space.fixed)!r}; the sizing sub-problem and its "
-                             "full-model check need every segment's section genes")
         spec = build_spec(problem)
     except ValueError as e:  # an arm the planar sub-problem cannot describe
         print(f"sizing_front: error: --problem {problem_path}: {e}", file=sys.stderr)
