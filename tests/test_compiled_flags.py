@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import shutil
+import subprocess
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -17,11 +20,13 @@ def test_portable_build_is_chosen_by_the_environment(monkeypatch):
     monkeypatch.delenv("MIXOPT_PORTABLE", raising=False)
     fast = compiled.compiler_flags()
     assert fast[0] == "-O3"
-    if compiled.c_compiler() in ("gcc", "cc", "clang") and compiled._accepts(compiled.c_compiler(), "-march=native"):
-        assert fast == ("-O3", "-march=native")
+    cc = compiled.c_compiler()
+    if cc in ("gcc", "cc", "clang") and compiled._accepts(cc, "-march=native"):
+        assert fast == ("-O3", "-march=native", *compiled.CALL_FLAGS)
     for on in ("1", "yes", "true"):
         monkeypatch.setenv("MIXOPT_PORTABLE", on)
-        assert compiled.compiler_flags() == compiled.PORTABLE_FLAGS == ("-O2",)
+        assert compiled.compiler_flags() == (*compiled.PORTABLE_FLAGS, *compiled.CALL_FLAGS)
+        assert compiled.PORTABLE_FLAGS == ("-O2",)
     for off in ("", "0", "false", "no"):
         monkeypatch.setenv("MIXOPT_PORTABLE", off)
         assert compiled.compiler_flags() == fast
@@ -89,3 +94,44 @@ def test_perf_eval_refuses_bad_sample_counts_before_any_work(value, capsys):
     assert stop.value.code == 2
     err = capsys.readouterr().err
     assert "--sample-counts" in err and repr(value) in err
+
+
+def _helper_function() -> ca.Function:
+    """A function whose generated C calls every CasADi helper the evaluation graphs use."""
+    x = ca.SX.sym("x", 4)
+    y = ca.vertcat(ca.fmax(x[0], x[1]) ** 2, ca.fabs(x[2]) * ca.sign(x[3]), ca.sqrt(ca.fabs(x[0] * x[3]) + 1),
+                   ca.sumsqr(x) / (1 + ca.fmax(x[2] * x[3], 0)))
+    return ca.Function("flags_helpers", [x], [y])
+
+
+def _plt_calls(path: str, helper: str) -> int | None:
+    """Calls to ``helper`` through the procedure linkage table in the library (None: no objdump)."""
+    objdump = shutil.which("objdump")
+    if objdump is None:
+        return None
+    asm = subprocess.run([objdump, "-d", path], check=True, capture_output=True, text=True).stdout
+    return sum(1 for line in asm.splitlines() if "call" in line and f"_{helper}@plt>" in line)
+
+
+def test_call_flags_inline_casadis_helpers_and_change_no_value(tmp_path, monkeypatch):
+    """The portable build (with :data:`CALL_FLAGS`) computes bit for bit what plain ``-O2``
+    computes, without calling CasADi's helpers through the linkage table; plain ``-O2`` does
+    call them that way, so the inlining check can fail."""
+    cc = compiled.c_compiler()
+    if cc is None or not all(compiled._accepts(cc, f) for f in compiled.CALL_FLAGS):
+        pytest.skip("no C compiler taking the call flags")
+    monkeypatch.setenv("MIXOPT_CACHE_DIR", str(tmp_path))
+    f = _helper_function()
+    portable = compiled.compiler_flags(portable=True)
+    assert portable == ("-O2", *compiled.CALL_FLAGS)
+    libs = {flags: compiled.load_or_build("flags_helpers", (), [], lambda: {"flags_helpers": f}, flags=flags)
+            for flags in (("-O2",), portable)}
+    X = np.random.default_rng(1).normal(size=(4, 500)) * 10
+    plain, called = (libs[k]["flags_helpers"](X)[0] for k in (("-O2",), portable))
+    assert np.array_equal(plain, called)  # bit for bit
+    np.testing.assert_allclose(called, np.asarray(f(X)), rtol=1e-15, atol=0)
+    n_plain, n_flags = (_plt_calls(str(libs[k].path), "sq") for k in (("-O2",), portable))
+    if n_plain is None:
+        pytest.skip("no objdump to read the machine code")
+    assert n_plain > 0  # the check sees linkage-table calls where they are
+    assert n_flags == 0

@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mixopt.model import compiled_nlp, libcache
+from mixopt.model import compiled, compiled_nlp, libcache
 
 QUIET = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"}
 
@@ -97,4 +97,4 @@ def test_nlp_libraries_compile_at_o1_native_unless_portable(monkeypatch):
     assert compiled_nlp.nlp_flags()[0] == "-O1"
     assert ("-march=native" in compiled_nlp.nlp_flags()) == ("-march=native" in compiled_nlp.compiler_flags())
     monkeypatch.setenv("MIXOPT_PORTABLE", "1")
-    assert compiled_nlp.nlp_flags() == ("-O1",)
+    assert compiled_nlp.nlp_flags() == ("-O1", *(f for f in compiled.CALL_FLAGS if f in compiled.compiler_flags()))

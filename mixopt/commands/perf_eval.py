@@ -3,8 +3,9 @@
 Prints, all measured in this run on one core (the batch loop runs in one thread):
 
 - designs per second of the compiled per-condition graph for the fast build (``-O3
-  -march=native``) and the portable build (``MIXOPT_PORTABLE=1``: ``-O2``), on the same 1,000
-  designs x envelope boom angles. This machine is noisy (one build measured 7,600-22,700
+  -march=native``), the portable build (``MIXOPT_PORTABLE=1``: ``-O2``), both with
+  :data:`~mixopt.model.compiled.CALL_FLAGS`, and the baseline (plain ``-O2``, the flags of every
+  build before issue 16), on the same 1,000 designs x envelope boom angles. This machine is noisy (one build measured 7,600-22,700
   designs/s within minutes), so the two are timed in alternation, several rounds of
   best-of-``--repeats`` each, and each keeps its best round;
 - designs per second of ``MixingArmProblem.evaluate`` over the working envelope against the
@@ -40,12 +41,15 @@ from mixopt.model import compiled
 from mixopt.problem import MixingArmProblem
 
 BATCH_SIZES = (1, 10, 100, 1000)
+#: the flags every library was built with before issue 16 (its "today's designs/s")
+BASELINE_FLAGS = ("-O2",)
 
 
-def evaluation_function(ev, *, portable: bool) -> compiled.BatchedFunction:
-    """The evaluator's per-condition graph, built with the fast or the portable flags. The fast
-    one is the library ``ev`` itself uses."""
-    return condition_function(ev.n_seg, ev.config.samples, ev.n_loads, ev.smooth, True, portable=portable)
+def evaluation_function(ev, *, portable: bool, flags: tuple[str, ...] | None = None) -> compiled.BatchedFunction:
+    """The evaluator's per-condition graph, built with the fast or the portable flags (or
+    ``flags``). The fast one is the library ``ev`` itself uses."""
+    return condition_function(ev.n_seg, ev.config.samples, ev.n_loads, ev.smooth, True, portable=portable,
+                              layout=ev.layout, flags=flags)
 
 
 def condition_columns(ev, D: np.ndarray):
@@ -126,7 +130,9 @@ def main(argv=None) -> int:
     ev = problem.evaluator
     S, N, env = ev.n_seg, ev.config.samples, ev.envelope
     n_a, n_l = env.shape
-    builds = {"fast": evaluation_function(ev, portable=False), "portable": evaluation_function(ev, portable=True)}
+    flags = {"fast": compiled.compiler_flags(portable=False), "portable": compiled.compiler_flags(portable=True),
+             "baseline": BASELINE_FLAGS}
+    builds = {k: evaluation_function(ev, portable=k == "portable", flags=f) for k, f in flags.items()}
     sizes = {"condition_n_instructions": model.build_condition(S, N, n_l).n_instructions(),
              "sizing_n_instructions": model.build_sizing(S, N, n_a).n_instructions()}
     out: dict[str, Any] = {"samples_per_cycle": N, "envelope": {"angles": n_a, "loads": n_l}, **sizes, "builds": {},
@@ -140,12 +146,15 @@ def main(argv=None) -> int:
     cols, n_cols = condition_columns(ev, D)
     t = interleaved_best({k: (lambda f=f: f(*cols, N=n_cols)) for k, f in builds.items()}, args.repeats, args.rounds)
     for k, f in builds.items():
-        flags = compiled.compiler_flags(portable=k == "portable")
-        out["builds"][k] = {"flags": list(flags), "conditions_per_s": n_cols / t[k], "library": f.path}
-        print(f"{k:8s} build ({' '.join(flags)}): {n_cols / t[k]:9.0f} design-angle columns/s "
+        out["builds"][k] = {"flags": list(flags[k]), "conditions_per_s": n_cols / t[k], "library": f.path}
+        print(f"{k:8s} build ({' '.join(flags[k])}): {n_cols / t[k]:9.0f} design-angle columns/s "
               f"(best of {args.rounds} alternating rounds x {args.repeats}, {n_cols} columns per call)")
     ratio = t["portable"] / t["fast"]
     out["fast_vs_portable"] = ratio
+    out["fast_vs_baseline"] = t["baseline"] / t["fast"]
+    out["portable_vs_baseline"] = t["baseline"] / t["portable"]
+    print(f"fast build vs baseline build: {out['fast_vs_baseline']:.2f}x; portable vs baseline: "
+          f"{out['portable_vs_baseline']:.2f}x (the baseline: {' '.join(BASELINE_FLAGS)}, every build before issue 16)")
 
     # -- envelope vs single condition, same designs -------------------------------------------
     c = ev.default_condition()

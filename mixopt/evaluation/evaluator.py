@@ -77,10 +77,12 @@ def layout_of(base: MixingArmSpec) -> Layout:
     return Layout(direction, base.turret_a_m, base.turret_alpha_rad, base.joints[0].theta_offset_rad)
 
 
-def _load(name: str, topology: tuple, build, compiled: bool, portable: bool | None, what: str):
+def _load(name: str, topology: tuple, build, compiled: bool, portable: bool | None, what: str,
+          flags: tuple[str, ...] | None = None):
     if compiled:
+        flags = _compiled.compiler_flags(portable=portable) if flags is None else flags
         return _compiled.load_or_build("mixopt_eval", topology, GRAPH_SOURCES, lambda: {name: build()},
-                                       flags=_compiled.compiler_flags(portable=portable), what=what)[name]
+                                       flags=flags, what=what)[name]
     return _compiled.InterpretedFunction(build())
 
 
@@ -97,14 +99,15 @@ def sizing_function(n_seg: int, samples: int, n_angles: int, smooth: float | Non
 
 @cache
 def condition_function(n_seg: int, samples: int, n_loads: int, smooth: float | None, compiled: bool,
-                       portable: bool | None = None, layout: Layout = DEFAULT_LAYOUT):
+                       portable: bool | None = None, layout: Layout = DEFAULT_LAYOUT,
+                       flags: tuple[str, ...] | None = None):
     """The compiled per-condition graph (``portable``: the portable build; default: the
-    environment's; ``layout``: the base arm's structure, part of the library's key)."""
+    environment's; ``layout``: the base arm's structure, part of the library's key; ``flags``:
+    other compiler flags than either build's, e.g. for a benchmark)."""
     name = model.condition_function_name(n_seg, samples, n_loads, smooth)
     return _load(name, _topology(("condition", n_seg, samples, n_loads, smooth), layout),
                  lambda: model.build_condition(n_seg, samples, n_loads, smooth=smooth, layout=layout), compiled,
-                 portable,
-                 f"the per-condition evaluation graph ({n_loads} loads), two or three minutes")
+                 portable, f"the per-condition evaluation graph ({n_loads} loads), two or three minutes", flags)
 
 
 def material_row(material) -> list[float]:

@@ -18,6 +18,16 @@ changes the last bits. Results are therefore bit-identical between runs on one k
 not between CPUs with different instruction sets; a cluster of mixed CPUs that must agree
 bit for bit runs the portable build.
 
+Both builds add :data:`CALL_FLAGS` where the compiler accepts them, because of how CasADi's
+generated code calls its helpers. ``casadi_sq``, ``casadi_fmax``, ``casadi_fabs`` and
+``casadi_sign`` are ordinary exported functions of the library. Under ``-fPIC`` the compiler
+must assume another library may replace them, so it neither inlines them nor calls them
+directly: the per-condition graph made about 7,800 calls through the procedure linkage table
+per design-angle column. ``-fno-semantic-interposition`` lets it inline them, and changes no
+value: the portable build with it is bit-identical to plain ``-O2``. (``-fno-math-errno``, which
+makes ``sqrt`` one instruction, was measured too and left out: it made the per-condition graph
+another 7-16 % faster but tripled its compile time at ``-O2``, and the drive-sizing graph's more.)
+
 Besides each function CasADi generates, the library holds a ``<name>_batch`` entry point
 that loops over N samples in C; :class:`BatchedFunction` calls it through ``ctypes`` on
 numpy buffers, so a batch costs one Python call (a few microseconds) plus the arithmetic.
@@ -50,11 +60,14 @@ from . import libcache
 from .libcache import cache_dir
 
 __all__ = ["BatchedFunction", "InterpretedFunction", "Library", "c_compiler", "cache_dir", "compile_c", "compile_functions",
-           "compiler_flags", "cpu_features", "library_key", "load_or_build", "portable_build", "PORTABLE_FLAGS"]
+           "CALL_FLAGS", "compiler_flags", "cpu_features", "library_key", "load_or_build", "portable_build", "PORTABLE_FLAGS"]
 
 PORTABLE_ENV = "MIXOPT_PORTABLE"
 #: flags of the portable build (``MIXOPT_PORTABLE=1``): any CPU of the architecture
 PORTABLE_FLAGS = ("-O2",)
+#: added to both builds where the compiler takes them: CasADi's helper functions inlined (see
+#: the module docstring; no value changes)
+CALL_FLAGS = ("-fno-semantic-interposition",)
 LINK_FLAGS = ("-fPIC", "-shared")
 #: Batches of at most this many samples go through per-thread buffers whose addresses are
 #: known in advance: reading ``ndarray.ctypes.data`` costs ~2 us per array, more than the
@@ -110,11 +123,13 @@ def _accepts(cc: str, flag: str) -> bool:
 def compiler_flags(cc: str | None = None, *, portable: bool | None = None) -> tuple[str, ...]:
     """Optimisation flags of a build: :data:`PORTABLE_FLAGS` when portable (default:
     :func:`portable_build`), else ``("-O3", "-march=native")`` if the compiler accepts it,
-    else ``("-O3",)``."""
-    if portable_build() if portable is None else portable:
-        return PORTABLE_FLAGS
+    else ``("-O3",)``; then each of :data:`CALL_FLAGS` the compiler accepts."""
     cc = cc or c_compiler()
-    return ("-O3", "-march=native") if cc and _accepts(cc, "-march=native") else ("-O3",)
+    if portable_build() if portable is None else portable:
+        base: tuple[str, ...] = PORTABLE_FLAGS
+    else:
+        base = ("-O3", "-march=native") if cc and _accepts(cc, "-march=native") else ("-O3",)
+    return base + tuple(f for f in CALL_FLAGS if cc and _accepts(cc, f))
 
 
 @cache

@@ -36,8 +36,9 @@ __all__ = ["load_or_build_nlpsol", "nlp_flags", "nlp_source"]
 
 
 def nlp_flags() -> tuple[str, ...]:
-    """Compiler flags of NLP libraries: ``-O1``, plus ``-march=native`` where the fast build uses it."""
-    return ("-O1", *(f for f in compiler_flags() if f.startswith("-march")))
+    """Compiler flags of NLP libraries: ``-O1``, plus ``-march=native`` where the fast build uses
+    it, and the build's :data:`~mixopt.model.compiled.CALL_FLAGS`."""
+    return ("-O1", *(f for f in compiler_flags() if not f.startswith("-O")))
 
 
 def nlp_source(solver: ca.Function) -> str:
