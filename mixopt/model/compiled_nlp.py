@@ -19,7 +19,13 @@ NLP libraries are compiled at ``-O1`` (with ``-march=native`` unless the build i
 not ``-O3``: the mixing-arm NLP's functions are about 40 MB of C (the constraint Jacobian alone
 18 MB), which gcc 12 compiled at ``-O1`` in 33 min and 5.3 GB on the loaded 2-core machine,
 while ``-O3`` had not finished after 44 min; at ``-O1`` IPOPT's per-solve time equals that on
-the SX virtual machine, so what the library saves is the solver's build time.
+the SX virtual machine, so what the library saves is the solver's build time. On today's
+envelope model, ``-O0`` is no way out: ``python -m benchmarks.perf_nlp --flags=-O0`` had gcc
+killed for want of memory at 22.6 GB, after 4.5 min. (Nor is CasADi's serialisation: the
+SX-based IPOPT solver saves to 1.77 GB and took 20 s to load against 18 s to build, both on a
+busy machine.) So nothing in the package builds its solvers here yet; the route is a graph
+whose cycle is a per-sample function mapped over the samples, whose derivatives stay mapped
+and small.
 """
 
 from __future__ import annotations
