@@ -3,8 +3,11 @@ changes objectives, constraint set, design space and model constants without cod
 
 ``tests/data/default_problem_reference.json`` holds the outputs of the code *before* problem
 files existed (commit 5bbc516, ``MixingArmProblem()`` built from module constants), as exact
-hex floats, for the baseline and five random designs (seed 1501): written once by running
-that commit's code, so the comparison is old code path against new, bit for bit.
+hex floats, for the baseline and five random designs (seed 1501): written by running that
+commit's code, so the comparison is old code path against new, bit for bit. The outputs were
+rewritten once, when the fast build added ``-fno-semantic-interposition`` (issue 16): by that
+commit's code again, with the flag patched into its ``compiled.py`` (``compiler_flags`` in the
+file), so that both sides run the same machine code's arithmetic.
 """
 
 from __future__ import annotations
