@@ -3,13 +3,16 @@ mixed-integer test problems, and the COCO-style target statistics."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
 from mixopt.harness.statistics import ecdf_runtimes, ert, evaluation_equivalents, gap_targets, runtime_to_target
 from mixopt.optimisers import methods, run
+from mixopt.optimisers import minlp as minlp_module
 from mixopt.optimisers.ipopt_enum import Ledger
-from mixopt.optimisers.minlp import one_hot_encoding, parse_log, solve_relaxation
+from mixopt.optimisers.minlp import SolverCrashed, isolated, one_hot_encoding, parse_log, solve_relaxation
 from mixopt.optimisers.testproblems import (
     MIXED_INTEGER_OPTIMA,
     IntegerSphere,
@@ -226,3 +229,48 @@ def test_runs_on_one_problem_share_its_solvers():
     finally:
         IE.ca.nlpsol = real
     assert calls  # another problem object builds its own
+
+
+def _segfault():
+    import ctypes
+    ctypes.string_at(0)  # reads address 0: a segmentation fault, as in Bonmin's Cbc at a refused point
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="isolation needs os.fork")
+def test_isolated_returns_raises_and_survives_a_crash(capfd):
+    assert isolated(lambda: {"x": np.arange(3.0)})["x"].tolist() == [0.0, 1.0, 2.0]
+    with pytest.raises(RuntimeError, match="ValueError: bad"):
+        isolated(lambda: (_ for _ in ()).throw(ValueError("bad")))
+    with pytest.raises(SolverCrashed, match="signal 11"):
+        isolated(_segfault)
+    isolated(lambda: print("from the child"))
+    assert "from the child" in capfd.readouterr().out
+    assert isolated(lambda: os.getpid()) != os.getpid()  # it did run elsewhere
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="isolation needs os.fork")
+def test_a_bonmin_crash_is_a_record_with_the_budget_spent(monkeypatch):
+    """A Bonmin that dies in C code (as Cbc did in the league) ends as a non-success record,
+    counted as having spent the budget; without the isolation this test's process would die."""
+    import casadi as ca
+
+    real = ca.nlpsol
+
+    def crashing(name, plugin, *args, **kw):
+        solver = real(name, plugin, *args, **kw)
+        if plugin != "bonmin":
+            return solver
+
+        class Crashes:
+            def __call__(self, **_):
+                _segfault()
+
+            def stats(self):
+                return solver.stats()
+        return Crashes()
+
+    monkeypatch.setattr(minlp_module.ca, "nlpsol", crashing)
+    r = run(material_trap(), "minlp", budget=400, rng=1, cost_ratio=3.0)
+    assert not r.success and "SolverCrashed" in r.message and "budget exhausted" in r.message
+    assert 400 - 3.0 < r.extra["evaluation_equivalents"] <= 400
+    assert np.isfinite(r.fitness)

@@ -26,6 +26,12 @@ which is the relaxation branch-and-bound works on.
 * **Budget and counting** as :mod:`~mixopt.optimisers.ipopt_enum`: the model is called through
   a counting callback that refuses evaluations beyond the budget (Bonmin then stops with a
   failure; the record says so).
+* **Crashes.** Bonmin does not always survive the refused (NaN) evaluations: depending on
+  where in the tree the budget runs out, it raises or it dies of a segmentation fault inside
+  Cbc (seen in the league once gradient evaluations cost 66 evaluation-equivalents). So on
+  POSIX systems the solve runs in a forked child process (:func:`isolated`): a crash ends that
+  solve only, as a failed Bonmin run, with the whole budget counted as spent (the child's
+  counts die with it), and the run goes on to its exact re-evaluation like any other failure.
 * **Polish.** The assignment Bonmin returns is re-solved by ``ipopt-enum``'s parametric
   solver through the smoothing ``continuation`` levels (warm-started), each stage exactly
   re-evaluated; the best exactly-feasible design is the result.
@@ -43,6 +49,7 @@ import contextlib
 import io
 import itertools
 import os
+import pickle
 import re
 import sys
 import tempfile
@@ -170,6 +177,57 @@ def solve_relaxation(problem, *, smooth=100.0, max_iter: int = 500, tol: float =
             "fitness_model": -float(res["f"]), "return_status": str(solver.stats().get("return_status", ""))}
 
 
+# -- a solve that may crash ------------------------------------------------------------------------------
+class SolverCrashed(RuntimeError):
+    """The child process running a solve died (a signal or a non-zero exit) before replying."""
+
+
+def isolated(call):
+    """``call()`` in a forked child process, its picklable result returned here.
+
+    An exception in the child is raised here as ``RuntimeError`` with its message; a child
+    that dies without replying (a segmentation fault in a solver's C code) raises
+    :class:`SolverCrashed`. The child's stdout, C-level and Python's, goes where this
+    process's goes (its Python-level text is replayed here). Without ``os.fork`` (Windows),
+    ``call()`` runs in this process.
+    """
+    if not hasattr(os, "fork"):
+        return call()
+    sys.stdout.flush()
+    c_flush()
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: reply, then leave without running the parent's clean-up
+        code = 0
+        try:
+            os.close(r)
+            out = io.StringIO()
+            with contextlib.redirect_stdout(out):
+                try:
+                    reply: tuple = ("ok", call())
+                except BaseException as e:  # noqa: BLE001 - sent to the parent, raised there
+                    reply = ("error", f"{type(e).__name__}: {e}")
+            c_flush()
+            with os.fdopen(w, "wb") as fh:
+                fh.write(pickle.dumps((*reply, out.getvalue())))
+        except BaseException:  # noqa: BLE001 - nothing may escape a forked child
+            code = 1
+        finally:
+            os._exit(code)
+    os.close(w)
+    with os.fdopen(r, "rb") as fh:
+        data = fh.read()
+    _, status = os.waitpid(pid, 0)
+    if not data:
+        how = (f"signal {os.WTERMSIG(status)}" if os.WIFSIGNALED(status) else f"exit status {os.WEXITSTATUS(status)}")
+        raise SolverCrashed(f"the solver's process died ({how})")
+    kind, value, text = pickle.loads(data)
+    sys.stdout.write(text)
+    if kind == "error":
+        raise RuntimeError(value)
+    return value
+
+
 # -- Bonmin's log -------------------------------------------------------------------------------------
 @contextlib.contextmanager
 def captured_stdout(sink: list):
@@ -232,22 +290,39 @@ def run_minlp(problem, *, budget: int, rng=None, callback=None, **options):
               "bonmin.hessian_approximation": "limited-memory", "bonmin.max_iter": opts["max_iter"],
               "bonmin.tol": float(opts["tol"]), "bonmin.bb_log_level": 1, "bonmin.nlp_log_level": 1}
         so.update({f"bonmin.{k}": v for k, v in (opts["bonmin_options"] or {}).items()})
+
+        def bonmin() -> dict:  # in the child: the counts come back with the outcome, whatever it is
+            try:
+                res = solver(x0=np.r_[z0, b0], lbx=0.0, ubx=1.0, lbg=np.r_[np.full(ng, -np.inf), np.ones(len(values))],
+                             ubg=np.r_[np.full(ng, -float(opts["constraint_margin"])), np.ones(len(values))])
+                st = solver.stats()
+                out = {"x": np.array(res["x"], float).ravel(), "f": float(res["f"]), "success": bool(st.get("success")),
+                       "return_status": str(st.get("return_status", "")), "error": None}
+            except Exception as e:  # noqa: BLE001 - raised again in the parent, after the counts
+                out = {"error": f"{type(e).__name__}: {e}"}
+            return {**out, "nfev": ledger.nfev, "njev": ledger.njev, "refused": model.refused}
+
         with captured_stdout(log):
             solver = ca.nlpsol("mixopt_bonmin", "bonmin", nlp, so)
             model.start(ledger, reserve=1)
             try:
-                res = solver(x0=np.r_[z0, b0], lbx=0.0, ubx=1.0, lbg=np.r_[np.full(ng, -np.inf), np.ones(len(values))],
-                             ubg=np.r_[np.full(ng, -float(opts["constraint_margin"])), np.ones(len(values))])
+                out = isolated(bonmin)
+            except SolverCrashed:  # its counts died with it: the whole budget counts as spent
+                ledger.nfev = max(ledger.nfev, int(np.floor(ledger.budget - 1 - (ledger.ratio or 0) * ledger.njev)))
+                model.refused = True
+                raise
             finally:
                 model.start(None, 0)
-        st = solver.stats()
-        w = np.array(res["x"], float).ravel()
-        bon["return_status"] = str(st.get("return_status", ""))
-        if st.get("success") and np.all(np.isfinite(w)):
+        ledger.nfev, ledger.njev, model.refused = out["nfev"], out["njev"], out["refused"]
+        if out["error"] is not None:
+            raise RuntimeError(out["error"])
+        w = out["x"]
+        bon["return_status"] = out["return_status"]
+        if out["success"] and np.all(np.isfinite(w)):
             offsets = np.cumsum([nz] + [len(v) for v in values])
             bon["materials"] = [float(values[s][int(np.argmax(w[offsets[s]:offsets[s + 1]]))])
                                 for s in range(len(values))]
-            bon["z"], bon["fitness_model"], bon["status"] = np.clip(w[:nz], 0, 1), -float(res["f"]), STATUS_SUCCESS
+            bon["z"], bon["fitness_model"], bon["status"] = np.clip(w[:nz], 0, 1), -out["f"], STATUS_SUCCESS
         else:
             bon["status"] = STATUS_MAX_ITER if model.refused else STATUS_FAILED
             if model.refused:
