@@ -5,9 +5,9 @@ Prints, all measured in this run on one core (the batch loop runs in one thread)
 - designs per second of the compiled per-condition graph for the fast build (``-O3
   -march=native``), the portable build (``MIXOPT_PORTABLE=1``: ``-O2``), both with
   :data:`~mixopt.model.compiled.CALL_FLAGS`, and the baseline (plain ``-O2``, the flags of every
-  build before issue 16), on the same 1,000 designs x envelope boom angles. This machine is noisy (one build measured 7,600-22,700
-  designs/s within minutes), so the two are timed in alternation, several rounds of
-  best-of-``--repeats`` each, and each keeps its best round;
+  build before issue 16), on the same 1,000 designs x envelope boom angles. This machine is
+  noisy (one build measured 7,600-22,700 designs/s within minutes), so the three are timed in
+  alternation, several rounds of best-of-``--repeats`` each, and each keeps its best round;
 - designs per second of ``MixingArmProblem.evaluate`` over the working envelope against the
   single-condition evaluation (drives sized at the paper's design condition and the arm
   evaluated there), in alternation, and the cost split of the envelope evaluation at
