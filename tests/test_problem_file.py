@@ -6,8 +6,9 @@ files existed (commit 5bbc516, ``MixingArmProblem()`` built from module constant
 hex floats, for the baseline and five random designs (seed 1501): written by running that
 commit's code, so the comparison is old code path against new, bit for bit. The outputs were
 rewritten once, when the fast build added ``-fno-semantic-interposition`` (issue 16): by that
-commit's code again, with the flag patched into its ``compiled.py`` (``compiler_flags`` in the
-file), so that both sides run the same machine code's arithmetic.
+commit's code again, with the flag patched into its ``compiled.py`` and its normalisation
+sample rewritten with it by its own ``benchmarks.sampling --write-normalisation``
+(``compiler_flags`` in the file), so that both sides run the same machine code's arithmetic.
 """
 
 from __future__ import annotations
