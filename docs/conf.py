@@ -41,7 +41,8 @@ numpydoc_xref_param_type = False
 nitpicky = True
 # other libraries' classes (autodoc's "Bases:" lines): no inventory of theirs is fetched (the
 # build runs offline), so they cannot resolve
-nitpick_ignore = [("py:class", "collections.abc.Mapping"), ("py:class", "casadi.casadi.Function")]
+nitpick_ignore = [("py:class", "collections.abc.Mapping"), ("py:class", "casadi.casadi.Function"),
+                  ("py:class", "casadi.casadi.Callback")]
 
 # headings of the included README sections start below level 1, by design
 suppress_warnings = ["myst.header"]

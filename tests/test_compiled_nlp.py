@@ -1,4 +1,4 @@
-"""NLP solvers on compiled C: same answers as on the SX graph, built once, loaded after."""
+"""Model functions on compiled C: split, compiled in parallel, the same bits as CasADi's VM, built once."""
 
 from __future__ import annotations
 
@@ -6,20 +6,26 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mixopt.model import compiled, compiled_nlp, libcache
+from mixopt.model import compiled, compiled_nlp, csplit, libcache
 
-QUIET = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"}
-
-
-def _nlp():
-    x, p = ca.SX.sym("x", 2), ca.SX.sym("p", 2)
-    f = (x[0] - p[0]) ** 2 + 10 * (x[1] - x[0] ** 2) ** 2 + ca.exp(0.1 * x[1])
-    return {"x": x, "p": p, "f": f, "g": ca.vertcat(x[0] + x[1] - p[1], x[0] * x[1])}
+#: no -march=native: without fused multiply-adds the C computes what the VM computes, bit for bit
+PLAIN = ("-O0",)
 
 
-def _solve(solver, p):
-    r = solver(x0=[0.1, 0.2], p=p, lbx=-5, ubx=5, lbg=[-np.inf, -1.0], ubg=[0.0, 4.0])
-    return np.array(r["x"]).ravel(), float(r["f"]), solver.stats()
+def _function(name: str = "wide", terms: int = 60) -> ca.Function:
+    """A function of a few thousand SX operations, using every helper CasADi generates."""
+    x, p = ca.SX.sym("x", 3), ca.SX.sym("p", 2)
+    acc = ca.SX(0)
+    out = []
+    for k in range(terms):
+        u = ca.sin(x[k % 3] * (k + 1) + p[0]) ** 2 + ca.fmax(x[0], p[1] * k) - ca.fabs(x[1] - k / 7)
+        acc = acc + ca.sign(u - 1) * ca.log1p(ca.exp(-u)) + ca.sqrt(1 + x[2] ** 2) / (1 + u ** 2)
+        out.append(acc)
+    return ca.Function(name, [x, p], [ca.vertcat(*out), ca.jacobian(acc, x)])
+
+
+def _statements(src: str) -> int:
+    return sum(1 for line in src.split("\n") if line.startswith("  a") or line.startswith("  v["))
 
 
 @pytest.fixture
@@ -28,73 +34,91 @@ def cache(tmp_path, monkeypatch):
     return tmp_path
 
 
-@pytest.mark.parametrize("hessian", ["exact", "limited-memory"])
-def test_compiled_ipopt_matches_the_sx_solver_and_is_built_once(cache, hessian):
-    dopts = {"ipopt.hessian_approximation": hessian}
+def test_split_cuts_large_functions_into_parts_and_keeps_small_ones():
+    y = ca.SX.sym("y")
+    big, small = _function("big"), ca.Function("small", [y], [y * 2])
+    cg = ca.CodeGenerator("t.c", {"with_header": False})
+    cg.add(big)
+    cg.add(small)
+    src = cg.dump()
+    main, units = csplit.split(src, "t_part", part=100, unit=1000)
+    n = _statements(src)
+    assert n > 1000  # big enough to make several units
+    assert len(units) >= 2
+    assert sum(_statements(u) for u in units) + _statements(main) == n  # every statement kept, once
+    assert "t_part_casadi_f" in main and "malloc(" in main  # the driver
+    body_small = src[src.index("/* small:"):].split("\n}\n")[0]
+    assert body_small in main  # the small function is as CasADi wrote it
+    for u in units:
+        assert "casadi_real a" not in u and "v[" in u
+
+
+def test_split_leaves_a_function_of_another_form_alone():
+    src = ("static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {\n"
+           + "".join(f"  a{k}=a{k};\n" for k in range(10)) + "  if (mem) return 1;\n  return 0;\n}\n")
+    main, units = csplit.split(src, "t", part=2)
+    assert units == [] and src in main  # an early return: not straight-line code, not rewritten
+
+
+@pytest.mark.parametrize("part", [50, 400])
+def test_split_library_computes_the_virtual_machines_bits(cache, part, monkeypatch):
+    f = _function()
+    monkeypatch.setattr(csplit, "PART_STATEMENTS", part)
+    monkeypatch.setattr(csplit, "UNIT_STATEMENTS", 4 * part)
+    fns = compiled_nlp.load_or_build_functions(f"wide{part}", (1,), [], lambda: [f], ["wide"], flags=PLAIN)
+    g = fns["wide"]
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        x, p = rng.normal(size=3) * 3, rng.normal(size=2)
+        for a, b in zip(f(x, p), g(x, p)):
+            assert np.array_equal(np.array(a), np.array(b))  # bit for bit
+
+
+def test_split_library_agrees_with_the_fast_build(cache):
+    f = _function()
+    g = compiled_nlp.load_or_build_functions("widefast", (1,), [], lambda: [f], ["wide"])["wide"]
+    rng = np.random.default_rng(4)
+    for _ in range(10):
+        x, p = rng.normal(size=3), rng.normal(size=2)
+        for a, b in zip(f(x, p), g(x, p)):
+            np.testing.assert_allclose(np.array(b), np.array(a), rtol=1e-12, atol=1e-14)
+
+
+def test_functions_are_built_once_and_a_corrupt_library_is_rebuilt(cache):
     calls = []
 
     def builder():
         calls.append(1)
-        return _nlp()
+        return [_function("w2", 5)]
 
-    reference = ca.nlpsol("ref", "ipopt", _nlp(), {**QUIET, **dopts})
-    solvers = [compiled_nlp.load_or_build_nlpsol("tiny", "ipopt", (1,), [], builder, QUIET, derivative_options=dopts)
-               for _ in range(2)]
-    assert len(calls) == 1  # the second solver came from the cached library
-    libs = list(cache.glob("tiny_nlp_*.so"))
-    assert len(libs) == 1 and libcache.check(libs[0]) is None
-    for p in ([1.5, 2.0], [0.3, 0.5]):
-        x_ref, f_ref, _ = _solve(reference, p)
-        for s in solvers:
-            x, f, stats = _solve(s, p)
-            assert stats["success"], stats["return_status"]
-            np.testing.assert_allclose(x, x_ref, rtol=1e-9, atol=1e-12)
-            assert f == pytest.approx(f_ref, rel=1e-12)
-            assert ("n_call_nlp_hess_l" in stats) == (hessian == "exact")  # the compiled Hessian is used
-
-
-@pytest.mark.parametrize("hessian", ["exact", "limited-memory"])
-def test_compiled_sqpmethod_matches_the_sx_solver(cache, hessian):
-    opts = {"print_time": False, "print_header": False, "print_iteration": False, "print_status": False,
-            "error_on_fail": False, "qpsol": "qrqp",
-            "qpsol_options": {"print_iter": False, "print_header": False, "error_on_fail": False}}
-    dopts = {"hessian_approximation": hessian}
-    reference = ca.nlpsol("ref", "sqpmethod", _nlp(), {**opts, **dopts})
-    solver = compiled_nlp.load_or_build_nlpsol("tiny_sqp", "sqpmethod", (1,), [], _nlp, opts, derivative_options=dopts)
-    x_ref, f_ref, st_ref = _solve(reference, [1.5, 2.0])
-    x, f, stats = _solve(solver, [1.5, 2.0])
-    assert stats["success"] and st_ref["success"]
-    np.testing.assert_allclose(x, x_ref, rtol=1e-9, atol=1e-12)
-    assert stats["n_call_nlp_jac_fg"] == st_ref["n_call_nlp_jac_fg"]  # the same iterations
-
-
-def test_the_key_separates_derivative_options(cache):
-    for hessian in ("exact", "limited-memory"):
-        compiled_nlp.load_or_build_nlpsol("tiny2", "ipopt", (1,), [], _nlp, QUIET,
-                                          derivative_options={"ipopt.hessian_approximation": hessian})
-    assert len(list(cache.glob("tiny2_nlp_*.so"))) == 2
-
-
-def test_a_corrupt_nlp_library_is_rebuilt(cache):
-    calls = []
-
-    def builder():
-        calls.append(1)
-        return _nlp()
-
-    compiled_nlp.load_or_build_nlpsol("tiny3", "ipopt", (1,), [], builder, QUIET)
-    (so,) = cache.glob("tiny3_nlp_*.so")
-    # A recorded hash that does not match (the file itself is left intact: it is mapped here).
+    for _ in range(2):
+        compiled_nlp.load_or_build_functions("w2", (1,), [], builder, ["w2"], flags=PLAIN)
+    assert len(calls) == 1
+    (so,) = cache.glob("w2_*.so")
     libcache.checksum_path(so).write_text("0" * 64 + f"  {so.name}\n")
     with pytest.warns(libcache.CacheWarning, match="rebuilding"):
-        s = compiled_nlp.load_or_build_nlpsol("tiny3", "ipopt", (1,), [], builder, QUIET)
+        g = compiled_nlp.load_or_build_functions("w2", (1,), [], builder, ["w2"], flags=PLAIN)["w2"]
     assert len(calls) == 2 and libcache.check(so) is None
-    assert _solve(s, [1.5, 2.0])[2]["success"]
+    assert np.isfinite(np.array(g([0.1, 0.2, 0.3], [1, 2])[0])).all()
 
 
-def test_nlp_libraries_compile_at_o1_native_unless_portable(monkeypatch):
+def test_a_builder_without_the_named_function_is_an_error(cache):
+    with pytest.raises(ValueError, match="no function named"):
+        compiled_nlp.load_or_build_functions("w3", (1,), [], lambda: [_function("other", 2)], ["w3"], flags=PLAIN)
+
+
+def test_the_key_separates_names_topologies_and_flags(cache):
+    f = _function("w4", 3)
+    for topo, flags in (((1,), PLAIN), ((2,), PLAIN), ((1,), ("-O1",))):
+        compiled_nlp.load_or_build_functions("w4", topo, [], lambda: [f], ["w4"], flags=flags)
+    assert len(list(cache.glob("w4_*.so"))) == 3
+
+
+def test_a_failing_unit_names_the_compiler_error(cache, tmp_path):
+    with pytest.raises(RuntimeError, match="failed"):
+        compiled.compile_units(["int ok(void) { return 0; }", "this is not C"], "bad", tmp_path / "bad.so", PLAIN)
+
+
+def test_nlp_libraries_compile_at_o0_with_the_call_flags(monkeypatch):
     monkeypatch.delenv("MIXOPT_PORTABLE", raising=False)
-    assert compiled_nlp.nlp_flags()[0] == "-O1"
-    assert ("-march=native" in compiled_nlp.nlp_flags()) == ("-march=native" in compiled_nlp.compiler_flags())
-    monkeypatch.setenv("MIXOPT_PORTABLE", "1")
-    assert compiled_nlp.nlp_flags() == ("-O1", *(f for f in compiled.CALL_FLAGS if f in compiled.compiler_flags()))
+    assert compiled_nlp.nlp_flags() == ("-O0", *(f for f in compiled.compiler_flags() if f in compiled.CALL_FLAGS))

@@ -11,7 +11,7 @@ import pytest
 from mixopt.harness.statistics import ecdf_runtimes, ert, evaluation_equivalents, gap_targets, runtime_to_target
 from mixopt.optimisers import methods, run
 from mixopt.optimisers import minlp as minlp_module
-from mixopt.optimisers.ipopt_enum import Ledger
+from mixopt.optimisers.gradient_model import Ledger
 from mixopt.optimisers.minlp import SolverCrashed, isolated, one_hot_encoding, parse_log, solve_relaxation
 from mixopt.optimisers.testproblems import (
     MIXED_INTEGER_OPTIMA,
@@ -274,3 +274,51 @@ def test_a_bonmin_crash_is_a_record_with_the_budget_spent(monkeypatch):
     assert not r.success and "SolverCrashed" in r.message and "budget exhausted" in r.message
     assert 400 - 3.0 < r.extra["evaluation_equivalents"] <= 400
     assert np.isfinite(r.fitness)
+
+
+# -- the shared model functions ------------------------------------------------------------------------
+@pytest.mark.parametrize("solver", ["sqpmethod", "ipopt"])
+def test_sqp_on_the_model_functions_matches_sqp_on_the_graph(solver, monkeypatch):
+    """The callback route (the model functions, no derivation per solver) reaches the optimum
+    the SX-graph route reaches, in the same number of iterations, and derives no graph."""
+    from mixopt.optimisers import sqp as sqp_module
+
+    p = material_trap()
+    mats = list(p.optimum_x[2:])
+    via_functions = run(p, "sqp", solver=solver, materials=mats, start="baseline")
+    graphs = []
+    real = type(p).casadi_model
+
+    def counted(self, *a, **k):
+        graphs.append(1)
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(type(p), "casadi_model", counted)
+    run(p, "sqp", solver=solver, materials=mats, start="baseline")
+    assert graphs == []  # the callback route builds no per-assignment graph
+    monkeypatch.setattr(sqp_module, "_parametric", lambda problem, opts: False)
+    via_graph = run(p, "sqp", solver=solver, materials=mats, start="baseline")
+    assert graphs  # and the forced graph route does
+    assert via_functions.success and via_graph.success
+    np.testing.assert_allclose(via_functions.x, via_graph.x, rtol=1e-7, atol=1e-9)
+    assert via_functions.fun == pytest.approx(via_graph.fun, rel=1e-9)
+    assert abs(via_functions.nit - via_graph.nit) <= 1
+
+
+def test_minlp_one_hot_jacobian_is_the_chain_rule_of_the_model_functions():
+    """The one-hot functions (model functions composed with p = p0 + D b) have the Jacobian of
+    the composed graph, by finite differences."""
+    p = material_trap()
+    values, fn, jac = minlp_module.one_hot_functions(p, 100.0)
+    nw = fn.size1_in(0)
+    rng = np.random.default_rng(0)
+    w = rng.random(nw)
+    dF, dg = (np.array(a) for a in jac(w, np.zeros(0)))
+    h = 1e-6
+    for i in range(nw):
+        e = np.zeros(nw)
+        e[i] = h
+        Fp, gp = (np.array(a).ravel() for a in fn(w + e, np.zeros(0)))
+        Fm, gm_ = (np.array(a).ravel() for a in fn(w - e, np.zeros(0)))
+        np.testing.assert_allclose(dF[0, i], (Fp - Fm)[0] / (2 * h), rtol=1e-5, atol=1e-7)
+        np.testing.assert_allclose(dg[:, i], (gp - gm_) / (2 * h), rtol=1e-5, atol=1e-7)

@@ -1,7 +1,7 @@
 """Cost of one gradient evaluation in evaluation-equivalents: ``python -m benchmarks.cost_ratio``.
 
 On this machine, for the problem's CasADi model (the functions the gradient methods call,
-:func:`mixopt.optimisers.ipopt_enum.model_functions`, at KS ``--smooth``):
+:func:`mixopt.optimisers.gradient_model.model_functions`, at KS ``--smooth``):
 
 * ``t_eval``: the per-design time of ``problem.evaluate`` on batches of ``--batch`` (100)
   random designs (compiled C, the way the population methods evaluate);
@@ -10,9 +10,10 @@ On this machine, for the problem's CasADi model (the functions the gradient meth
   iterate).
 
 Each is the best of ``--repeats`` timings of a loop (the least disturbed measurement), in the
-same run. ``--compiled`` also times the same two functions compiled to C (CasADi code
-generation, :func:`mixopt.model.compiled.load_or_build`, cached by a hash of the serialised
-graph), the form the gradient methods will use once the compiled NLP lands. Printed and
+same run. ``--compiled`` also times the same two functions compiled to C
+(``model_functions(..., compiled=True)``: CasADi's code, split and compiled at ``-O0``, cached
+on disk; minutes to build on a cold cache), which the solvers do not use: on the mixing arm
+the virtual machine is faster (``python -m benchmarks.perf_nlp``). Printed and
 written to ``--out`` (JSON): ``cost_ratio = t_jac / t_eval`` (one
 gradient evaluation in evaluation-equivalents: the ``cost_ratio`` option of the gradient
 methods) and ``fg_ratio = t_fg / t_eval`` (what one model evaluation inside a solver costs,
@@ -21,7 +22,6 @@ counted as one evaluation).
 
 from __future__ import annotations
 
-import hashlib
 import platform
 import sys
 import time
@@ -30,18 +30,16 @@ from pathlib import Path
 import numpy as np
 
 from mixopt.commands.common import OneLineParser, best_time, write_json
-from mixopt.model import compiled as cmod
-from mixopt.optimisers.ipopt_enum import model_functions
+from mixopt.optimisers.gradient_model import model_functions
 from mixopt.problem import MixingArmProblem
 
 
-def compiled_pair(fn, jac):
-    """``fn`` and ``jac`` compiled to C (cached on disk, keyed by the serialised graph), and the
-    seconds it took (about zero on a cache hit)."""
+def compiled_pair(problem, smooth: float):
+    """``fn`` and ``jac`` compiled to C (cached on disk), and the seconds it took (about zero
+    on a cache hit)."""
     t0 = time.perf_counter()
-    key = hashlib.sha256(fn.serialize().encode()).hexdigest()[:16]
-    lib = cmod.load_or_build("mixopt_cost_ratio", (key,), [], lambda: {f.name(): f for f in (fn, jac)})
-    return lib.external(fn.name()), lib.external(jac.name()), time.perf_counter() - t0
+    fn, jac = model_functions(problem, smooth, compiled=True)
+    return fn, jac, time.perf_counter() - t0
 
 
 def measure(problem, *, smooth: float = 100.0, batch: int = 100, repeats: int = 5, calls: int = 20,
@@ -63,7 +61,7 @@ def measure(problem, *, smooth: float = 100.0, batch: int = 100, repeats: int = 
     t_jac = best_time(lambda: [jac(z[i], P[i]) for i in range(calls)], repeats) / calls
     doc_c = {}
     if compiled:
-        cfn, cjac, compile_s = compiled_pair(fn, jac)
+        cfn, cjac, compile_s = compiled_pair(problem, smooth)
         cjac(z[0], P[0])
         t_cfg = best_time(lambda: [cfn(z[i], P[i]) for i in range(calls)], repeats) / calls
         t_cjac = best_time(lambda: [cjac(z[i], P[i]) for i in range(calls)], repeats) / calls

@@ -59,8 +59,9 @@ import numpy as np
 from . import libcache
 from .libcache import cache_dir
 
-__all__ = ["BatchedFunction", "InterpretedFunction", "Library", "c_compiler", "cache_dir", "compile_c", "compile_functions",
-           "CALL_FLAGS", "compiler_flags", "cpu_features", "library_key", "load_or_build", "portable_build", "PORTABLE_FLAGS"]
+__all__ = ["BatchedFunction", "InterpretedFunction", "Library", "c_compiler", "cache_dir", "compile_c",
+           "compile_functions", "compile_units", "CALL_FLAGS", "compiler_flags", "cpu_features", "library_key",
+           "load_or_build", "portable_build", "PORTABLE_FLAGS"]
 
 PORTABLE_ENV = "MIXOPT_PORTABLE"
 #: flags of the portable build (``MIXOPT_PORTABLE=1``): any CPU of the architecture
@@ -359,23 +360,61 @@ def compile_functions(funcs: Sequence[ca.Function], key: str, out: Path, flags: 
     compile_c(src, key, out, flags)
 
 
-def compile_c(src: str, key: str, out: Path, flags: Sequence[str] | None = None) -> None:
-    """Compile the C source ``src`` into the shared library ``out`` (``key`` names the files)."""
+def _run(cmd: list[str], key: str, n_flags: int) -> None:
+    try:
+        res = subprocess.run(cmd, check=False, capture_output=True, text=True)
+    except OSError as e:
+        res = subprocess.CompletedProcess(cmd, -1, "", str(e))
+    if res.returncode != 0:
+        raise RuntimeError(
+            f"compiling {key}.c with {' '.join(cmd[:1 + n_flags])} failed (exit {res.returncode}):\n"
+            f"{(res.stderr or res.stdout or '(no output)')[-4000:]}\n"
+            f"The compiler is $CC (now {os.environ.get('CC', 'unset')!r}), else gcc, cc or clang on PATH: set CC "
+            f"to a working C compiler, or pass compiled=False to use CasADi's interpreter (slower).")
+
+
+def _compiler() -> str:
     cc = c_compiler()
     if cc is None:
         raise RuntimeError("no C compiler found (set $CC, or install gcc); use compiled=False instead")
+    return cc
+
+
+def compile_c(src: str, key: str, out: Path, flags: Sequence[str] | None = None) -> None:
+    """Compile the C source ``src`` into the shared library ``out`` (``key`` names the files)."""
+    cc = _compiler()
     flags = tuple(compiler_flags(cc) if flags is None else flags)
     with tempfile.TemporaryDirectory(prefix="mixopt_cg_") as tmp:
         c_file = Path(tmp) / f"{key}.c"
         c_file.write_text(src)
-        cmd = [cc, *flags, *LINK_FLAGS, str(c_file), "-o", str(out), "-lm"]
-        try:
-            res = subprocess.run(cmd, check=False, capture_output=True, text=True)
-        except OSError as e:
-            res = subprocess.CompletedProcess(cmd, -1, "", str(e))
-        if res.returncode != 0:
-            raise RuntimeError(
-                f"compiling {key}.c with {' '.join(cmd[:1 + len(flags)])} failed (exit {res.returncode}):\n"
-                f"{(res.stderr or res.stdout or '(no output)')[-4000:]}\n"
-                f"The compiler is $CC (now {os.environ.get('CC', 'unset')!r}), else gcc, cc or clang on PATH: set CC "
-                f"to a working C compiler, or pass compiled=False to use CasADi's interpreter (slower).")
+        _run([cc, *flags, *LINK_FLAGS, str(c_file), "-o", str(out), "-lm"], key, len(flags))
+
+
+def compile_units(srcs: Sequence[str], key: str, out: Path, flags: Sequence[str] | None = None, *,
+                  jobs: int | None = None, progress: Callable[[int, int], None] | None = None) -> None:
+    """Compile the translation units ``srcs`` (``jobs`` at a time, default one per core) and
+    link them into the shared library ``out``; ``progress(done, total)`` after each unit."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    cc = _compiler()
+    flags = tuple(compiler_flags(cc) if flags is None else flags)
+    with tempfile.TemporaryDirectory(prefix="mixopt_cg_") as tmp:
+        objs = []
+        for k, src in enumerate(srcs):
+            (Path(tmp) / f"{key}_{k}.c").write_text(src)
+            objs.append(str(Path(tmp) / f"{key}_{k}.o"))
+        done = [0]
+        lock = threading.Lock()
+
+        def one(k: int) -> None:
+            _run([cc, *flags, "-fPIC", "-c", str(Path(tmp) / f"{key}_{k}.c"), "-o", objs[k]], key, len(flags))
+            with lock:
+                done[0] += 1
+                if progress is not None:
+                    progress(done[0], len(srcs))
+
+        if progress is not None:
+            progress(0, len(srcs))
+        with ThreadPoolExecutor(max_workers=jobs or os.cpu_count() or 1) as pool:
+            list(pool.map(one, range(len(srcs))))
+        _run([cc, "-shared", *objs, "-o", str(out), "-lm"], key, 0)

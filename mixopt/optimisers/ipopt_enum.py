@@ -17,9 +17,9 @@ One run of ``ipopt-enum``::
   ``p = problem.material_parameters(a)``; every assignment re-uses it. All solver
   construction goes through :func:`parametric_solver`, and the model functions it calls
   (``(F, g)`` and their Jacobian over the scaled genes ``z = (x - xl) / (xu - xl)``) through
-  :func:`model_functions`, both cached in this process, so a compiled version can replace
-  them in one place.
-* **Counting and budget.** IPOPT calls the model through :class:`CountedModel`, a CasADi
+  :func:`~mixopt.optimisers.gradient_model.model_functions`, built once per process and
+  shared by every gradient method.
+* **Counting and budget.** IPOPT calls the model through :class:`~mixopt.optimisers.gradient_model.CountedModel`, a CasADi
   callback that counts each distinct point it evaluates (``nfev``: ``F`` and ``g`` together)
   and each distinct Jacobian (``njev``: the gradient of ``F`` with the Jacobian of ``g``),
   and *refuses* (returns NaN, evaluating nothing) once the next evaluation would not fit the
@@ -51,7 +51,6 @@ success when that design is infeasible in the exact model.
 from __future__ import annotations
 
 import itertools
-import time
 
 import casadi as ca
 import numpy as np
@@ -74,6 +73,7 @@ from .base import (
     resolve_options,
     seed_of,
 )
+from .gradient_model import CountedModel, Ledger, continuous_bounds, model_functions
 from .sqp import IterationCallback, solver_status
 
 DEFAULTS = dict(starts=1, start="baseline", smooth=100.0, continuation=(1e3, 1e4), refine=4, max_iter=200, tol=1e-8,
@@ -86,163 +86,6 @@ _CACHE = ProblemCache(CACHE_SIZE)
 def solver_cache(problem, key, build):
     """The gradient methods' functions and solvers for ``problem`` (:class:`ProblemCache`)."""
     return _CACHE.get(problem, key, build)
-
-
-# -- budget ----------------------------------------------------------------------------------------
-class Ledger:
-    """Evaluations and gradient evaluations spent against a budget.
-
-    ``cost_ratio=r``: the budget caps ``nfev + r * njev`` (evaluation-equivalents);
-    ``cost_ratio=None``: it caps ``nfev`` and ``njev`` separately. ``deadline``: a
-    ``time.perf_counter()`` value after which nothing more is afforded (a wall-time budget,
-    see :func:`mixopt.optimisers.run`) except the exact re-evaluation held in reserve.
-    """
-
-    def __init__(self, budget: int, cost_ratio: float | None = None, deadline: float | None = None):
-        self.budget, self.ratio = int(budget), None if cost_ratio is None else float(cost_ratio)
-        self.deadline = deadline
-        self.nfev = self.njev = 0
-
-    def out_of_time(self) -> bool:
-        return self.deadline is not None and time.perf_counter() >= self.deadline
-
-    @property
-    def equivalents(self) -> float | None:
-        return None if self.ratio is None else self.nfev + self.ratio * self.njev
-
-    def affords(self, n_f: int = 0, n_j: int = 0, reserve: int = 0) -> bool:
-        if (n_f > 0 or n_j > 0) and self.out_of_time():
-            return False
-        if self.ratio is None:
-            return self.nfev + n_f + reserve <= self.budget and self.njev + n_j <= self.budget
-        return self.nfev + n_f + reserve + self.ratio * (self.njev + n_j) <= self.budget + 1e-9
-
-    def take(self, n_f: int = 0, n_j: int = 0, reserve: int = 0) -> bool:
-        if not self.affords(n_f, n_j, reserve):
-            return False
-        self.nfev += n_f
-        self.njev += n_j
-        return True
-
-
-# -- counted model functions (the callbacks IPOPT and Bonmin call) ----------------------------------
-class _CountedJacobian(ca.Callback):
-    """The Jacobian of :class:`CountedModel`'s outputs w.r.t. ``w`` (zero w.r.t. the parameter)."""
-
-    def __init__(self, name: str, parent: CountedModel, opts: dict):
-        ca.Callback.__init__(self)
-        self.parent, self._key, self._val = parent, None, None
-        self.construct(name, opts)
-
-    def get_n_in(self):
-        return 4
-
-    def get_n_out(self):
-        return 4
-
-    def get_sparsity_in(self, i):
-        m = self.parent
-        return [ca.Sparsity.dense(m.nw), ca.Sparsity.dense(m.np), ca.Sparsity.dense(1), ca.Sparsity.dense(m.ng)][i]
-
-    def get_sparsity_out(self, i):
-        m = self.parent
-        return [ca.Sparsity.dense(1, m.nw), ca.Sparsity(1, m.np), ca.Sparsity.dense(m.ng, m.nw),
-                ca.Sparsity(m.ng, m.np)][i]
-
-    def eval(self, arg):
-        m = self.parent
-        key = (np.asarray(arg[0]).tobytes(), np.asarray(arg[1]).tobytes())
-        if key != self._key:
-            if m.ledger is not None and not m.ledger.take(n_j=1, reserve=m.reserve):
-                m.refused = True
-                return [ca.DM.nan(1, m.nw), ca.DM(1, m.np), ca.DM.nan(m.ng, m.nw), ca.DM(m.ng, m.np)]
-            self._key, self._val = key, m.jac(arg[0], arg[1])
-        dF, dg = self._val
-        return [dF, ca.DM(1, m.np), dg, ca.DM(m.ng, m.np)]
-
-
-class CountedModel(ca.Callback):
-    """``(w, p) -> (F, g)`` through ``fn`` with derivatives through ``jac``, counted on ``ledger``.
-
-    Repeated calls at one point (IPOPT asks for ``f`` and ``g`` separately) cost one
-    evaluation. When ``ledger`` cannot pay the next one (keeping ``reserve`` evaluations), the
-    callback returns NaN without evaluating and sets ``refused``.
-    """
-
-    def __init__(self, name: str, fn: ca.Function, jac: ca.Function):
-        ca.Callback.__init__(self)
-        self.fn, self.jac = fn, jac
-        self.nw, self.np, self.ng = fn.size1_in(0), fn.size1_in(1), fn.size1_out(1)
-        self.ledger: Ledger | None = None
-        self.reserve, self.refused = 0, False
-        self._key, self._val, self._jac = None, None, None
-        self.construct(name, {})
-
-    def start(self, ledger: Ledger | None, reserve: int) -> None:
-        """Count on ``ledger`` from now on, with a clean cache (a new solve pays for its points);
-        ``ledger=None`` stops counting and keeps ``refused`` for the caller to read."""
-        self.ledger, self.reserve = ledger, int(reserve)
-        if ledger is not None:
-            self.refused = False
-        self._key = None
-        if self._jac is not None:
-            self._jac._key = None
-
-    def get_n_in(self):
-        return 2
-
-    def get_n_out(self):
-        return 2
-
-    def get_sparsity_in(self, i):
-        return ca.Sparsity.dense([self.nw, self.np][i])
-
-    def get_sparsity_out(self, i):
-        return ca.Sparsity.dense([1, self.ng][i])
-
-    def eval(self, arg):
-        key = (np.asarray(arg[0]).tobytes(), np.asarray(arg[1]).tobytes())
-        if key != self._key:
-            if self.ledger is not None and not self.ledger.take(n_f=1, reserve=self.reserve):
-                self.refused = True
-                return [ca.DM.nan(1, 1), ca.DM.nan(self.ng, 1)]
-            self._key, self._val = key, self.fn(arg[0], arg[1])
-        return list(self._val)
-
-    def has_jacobian(self):
-        return True
-
-    def get_jacobian(self, name, inames, onames, opts):
-        self._jac = _CountedJacobian(name, self, opts)  # kept: CasADi holds only a reference
-        return self._jac
-
-
-# -- building (cached; the one place to swap in compiled functions) --------------------------------
-def continuous_bounds(problem) -> tuple[np.ndarray, np.ndarray]:
-    xl, xu, integ = bounds(problem)
-    return xl[~integ], xu[~integ]
-
-
-def model_functions(problem, smooth) -> tuple[ca.Function, ca.Function]:
-    """``fn(z, p) -> (F, g)`` and ``jac(z, p) -> (dF/dz, dg/dz)`` over the scaled continuous genes.
-
-    ``z = (x - xl) / (xu - xl)``; ``F`` is the raw fitness (maximised), ``g <= 0`` feasible.
-    Cached per (problem, smooth) in this process.
-    """
-
-    def build():
-        if not hasattr(problem, "casadi_model_parametric"):
-            raise TypeError(f"{type(problem).__name__} has no casadi_model_parametric(smooth=...) (needed by the "
-                            "gradient methods over the material assignments)")
-        lo, hi = continuous_bounds(problem)
-        x, p, F, g = problem.casadi_model_parametric(smooth=smooth)
-        z = ca.SX.sym("z", x.shape[0])
-        Fz, gz = ca.Function("model", [x, p], [F, g])(lo + z * (hi - lo), p)
-        fn = ca.Function("mixopt_nlp_fg", [z, p], [Fz, gz])
-        jac = ca.Function("mixopt_nlp_jac", [z, p], [ca.jacobian(Fz, z), ca.jacobian(gz, z)])
-        return fn, jac
-
-    return solver_cache(problem, ("functions", smooth), build)
 
 
 def ipopt_options(max_iter: int, tol: float, extra: dict | None = None) -> dict:

@@ -15,7 +15,7 @@ the polishing step)::
 
 * **Counting.** Every GA evaluation, every model evaluation and gradient evaluation of a
   polishing solve and every exact re-evaluation is paid from one
-  :class:`~mixopt.optimisers.ipopt_enum.Ledger` (``cost_ratio`` as in ``ipopt-enum``). A
+  :class:`~mixopt.optimisers.gradient_model.Ledger` (``cost_ratio`` as in ``ipopt-enum``). A
   generation starts only if the ledger can pay all its children; polishing solves are cut
   by the ledger as in ``ipopt-enum``. ``G = budget // N`` as in the GA: polishing spends
   part of the budget, so the run can end before generation ``G - 1`` (the mutation schedule
@@ -57,7 +57,8 @@ from .base import (
     uniform_population,
 )
 from .ga import adapt_rate, clone, cx_hybrid, fit, individual_class, mut_nonuniform_reset, sel_hybrid
-from .ipopt_enum import Ledger, check_common, continuous_bounds, solve
+from .gradient_model import Ledger, continuous_bounds
+from .ipopt_enum import check_common, solve
 
 DEFAULTS = {**ga.DEFAULTS, "polish_every": 10, "polish_elites": 2, "polish_iter": 10, "smooth": 100.0,
             "tol": 1e-8, "constraint_margin": 1e-6, "cost_ratio": None}

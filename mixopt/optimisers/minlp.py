@@ -75,18 +75,8 @@ from .base import (
     resolve_options,
     seed_of,
 )
-from .ipopt_enum import (
-    CountedModel,
-    Ledger,
-    assemble,
-    check_common,
-    continuous_bounds,
-    entry,
-    ipopt_options,
-    solve,
-    solver_cache,
-    starts,
-)
+from .gradient_model import CountedModel, Ledger, continuous_bounds, model_functions, parameter_jacobian
+from .ipopt_enum import assemble, check_common, entry, ipopt_options, solve, solver_cache, starts
 from .sqp import c_flush
 
 DEFAULTS = dict(smooth=100.0, continuation=(1e3, 1e4), algorithm="B-BB", node_limit=1000, max_iter=500,
@@ -129,19 +119,25 @@ def one_hot_encoding(problem) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]
 
 
 def one_hot_functions(problem, smooth):
-    """``fn(w, []) -> (F, g)`` and its Jacobian for ``w = (z, b)`` (cached)."""
+    """``fn(w, []) -> (F, g)`` and its Jacobian for ``w = (z, b)``, ``p = p0 + D b`` (cached): the
+    model functions of :mod:`~mixopt.optimisers.gradient_model`,
+    composed with the one-hot encoding, the material derivatives by the chain rule."""
 
     def build():
         values, p0, D = one_hot_encoding(problem)
-        lo, hi = continuous_bounds(problem)
-        x, p, F, g = problem.casadi_model_parametric(smooth=smooth)
-        w = ca.SX.sym("w", len(lo) + D.shape[1])
+        lo, _ = continuous_bounds(problem)
+        fg, jac = model_functions(problem, smooth)
+        jac_p = parameter_jacobian(problem, smooth)
+        w = ca.MX.sym("w", len(lo) + D.shape[1])
         z, b = w[:len(lo)], w[len(lo):]
-        Fw, gw = ca.Function("model", [x, p], [F, g])(lo + z * (hi - lo), ca.DM(p0) + ca.DM(D) @ b)
-        none = ca.SX.sym("none", 0)
+        p = ca.DM(p0) + ca.DM(D) @ b
+        Fw, gw = fg(z, p)
+        dFz, dgz = jac(z, p)
+        dFp, dgp = jac_p(z, p)
+        none = ca.MX.sym("none", 0)
         fn = ca.Function("mixopt_minlp_fg", [w, none], [Fw, gw])
-        jac = ca.Function("mixopt_minlp_jac", [w, none], [ca.jacobian(Fw, w), ca.jacobian(gw, w)])
-        return values, fn, jac
+        jw = ca.Function("mixopt_minlp_jac", [w, none], [ca.horzcat(dFz, dFp @ ca.DM(D)), ca.horzcat(dgz, dgp @ ca.DM(D))])
+        return values, fn, jw
 
     return solver_cache(problem, ("one-hot", smooth), build)
 

@@ -55,11 +55,19 @@ over the iterations (the last entry is exact); ``extra["history_nfev_estimated"]
 A solver that fails (IPOPT at its iteration limit, an infeasible problem, an exception)
 yields a record with a non-success status and the solver's message; it never raises.
 
-Building the graph of the mixing arm takes about 4 s and the solver about 2 s, so graphs and
-solvers are cached per (problem, materials, smooth, solver settings) in this process (the
-last ``CACHE_SIZE`` of each, about 85 MB per solver), except the ``sqpmethod`` + qpOASES
-solver, which is rebuilt for every solve because qpOASES hot-starts from its previous call
-(a cached one would make a run's last bits depend on the run before it).
+**Solvers on the model functions.** On a problem with a parametric model
+(``casadi_model_parametric`` and ``material_parameters``, the mixing arm's), the solver calls
+the problem's model functions, ``(F, g)`` and their Jacobian over ``z`` built once per
+process (:mod:`~mixopt.optimisers.gradient_model`; about 11 s for the mixing arm), through a
+CasADi callback with the materials' properties fixed. Building a solver on them takes
+milliseconds, as CasADi derives nothing; building it on the SX graph, as before, took about 7
+s, which the ``sqpmethod`` + qpOASES solver paid on every run, since it is rebuilt for every
+solve: qpOASES hot-starts from its previous call, and a cached solver would make a run's last
+bits depend on the run before it. (Measured on the mixing arm, one run after the first in a
+process: 0.26-0.53 s, against 6.3-7.0 s on the SX graph, for the same iterations.) The
+exact Hessian, and problems with only ``casadi_model(materials)`` (the test problems), use
+the SX graph, cached per (problem, materials, smooth); IPOPT and qrqp solvers are cached too
+(the last ``CACHE_SIZE``).
 
 References: Nocedal & Wright, *Numerical Optimization* (2006), ch. 18; Andersson et al.,
 "CasADi: a software framework for nonlinear optimization and optimal control", Math. Prog.
@@ -99,6 +107,7 @@ from .base import (
     resolve_options,
     seed_of,
 )
+from .gradient_model import CountedModel, continuous_bounds, model_functions
 from .protocol import BudgetedProblem, GradientProblem
 
 DEFAULTS = dict(solver="sqpmethod", qpsol="qpoases", hessian="limited-memory", max_iter=100, smooth=100.0,
@@ -208,31 +217,58 @@ def _model(problem, materials: tuple, smooth, qrqp_guard: bool):
     return _CACHE.get(problem, ("model", materials, smooth, qrqp_guard), build)
 
 
+def _parametric(problem, opts: dict) -> bool:
+    """Whether the solver runs on the problem's model functions
+    (:mod:`~mixopt.optimisers.gradient_model`): the problem has a parametric model and no exact
+    Hessian is asked for (those functions have first derivatives only)."""
+    return (opts["hessian"] == "limited-memory" and hasattr(problem, "casadi_model_parametric")
+            and hasattr(problem, "material_parameters"))
+
+
+def _nlp(problem, materials: tuple, smooth, qrqp_guard: bool, parametric: bool):
+    """``(nlp, lo, hi, model)``: the NLP dict over ``z``, the genes' bounds, and the callback the
+    solver calls (None on the SX graph), which must outlive the solver."""
+    if not parametric:
+        z, Fz, gz, lo, hi = _model(problem, materials, smooth, qrqp_guard)
+        return {"x": z, "f": -Fz, "g": gz}, lo, hi, None
+    fn, jac = model_functions(problem, smooth)
+    model = CountedModel("mixopt_sqp_model", fn, jac)
+    z = ca.MX.sym("z", model.nw)
+    F, g = model(z, ca.DM(problem.material_parameters(materials)))
+    if model.ng == 0 and qrqp_guard:  # as in _model
+        g = z[0] - 2.0
+    lo, hi = continuous_bounds(problem)
+    return {"x": z, "f": -F, "g": g}, lo, hi, model
+
+
 def _bundle(problem, materials: tuple, smooth, opts: dict):
-    """``(callback, solver, lo, hi)`` for one materials assignment.
+    """``(callback, model, solver, lo, hi)`` for one materials assignment.
 
     qpOASES keeps its working set between calls (hot start), so a cached ``sqpmethod`` +
     qpOASES solver would make a run depend, in the last bits, on the run before it: that
-    solver is built anew for every solve (about 2 s on the mixing arm) from the cached graph.
-    IPOPT and qrqp keep no such state, and their solvers are cached.
+    solver is built anew for every solve. On the problem's model functions
+    (:func:`_parametric`) that costs milliseconds, since CasADi derives nothing; on the SX graph
+    about 7 s on the mixing arm, even from the cached graph. IPOPT and qrqp keep
+    no such state, and their solvers are cached.
     """
     qrqp = opts["solver"] == "sqpmethod" and opts["qpsol"] == "qrqp"
     stateful = opts["solver"] == "sqpmethod" and opts["qpsol"] == "qpoases"
+    parametric = _parametric(problem, opts)
 
     def build():
-        z, Fz, gz, lo, hi = _model(problem, materials, smooth, qrqp)
-        cb = IterationCallback(z.shape[0], gz.shape[0])
+        nlp, lo, hi, model = _nlp(problem, materials, smooth, qrqp, parametric)
+        cb = IterationCallback(nlp["x"].shape[0], nlp["g"].shape[0])
         so = _solver_options(opts["solver"], opts["qpsol"], opts["hessian"], opts["max_iter"], opts["solver_options"])
         so["iteration_callback"] = cb
         with _quiet_stdout():
-            solver = ca.nlpsol("mixopt_sqp", opts["solver"], {"x": z, "f": -Fz, "g": gz}, so)
-        # the callback first: a tuple releases its items last to first, and the solver must go
-        # before the callback it calls (a callback freed first leaves the solver a dangling pointer)
-        return cb, solver, lo, hi
+            solver = ca.nlpsol("mixopt_sqp", opts["solver"], nlp, so)
+        # the callbacks first: a tuple releases its items last to first, and the solver must go
+        # before the callbacks it calls (a callback freed first leaves the solver a dangling pointer)
+        return cb, model, solver, lo, hi
 
     if stateful:
         return build()
-    key = ("solver", materials, smooth, opts["solver"], opts["qpsol"], opts["hessian"], opts["max_iter"],
+    key = ("solver", materials, smooth, parametric, opts["solver"], opts["qpsol"], opts["hessian"], opts["max_iter"],
            repr(sorted((opts["solver_options"] or {}).items())))
     return _CACHE.get(problem, key, build)
 
@@ -275,8 +311,10 @@ def _solve(problem, materials: tuple, x0_cont: np.ndarray, opts: dict, hist: His
             stopped[0] = True
         return stopped[0]
 
+    bundle = solver = None
     try:
-        cb, solver, lo, hi = _bundle(problem, materials, opts["smooth"], opts)
+        bundle = _bundle(problem, materials, opts["smooth"], opts)
+        cb, _, solver, lo, hi = bundle
         z0 = np.clip((x0_cont - lo) / np.where(hi > lo, hi - lo, 1.0), 0.0, 1.0)
         cb.sink = sink
         try:  # not silenced: the solvers print nothing at these settings, the user's callback may
@@ -296,6 +334,8 @@ def _solve(problem, materials: tuple, x0_cont: np.ndarray, opts: dict, hist: His
     except Exception as e:  # noqa: BLE001 - a failing solver yields a record, never an exception
         out["return_status"] = f"{type(e).__name__}: {e}"
         out["status"] = STATUS_ERROR
+    # the solver goes first: a tuple releases its items last to first, the callbacks after it
+    bundle = solver = None
     out["stopped"] = stopped[0]
     out["entries"] = len(hist.gen) - start_len
     # the solver reports call counts only at the end: spread them over this solve's entries

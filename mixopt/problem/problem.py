@@ -9,6 +9,8 @@ derivatives are exact.
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Iterable
 from dataclasses import dataclass, replace
 from functools import cache
@@ -35,6 +37,7 @@ from ..fitness.fitness import (
     fitness_settings,
     penalised,
 )
+from ..fitness.provenance import model_fingerprint
 from ..spec.checks import SpecError
 from ..spec.mixing_arm import MixingArmSpec
 from ..spec.problem import ProblemSpec, default_problem_spec, load_problem_spec
@@ -421,6 +424,17 @@ class MixingArmProblem:
             ops = Ops(smooth)
             objs = [ops.max(v, 1.0) if senses[k] < 0 else ops.min(v, 1.0) for k, v in enumerate(per_obj)]
         return x, p, score(objs), ca.vertcat(*g_rows)
+
+    def casadi_model_key(self, smooth: float | None = 100.0) -> str | None:
+        """Digest of every number :meth:`casadi_model_parametric` puts in its graph, and of the model
+        code: the disk-cache key of its compiled derivatives (None if not ``compiled``)."""
+        if not self.evaluator.compiled:
+            return None
+        norm, idx = self.normalisation, self._constraint_idx
+        data = [self.fingerprint(), model_fingerprint(), smooth, self.evaluator.constants.tolist(), self.weights.tolist(),
+                norm.minimum.tolist(), norm.maximum.tolist(), None if idx is None else idx.tolist(),
+                None if self.condition is None else self.condition.tolist()]
+        return hashlib.sha256(json.dumps(data).encode()).hexdigest()[:16]
 
     def gradient_constraint_rows(self) -> list[tuple[int, int, int]]:
         """``(constraint index, angle index, load index)`` of each row of the gradient model's

@@ -42,6 +42,7 @@ import casadi as ca
 import numpy as np
 
 from ..harness.io import atomic_write, markdown_table
+from ..optimisers.gradient_model import CountedModel, model_functions
 from ..problem import MixingArmProblem
 
 DEFAULTS = dict(starts=16, seed=2024, smooth=100.0, continuation=(1e3, 1e4), max_iter=500, tol=1e-8,
@@ -66,13 +67,25 @@ class ParametricSolver:
         t0 = time.perf_counter()
         integ = np.asarray(problem.integrality, bool)
         self.lo, self.hi = np.asarray(problem.xl, float)[~integ], np.asarray(problem.xu, float)[~integ]
-        x, p, F, g = problem.casadi_model_parametric(smooth=smooth)
-        z = ca.SX.sym("z", x.shape[0])
-        Fz, gz = ca.Function("model", [x, p], [F, g])(self.lo + z * (self.hi - self.lo), p)
         opts: dict[str, Any] = {"print_time": False, "error_on_fail": False, "ipopt.max_iter": int(max_iter),
                 "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": float(tol),
                 "ipopt.hessian_approximation": hessian}
-        self.solver = ca.nlpsol(f"reference_{smooth:g}", "ipopt", {"x": z, "p": p, "f": -Fz, "g": gz}, opts)
+        # the solver before the callback in this object's attributes: they are released in that
+        # order, and a callback freed first would leave the solver a dangling pointer
+        self.solver: Any = None
+        self.model = None
+        if hessian == "limited-memory":  # the model functions, built once per process: first derivatives
+            fn, jac = model_functions(problem, smooth)
+            self.model = CountedModel(f"reference_model_{smooth:g}", fn, jac)
+            z, p = ca.MX.sym("z", self.model.nw), ca.MX.sym("p", self.model.np)
+            Fz, gz = self.model(z, p)
+            nlp: dict[str, Any] = {"x": z, "p": p, "f": -Fz, "g": gz}
+        else:  # the exact Hessian: CasADi derives it on the SX graph
+            x, ps, F, g = problem.casadi_model_parametric(smooth=smooth)
+            zs = ca.SX.sym("z", x.shape[0])
+            Fs, gs = ca.Function("model", [x, ps], [F, g])(self.lo + zs * (self.hi - self.lo), ps)
+            nlp = {"x": zs, "p": ps, "f": -Fs, "g": gs}
+        self.solver = ca.nlpsol(f"reference_{smooth:g}", "ipopt", nlp, opts)
         self.smooth, self.margin = smooth, float(constraint_margin)
         self.build_time_s = time.perf_counter() - t0
 
