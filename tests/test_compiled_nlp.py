@@ -122,3 +122,60 @@ def test_a_failing_unit_names_the_compiler_error(cache, tmp_path):
 def test_nlp_libraries_compile_at_o0_with_the_call_flags(monkeypatch):
     monkeypatch.delenv("MIXOPT_PORTABLE", raising=False)
     assert compiled_nlp.nlp_flags() == ("-O0", *(f for f in compiled.compiler_flags() if f in compiled.CALL_FLAGS))
+
+
+# -- the gradient model's compiled functions ---------------------------------------------------------
+class _NamedTrap:
+    """The material-trap test problem with a name for its graph (as MixingArmProblem has)."""
+
+    def __init__(self, key="trap-1"):
+        from mixopt.optimisers.testproblems import material_trap
+
+        self._p, self.key = material_trap(), key
+
+    def __getattr__(self, name):
+        return getattr(self._p, name)
+
+    def casadi_model_key(self, smooth):
+        return self.key
+
+
+def test_compiled_model_functions_are_the_vm_functions_bit_for_bit(cache, monkeypatch):
+    from mixopt.optimisers import gradient_model as gm
+
+    monkeypatch.setattr(compiled_nlp, "nlp_flags", lambda: PLAIN)
+    p = _NamedTrap()
+    vm = gm.model_functions(p, 100.0)
+    comp = gm.model_functions(p, 100.0, compiled=True)
+    assert len(list(cache.glob("mixopt_nlp_z_*.so"))) == 1
+    jp_vm, jp_c = gm.parameter_jacobian(p, 100.0), gm.parameter_jacobian(p, 100.0, compiled=True)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        z = rng.random(vm[0].size1_in(0))
+        par = p.material_parameters([float(v) for v in p.optimum_x[2:]])
+        for f, g in ((vm[0], comp[0]), (vm[1], comp[1]), (jp_vm, jp_c)):
+            for a, b in zip(f(z, par), g(z, par)):
+                assert np.array_equal(np.array(a), np.array(b))
+    gm.compiled_functions(_NamedTrap("trap-2"), 100.0)  # another graph, another library
+    assert len(list(cache.glob("mixopt_nlp_z_*.so"))) == 2
+
+
+def test_a_problem_without_a_key_or_compilation_gets_the_vm_functions(cache):
+    from mixopt.optimisers import gradient_model as gm
+    from mixopt.optimisers.testproblems import material_trap
+
+    fn, _ = gm.model_functions(material_trap(), 100.0, compiled=True)
+    assert fn.is_a("SXFunction") and not list(cache.glob("*.so"))
+
+
+def test_the_mixing_arm_key_follows_the_graphs_numbers():
+    from mixopt.problem import MixingArmProblem
+
+    base = MixingArmProblem()
+    k = base.casadi_model_key(100.0)
+    assert k == MixingArmProblem().casadi_model_key(100.0)
+    assert k != base.casadi_model_key(1000.0)
+    w = np.array(base.weights)
+    w[0], w[1] = w[0] + 0.01, w[1] - 0.01
+    assert MixingArmProblem(weights=w).casadi_model_key(100.0) != k
+    assert MixingArmProblem(compiled=False).casadi_model_key(100.0) is None
