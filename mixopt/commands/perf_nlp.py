@@ -36,16 +36,6 @@ from mixopt.optimisers import gradient_model as gm
 from mixopt.problem import MixingArmProblem
 
 
-def scaled_nlp(problem, smooth: float) -> dict:
-    """``max F(z; p)`` as ``min -F`` with ``x = lo + z (hi - lo)``, ``0 <= z <= 1``, on the SX graph."""
-    integ = np.asarray(problem.space.integrality, bool)
-    lo, hi = problem.space.xl[~integ], problem.space.xu[~integ]
-    x, p, F, g = problem.casadi_model_parametric(smooth=smooth)
-    z = ca.SX.sym("z", x.shape[0])
-    Fz, gz = ca.Function("model", [x, p], [F, g])(lo + z * (hi - lo), p)
-    return {"x": z, "p": p, "f": -Fz, "g": gz}
-
-
 def counted_solver(fn, jac, opts: dict, name: str) -> tuple[Any, Any]:
     """``(model, solver)``: IPOPT on the callback over ``fn`` and ``jac``."""
     model = gm.CountedModel(f"{name}_model", fn, jac)
@@ -77,14 +67,15 @@ def main(argv=None) -> int:
             "ipopt.max_iter": 500, "ipopt.tol": 1e-8, "ipopt.hessian_approximation": "limited-memory"}
 
     t0 = time.perf_counter()
-    nlp = scaled_nlp(problem, args.smooth)
+    z, p, F, g = gm.scaled_graph(problem, args.smooth)
+    nlp = {"x": z, "p": p, "f": -F, "g": g}
     t_graph = time.perf_counter() - t0
     t0 = time.perf_counter()
     sx = ca.nlpsol("perf_sx", "ipopt", nlp, opts)
     t_sx_build = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    fn, jac = gm.model_functions(problem, args.smooth)
+    fn, jac = gm.model_functions(MixingArmProblem(), args.smooth)  # another problem: its own graph, timed whole
     t_vm_functions = time.perf_counter() - t0
     t0 = time.perf_counter()
     vm_model, vm = counted_solver(fn, jac, opts, "perf_vm")

@@ -16,10 +16,13 @@ built only on a miss.
 
 Flags: :func:`nlp_flags`, ``-O0`` plus the build's :data:`~mixopt.model.compiled.CALL_FLAGS`.
 The mixing arm's model with its Jacobian over the genes is about 4.6 million statements of
-straight-line C (about 130 MB). Unsplit, gcc 12 did not get through it: at ``-O1`` it used 14
-GB within 3.5 min on the one translation unit, and at ``-O0`` the OOM killer stopped it at
-22.6 GB. Split, it compiles in 268 s on this 2-core machine (24 units, about 9 s each per core
-at ``-O0``; ``-O1`` takes about 1.6 times as long), and a cached build loads in 0.26 s.
+straight-line C (about 130 MB). gcc 12 does not get through code of this size in one
+translation unit: on the IPOPT solver's full set of functions (about 7 million statements,
+221 MB), unsplit at ``-O0`` the OOM killer stopped it at 22.6 GB, and cut into functions of
+20,000 statements but still one unit, at ``-O1`` it had reached 14.5 GB after 3.5 min when it
+was stopped. Split into units, the model compiles in 268 s on this 2-core machine (24 units,
+about 9 s each per core at ``-O0``; ``-O1`` takes about 1.6 times as long), and a cached build
+loads in 0.26 s.
 
 **Not faster than the virtual machine at this size.** ``python -m benchmarks.perf_nlp``
 measured the compiled ``-O0`` functions 2x (``(F, g)``: 2.35 ms against 1.18 ms) and 4.6x

@@ -2,9 +2,10 @@
 
 CasADi generates an SX function as one C function: its operations become a few million
 statements ``a012345=(a000017*a000042);`` on local variables. gcc's time and memory grow
-faster than linearly with the size of a function: on the mixing arm's gradient model (about
-6 million statements) gcc 12 at ``-O1`` used 14 GB within 3.5 min on one translation unit
-and had not finished, and at ``-O0`` the OOM killer stopped it at 22.6 GB.
+faster than linearly with the size of a function and of a translation unit: on the IPOPT
+solver's functions for the mixing arm (about 7 million statements), unsplit at ``-O0`` the OOM
+killer stopped gcc 12 at 22.6 GB, and cut into functions of 20,000 statements but still one
+translation unit, at ``-O1`` it had reached 14.5 GB after 3.5 min when it was stopped.
 
 :func:`split` rewrites every large function into a short driver that calls a sequence of
 *parts*, each holding :data:`PART_STATEMENTS` consecutive statements, with the local variables

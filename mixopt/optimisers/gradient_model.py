@@ -38,7 +38,8 @@ import numpy as np
 from ..model import compiled_nlp
 from .base import ProblemCache, bounds
 
-__all__ = ["CountedModel", "Ledger", "compiled_functions", "continuous_bounds", "model_functions", "parameter_jacobian"]
+__all__ = ["CountedModel", "Ledger", "compiled_functions", "continuous_bounds", "model_functions", "parameter_jacobian",
+           "scaled_graph"]
 
 _CACHE = ProblemCache(8)
 #: the files that turn a problem's graph into the compiled functions (the graph's own code is
@@ -181,8 +182,10 @@ def continuous_bounds(problem) -> tuple[np.ndarray, np.ndarray]:
     return xl[~integ], xu[~integ]
 
 
-def _graph(problem, smooth):
-    """``(z, p, F(z, p), g(z, p))`` as SX (cached)."""
+def scaled_graph(problem, smooth):
+    """``(z, p, F(z, p), g(z, p))`` as SX over the scaled continuous genes, ``x = xl + z (xu - xl)``
+    (cached): the graph the model functions are built from, and that a solver deriving its
+    own exact Hessian uses."""
 
     def build():
         if not hasattr(problem, "casadi_model_parametric"):
@@ -198,7 +201,7 @@ def _graph(problem, smooth):
 
 
 def _build(problem, smooth, part: str) -> list[ca.Function]:
-    z, p, Fz, gz = _graph(problem, smooth)
+    z, p, Fz, gz = scaled_graph(problem, smooth)
     if part == "z":
         return [ca.Function("mixopt_nlp_fg", [z, p], [Fz, gz]),
                 ca.Function("mixopt_nlp_jac", [z, p], [ca.jacobian(Fz, z), ca.jacobian(gz, z)])]

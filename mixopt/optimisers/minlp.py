@@ -125,18 +125,18 @@ def one_hot_functions(problem, smooth):
 
     def build():
         values, p0, D = one_hot_encoding(problem)
-        lo, _ = continuous_bounds(problem)
         fg, jac = model_functions(problem, smooth)
         jac_p = parameter_jacobian(problem, smooth)
-        w = ca.MX.sym("w", len(lo) + D.shape[1])
-        z, b = w[:len(lo)], w[len(lo):]
-        p = ca.DM(p0) + ca.DM(D) @ b
+        nz, Dm = fg.size1_in(0), ca.DM(D)
+        w = ca.MX.sym("w", nz + D.shape[1])
+        z, b = w[:nz], w[nz:]
+        p = ca.DM(p0) + Dm @ b
         Fw, gw = fg(z, p)
         dFz, dgz = jac(z, p)
         dFp, dgp = jac_p(z, p)
         none = ca.MX.sym("none", 0)
         fn = ca.Function("mixopt_minlp_fg", [w, none], [Fw, gw])
-        jw = ca.Function("mixopt_minlp_jac", [w, none], [ca.horzcat(dFz, dFp @ ca.DM(D)), ca.horzcat(dgz, dgp @ ca.DM(D))])
+        jw = ca.Function("mixopt_minlp_jac", [w, none], [ca.horzcat(dFz, dFp @ Dm), ca.horzcat(dgz, dgp @ Dm)])
         return values, fn, jw
 
     return solver_cache(problem, ("one-hot", smooth), build)

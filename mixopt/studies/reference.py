@@ -42,7 +42,7 @@ import casadi as ca
 import numpy as np
 
 from ..harness.io import atomic_write, markdown_table
-from ..optimisers.gradient_model import CountedModel, model_functions
+from ..optimisers.gradient_model import CountedModel, model_functions, scaled_graph
 from ..problem import MixingArmProblem
 
 DEFAULTS = dict(starts=16, seed=2024, smooth=100.0, continuation=(1e3, 1e4), max_iter=500, tol=1e-8,
@@ -81,9 +81,7 @@ class ParametricSolver:
             Fz, gz = self.model(z, p)
             nlp: dict[str, Any] = {"x": z, "p": p, "f": -Fz, "g": gz}
         else:  # the exact Hessian: CasADi derives it on the SX graph
-            x, ps, F, g = problem.casadi_model_parametric(smooth=smooth)
-            zs = ca.SX.sym("z", x.shape[0])
-            Fs, gs = ca.Function("model", [x, ps], [F, g])(self.lo + zs * (self.hi - self.lo), ps)
+            zs, ps, Fs, gs = scaled_graph(problem, smooth)
             nlp = {"x": zs, "p": ps, "f": -Fs, "g": gs}
         self.solver = ca.nlpsol(f"reference_{smooth:g}", "ipopt", nlp, opts)
         self.smooth, self.margin = smooth, float(constraint_margin)
