@@ -56,6 +56,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from . import lanes as _lanes
 from . import libcache
 from .libcache import cache_dir
 
@@ -152,13 +153,17 @@ def cpu_features() -> str:
 
 
 def library_key(name: str, topology: Iterable, sources: Iterable[str | Path],
-                flags: Sequence[str] | None = None) -> str:
-    """Cache key of a library: name + hash of everything that determines its machine code."""
+                flags: Sequence[str] | None = None, *, lanes: bool = True) -> str:
+    """Cache key of a library: name + hash of everything that determines its machine code
+    (``lanes``: whether its small functions get lane-vectorised batch loops, as
+    :func:`load_or_build` builds them; then the lane module's source is part of the key)."""
     flags = tuple(compiler_flags() if flags is None else flags)
     target = cpu_features() if "-march=native" in flags else platform.machine()
     h = hashlib.sha256()
     h.update(f"{name}|{tuple(topology)}|casadi {ca.__version__}|{flags}|{LINK_FLAGS}|{target}|{_BATCH_TEMPLATE}"  # type: ignore[attr-defined]  # not in casadi's stubs
              .encode())
+    if lanes:
+        h.update(Path(_lanes.__file__).read_bytes())
     for src in sorted(str(s) for s in sources):
         h.update(Path(src).read_bytes())
     return f"{name}_{h.hexdigest()[:16]}"
@@ -319,7 +324,7 @@ def _reload(path: str, name: str) -> BatchedFunction:
 
 def load_or_build(name: str, topology: Iterable, sources: Iterable[str | Path],
                   builder: Callable[[], dict[str, ca.Function]], *, flags: Sequence[str] | None = None,
-                  what: str = "first run with this code; can take a minute") -> Library:
+                  what: str = "first run with this code; can take a minute", lanes: bool = True) -> Library:
     """The cached library for ``(name, topology, sources)``, compiling it first if needed.
 
     Parameters
@@ -328,14 +333,16 @@ def load_or_build(name: str, topology: Iterable, sources: Iterable[str | Path],
     builder : callable - returns every function of the library; called only on a cache miss
     flags : sequence of str, optional - optimisation flags (default :func:`compiler_flags`)
     what : str, optional - a few words for the progress line of a long build
+    lanes : bool, optional - lane-vectorised batch loops for the functions that take them
+        (:mod:`mixopt.model.lanes`; default True; False: the scalar loop for every function)
     """
     flags = tuple(compiler_flags() if flags is None else flags)
-    key = library_key(name, topology, sources, flags)
+    key = library_key(name, topology, sources, flags, lanes=lanes)
     funcs: dict[str, ca.Function] = {}
 
     def build(out: Path) -> None:
         funcs.update(builder())
-        compile_functions(list(funcs.values()), key, out, flags)
+        compile_functions(list(funcs.values()), key, out, flags, lanes=lanes)
 
     so = libcache.ensure(key, build, what=what)
     if str(so) not in _LIBRARIES:
@@ -348,16 +355,23 @@ def load_or_build(name: str, topology: Iterable, sources: Iterable[str | Path],
     return _LIBRARIES[str(so)]
 
 
-def compile_functions(funcs: Sequence[ca.Function], key: str, out: Path, flags: Sequence[str] | None = None) -> None:
-    """Generate C for ``funcs`` (plus batch loops) and compile it into the shared library ``out``."""
+def compile_functions(funcs: Sequence[ca.Function], key: str, out: Path, flags: Sequence[str] | None = None, *,
+                      lanes: bool = True) -> None:
+    """Generate C for ``funcs`` (plus batch loops: lane-vectorised where
+    :func:`mixopt.model.lanes.batch_source` takes the function and ``lanes``, else scalar) and
+    compile it into the shared library ``out``."""
     cg = ca.CodeGenerator(f"{key}.c", {"with_header": False})
     for f in funcs:
         cg.add(f)
-    src = "#include <stdlib.h>\n" + cg.dump()
-    for f in funcs:
-        src += _BATCH_TEMPLATE.format(name=f.name(), sz_arg=max(f.sz_arg(), 1), sz_res=max(f.sz_res(), 1),
-                                      sz_iw=f.sz_iw(), sz_w=f.sz_w(), n_in=f.n_in(), n_out=f.n_out())
-    compile_c(src, key, out, flags)
+    loops = [_lanes.batch_source(f) if lanes else None for f in funcs]
+    # _GNU_SOURCE before the first header: glibc then declares sincos, which the lane loops call
+    src = "#define _GNU_SOURCE\n#include <stdlib.h>\n" + cg.dump() + (_lanes.prelude() if any(loops) else "")
+    for f, loop in zip(funcs, loops):
+        src += loop[0] if loop else _BATCH_TEMPLATE.format(
+            name=f.name(), sz_arg=max(f.sz_arg(), 1), sz_res=max(f.sz_res(), 1), sz_iw=f.sz_iw(), sz_w=f.sz_w(),
+            n_in=f.n_in(), n_out=f.n_out())
+    flags = tuple(compiler_flags() if flags is None else flags)
+    compile_c(src, key, out, _lanes.build_flags(flags, [f for f, loop in zip(funcs, loops) if loop]))
 
 
 def _run(cmd: list[str], key: str, n_flags: int) -> None:

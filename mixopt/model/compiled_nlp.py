@@ -92,7 +92,7 @@ def load_or_build_functions(name: str, topology: Iterable, sources: Iterable[str
     """
     flags = tuple(nlp_flags() if flags is None else flags)
     names = tuple(names)
-    key = library_key(name, (*names, *topology), sources, flags)
+    key = library_key(name, (*names, *topology), sources, flags, lanes=False)  # split scalar code, no batch loops
 
     def build(out: Path) -> None:
         funcs = list(builder())

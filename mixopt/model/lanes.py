@@ -1,0 +1,263 @@
+"""Lane-vectorised batch loops: CasADi's straight-line C rewritten to evaluate :data:`WIDTH` samples at once.
+
+An SX function's generated C is one straight-line body over scalar locals ``aNNN``. Every
+sample of a batch runs that same body, so :func:`batch_source` rewrites it once with each
+local a vector of :data:`WIDTH` doubles (GCC/Clang vector extensions: ``+ - * /`` act lane by
+lane): one pass of the body evaluates :data:`WIDTH` samples, and the compiler issues SIMD
+instructions for them (AVX-512 holds all eight lanes in one register; AVX2 and SSE2 use two and
+four). The exported ``<name>_batch`` entry point keeps the scalar loop's signature
+(:data:`mixopt.model.compiled.BatchedFunction` calls either alike):
+
+- it copies each per-sample input into a lane-major staging block (input element ``j`` of lane
+  ``l`` at ``j*WIDTH + l``; a shared input is broadcast once per call), runs the lane body,
+  and copies the lanes' outputs back to their samples;
+- a last, partial group of samples is padded with copies of its first sample, so a sample's
+  value never depends on where it sits in a batch or on what else is in it.
+
+What stays exact: ``+ - * /`` and ``sqrt`` are correctly rounded in every lane as in scalar
+code; ``sin``, ``cos``, ``pow`` and the other libm calls run lane by lane through the same libm
+(``sin`` and ``cos`` of one value through one ``sincos``, as GCC does in scalar code). What can
+change: under ``-march=native`` the compiler fuses ``a*b + c`` into FMAs, and it picks other
+pairs in vector code than in scalar code, so the last bits differ from the scalar build (about
+1e-16 relative; the tests hold them to 1e-12).
+
+Speed (measured on this project's 2-core AVX-512 machine while writing this module, lane
+loop against the scalar loop, same flags): 1.6-2.3x on the 4-joint arm's dynamics, 4.7x on a
+16-joint arm's Lagrangian inverse dynamics (38,000 instructions), and about 2.2x on the mixing
+arm's per-condition evaluation graph (142,629 instructions, 8,256 locals). Two things decided
+that last figure:
+
+- ``sqrt`` must be one vector instruction. Lane by lane, scalar ``sqrt``'s ``errno`` check
+  (a compare and a branch per lane) made the same graph 0.81x the scalar loop.
+- Large lane functions compile at ``-O1`` (:data:`LARGE_OPT`, for bodies over
+  :data:`LARGE_INSTRUCTIONS`): the per-condition graph then compiled in 13 s and ran at
+  51,000 columns/s; at ``-O3`` it compiled in 253 s and ran at 47,000 (its scheduling keeps
+  more vectors live, and they spill). Explicit vector code needs no auto-vectoriser. Small
+  functions keep the library's flags: at ``-O1`` the 4-joint inverse dynamics ran 20 % slower.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Sequence
+
+import casadi as ca
+
+__all__ = ["LARGE_INSTRUCTIONS", "LARGE_OPT", "WIDTH", "batch_source", "build_flags", "prelude"]
+
+#: samples per pass of a lane body (8 doubles: one AVX-512 register)
+WIDTH = 8
+#: a library with a lane function of more instructions than this compiles at :data:`LARGE_OPT`
+#: (see the module docstring for the measurements either side)
+LARGE_INSTRUCTIONS = 50_000
+LARGE_OPT = "-O1"
+
+_PRELUDE = r"""
+typedef double mixopt_vd __attribute__((vector_size({B})));
+typedef long long mixopt_vl __attribute__((vector_size({B})));
+#define VB(s) ((mixopt_vd){{{BC}}})
+static inline mixopt_vd vsel(mixopt_vl m, mixopt_vd a, mixopt_vd b) {{
+  return (mixopt_vd)((m & (mixopt_vl)a) | (~m & (mixopt_vl)b)); }}
+static inline mixopt_vd vsq(mixopt_vd x) {{ return x*x; }}
+static inline mixopt_vd vfabs(mixopt_vd x) {{ mixopt_vl m = {{{MK}}}; return (mixopt_vd)((mixopt_vl)x & m); }}
+/* fmax's rule: the larger, or the one that is not NaN (x86's maxpd alone returns y for a NaN x) */
+static inline mixopt_vd vfmax(mixopt_vd x, mixopt_vd y) {{ return vsel((mixopt_vl)((x > y) | (y != y)), x, y); }}
+static inline mixopt_vd vfmin(mixopt_vd x, mixopt_vd y) {{ return vsel((mixopt_vl)((x < y) | (y != y)), x, y); }}
+static inline mixopt_vd vsign(mixopt_vd x) {{
+  return vsel((mixopt_vl)(x < 0), VB(-1.), vsel((mixopt_vl)(x > 0), VB(1.), x)); }}
+static inline mixopt_vd vtruth(mixopt_vl m) {{ return vsel(m, VB(1.), VB(0.)); }}
+static inline mixopt_vd vif0(mixopt_vd c, mixopt_vd x) {{ return vsel((mixopt_vl)(c != 0), x, VB(0.)); }}
+/* sqrt is correctly rounded in every instruction set, so the vector forms equal the scalar one;
+   a plain loop would keep scalar sqrt's errno check and not vectorise */
+#if defined(__AVX512F__) && {W} % 8 == 0
+#include <immintrin.h>
+static inline mixopt_vd vsqrt(mixopt_vd x) {{ mixopt_vd r; int l;
+  for (l = 0; l < {W}; l += 8) _mm512_storeu_pd((double*)&r + l, _mm512_sqrt_pd(_mm512_loadu_pd((double*)&x + l)));
+  return r; }}
+#elif defined(__AVX__) && {W} % 4 == 0
+#include <immintrin.h>
+static inline mixopt_vd vsqrt(mixopt_vd x) {{ mixopt_vd r; int l;
+  for (l = 0; l < {W}; l += 4) _mm256_storeu_pd((double*)&r + l, _mm256_sqrt_pd(_mm256_loadu_pd((double*)&x + l)));
+  return r; }}
+#elif defined(__SSE2__) && {W} % 2 == 0
+#include <emmintrin.h>
+static inline mixopt_vd vsqrt(mixopt_vd x) {{ mixopt_vd r; int l;
+  for (l = 0; l < {W}; l += 2) _mm_storeu_pd((double*)&r + l, _mm_sqrt_pd(_mm_loadu_pd((double*)&x + l)));
+  return r; }}
+#else
+static inline mixopt_vd vsqrt(mixopt_vd x) {{ mixopt_vd r; int l; for (l = 0; l < {W}; ++l) r[l] = sqrt(x[l]); return r; }}
+#endif
+/* sin and cos of one value through one sincos where the C library has it (glibc), as GCC
+   merges them in scalar code */
+#ifdef __GLIBC__
+static inline void vsincos(mixopt_vd x, mixopt_vd* s, mixopt_vd* c) {{ int l; double sl, cl;
+  for (l = 0; l < {W}; ++l) {{ sincos(x[l], &sl, &cl); (*s)[l] = sl; (*c)[l] = cl; }} }}
+#else
+static inline void vsincos(mixopt_vd x, mixopt_vd* s, mixopt_vd* c) {{ int l;
+  for (l = 0; l < {W}; ++l) {{ (*s)[l] = sin(x[l]); (*c)[l] = cos(x[l]); }} }}
+#endif
+"""
+
+# libm functions run lane by lane (exactly the scalar values)
+_UNARY = ("sin", "cos", "tan", "asin", "acos", "atan", "sinh", "cosh", "tanh", "asinh", "acosh", "atanh", "exp",
+          "log", "log10", "floor", "ceil", "erf", "expm1", "log1p")
+_BINARY = ("pow", "atan2", "fmod", "copysign", "hypot")
+_LANE_FN = ("static inline mixopt_vd v{f}({params}) {{ mixopt_vd r; int l; "
+            "for (l = 0; l < {W}; ++l) r[l] = {f}({args}); return r; }}\n")
+
+_HELPERS = {"sqrt": "vsqrt", "casadi_sq": "vsq", "casadi_fabs": "vfabs", "fabs": "vfabs", "casadi_fmax": "vfmax",
+            "fmax": "vfmax", "casadi_fmin": "vfmin", "fmin": "vfmin", "casadi_sign": "vsign",
+            **{f: f"v{f}" for f in _UNARY + _BINARY}}
+
+_NUM = r"-?(?:\d+\.?\d*|\.\d+)(?:e[+-]?\d+)?"
+_OPD = rf"(?:a\d+|{_NUM})"
+_LOAD = re.compile(r"(a\d+)=arg\[(\d+)\]\? arg\[\2\]\[(\d+)\] : 0;")
+_STORE = re.compile(r"if \(res\[(\d+)\]!=0\) res\[\1\]\[(\d+)\]=(a\d+);")
+_CONST = re.compile(rf"(a\d+)=({_NUM});")
+_COPY = re.compile(r"(a\d+)=([at]\d+);")
+_ARITH = re.compile(rf"(a\d+)=\(({_OPD})([-+*/])({_OPD})\);")
+_NEG = re.compile(r"(a\d+)=\(-(a\d+)\);")
+_CMP = re.compile(rf"(a\d+)=\(({_OPD})(<=|<|==|!=)({_OPD})\);")
+_NOT = re.compile(r"(a\d+)=\(!(a\d+)\);")
+_IF0 = re.compile(r"(a\d+)=\((a\d+)\?(a\d+):0\);")
+_CALL = re.compile(rf"(a\d+)=([a-z_0-9]+)\(({_OPD})(?:,({_OPD}))?\);")
+_TRIG = re.compile(r"\s*(a\d+)=(sin|cos)\((a\d+)\);")
+
+
+def prelude(width: int = WIDTH) -> str:
+    """The vector types and helpers every lane body uses (once per C file)."""
+    src = _PRELUDE.format(B=8 * width, W=width, BC=",".join(["s"] * width),
+                          MK=",".join(["0x7fffffffffffffffLL"] * width))
+    for f in _UNARY:
+        src += _LANE_FN.format(f=f, params="mixopt_vd x", args="x[l]", W=width)
+    for f in _BINARY:
+        src += _LANE_FN.format(f=f, params="mixopt_vd x, mixopt_vd y", args="x[l], y[l]", W=width)
+    return src
+
+
+def _operand(tok: str) -> str:
+    return tok if tok.startswith("a") else f"VB({tok})"
+
+
+def _statement(s: str, width: int) -> str | None:
+    """One statement of CasADi's body in lane form, or None if it is not one this module knows."""
+    if m := _LOAD.fullmatch(s):
+        return f"{m[1]}=*(const mixopt_vd*)(S{m[2]}+{int(m[3]) * width});"
+    if m := _STORE.fullmatch(s):
+        return f"*(mixopt_vd*)(T{m[1]}+{int(m[2]) * width})={m[3]};"
+    if m := _CONST.fullmatch(s):
+        return f"{m[1]}=VB({m[2]});"
+    if _COPY.fullmatch(s) or _NEG.fullmatch(s):
+        return s
+    if m := _ARITH.fullmatch(s):
+        # a literal stays a scalar operand: the vector extension broadcasts it exactly
+        return s if m[2].startswith("a") or m[4].startswith("a") else f"{m[1]}=VB({m[2]}{m[3]}{m[4]});"
+    if m := _CMP.fullmatch(s):
+        return f"{m[1]}=vtruth((mixopt_vl)({_operand(m[2])}{m[3]}{_operand(m[4])}));"
+    if m := _NOT.fullmatch(s):
+        return f"{m[1]}=vtruth((mixopt_vl)({m[2]}==0));"
+    if m := _IF0.fullmatch(s):
+        return f"{m[1]}=vif0({m[2]},{m[3]});"
+    if m := _CALL.fullmatch(s):
+        helper = _HELPERS.get(m[2])
+        binary = m[2] in _BINARY or helper in ("vfmax", "vfmin")
+        if helper is None or binary != (m[4] is not None):
+            return None
+        args = [_operand(m[3])] + ([_operand(m[4])] if binary else [])
+        return f"{m[1]}={helper}({','.join(args)});"
+    return None
+
+
+def _merge_sincos(body: list[str]) -> tuple[list[str], list[str]]:
+    """``sin(x)`` and ``cos(x)`` of the same value of ``x`` as one ``vsincos`` at the first of
+    them. Returns the body and the temporaries it declares."""
+    version: dict[str, int] = {}
+    calls: dict[tuple[str, int], list[tuple[int, str, str]]] = {}
+    for i, line in enumerate(body):
+        if m := _TRIG.fullmatch(line):
+            calls.setdefault((m[3], version.get(m[3], 0)), []).append((i, m[2], m[1]))
+        if m := re.match(r"\s*(a\d+)=", line):
+            version[m[1]] = version.get(m[1], 0) + 1
+    out, temps = list(body), []
+    for (x, _), uses in calls.items():
+        if {kind for _, kind, _ in uses} != {"sin", "cos"}:
+            continue
+        s, c = f"t{len(temps)}", f"t{len(temps) + 1}"
+        temps += [s, c]
+        for i, kind, dst in uses:
+            out[i] = f"{dst}={s if kind == 'sin' else c};"
+        out[uses[0][0]] = f"vsincos({x},&{s},&{c}); {out[uses[0][0]]}"
+    return out, temps
+
+
+def _body(fn: ca.Function) -> list[str] | None:
+    cg = ca.CodeGenerator(f"{fn.name()}_lanes.c", {"with_header": False})
+    cg.add(fn)
+    m = re.search(r"static int casadi_f0\(.*?\{\n(.*?)\n  return 0;\n\}", cg.dump(), re.S)
+    return None if m is None else [line.strip() for line in m[1].splitlines() if line.strip()]
+
+
+def batch_source(fn: ca.Function, width: int = WIDTH) -> tuple[str, int] | None:
+    """C of ``<name>_batch`` (and its work size ``<name>_batch_work``) as a lane loop, and the
+    doubles of work it needs; None if ``fn`` is not an SX function, or its body has a statement
+    this module does not know (the caller then keeps the scalar loop). Needs :func:`prelude`
+    earlier in the file."""
+    if not fn.is_a("SXFunction") or fn.sz_iw() != 0:
+        return None
+    body = _body(fn)
+    if body is None:
+        return None
+    decls = [s for s in body if s.startswith("casadi_real ")]
+    merged, temps = _merge_sincos([s for s in body if not s.startswith("casadi_real ")])
+    lines = []
+    for s in merged:
+        head, _, last = s.rpartition(" ") if s.startswith("vsincos(") else ("", "", s)
+        out = _statement(last, width)
+        if out is None:
+            return None
+        lines.append(f"  {head} {out}" if head else f"  {out}")
+    name, n_in, n_out = fn.name(), fn.n_in(), fn.n_out()
+    in_sizes = [fn.sparsity_in(i).numel() for i in range(n_in)]
+    out_sizes = [fn.sparsity_out(i).numel() for i in range(n_out)]
+    offsets, total = [], 0
+    for size in in_sizes + out_sizes:
+        offsets.append(total)
+        total += max(size, 1) * width
+    vars_ = [d[len("casadi_real "):] for d in decls] + ([", ".join(temps) + ";"] if temps else [])
+    sig = ", ".join([f"const double* restrict S{i}" for i in range(n_in)] + [f"double* restrict T{i}" for i in range(n_out)])
+    W = width
+    c = [f"static void {name}_lanes({sig}) {{", *[f"  mixopt_vd {v}" for v in vars_], *lines, "}",
+         f"CASADI_SYMBOL_EXPORT int {name}_batch(const casadi_real** arg0, const casadi_int* astride,",
+         "    casadi_real** res0, const casadi_int* rstride, casadi_int N, casadi_int* iw, casadi_real* w) {",
+         f"  double* buf = (double*)(((unsigned long long)w + {8 * W - 1}ULL) & ~{8 * W - 1}ULL);",
+         "  casadi_int k0, l, j, n, kk;",
+         "  (void)iw;"]
+    for i, size in enumerate(in_sizes):
+        c.append(f"  double* S{i} = buf + {offsets[i]};")
+        c.append(f"  if (astride[{i}] == 0) for (j = 0; j < {size}; ++j) for (l = 0; l < {W}; ++l) "
+                 f"S{i}[j*{W}+l] = arg0[{i}][j];")
+    for i in range(n_out):
+        c.append(f"  double* T{i} = buf + {offsets[n_in + i]};")
+    c.append(f"  for (k0 = 0; k0 < N; k0 += {W}) {{")
+    c.append(f"    n = N - k0 < {W} ? N - k0 : {W};")
+    for i, size in enumerate(in_sizes):
+        c.append(f"    if (astride[{i}]) for (l = 0; l < {W}; ++l) {{ kk = (k0 + (l < n ? l : 0)) * astride[{i}]; "
+                 f"for (j = 0; j < {size}; ++j) S{i}[j*{W}+l] = arg0[{i}][kk+j]; }}")
+    c.append(f"    {name}_lanes({', '.join([f'S{i}' for i in range(n_in)] + [f'T{i}' for i in range(n_out)])});")
+    for i, size in enumerate(out_sizes):
+        c.append(f"    for (l = 0; l < n; ++l) {{ kk = (k0 + l) * rstride[{i}]; "
+                 f"for (j = 0; j < {size}; ++j) res0[{i}][kk+j] = T{i}[j*{W}+l]; }}")
+    c += ["  }", "  return 0;", "}",
+          f"CASADI_SYMBOL_EXPORT casadi_int {name}_batch_work(casadi_int which) {{",
+          f"  return which == 0 ? 0 : {total + W};", "}"]
+    return "\n".join(c) + "\n", total + W
+
+
+def build_flags(flags: Sequence[str], lane_functions: Sequence[ca.Function]) -> tuple[str, ...]:
+    """The compiler flags of a library whose lane loops are those of ``lane_functions``:
+    ``flags`` with its ``-O`` level replaced by :data:`LARGE_OPT` if one of them has more than
+    :data:`LARGE_INSTRUCTIONS` instructions (see the module docstring), else ``flags``."""
+    if not any(f.n_instructions() > LARGE_INSTRUCTIONS for f in lane_functions):
+        return tuple(flags)
+    rest = tuple(f for f in flags if not f.startswith("-O"))
+    return (LARGE_OPT, *rest)
