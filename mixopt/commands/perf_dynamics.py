@@ -3,7 +3,9 @@
 Prints, for the reference arm: the expression size (``n_instructions``) of M, C, G and the
 inverse dynamics; the per-sample time of inverse dynamics batched over N samples, for the
 CasADi interpreter, the compiled C library in its fast build (``-O3 -march=native``, what
-``arm.dynamics()`` loads) and in its portable build (``MIXOPT_PORTABLE=1``: ``-O2``); the
+``arm.dynamics()`` loads), in its portable build (``MIXOPT_PORTABLE=1``: ``-O2``), both with
+lane-vectorised batch loops (:mod:`mixopt.model.lanes`), and in the fast build with the scalar
+batch loop (every build before the lane loops); the
 per-sample time of a Python loop over MuJoCo's ``mj_inverse`` on the same arm (the C++ engine
 baseline); and the ratios. All times are measured in this run (best of several repeats, the
 two builds timed in alternation), so the ratios compare like with like.
@@ -55,15 +57,19 @@ def main(argv=None) -> int:
     # The portable build of the same library, called directly (ArmDynamics loads the fast one).
     portable = cmod.load_or_build("mixopt_dyn", (n,), dmod.SOURCES, lambda: dict(dmod.symbolic_functions(n)),
                                   flags=cmod.compiler_flags(portable=True))["inverse_dynamics"]
+    scalar = cmod.load_or_build("mixopt_dyn", (n,), dmod.SOURCES, lambda: dict(dmod.symbolic_functions(n)),
+                                lanes=False)["inverse_dynamics"]
     fast = compiled.topology["inverse_dynamics"]
-    assert isinstance(fast, cmod.BatchedFunction) and fast.path != portable.path
+    assert isinstance(fast, cmod.BatchedFunction) and len({fast.path, portable.path, scalar.path}) == 3
     w, p = np.zeros((6, N)), arm.parameters()
     agree_builds = float(np.abs(portable(q, qd, qdd, w, p)[0] - tau_c).max() / np.abs(tau_c).max())
-    t_fast = t_port = float("inf")
-    for _ in range(args.repeats):  # alternating, so a slow spell of the machine hits both builds
+    agree_loops = float(np.abs(scalar(q, qd, qdd, w, p)[0] - tau_c).max() / np.abs(tau_c).max())
+    t_fast = t_port = t_scal = float("inf")
+    for _ in range(args.repeats):  # alternating, so a slow spell of the machine hits every build
         t_fast = min(t_fast, best_time(lambda: fast(q, qd, qdd, w, p), 1))
         t_port = min(t_port, best_time(lambda: portable(q, qd, qdd, w, p), 1))
-    t_fast, t_port = t_fast / N, t_port / N
+        t_scal = min(t_scal, best_time(lambda: scalar(q, qd, qdd, w, p), 1))
+    t_fast, t_port, t_scal = t_fast / N, t_port / N, t_scal / N
     t_comp = best_time(lambda: compiled.inverse_dynamics(q, qd, qdd), args.repeats) / N
     t_int = best_time(lambda: interp.inverse_dynamics(q, qd, qdd), max(1, args.repeats // 2)) / N
     t_muj = best_time(lambda: inverse_dynamics_loop(model, data, q, qd, qdd), max(1, args.repeats // 2)) / N
@@ -73,6 +79,7 @@ def main(argv=None) -> int:
         "n_instructions": sizes,
         "us_per_sample": {"casadi_interpreted_batched": t_int * 1e6, "casadi_compiled_batched": t_comp * 1e6,
                           "compiled_fast_build_raw_call": t_fast * 1e6, "compiled_portable_build_raw_call": t_port * 1e6,
+                          "compiled_fast_build_scalar_loop_raw_call": t_scal * 1e6,
                           "mujoco_python_loop": t_muj * 1e6},
         "compiler_flags": {"fast": list(cmod.compiler_flags(portable=False)),
                            "portable": list(cmod.compiler_flags(portable=True))},
@@ -80,6 +87,9 @@ def main(argv=None) -> int:
         "speedup_fast_build_vs_mujoco_loop": t_muj / t_fast,
         "speedup_portable_build_vs_mujoco_loop": t_muj / t_port,
         "fast_vs_portable_build": t_port / t_fast,
+        "lane_loop_vs_scalar_loop": t_scal / t_fast,
+        "speedup_scalar_loop_vs_mujoco_loop": t_muj / t_scal,
+        "max_relative_torque_difference_lane_vs_scalar_loop": agree_loops,
         "max_relative_torque_difference_fast_vs_portable": agree_builds,
         "speedup_interpreted_vs_mujoco_loop": t_muj / t_int,
         "max_relative_torque_difference_vs_mujoco": agree,
@@ -90,13 +100,17 @@ def main(argv=None) -> int:
         print(f"  {k:28s} {v:8d}")
     print("inverse dynamics, microseconds per sample:")
     for k, v in res["us_per_sample"].items():
-        print(f"  {k:28s} {v:8.3f}")
+        print(f"  {k:40s} {v:8.3f}")
     print(f"speed-up, compiled batched vs MuJoCo Python loop: {res['speedup_compiled_vs_mujoco_loop']:.1f}x "
           f"(target >= 10x)")
     print(f"speed-up, fast build ({' '.join(res['compiler_flags']['fast'])}) vs MuJoCo Python loop: "
           f"{res['speedup_fast_build_vs_mujoco_loop']:.1f}x (target >= 20x)")
     print(f"speed-up, portable build ({' '.join(res['compiler_flags']['portable'])}) vs MuJoCo Python loop: "
           f"{res['speedup_portable_build_vs_mujoco_loop']:.1f}x")
+    print(f"speed-up, fast build with the scalar loop vs MuJoCo Python loop: "
+          f"{res['speedup_scalar_loop_vs_mujoco_loop']:.1f}x")
+    print(f"lane loop vs scalar loop (fast build): {res['lane_loop_vs_scalar_loop']:.2f}x "
+          f"(max relative torque difference {agree_loops:.1e})")
     print(f"fast build vs portable build: {res['fast_vs_portable_build']:.2f}x "
           f"(max relative torque difference {agree_builds:.1e})")
     print(f"speed-up, interpreted batched vs MuJoCo Python loop: {res['speedup_interpreted_vs_mujoco_loop']:.2f}x")

@@ -4,8 +4,11 @@ Prints, all measured in this run on one core (the batch loop runs in one thread)
 
 - designs per second of the compiled per-condition graph for the fast build (``-O3
   -march=native``), the portable build (``MIXOPT_PORTABLE=1``: ``-O2``), both with
-  :data:`~mixopt.model.compiled.CALL_FLAGS`, and the baseline (plain ``-O2``, the flags of every
-  build before issue 16), on the same 1,000 designs x envelope boom angles. This machine is
+  :data:`~mixopt.model.compiled.CALL_FLAGS` and lane-vectorised batch loops
+  (:mod:`mixopt.model.lanes`, which compile a graph this large at ``-O1``), the fast build's
+  flags with the scalar batch loop (``scalar``, every build before the lane loops), and the
+  baseline (plain ``-O2`` and the scalar loop, every build before issue 16), on the same 1,000
+  designs x envelope boom angles. This machine is
   noisy (one build measured 7,600-22,700 designs/s within minutes), so the three are timed in
   alternation, several rounds of best-of-``--repeats`` each, and each keeps its best round;
 - designs per second of ``MixingArmProblem.evaluate`` over the working envelope against the
@@ -45,11 +48,13 @@ BATCH_SIZES = (1, 10, 100, 1000)
 BASELINE_FLAGS = ("-O2",)
 
 
-def evaluation_function(ev, *, portable: bool, flags: tuple[str, ...] | None = None) -> compiled.BatchedFunction:
+def evaluation_function(ev, *, portable: bool, flags: tuple[str, ...] | None = None,
+                        lanes: bool = True) -> compiled.BatchedFunction:
     """The evaluator's per-condition graph, built with the fast or the portable flags (or
-    ``flags``). The fast one is the library ``ev`` itself uses."""
+    ``flags``; ``lanes=False``: the scalar batch loop). The fast one with lane loops is the
+    library ``ev`` itself uses."""
     return condition_function(ev.n_seg, ev.config.samples, ev.n_loads, ev.smooth, True, portable=portable,
-                              layout=ev.layout, flags=flags)
+                              layout=ev.layout, flags=flags, lanes=lanes)
 
 
 def condition_columns(ev, D: np.ndarray):
@@ -131,8 +136,9 @@ def main(argv=None) -> int:
     S, N, env = ev.n_seg, ev.config.samples, ev.envelope
     n_a, n_l = env.shape
     flags = {"fast": compiled.compiler_flags(portable=False), "portable": compiled.compiler_flags(portable=True),
-             "baseline": BASELINE_FLAGS}
-    builds = {k: evaluation_function(ev, portable=k == "portable", flags=f) for k, f in flags.items()}
+             "scalar": compiled.compiler_flags(portable=False), "baseline": BASELINE_FLAGS}
+    lane_loops = {"fast": True, "portable": True, "scalar": False, "baseline": False}
+    builds = {k: evaluation_function(ev, portable=k == "portable", flags=f, lanes=lane_loops[k]) for k, f in flags.items()}
     sizes = {"condition_n_instructions": model.build_condition(S, N, n_l).n_instructions(),
              "sizing_n_instructions": model.build_sizing(S, N, n_a).n_instructions()}
     out: dict[str, Any] = {"samples_per_cycle": N, "envelope": {"angles": n_a, "loads": n_l}, **sizes, "builds": {},
@@ -146,15 +152,20 @@ def main(argv=None) -> int:
     cols, n_cols = condition_columns(ev, D)
     t = interleaved_best({k: (lambda f=f: f(*cols, N=n_cols)) for k, f in builds.items()}, args.repeats, args.rounds)
     for k, f in builds.items():
-        out["builds"][k] = {"flags": list(flags[k]), "conditions_per_s": n_cols / t[k], "library": f.path}
-        print(f"{k:8s} build ({' '.join(flags[k])}): {n_cols / t[k]:9.0f} design-angle columns/s "
+        out["builds"][k] = {"flags": list(flags[k]), "lane_loops": lane_loops[k], "conditions_per_s": n_cols / t[k],
+                            "library": f.path}
+        loop = "lane loop" if lane_loops[k] else "scalar loop"
+        print(f"{k:8s} build ({' '.join(flags[k])}, {loop}): {n_cols / t[k]:9.0f} design-angle columns/s "
               f"(best of {args.rounds} alternating rounds x {args.repeats}, {n_cols} columns per call)")
     ratio = t["portable"] / t["fast"]
     out["fast_vs_portable"] = ratio
     out["fast_vs_baseline"] = t["baseline"] / t["fast"]
     out["portable_vs_baseline"] = t["baseline"] / t["portable"]
+    out["lanes_vs_scalar_loop"] = t["scalar"] / t["fast"]
     print(f"fast build vs baseline build: {out['fast_vs_baseline']:.2f}x; portable vs baseline: "
-          f"{out['portable_vs_baseline']:.2f}x (the baseline: {' '.join(BASELINE_FLAGS)}, every build before issue 16)")
+          f"{out['portable_vs_baseline']:.2f}x (the baseline: {' '.join(BASELINE_FLAGS)} and the scalar loop, every "
+          f"build before issue 16)")
+    print(f"lane loop vs scalar loop, fast flags: {out['lanes_vs_scalar_loop']:.2f}x")
 
     # -- envelope vs single condition, same designs -------------------------------------------
     c = ev.default_condition()

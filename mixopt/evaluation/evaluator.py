@@ -78,11 +78,11 @@ def layout_of(base: MixingArmSpec) -> Layout:
 
 
 def _load(name: str, topology: tuple, build, compiled: bool, portable: bool | None, what: str,
-          flags: tuple[str, ...] | None = None):
+          flags: tuple[str, ...] | None = None, lanes: bool = True):
     if compiled:
         flags = _compiled.compiler_flags(portable=portable) if flags is None else flags
         return _compiled.load_or_build("mixopt_eval", topology, GRAPH_SOURCES, lambda: {name: build()},
-                                       flags=flags, what=what)[name]
+                                       flags=flags, what=what, lanes=lanes)[name]
     return _compiled.InterpretedFunction(build())
 
 
@@ -100,14 +100,15 @@ def sizing_function(n_seg: int, samples: int, n_angles: int, smooth: float | Non
 @cache
 def condition_function(n_seg: int, samples: int, n_loads: int, smooth: float | None, compiled: bool,
                        portable: bool | None = None, layout: Layout = DEFAULT_LAYOUT,
-                       flags: tuple[str, ...] | None = None):
+                       flags: tuple[str, ...] | None = None, lanes: bool = True):
     """The compiled per-condition graph (``portable``: the portable build; default: the
     environment's; ``layout``: the base arm's structure, part of the library's key; ``flags``:
-    other compiler flags than either build's, e.g. for a benchmark)."""
+    other compiler flags than either build's, and ``lanes=False``: the scalar batch loop, for a
+    benchmark)."""
     name = model.condition_function_name(n_seg, samples, n_loads, smooth)
     return _load(name, _topology(("condition", n_seg, samples, n_loads, smooth), layout),
                  lambda: model.build_condition(n_seg, samples, n_loads, smooth=smooth, layout=layout), compiled,
-                 portable, f"the per-condition evaluation graph ({n_loads} loads), two or three minutes", flags)
+                 portable, f"the per-condition evaluation graph ({n_loads} loads), a minute or two", flags, lanes)
 
 
 def material_row(material) -> list[float]:

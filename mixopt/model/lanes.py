@@ -1,15 +1,15 @@
-"""Lane-vectorised batch loops: CasADi's straight-line C rewritten to evaluate :data:`WIDTH` samples at once.
+"""Lane-vectorised batch loops: CasADi's straight-line C rewritten to evaluate several samples at once.
 
 An SX function's generated C is one straight-line body over scalar locals ``aNNN``. Every
 sample of a batch runs that same body, so :func:`batch_source` rewrites it once with each
-local a vector of :data:`WIDTH` doubles (GCC/Clang vector extensions: ``+ - * /`` act lane by
-lane): one pass of the body evaluates :data:`WIDTH` samples, and the compiler issues SIMD
-instructions for them (AVX-512 holds all eight lanes in one register; AVX2 and SSE2 use two and
-four). The exported ``<name>_batch`` entry point keeps the scalar loop's signature
-(:data:`mixopt.model.compiled.BatchedFunction` calls either alike):
+local a vector of doubles (GCC/Clang vector extensions: ``+ - * /`` act lane by lane), one
+lane per sample: a pass of the body evaluates as many samples as the target's widest vector
+register holds (the C picks it: 8 with AVX-512, 4 with AVX, else 2; at most
+:data:`MAX_WIDTH`). The exported ``<name>_batch`` entry point keeps the scalar loop's signature
+(:class:`mixopt.model.compiled.BatchedFunction` calls either alike):
 
 - it copies each per-sample input into a lane-major staging block (input element ``j`` of lane
-  ``l`` at ``j*WIDTH + l``; a shared input is broadcast once per call), runs the lane body,
+  ``l`` at ``j*lanes + l``; a shared input is broadcast once per call), runs the lane body,
   and copies the lanes' outputs back to their samples;
 - a last, partial group of samples is padded with copies of its first sample, so a sample's
   value never depends on where it sits in a batch or on what else is in it.
@@ -43,58 +43,72 @@ from collections.abc import Sequence
 
 import casadi as ca
 
-__all__ = ["LARGE_INSTRUCTIONS", "LARGE_OPT", "WIDTH", "batch_source", "build_flags", "prelude"]
+__all__ = ["LARGE_INSTRUCTIONS", "LARGE_OPT", "MAX_WIDTH", "batch_source", "build_flags", "prelude"]
 
-#: samples per pass of a lane body (8 doubles: one AVX-512 register)
-WIDTH = 8
+#: the most samples per pass of a lane body (8 doubles: one AVX-512 register; the C picks 8, 4
+#: or 2 by the target's instruction set, see the prelude); the work buffers are sized for it
+MAX_WIDTH = 8
 #: a library with a lane function of more instructions than this compiles at :data:`LARGE_OPT`
 #: (see the module docstring for the measurements either side)
 LARGE_INSTRUCTIONS = 50_000
 LARGE_OPT = "-O1"
 
 _PRELUDE = r"""
-typedef double mixopt_vd __attribute__((vector_size({B})));
-typedef long long mixopt_vl __attribute__((vector_size({B})));
-#define VB(s) ((mixopt_vd){{{BC}}})
-static inline mixopt_vd vsel(mixopt_vl m, mixopt_vd a, mixopt_vd b) {{
-  return (mixopt_vd)((m & (mixopt_vl)a) | (~m & (mixopt_vl)b)); }}
-static inline mixopt_vd vsq(mixopt_vd x) {{ return x*x; }}
-static inline mixopt_vd vfabs(mixopt_vd x) {{ mixopt_vl m = {{{MK}}}; return (mixopt_vd)((mixopt_vl)x & m); }}
-/* fmax's rule: the larger, or the one that is not NaN (x86's maxpd alone returns y for a NaN x) */
-static inline mixopt_vd vfmax(mixopt_vd x, mixopt_vd y) {{ return vsel((mixopt_vl)((x > y) | (y != y)), x, y); }}
-static inline mixopt_vd vfmin(mixopt_vd x, mixopt_vd y) {{ return vsel((mixopt_vl)((x < y) | (y != y)), x, y); }}
-static inline mixopt_vd vsign(mixopt_vd x) {{
-  return vsel((mixopt_vl)(x < 0), VB(-1.), vsel((mixopt_vl)(x > 0), VB(1.), x)); }}
-static inline mixopt_vd vtruth(mixopt_vl m) {{ return vsel(m, VB(1.), VB(0.)); }}
-static inline mixopt_vd vif0(mixopt_vd c, mixopt_vd x) {{ return vsel((mixopt_vl)(c != 0), x, VB(0.)); }}
-/* sqrt is correctly rounded in every instruction set, so the vector forms equal the scalar one;
-   a plain loop would keep scalar sqrt's errno check and not vectorise */
-#if defined(__AVX512F__) && {W} % 8 == 0
-#include <immintrin.h>
-static inline mixopt_vd vsqrt(mixopt_vd x) {{ mixopt_vd r; int l;
-  for (l = 0; l < {W}; l += 8) _mm512_storeu_pd((double*)&r + l, _mm512_sqrt_pd(_mm512_loadu_pd((double*)&x + l)));
-  return r; }}
-#elif defined(__AVX__) && {W} % 4 == 0
-#include <immintrin.h>
-static inline mixopt_vd vsqrt(mixopt_vd x) {{ mixopt_vd r; int l;
-  for (l = 0; l < {W}; l += 4) _mm256_storeu_pd((double*)&r + l, _mm256_sqrt_pd(_mm256_loadu_pd((double*)&x + l)));
-  return r; }}
-#elif defined(__SSE2__) && {W} % 2 == 0
-#include <emmintrin.h>
-static inline mixopt_vd vsqrt(mixopt_vd x) {{ mixopt_vd r; int l;
-  for (l = 0; l < {W}; l += 2) _mm_storeu_pd((double*)&r + l, _mm_sqrt_pd(_mm_loadu_pd((double*)&x + l)));
-  return r; }}
+/* lanes per pass: one register of the target's widest vector unit (AVX-512: 8 doubles,
+   AVX: 4, else 2). Wider than the registers, vector code costs the compiler far more memory
+   (8 lanes on SSE2 took gcc past 16 GB on the evaluation graph). */
+#if defined(__AVX512F__)
+#define MIXOPT_LANES 8
+#elif defined(__AVX__)
+#define MIXOPT_LANES 4
 #else
-static inline mixopt_vd vsqrt(mixopt_vd x) {{ mixopt_vd r; int l; for (l = 0; l < {W}; ++l) r[l] = sqrt(x[l]); return r; }}
+#define MIXOPT_LANES 2
+#endif
+typedef double mixopt_vd __attribute__((vector_size(8 * MIXOPT_LANES)));
+typedef long long mixopt_vl __attribute__((vector_size(8 * MIXOPT_LANES)));
+#if MIXOPT_LANES == 8
+#define VB(s) ((mixopt_vd){s, s, s, s, s, s, s, s})
+#elif MIXOPT_LANES == 4
+#define VB(s) ((mixopt_vd){s, s, s, s})
+#else
+#define VB(s) ((mixopt_vd){s, s})
+#endif
+static inline mixopt_vd vsel(mixopt_vl m, mixopt_vd a, mixopt_vd b) {
+  return (mixopt_vd)((m & (mixopt_vl)a) | (~m & (mixopt_vl)b)); }
+static inline mixopt_vd vsq(mixopt_vd x) { return x*x; }
+/* fabs clears the sign bit, the one bit of -0.0 */
+static inline mixopt_vd vfabs(mixopt_vd x) { return (mixopt_vd)((mixopt_vl)x & ~(mixopt_vl)VB(-0.)); }
+/* fmax's rule: the larger, or the one that is not NaN (x86's maxpd alone returns y for a NaN x) */
+static inline mixopt_vd vfmax(mixopt_vd x, mixopt_vd y) { return vsel((mixopt_vl)((x > y) | (y != y)), x, y); }
+static inline mixopt_vd vfmin(mixopt_vd x, mixopt_vd y) { return vsel((mixopt_vl)((x < y) | (y != y)), x, y); }
+static inline mixopt_vd vsign(mixopt_vd x) {
+  return vsel((mixopt_vl)(x < 0), VB(-1.), vsel((mixopt_vl)(x > 0), VB(1.), x)); }
+static inline mixopt_vd vtruth(mixopt_vl m) { return vsel(m, VB(1.), VB(0.)); }
+static inline mixopt_vd vif0(mixopt_vd c, mixopt_vd x) { return vsel((mixopt_vl)(c != 0), x, VB(0.)); }
+/* sqrt is correctly rounded in every instruction set, so the vector instruction equals the
+   scalar one; a loop of scalar sqrt keeps its errno check per lane and does not vectorise
+   (it made the evaluation graph's lane loop slower than the scalar loop) */
+#if MIXOPT_LANES == 8
+#include <immintrin.h>
+static inline mixopt_vd vsqrt(mixopt_vd x) { return (mixopt_vd)_mm512_sqrt_pd((__m512d)x); }
+#elif MIXOPT_LANES == 4
+#include <immintrin.h>
+static inline mixopt_vd vsqrt(mixopt_vd x) { return (mixopt_vd)_mm256_sqrt_pd((__m256d)x); }
+#elif defined(__SSE2__)
+#include <emmintrin.h>
+static inline mixopt_vd vsqrt(mixopt_vd x) { return (mixopt_vd)_mm_sqrt_pd((__m128d)x); }
+#else
+static inline mixopt_vd vsqrt(mixopt_vd x) { mixopt_vd r; int l;
+  for (l = 0; l < MIXOPT_LANES; ++l) r[l] = sqrt(x[l]); return r; }
 #endif
 /* sin and cos of one value through one sincos where the C library has it (glibc), as GCC
    merges them in scalar code */
 #ifdef __GLIBC__
-static inline void vsincos(mixopt_vd x, mixopt_vd* s, mixopt_vd* c) {{ int l; double sl, cl;
-  for (l = 0; l < {W}; ++l) {{ sincos(x[l], &sl, &cl); (*s)[l] = sl; (*c)[l] = cl; }} }}
+static inline void vsincos(mixopt_vd x, mixopt_vd* s, mixopt_vd* c) { int l; double sl, cl;
+  for (l = 0; l < MIXOPT_LANES; ++l) { sincos(x[l], &sl, &cl); (*s)[l] = sl; (*c)[l] = cl; } }
 #else
-static inline void vsincos(mixopt_vd x, mixopt_vd* s, mixopt_vd* c) {{ int l;
-  for (l = 0; l < {W}; ++l) {{ (*s)[l] = sin(x[l]); (*c)[l] = cos(x[l]); }} }}
+static inline void vsincos(mixopt_vd x, mixopt_vd* s, mixopt_vd* c) { int l;
+  for (l = 0; l < MIXOPT_LANES; ++l) { (*s)[l] = sin(x[l]); (*c)[l] = cos(x[l]); } }
 #endif
 """
 
@@ -103,7 +117,7 @@ _UNARY = ("sin", "cos", "tan", "asin", "acos", "atan", "sinh", "cosh", "tanh", "
           "log", "log10", "floor", "ceil", "erf", "expm1", "log1p")
 _BINARY = ("pow", "atan2", "fmod", "copysign", "hypot")
 _LANE_FN = ("static inline mixopt_vd v{f}({params}) {{ mixopt_vd r; int l; "
-            "for (l = 0; l < {W}; ++l) r[l] = {f}({args}); return r; }}\n")
+            "for (l = 0; l < MIXOPT_LANES; ++l) r[l] = {f}({args}); return r; }}\n")
 
 _HELPERS = {"sqrt": "vsqrt", "casadi_sq": "vsq", "casadi_fabs": "vfabs", "fabs": "vfabs", "casadi_fmax": "vfmax",
             "fmax": "vfmax", "casadi_fmin": "vfmin", "fmin": "vfmin", "casadi_sign": "vsign",
@@ -124,14 +138,13 @@ _CALL = re.compile(rf"(a\d+)=([a-z_0-9]+)\(({_OPD})(?:,({_OPD}))?\);")
 _TRIG = re.compile(r"\s*(a\d+)=(sin|cos)\((a\d+)\);")
 
 
-def prelude(width: int = WIDTH) -> str:
-    """The vector types and helpers every lane body uses (once per C file)."""
-    src = _PRELUDE.format(B=8 * width, W=width, BC=",".join(["s"] * width),
-                          MK=",".join(["0x7fffffffffffffffLL"] * width))
+def prelude() -> str:
+    """The lane count, vector types and helpers every lane body uses (once per C file)."""
+    src = _PRELUDE
     for f in _UNARY:
-        src += _LANE_FN.format(f=f, params="mixopt_vd x", args="x[l]", W=width)
+        src += _LANE_FN.format(f=f, params="mixopt_vd x", args="x[l]")
     for f in _BINARY:
-        src += _LANE_FN.format(f=f, params="mixopt_vd x, mixopt_vd y", args="x[l], y[l]", W=width)
+        src += _LANE_FN.format(f=f, params="mixopt_vd x, mixopt_vd y", args="x[l], y[l]")
     return src
 
 
@@ -139,12 +152,12 @@ def _operand(tok: str) -> str:
     return tok if tok.startswith("a") else f"VB({tok})"
 
 
-def _statement(s: str, width: int) -> str | None:
+def _statement(s: str) -> str | None:
     """One statement of CasADi's body in lane form, or None if it is not one this module knows."""
     if m := _LOAD.fullmatch(s):
-        return f"{m[1]}=*(const mixopt_vd*)(S{m[2]}+{int(m[3]) * width});"
+        return f"{m[1]}=*(const mixopt_vd*)(S{m[2]}+{m[3]}*MIXOPT_LANES);"
     if m := _STORE.fullmatch(s):
-        return f"*(mixopt_vd*)(T{m[1]}+{int(m[2]) * width})={m[3]};"
+        return f"*(mixopt_vd*)(T{m[1]}+{m[2]}*MIXOPT_LANES)={m[3]};"
     if m := _CONST.fullmatch(s):
         return f"{m[1]}=VB({m[2]});"
     if _COPY.fullmatch(s) or _NEG.fullmatch(s):
@@ -197,7 +210,7 @@ def _body(fn: ca.Function) -> list[str] | None:
     return None if m is None else [line.strip() for line in m[1].splitlines() if line.strip()]
 
 
-def batch_source(fn: ca.Function, width: int = WIDTH) -> tuple[str, int] | None:
+def batch_source(fn: ca.Function) -> tuple[str, int] | None:
     """C of ``<name>_batch`` (and its work size ``<name>_batch_work``) as a lane loop, and the
     doubles of work it needs; None if ``fn`` is not an SX function, or its body has a statement
     this module does not know (the caller then keeps the scalar loop). Needs :func:`prelude`
@@ -212,7 +225,7 @@ def batch_source(fn: ca.Function, width: int = WIDTH) -> tuple[str, int] | None:
     lines = []
     for s in merged:
         head, _, last = s.rpartition(" ") if s.startswith("vsincos(") else ("", "", s)
-        out = _statement(last, width)
+        out = _statement(last)
         if out is None:
             return None
         lines.append(f"  {head} {out}" if head else f"  {out}")
@@ -222,14 +235,14 @@ def batch_source(fn: ca.Function, width: int = WIDTH) -> tuple[str, int] | None:
     offsets, total = [], 0
     for size in in_sizes + out_sizes:
         offsets.append(total)
-        total += max(size, 1) * width
+        total += max(size, 1) * MAX_WIDTH
     vars_ = [d[len("casadi_real "):] for d in decls] + ([", ".join(temps) + ";"] if temps else [])
     sig = ", ".join([f"const double* restrict S{i}" for i in range(n_in)] + [f"double* restrict T{i}" for i in range(n_out)])
-    W = width
+    W = "MIXOPT_LANES"
     c = [f"static void {name}_lanes({sig}) {{", *[f"  mixopt_vd {v}" for v in vars_], *lines, "}",
          f"CASADI_SYMBOL_EXPORT int {name}_batch(const casadi_real** arg0, const casadi_int* astride,",
          "    casadi_real** res0, const casadi_int* rstride, casadi_int N, casadi_int* iw, casadi_real* w) {",
-         f"  double* buf = (double*)(((unsigned long long)w + {8 * W - 1}ULL) & ~{8 * W - 1}ULL);",
+         "  double* buf = (double*)(((unsigned long long)w + 63ULL) & ~63ULL);  /* aligned for any lane count */",
          "  casadi_int k0, l, j, n, kk;",
          "  (void)iw;"]
     for i, size in enumerate(in_sizes):
@@ -249,8 +262,8 @@ def batch_source(fn: ca.Function, width: int = WIDTH) -> tuple[str, int] | None:
                  f"for (j = 0; j < {size}; ++j) res0[{i}][kk+j] = T{i}[j*{W}+l]; }}")
     c += ["  }", "  return 0;", "}",
           f"CASADI_SYMBOL_EXPORT casadi_int {name}_batch_work(casadi_int which) {{",
-          f"  return which == 0 ? 0 : {total + W};", "}"]
-    return "\n".join(c) + "\n", total + W
+          f"  return which == 0 ? 0 : {total + MAX_WIDTH};", "}"]
+    return "\n".join(c) + "\n", total + MAX_WIDTH
 
 
 def build_flags(flags: Sequence[str], lane_functions: Sequence[ca.Function]) -> tuple[str, ...]:
