@@ -146,3 +146,11 @@ def test_lane_and_scalar_dynamics_agree(tmp_path):
         compiled.compile_functions([f], f"lanes_id_{lane}", tmp_path / f"{lane}.so", lanes=lane)
         (out[lane],) = compiled.Library(tmp_path / f"{lane}.so")[f.name()](*args)
     np.testing.assert_allclose(out[True], out[False], rtol=1e-13, atol=1e-13 * np.abs(out[False]).max())
+
+
+def test_lane_loops_apply_to_native_builds_on_avx_cpus_only():
+    native, portable = ("-O3", "-march=native"), ("-O2",)
+    assert lanes.applies(native, "x86_64|avx avx2 fma sse2")
+    assert not lanes.applies(portable, "x86_64|avx avx2 fma sse2")
+    assert not lanes.applies(native, "x86_64|sse2 sse4_2")  # "avx512f" alone would count: it implies AVX
+    assert not lanes.applies(native, "aarch64|fp asimd")

@@ -31,6 +31,10 @@ another 7-16 % faster but tripled its compile time at ``-O2``, and the drive-siz
 Besides each function CasADi generates, the library holds a ``<name>_batch`` entry point
 that loops over N samples in C; :class:`BatchedFunction` calls it through ``ctypes`` on
 numpy buffers, so a batch costs one Python call (a few microseconds) plus the arithmetic.
+For an SX function that loop is lane-vectorised (:mod:`mixopt.model.lanes`: one pass of the
+body evaluates as many samples as a vector register holds); ``lanes=False`` keeps the
+scalar template (``_BATCH_TEMPLATE``), which is also what a function the lane module does not
+take gets.
 (Calling a ``casadi.Function`` per sample costs tens of microseconds, and even
 ``Function.map`` spends more time converting numpy arrays than computing.)
 
@@ -357,12 +361,14 @@ def load_or_build(name: str, topology: Iterable, sources: Iterable[str | Path],
 
 def compile_functions(funcs: Sequence[ca.Function], key: str, out: Path, flags: Sequence[str] | None = None, *,
                       lanes: bool = True) -> None:
-    """Generate C for ``funcs`` (plus batch loops: lane-vectorised where
-    :func:`mixopt.model.lanes.batch_source` takes the function and ``lanes``, else scalar) and
-    compile it into the shared library ``out``."""
+    """Generate C for ``funcs`` (plus batch loops: lane-vectorised where ``lanes``, the build
+    (:func:`mixopt.model.lanes.applies`) and the function (:func:`mixopt.model.lanes.batch_source`)
+    take it, else scalar) and compile it into the shared library ``out``."""
     cg = ca.CodeGenerator(f"{key}.c", {"with_header": False})
     for f in funcs:
         cg.add(f)
+    flags = tuple(compiler_flags() if flags is None else flags)
+    lanes = lanes and _lanes.applies(flags, cpu_features())
     loops = [_lanes.batch_source(f) if lanes else None for f in funcs]
     # _GNU_SOURCE before the first header: glibc then declares sincos, which the lane loops call
     src = "#define _GNU_SOURCE\n#include <stdlib.h>\n" + cg.dump() + (_lanes.prelude() if any(loops) else "")
@@ -370,7 +376,6 @@ def compile_functions(funcs: Sequence[ca.Function], key: str, out: Path, flags: 
         src += loop[0] if loop else _BATCH_TEMPLATE.format(
             name=f.name(), sz_arg=max(f.sz_arg(), 1), sz_res=max(f.sz_res(), 1), sz_iw=f.sz_iw(), sz_w=f.sz_w(),
             n_in=f.n_in(), n_out=f.n_out())
-    flags = tuple(compiler_flags() if flags is None else flags)
     compile_c(src, key, out, _lanes.build_flags(flags, [f for f, loop in zip(funcs, loops) if loop]))
 
 

@@ -43,7 +43,7 @@ from collections.abc import Sequence
 
 import casadi as ca
 
-__all__ = ["LARGE_INSTRUCTIONS", "LARGE_OPT", "MAX_WIDTH", "batch_source", "build_flags", "prelude"]
+__all__ = ["LARGE_INSTRUCTIONS", "LARGE_OPT", "MAX_WIDTH", "applies", "batch_source", "build_flags", "prelude"]
 
 #: the most samples per pass of a lane body (8 doubles: one AVX-512 register; the C picks 8, 4
 #: or 2 by the target's instruction set, see the prelude); the work buffers are sized for it
@@ -264,6 +264,14 @@ def batch_source(fn: ca.Function) -> tuple[str, int] | None:
           f"CASADI_SYMBOL_EXPORT casadi_int {name}_batch_work(casadi_int which) {{",
           f"  return which == 0 ? 0 : {total + MAX_WIDTH};", "}"]
     return "\n".join(c) + "\n", total + MAX_WIDTH
+
+
+def applies(flags: Sequence[str], cpu: str) -> bool:
+    """Whether a build with ``flags`` on the CPU ``cpu`` (:func:`mixopt.model.compiled.cpu_features`)
+    gets lane loops: a native build (``-march=native``) on a CPU with AVX (4 or 8 lanes). A
+    portable build keeps the scalar loop: at SSE2's 2 lanes, gcc took over 3 minutes and 7 GB
+    on the evaluation graph (against 39 s with AVX-512), for at most 2 lanes' gain."""
+    return "-march=native" in flags and "avx" in cpu.split("|")[-1].split()
 
 
 def build_flags(flags: Sequence[str], lane_functions: Sequence[ca.Function]) -> tuple[str, ...]:
