@@ -152,5 +152,5 @@ def test_lane_loops_apply_to_native_builds_on_avx_cpus_only():
     native, portable = ("-O3", "-march=native"), ("-O2",)
     assert lanes.applies(native, "x86_64|avx avx2 fma sse2")
     assert not lanes.applies(portable, "x86_64|avx avx2 fma sse2")
-    assert not lanes.applies(native, "x86_64|sse2 sse4_2")  # "avx512f" alone would count: it implies AVX
+    assert not lanes.applies(native, "x86_64|sse2 sse4_2")
     assert not lanes.applies(native, "aarch64|fp asimd")

@@ -4,9 +4,10 @@ Prints, all measured in this run on one core (the batch loop runs in one thread)
 
 - designs per second of the compiled per-condition graph for the fast build (``-O3
   -march=native``), the portable build (``MIXOPT_PORTABLE=1``: ``-O2``), both with
-  :data:`~mixopt.model.compiled.CALL_FLAGS` and lane-vectorised batch loops
-  (:mod:`mixopt.model.lanes`, which compile a graph this large at ``-O1``), the fast build's
-  flags with the scalar batch loop (``scalar``, every build before the lane loops), and the
+  :data:`~mixopt.model.compiled.CALL_FLAGS`, the fast one with lane-vectorised batch loops
+  (:mod:`mixopt.model.lanes`, which compile a graph this large at ``-O1``; the portable build
+  keeps the scalar loop), the fast build's flags with the scalar batch loop (``scalar``,
+  every build before the lane loops), and the
   baseline (plain ``-O2`` and the scalar loop, every build before issue 16), on the same 1,000
   designs x envelope boom angles. This machine is
   noisy (one build measured 7,600-22,700 designs/s within minutes), so the three are timed in
@@ -40,7 +41,7 @@ from mixopt.commands.common import best_time as best
 from mixopt.evaluation import model
 from mixopt.evaluation.envelope import Envelope
 from mixopt.evaluation.evaluator import Evaluator, condition_function, sizing_function
-from mixopt.model import compiled
+from mixopt.model import compiled, lanes
 from mixopt.problem import MixingArmProblem
 
 BATCH_SIZES = (1, 10, 100, 1000)
@@ -137,7 +138,8 @@ def main(argv=None) -> int:
     n_a, n_l = env.shape
     flags = {"fast": compiled.compiler_flags(portable=False), "portable": compiled.compiler_flags(portable=True),
              "scalar": compiled.compiler_flags(portable=False), "baseline": BASELINE_FLAGS}
-    lane_loops = {"fast": True, "portable": True, "scalar": False, "baseline": False}
+    # what each build gets (a portable build keeps the scalar loop: mixopt.model.lanes.applies)
+    lane_loops = {k: k in ("fast", "portable") and lanes.applies(f, compiled.cpu_features()) for k, f in flags.items()}
     builds = {k: evaluation_function(ev, portable=k == "portable", flags=f, lanes=lane_loops[k]) for k, f in flags.items()}
     sizes = {"condition_n_instructions": model.build_condition(S, N, n_l).n_instructions(),
              "sizing_n_instructions": model.build_sizing(S, N, n_a).n_instructions()}
