@@ -8,7 +8,9 @@ commit's code, so the comparison is old code path against new, bit for bit. The 
 rewritten once, when the fast build added ``-fno-semantic-interposition`` (issue 16): by that
 commit's code again, with the flag patched into its ``compiled.py`` and its normalisation
 sample rewritten with it by its own ``benchmarks.sampling --write-normalisation``
-(``compiler_flags`` in the file), so that both sides run the same machine code's arithmetic.
+(``compiler_flags`` in the file), so that both sides run the same machine code's arithmetic;
+and again in the same way when the native build's batch loops became lane-vectorised
+(``mixopt/model/lanes.py`` and its use in ``compile_functions`` patched in as well).
 """
 
 from __future__ import annotations

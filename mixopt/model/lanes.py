@@ -22,10 +22,13 @@ pairs in vector code than in scalar code, so the last bits differ from the scala
 1e-16 relative; the tests hold them to 1e-12).
 
 Speed (measured on this project's 2-core AVX-512 machine while writing this module, lane
-loop against the scalar loop, same flags): 1.6-2.3x on the 4-joint arm's dynamics, 4.7x on a
-16-joint arm's Lagrangian inverse dynamics (38,000 instructions), and about 2.2x on the mixing
-arm's per-condition evaluation graph (142,629 instructions, 8,256 locals). Two things decided
-that last figure:
+loop against the scalar loop, same flags): 1.6-2.3x on the 4-joint arm's dynamics (1.56x in
+``benchmarks.perf_dynamics``), 4.7x on a 16-joint arm's Lagrangian inverse dynamics (38,000
+instructions), and 1.96x on the mixing arm's per-condition evaluation graph (142,629
+instructions, 8,256 locals; ``benchmarks.perf_eval``). A call of fewer samples than a pass
+holds still costs the whole pass: one design's evaluation took 0.80 ms against 0.62 ms with the
+scalar loop, while a population's cost per design halved. Two things decided the evaluation
+graph's figure:
 
 - ``sqrt`` must be one vector instruction. Lane by lane, scalar ``sqrt``'s ``errno`` check
   (a compare and a branch per lane) made the same graph 0.81x the scalar loop.
@@ -191,7 +194,7 @@ def _merge_sincos(body: list[str]) -> tuple[list[str], list[str]]:
             calls.setdefault((m[3], version.get(m[3], 0)), []).append((i, m[2], m[1]))
         if m := re.match(r"\s*(a\d+)=", line):
             version[m[1]] = version.get(m[1], 0) + 1
-    out, temps = list(body), []
+    out, temps = list(body), list[str]()
     for (x, _), uses in calls.items():
         if {kind for _, kind, _ in uses} != {"sin", "cos"}:
             continue
