@@ -3,12 +3,12 @@
 Prints, for the reference arm: the expression size (``n_instructions``) of M, C, G and the
 inverse dynamics; the per-sample time of inverse dynamics batched over N samples, for the
 CasADi interpreter, the compiled C library in its fast build (``-O3 -march=native``, what
-``arm.dynamics()`` loads), in its portable build (``MIXOPT_PORTABLE=1``: ``-O2``), both with
-lane-vectorised batch loops (:mod:`mixopt.model.lanes`), and in the fast build with the scalar
-batch loop (every build before the lane loops); the
+``arm.dynamics()`` loads, with lane-vectorised batch loops: :mod:`mixopt.model.lanes`), in its
+portable build (``MIXOPT_PORTABLE=1``: ``-O2``, the scalar loop) and in the fast build with the
+scalar batch loop (every build before the lane loops); the
 per-sample time of a Python loop over MuJoCo's ``mj_inverse`` on the same arm (the C++ engine
 baseline); and the ratios. All times are measured in this run (best of several repeats, the
-two builds timed in alternation), so the ratios compare like with like.
+three builds timed in alternation), so the ratios compare like with like.
 Target (DESIGN.md): compiled batched >= 10x faster per sample than the MuJoCo loop (issue 16:
 >= 20x for the fast build).
 """
