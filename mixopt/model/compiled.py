@@ -373,7 +373,7 @@ def compile_functions(funcs: Sequence[ca.Function], key: str, out: Path, flags: 
     # _GNU_SOURCE before the first header: glibc then declares sincos, which the lane loops call
     src = "#define _GNU_SOURCE\n#include <stdlib.h>\n" + cg.dump() + (_lanes.prelude() if any(loops) else "")
     for f, loop in zip(funcs, loops):
-        src += loop[0] if loop else _BATCH_TEMPLATE.format(
+        src += loop or _BATCH_TEMPLATE.format(
             name=f.name(), sz_arg=max(f.sz_arg(), 1), sz_res=max(f.sz_res(), 1), sz_iw=f.sz_iw(), sz_w=f.sz_w(),
             n_in=f.n_in(), n_out=f.n_out())
     compile_c(src, key, out, _lanes.build_flags(flags, [f for f, loop in zip(funcs, loops) if loop]))

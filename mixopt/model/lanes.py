@@ -185,8 +185,9 @@ def _statement(s: str) -> str | None:
 
 
 def _merge_sincos(body: list[str]) -> tuple[list[str], list[str]]:
-    """``sin(x)`` and ``cos(x)`` of the same value of ``x`` as one ``vsincos`` at the first of
-    them. Returns the body and the temporaries it declares."""
+    """``sin(x)`` and ``cos(x)`` of the same value of ``x`` as one ``vsincos`` (a line of its
+    own, already in lane form) before the first of them. Returns the body and the temporaries it
+    declares."""
     version: dict[str, int] = {}
     calls: dict[tuple[str, int], list[tuple[int, str, str]]] = {}
     for i, line in enumerate(body):
@@ -195,6 +196,7 @@ def _merge_sincos(body: list[str]) -> tuple[list[str], list[str]]:
         if m := re.match(r"\s*(a\d+)=", line):
             version[m[1]] = version.get(m[1], 0) + 1
     out, temps = list(body), list[str]()
+    before: dict[int, str] = {}
     for (x, _), uses in calls.items():
         if {kind for _, kind, _ in uses} != {"sin", "cos"}:
             continue
@@ -202,8 +204,8 @@ def _merge_sincos(body: list[str]) -> tuple[list[str], list[str]]:
         temps += [s, c]
         for i, kind, dst in uses:
             out[i] = f"{dst}={s if kind == 'sin' else c};"
-        out[uses[0][0]] = f"vsincos({x},&{s},&{c}); {out[uses[0][0]]}"
-    return out, temps
+        before[uses[0][0]] = f"vsincos({x},&{s},&{c});"
+    return [line for i, stmt in enumerate(out) for line in ((before[i], stmt) if i in before else (stmt,))], temps
 
 
 def _body(fn: ca.Function) -> list[str] | None:
@@ -213,11 +215,11 @@ def _body(fn: ca.Function) -> list[str] | None:
     return None if m is None else [line.strip() for line in m[1].splitlines() if line.strip()]
 
 
-def batch_source(fn: ca.Function) -> tuple[str, int] | None:
-    """C of ``<name>_batch`` (and its work size ``<name>_batch_work``) as a lane loop, and the
-    doubles of work it needs; None if ``fn`` is not an SX function, or its body has a statement
-    this module does not know (the caller then keeps the scalar loop). Needs :func:`prelude`
-    earlier in the file."""
+def batch_source(fn: ca.Function) -> str | None:
+    """C of ``<name>_batch`` as a lane loop, and of ``<name>_batch_work`` (the doubles of work
+    it needs); None if ``fn`` is not an SX function, or its body has a statement this module
+    does not know (the caller then keeps the scalar loop). Needs :func:`prelude` earlier in the
+    file."""
     if not fn.is_a("SXFunction") or fn.sz_iw() != 0:
         return None
     body = _body(fn)
@@ -227,11 +229,10 @@ def batch_source(fn: ca.Function) -> tuple[str, int] | None:
     merged, temps = _merge_sincos([s for s in body if not s.startswith("casadi_real ")])
     lines = []
     for s in merged:
-        head, _, last = s.rpartition(" ") if s.startswith("vsincos(") else ("", "", s)
-        out = _statement(last)
+        out = s if s.startswith("vsincos(") else _statement(s)
         if out is None:
             return None
-        lines.append(f"  {head} {out}" if head else f"  {out}")
+        lines.append(f"  {out}")
     name, n_in, n_out = fn.name(), fn.n_in(), fn.n_out()
     in_sizes = [fn.sparsity_in(i).numel() for i in range(n_in)]
     out_sizes = [fn.sparsity_out(i).numel() for i in range(n_out)]
@@ -266,7 +267,7 @@ def batch_source(fn: ca.Function) -> tuple[str, int] | None:
     c += ["  }", "  return 0;", "}",
           f"CASADI_SYMBOL_EXPORT casadi_int {name}_batch_work(casadi_int which) {{",
           f"  return which == 0 ? 0 : {total + MAX_WIDTH};", "}"]
-    return "\n".join(c) + "\n", total + MAX_WIDTH
+    return "\n".join(c) + "\n"
 
 
 def applies(flags: Sequence[str], cpu: str) -> bool:
