@@ -146,9 +146,9 @@ def test_compiled_model_functions_are_the_vm_functions_bit_for_bit(cache, monkey
     monkeypatch.setattr(compiled_nlp, "nlp_flags", lambda: PLAIN)
     p = _NamedTrap()
     vm = gm.model_functions(p, 100.0)
-    comp = gm.model_functions(p, 100.0, compiled=True)
+    comp = gm.model_functions(p, 100.0, route="split")
     assert len(list(cache.glob("mixopt_nlp_z_*.so"))) == 1
-    jp_vm, jp_c = gm.parameter_jacobian(p, 100.0), gm.parameter_jacobian(p, 100.0, compiled=True)
+    jp_vm, jp_c = gm.parameter_jacobian(p, 100.0, route="vm"), gm.parameter_jacobian(p, 100.0, route="split")
     rng = np.random.default_rng(0)
     for _ in range(5):
         z = rng.random(vm[0].size1_in(0))
@@ -164,7 +164,7 @@ def test_a_problem_without_a_key_or_compilation_gets_the_vm_functions(cache):
     from mixopt.optimisers import gradient_model as gm
     from mixopt.optimisers.testproblems import material_trap
 
-    fn, _ = gm.model_functions(material_trap(), 100.0, compiled=True)
+    fn, _ = gm.model_functions(material_trap(), 100.0, route="split")
     assert fn.is_a("SXFunction") and not list(cache.glob("*.so"))
 
 

@@ -25,7 +25,7 @@ def _every_op() -> ca.Function:
          ca.sqrt(ca.fabs(x[1])), ca.exp(x[0]), ca.log(ca.fabs(x[1]) + 1), ca.atan2(x[0], y[0]), x[0] ** y[1],
          ca.if_else(x[0] > y[0], x[1], 0), x[0] < y[1], x[0] <= y[1], x[0] == y[0], ca.logic_not(x[2]), 2 * x[0],
          x[1] / 3, x[0] - 2.5, 1 / x[2], -x[1], ca.tanh(x[2]), ca.sin(x[0]), ca.cos(x[0]), ca.sin(x[1]) / y[1],
-         ca.floor(x[1]), ca.constpow(x[1], 3), x[2] * x[2]]
+         ca.floor(x[1]), ca.constpow(x[1], 3), x[2] * x[2], ca.log1p(ca.fabs(x[0])), ca.expm1(y[1])]
     return ca.Function("lanes_every_op", [x, y], [ca.vertcat(*e)])
 
 
@@ -38,6 +38,21 @@ def every_op(tmp_path_factory):
         compiled.compile_functions([f], f"lanes_every_op_{lane}", out, lanes=lane)
         libs[lane] = compiled.Library(out)[f.name()]
     return f, libs
+
+
+@pytest.fixture(scope="module")
+def every_op_split(tmp_path_factory):
+    """The same function compiled in parts of 3 statements (most values cross a part)."""
+    f = _every_op()
+    mp = pytest.MonkeyPatch()
+    mp.setattr(lanes, "PART_STATEMENTS", 3)
+    mp.setattr(lanes, "UNIT_PARTS", 4)
+    try:
+        out = tmp_path_factory.mktemp("lanes_split") / "lib.so"
+        compiled.compile_functions([f], "lanes_every_op_split", out, split_above=0)
+    finally:
+        mp.undo()
+    return f, compiled.Library(out)[f.name()]
 
 
 def _inputs(N: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -73,6 +88,35 @@ def test_lane_loop_equals_casadi_vm_bit_for_bit(every_op, N):
     for lane in (True, False):
         (out,) = libs[lane](X, Y)
         assert _same(out, vm), f"lanes={lane}: rows {np.nonzero(~np.all(out == vm, axis=1))[0]} differ"
+
+
+@pytest.mark.parametrize("N", [1, 9, 37])
+def test_the_split_lane_loop_equals_casadi_vm_bit_for_bit(every_op_split, N):
+    f, lib = every_op_split
+    assert compiled.cpu_features() and lanes.split_source(f, 3) is not None
+    X, Y = _inputs(N, N + 100)
+    (out,) = lib(X, Y)
+    assert _same(out, np.asarray(f.map(N)(X, Y)))
+
+
+def test_split_parts_keep_only_crossing_values_in_the_work_array():
+    lines = ["a1=VB(1.);", "a2=(a1*a1);", "a1=(a2+a2);", "a3=(a1-a2);", "*(mixopt_vd*)(T0+0*MIXOPT_LANES)=a3;"]
+    parts = lanes._split(lines, 2, {"a1": 0, "a2": 1, "a3": 2})
+    # a2 is read in parts 0 and 1: stored once, read back; a1's second value stays in part 1
+    assert parts[0][1] == ["a1=VB(1.);", "a2=(a1*a1);", "v[1]=a2;"]
+    assert parts[1][1] == ["a1=(v[1]+v[1]);", "a3=(a1-v[1]);", "v[2]=a3;"]
+    assert parts[2][1] == ["*(mixopt_vd*)(T0+0*MIXOPT_LANES)=v[2];"]
+
+
+def test_lanes_holding_the_same_bits_share_one_libm_call(every_op):
+    """Lanes equal to lane 0 take its result (a shared point, or a padded pass); lanes whose
+    bits differ (+0 and -0, another NaN payload) still get their own call."""
+    f, libs = every_op
+    X, Y = _inputs(16, 5)
+    X[:, 1:8], Y[:, 1:8] = X[:, :1], Y[:, :1]  # lanes 0-7 one point
+    X[0, 9], X[0, 10] = 0.0, -0.0
+    (out,) = libs[True](X, Y)
+    assert _same(out, np.asarray(f.map(16)(X, Y)))
 
 
 def test_a_shared_input_is_broadcast_to_every_lane(every_op):

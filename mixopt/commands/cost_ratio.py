@@ -10,10 +10,9 @@ On this machine, for the problem's CasADi model (the functions the gradient meth
   iterate).
 
 Each is the best of ``--repeats`` timings of a loop (the least disturbed measurement), in the
-same run. ``--compiled`` also times the same two functions compiled to C
-(``model_functions(..., compiled=True)``: CasADi's code, split and compiled at ``-O0``, cached
-on disk; minutes to build on a cold cache), which the solvers do not use: on the mixing arm
-the virtual machine is faster (``python -m benchmarks.perf_nlp``). Printed and
+same run, on the functions the solvers use (the compiled ``"tangents"`` route for the mixing
+arm; see :mod:`mixopt.optimisers.gradient_model`). ``--vm`` also times the same two functions
+on CasADi's virtual machine (``route="vm"``, the route before). Printed and
 written to ``--out`` (JSON): ``cost_ratio = t_jac / t_eval`` (one
 gradient evaluation in evaluation-equivalents: the ``cost_ratio`` option of the gradient
 methods) and ``fg_ratio = t_fg / t_eval`` (what one model evaluation inside a solver costs,
@@ -30,20 +29,19 @@ from pathlib import Path
 import numpy as np
 
 from mixopt.commands.common import OneLineParser, best_time, write_json
-from mixopt.optimisers.gradient_model import model_functions
+from mixopt.optimisers.gradient_model import default_route, model_functions
 from mixopt.problem import MixingArmProblem
 
 
-def compiled_pair(problem, smooth: float):
-    """``fn`` and ``jac`` compiled to C (cached on disk), and the seconds it took (about zero
-    on a cache hit)."""
+def vm_pair(problem, smooth: float):
+    """``fn`` and ``jac`` on CasADi's virtual machine, and the seconds their graph took."""
     t0 = time.perf_counter()
-    fn, jac = model_functions(problem, smooth, compiled=True)
+    fn, jac = model_functions(problem, smooth, route="vm")
     return fn, jac, time.perf_counter() - t0
 
 
 def measure(problem, *, smooth: float = 100.0, batch: int = 100, repeats: int = 5, calls: int = 20,
-            seed: int = 0, compiled: bool = False) -> dict:
+            seed: int = 0, vm: bool = False) -> dict:
     """The timings and ratios (see the module docstring)."""
     rng = np.random.default_rng(seed)
     X = problem.space.latin_hypercube(batch, seed) if hasattr(problem, "space") else (
@@ -60,17 +58,16 @@ def measure(problem, *, smooth: float = 100.0, batch: int = 100, repeats: int = 
     t_fg = best_time(lambda: [fn(z[i], P[i]) for i in range(calls)], repeats) / calls
     t_jac = best_time(lambda: [jac(z[i], P[i]) for i in range(calls)], repeats) / calls
     doc_c = {}
-    if compiled:
-        cfn, cjac, compile_s = compiled_pair(problem, smooth)
+    if vm:
+        cfn, cjac, graph_s = vm_pair(problem, smooth)
         cjac(z[0], P[0])
         t_cfg = best_time(lambda: [cfn(z[i], P[i]) for i in range(calls)], repeats) / calls
         t_cjac = best_time(lambda: [cjac(z[i], P[i]) for i in range(calls)], repeats) / calls
-        doc_c = {"compiled": {"cost_ratio": t_cjac / t_eval, "fg_ratio": t_cfg / t_eval, "t_fg_s": t_cfg,
-                              "t_jac_s": t_cjac, "compile_s": compile_s}}
+        doc_c = {"vm": {"cost_ratio": t_cjac / t_eval, "fg_ratio": t_cfg / t_eval, "t_fg_s": t_cfg,
+                        "t_jac_s": t_cjac, "build_s": graph_s}}
     return {**doc_c, "cost_ratio": t_jac / t_eval, "fg_ratio": t_fg / t_eval, "t_eval_per_design_s": t_eval,
             "t_fg_s": t_fg, "t_jac_s": t_jac, "smooth": smooth, "batch": batch, "repeats": repeats, "calls": calls,
-            "model_functions_build_s": build_s, "casadi_functions": "SX virtual machine (not compiled C)",
-            "n_instructions": {"fg": int(fn.n_instructions()), "jac": int(jac.n_instructions())},
+            "model_functions_build_s": build_s, "route": default_route(problem, smooth),
             "machine": {"python": platform.python_version(), "platform": platform.platform(),
                         "processor": platform.processor()}}
 
@@ -81,7 +78,7 @@ def main(argv=None) -> int:
                     help="KS (Kreisselmeier-Steinhauser) sharpness of the smoothed max / min (default 100)")
     ap.add_argument("--batch", type=int, default=100, help="designs per evaluate() batch timed for t_eval (default 100)")
     ap.add_argument("--repeats", type=int, default=5, help="timings per loop; the best is kept (default 5)")
-    ap.add_argument("--compiled", action="store_true", help="also time the functions compiled to C")
+    ap.add_argument("--vm", action="store_true", help="also time the functions on CasADi's virtual machine")
     ap.add_argument("--out", type=Path, default=Path("cost_ratio.json"),
                     help="JSON to write (default ./cost_ratio.json)")
     args = ap.parse_args(argv)
@@ -89,13 +86,14 @@ def main(argv=None) -> int:
         ap.error(f"--batch and --repeats must be >= 1 and --smooth > 0, got {args.batch}, {args.repeats}, "
                  f"{args.smooth}")
     doc = measure(MixingArmProblem(), smooth=args.smooth, batch=args.batch, repeats=args.repeats,
-                  compiled=args.compiled)
+                  vm=args.vm)
     print(f"problem.evaluate: {doc['t_eval_per_design_s'] * 1e6:.1f} us per design (batches of {args.batch})")
-    print(f"CasADi (F, g):    {doc['t_fg_s'] * 1e6:.1f} us  -> {doc['fg_ratio']:.2f} evaluation-equivalents")
-    print(f"CasADi Jacobian:  {doc['t_jac_s'] * 1e6:.1f} us  -> cost_ratio {doc['cost_ratio']:.2f}")
-    if "compiled" in doc:
-        c = doc["compiled"]
-        print(f"compiled C (built in {c['compile_s']:.0f} s): (F, g) {c['t_fg_s'] * 1e6:.1f} us -> "
+    print(f"model (F, g):     {doc['t_fg_s'] * 1e6:.1f} us  -> {doc['fg_ratio']:.2f} evaluation-equivalents "
+          f"({doc['route']} route)")
+    print(f"model Jacobian:   {doc['t_jac_s'] * 1e6:.1f} us  -> cost_ratio {doc['cost_ratio']:.2f}")
+    if "vm" in doc:
+        c = doc["vm"]
+        print(f"virtual machine (graph {c['build_s']:.0f} s): (F, g) {c['t_fg_s'] * 1e6:.1f} us -> "
               f"{c['fg_ratio']:.2f}; Jacobian {c['t_jac_s'] * 1e6:.1f} us -> cost_ratio {c['cost_ratio']:.2f}")
     print(f"wrote {write_json(args.out, doc)}")
     return 0

@@ -1,4 +1,4 @@
-"""Gradient solvers on CasADi's virtual machine vs on compiled C: ``python -m benchmarks.perf_nlp``.
+"""Gradient solvers on compiled C vs on CasADi's virtual machine: ``python -m benchmarks.perf_nlp``.
 
 IPOPT (L-BFGS Hessian) on the scaled parametric model of
 ``MixingArmProblem.casadi_model_parametric`` (continuous genes scaled to [0, 1], material
@@ -6,13 +6,13 @@ properties as the parameter; the form of ``studies.reference``), built three way
 
 - ``sx`` (before): ``nlpsol`` on the SX graph, CasADi deriving the gradient and the
   constraint Jacobian for every solver it builds, and running them on its virtual machine;
-- ``vm`` (what the solvers use): ``nlpsol`` on :class:`~mixopt.optimisers.gradient_model.CountedModel`
-  over the model functions of :func:`~mixopt.optimisers.gradient_model.model_functions`,
-  built once per process and run on the virtual machine;
-- ``compiled``: the same callback over those functions compiled to C
-  (``model_functions(..., compiled=True)``): the first build (on a cold cache: graph, code
-  generation, the compiler; minutes) and a cached build (the library verified and loaded, the
-  solver constructed, no graph);
+- ``vm`` (the route before): ``nlpsol`` on :class:`~mixopt.optimisers.gradient_model.CountedModel`
+  over the model functions of :func:`~mixopt.optimisers.gradient_model.model_functions`
+  (``route="vm"``), built once per process and run on the virtual machine;
+- ``compiled`` (what the solvers use): the same callback over the compiled functions
+  (``route="tangents"``, :mod:`mixopt.optimisers.tangent_model`): the first build (on a cold
+  cache: the graphs, code generation, the compiler; minutes) and a cached build (the library
+  verified and loaded, the aggregation built, the solver constructed; no model graph);
 
 then solves the same material assignments with all three, timed in alternation, and reports
 the build and per-solve times, the per-call times of the model functions, and the largest
@@ -31,7 +31,8 @@ import casadi as ca
 import numpy as np
 
 from mixopt.commands.common import add_json, counts_error, write_json_option
-from mixopt.model import compiled_nlp
+from mixopt.evaluation.tangents import tangent_library
+from mixopt.model.compiled import compiler_flags
 from mixopt.optimisers import gradient_model as gm
 from mixopt.problem import MixingArmProblem
 
@@ -42,6 +43,11 @@ def counted_solver(fn, jac, opts: dict, name: str) -> tuple[Any, Any]:
     z, p = ca.MX.sym("z", model.nw), ca.MX.sym("p", model.np)
     F, g = model(z, p)
     return model, ca.nlpsol(name, "ipopt", {"x": z, "p": p, "f": -F, "g": g}, opts)
+
+
+def library_args(problem) -> tuple:
+    ev = problem.evaluator
+    return problem.space.n_seg, ev.config.samples, len(ev.envelope.angles_rad), ev.n_loads, ev.layout
 
 
 def per_call(f, z, p, repeats: int = 5) -> float:
@@ -75,17 +81,18 @@ def main(argv=None) -> int:
     t_sx_build = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    fn, jac = gm.model_functions(MixingArmProblem(), args.smooth)  # another problem: its own graph, timed whole
+    fn, jac = gm.model_functions(MixingArmProblem(), args.smooth, route="vm")  # another problem: its own graph
     t_vm_functions = time.perf_counter() - t0
     t0 = time.perf_counter()
     vm_model, vm = counted_solver(fn, jac, opts, "perf_vm")
     t_vm_solver = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    gm.compiled_functions(problem, args.smooth)  # cold cache: graph, codegen, compiler; warm: just the load
+    tangent_library(*library_args(problem))  # cold cache: graphs, codegen, compiler; warm: just the load
     t_first = time.perf_counter() - t0
+    tangent_library.cache_clear()  # the cached build below loads the library again, as a new process would
     t0 = time.perf_counter()
-    cfn, cjac = gm.compiled_functions(problem, args.smooth)
+    cfn, cjac = gm.model_functions(MixingArmProblem(), args.smooth, route="tangents")
     c_model, comp = counted_solver(cfn, cjac, opts, "perf_compiled")
     t_cached = time.perf_counter() - t0
 
@@ -108,7 +115,7 @@ def main(argv=None) -> int:
     pval = problem.material_parameters(mats[0])
     calls = {"fg_vm_s": per_call(fn, z0, pval), "fg_compiled_s": per_call(cfn, z0, pval),
              "jac_vm_s": per_call(jac, z0, pval), "jac_compiled_s": per_call(cjac, z0, pval)}
-    out: dict[str, Any] = {"flags": list(compiled_nlp.nlp_flags()), "hessian": "limited-memory", "assignments": n,
+    out: dict[str, Any] = {"flags": list(compiler_flags()), "hessian": "limited-memory", "assignments": n,
            "graph_build_s": t_graph, "sx_solver_build_s": t_sx_build, "vm_functions_build_s": t_vm_functions,
            "vm_solver_build_s": t_vm_solver, "compiled_first_build_s": t_first, "compiled_cached_build_s": t_cached,
            **{f"{k}_s_per_solve": v / n for k, v in t_solve.items()}, **calls,
@@ -117,7 +124,7 @@ def main(argv=None) -> int:
           f"compiled library: {' '.join(out['flags'])}")
     print(f"  sx (before):  build {t_graph:.2f} s (graph) + {t_sx_build:.2f} s (solver: CasADi derives) "
           f"= {t_graph + t_sx_build:.2f} s, again for every solver")
-    print(f"  vm (now):     model functions {t_vm_functions:.2f} s once per process, then {1e3 * t_vm_solver:.1f} ms "
+    print(f"  vm (before):  model functions {t_vm_functions:.2f} s once per process, then {1e3 * t_vm_solver:.1f} ms "
           f"per solver")
     print(f"  compiled:     first build {t_first:.2f} s ({'cold' if t_first > 5 * t_cached else 'warm'} cache), "
           f"cached build {t_cached:.3f} s")

@@ -46,7 +46,7 @@ class Ops:
     also runs, elementwise, on numpy arrays; the two share every name used here.
     """
 
-    rho: float | None = None
+    rho: float | ca.SX | None = None  # an SX symbol: rho is an input of the graph
     lib: Any = ca
 
     def max(self, xs, scale=1.0):

@@ -32,7 +32,8 @@ Per condition the graph
 
 Peaks over the cycle are exact maxima by default; ``smooth=rho`` replaces every max by a
 Kreisselmeier-Steinhauser aggregate and every ``|x|`` / ``max(0, x)`` by a smooth version,
-for the gradient-based solvers.
+for the gradient-based solvers. A scalar ``casadi.SX`` symbol as ``smooth`` makes rho the
+graph's last input, ``smooth`` (names end ``_ks``): one compiled library for every rho.
 
 Everything numeric is an input (layouts in the ``*_names`` functions below), so one compiled
 library serves every configuration of the same topology (segments, samples, angles, loads) and
@@ -129,19 +130,26 @@ def _symbols(n_seg: int, layout: mech.Layout):
     return x, c, X, K, tbs, dh
 
 
-def _suffix(smooth: float | None) -> str:
+def _suffix(smooth) -> str:
+    if isinstance(smooth, ca.SX):
+        return "_ks"
     return "" if smooth is None else "_smooth"
 
 
-def sizing_function_name(n_seg: int, samples: int, n_angles: int, smooth: float | None = None) -> str:
+def _smooth_input(smooth) -> tuple[list, list[str]]:
+    """A symbolic ``smooth`` is the graph's last input, ``smooth``: one library for every rho."""
+    return ([smooth], ["smooth"]) if isinstance(smooth, ca.SX) else ([], [])
+
+
+def sizing_function_name(n_seg: int, samples: int, n_angles: int, smooth: float | ca.SX | None = None) -> str:
     return f"size_{n_seg}seg_{samples}s_{n_angles}a" + _suffix(smooth)
 
 
-def condition_function_name(n_seg: int, samples: int, n_loads: int, smooth: float | None = None) -> str:
+def condition_function_name(n_seg: int, samples: int, n_loads: int, smooth: float | ca.SX | None = None) -> str:
     return f"condition_{n_seg}seg_{samples}s_{n_loads}l" + _suffix(smooth)
 
 
-def build_sizing(n_seg: int, samples: int, n_angles: int, *, smooth: float | None = None,
+def build_sizing(n_seg: int, samples: int, n_angles: int, *, smooth: float | ca.SX | None = None,
                  layout: mech.Layout = mech.DEFAULT_LAYOUT) -> ca.Function:
     """``(design, sizing, constants) -> rated``: drives sized over every boom angle and both
     ends of the load range (layout of ``sizing``: :func:`sizing_names`; ``layout``: the base
@@ -158,11 +166,13 @@ def build_sizing(n_seg: int, samples: int, n_angles: int, *, smooth: float | Non
     drags = [mech.unit_drag(kin, K) for kin in kins]
     columns = [([[w + Z[key] * d for d in drag] for drag in drags], True) for key in ("load_lo_n", "load_hi_n")]
     res = mech.inward_pass(kins, tbs, K, ops, columns)
-    return ca.Function(sizing_function_name(n_seg, samples, n_angles, smooth), [x, s, c], [ca.vertcat(*res.rated)],
-                       ["design", "sizing", "constants"], ["rated_torque"], {"cse": True})
+    extra, extra_names = _smooth_input(smooth)
+    return ca.Function(sizing_function_name(n_seg, samples, n_angles, smooth), [x, s, c, *extra],
+                       [ca.vertcat(*res.rated)], ["design", "sizing", "constants", *extra_names], ["rated_torque"],
+                       {"cse": True})
 
 
-def build_condition(n_seg: int, samples: int, n_loads: int, *, smooth: float | None = None,
+def build_condition(n_seg: int, samples: int, n_loads: int, *, smooth: float | ca.SX | None = None,
                     layout: mech.Layout = mech.DEFAULT_LAYOUT) -> ca.Function:
     """``(design, rated, condition, constants) -> (metrics, constraints)`` of the arm as built
     at one boom angle and ``n_loads`` mixing resistances (layout of ``condition``:
@@ -269,9 +279,11 @@ def build_condition(n_seg: int, samples: int, n_loads: int, *, smooth: float | N
                         tip_height - K["max_tip_height_m"]]
     assert len(metrics) == n_loads * len(metric_names(n_seg))
     assert len(constraints) == n_loads * len(constraint_names(n_seg))
-    return ca.Function(condition_function_name(n_seg, samples, n_loads, smooth), [x, r, w_in, c],
+    extra, extra_names = _smooth_input(smooth)
+    return ca.Function(condition_function_name(n_seg, samples, n_loads, smooth), [x, r, w_in, c, *extra],
                        [ca.vertcat(*metrics), ca.vertcat(*constraints)],
-                       ["design", "rated", "condition", "constants"], ["metrics", "constraints"], {"cse": True})
+                       ["design", "rated", "condition", "constants", *extra_names], ["metrics", "constraints"],
+                       {"cse": True})
 
 
 __all__ = ["CONDITION_NAMES", "build_condition", "build_sizing", "condition_input_names", "constant_names",

@@ -60,8 +60,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from . import csplit, libcache
 from . import lanes as _lanes
-from . import libcache
 from .libcache import cache_dir
 
 __all__ = ["BatchedFunction", "InterpretedFunction", "Library", "c_compiler", "cache_dir", "compile_c",
@@ -328,7 +328,8 @@ def _reload(path: str, name: str) -> BatchedFunction:
 
 def load_or_build(name: str, topology: Iterable, sources: Iterable[str | Path],
                   builder: Callable[[], dict[str, ca.Function]], *, flags: Sequence[str] | None = None,
-                  what: str = "first run with this code; can take a minute", lanes: bool = True) -> Library:
+                  what: str = "first run with this code; can take a minute", lanes: bool = True,
+                  split_above: int | None = None) -> Library:
     """The cached library for ``(name, topology, sources)``, compiling it first if needed.
 
     Parameters
@@ -339,14 +340,17 @@ def load_or_build(name: str, topology: Iterable, sources: Iterable[str | Path],
     what : str, optional - a few words for the progress line of a long build
     lanes : bool, optional - lane-vectorised batch loops for the functions that take them
         (:mod:`mixopt.model.lanes`; default True; False: the scalar loop for every function)
+    split_above : int, optional - functions of more instructions are compiled in parts
+        (default :data:`mixopt.model.lanes.SPLIT_INSTRUCTIONS`; see :func:`compile_functions`)
     """
     flags = tuple(compiler_flags() if flags is None else flags)
-    key = library_key(name, topology, sources, flags, lanes=lanes)
+    key = library_key(name, (*topology, *(() if split_above is None else (("split_above", int(split_above)),))),
+                      sources, flags, lanes=lanes)
     funcs: dict[str, ca.Function] = {}
 
     def build(out: Path) -> None:
         funcs.update(builder())
-        compile_functions(list(funcs.values()), key, out, flags, lanes=lanes)
+        compile_functions(list(funcs.values()), key, out, flags, lanes=lanes, split_above=split_above)
 
     so = libcache.ensure(key, build, what=what)
     if str(so) not in _LIBRARIES:
@@ -360,7 +364,8 @@ def load_or_build(name: str, topology: Iterable, sources: Iterable[str | Path],
 
 
 def compile_functions(funcs: Sequence[ca.Function], key: str, out: Path, flags: Sequence[str] | None = None, *,
-                      lanes: bool = True) -> None:
+                      lanes: bool = True, progress: Callable[[int, int], None] | None = None,
+                      split_above: int | None = None) -> None:
     """Generate C for ``funcs`` (plus batch loops: lane-vectorised where ``lanes``, the build
     (:func:`mixopt.model.lanes.applies`) and the function (:func:`mixopt.model.lanes.batch_source`)
     take it, else scalar) and compile it into the shared library ``out``."""
@@ -369,14 +374,33 @@ def compile_functions(funcs: Sequence[ca.Function], key: str, out: Path, flags: 
         cg.add(f)
     flags = tuple(compiler_flags() if flags is None else flags)
     lanes = lanes and _lanes.applies(flags, cpu_features())
-    loops = [_lanes.batch_source(f) if lanes else None for f in funcs]
+    loops: list[str | None] = []
+    units: list[str] = []
+    split_above = _lanes.SPLIT_INSTRUCTIONS if split_above is None else int(split_above)
+    big = [f.n_instructions() > split_above for f in funcs]
+    for f, large in zip(funcs, big):
+        split = _lanes.split_source(f) if lanes and large else None
+        loops.append(split[0] if split else _lanes.batch_source(f) if lanes and not large else None)
+        units += split[1] if split else []
+    lane_flags = _lanes.build_flags(flags, [f for f, loop in zip(funcs, loops) if loop])
+    dump = cg.dump()
+    scalar_units: list[str] = []
+    if any(big):  # gcc takes minutes on one function this large (see mixopt.model.csplit)
+        dump, scalar_units = csplit.split(dump, f"{key}_s")
     # _GNU_SOURCE before the first header: glibc then declares sincos, which the lane loops call
-    src = "#define _GNU_SOURCE\n#include <stdlib.h>\n" + cg.dump() + (_lanes.prelude() if any(loops) else "")
+    src = "#define _GNU_SOURCE\n#include <stdlib.h>\n" + dump + (_lanes.prelude() if any(loops) else "")
     for f, loop in zip(funcs, loops):
         src += loop or _BATCH_TEMPLATE.format(
             name=f.name(), sz_arg=max(f.sz_arg(), 1), sz_res=max(f.sz_res(), 1), sz_iw=f.sz_iw(), sz_w=f.sz_w(),
             n_in=f.n_in(), n_out=f.n_out())
-    compile_c(src, key, out, _lanes.build_flags(flags, [f for f, loop in zip(funcs, loops) if loop]))
+    if units or scalar_units:
+        # CasADi's own C of a function with a lane loop only serves single calls: -O0
+        rest = tuple(f for f in lane_flags if not f.startswith("-O"))
+        low = ("-O0" if units else _lanes.LARGE_OPT, *rest)
+        compile_units([src, *units, *scalar_units], key, out, lane_flags, progress=progress,
+                      unit_flags=[lane_flags] * (1 + len(units)) + [low] * len(scalar_units))
+    else:
+        compile_c(src, key, out, lane_flags)
 
 
 def _run(cmd: list[str], key: str, n_flags: int) -> None:
@@ -410,9 +434,11 @@ def compile_c(src: str, key: str, out: Path, flags: Sequence[str] | None = None)
 
 
 def compile_units(srcs: Sequence[str], key: str, out: Path, flags: Sequence[str] | None = None, *,
-                  jobs: int | None = None, progress: Callable[[int, int], None] | None = None) -> None:
+                  jobs: int | None = None, progress: Callable[[int, int], None] | None = None,
+                  unit_flags: Sequence[Sequence[str]] | None = None) -> None:
     """Compile the translation units ``srcs`` (``jobs`` at a time, default one per core) and
-    link them into the shared library ``out``; ``progress(done, total)`` after each unit."""
+    link them into the shared library ``out``; ``progress(done, total)`` after each unit;
+    ``unit_flags``: each unit's own flags instead of ``flags``."""
     from concurrent.futures import ThreadPoolExecutor
 
     cc = _compiler()
@@ -426,7 +452,8 @@ def compile_units(srcs: Sequence[str], key: str, out: Path, flags: Sequence[str]
         lock = threading.Lock()
 
         def one(k: int) -> None:
-            _run([cc, *flags, "-fPIC", "-c", str(Path(tmp) / f"{key}_{k}.c"), "-o", objs[k]], key, len(flags))
+            fl = flags if unit_flags is None else tuple(unit_flags[k])
+            _run([cc, *fl, "-fPIC", "-c", str(Path(tmp) / f"{key}_{k}.c"), "-o", objs[k]], key, len(fl))
             with lock:
                 done[0] += 1
                 if progress is not None:

@@ -30,10 +30,11 @@ measured the compiled ``-O0`` functions 2x (``(F, g)``: 2.35 ms against 1.18 ms)
 IPOPT solve 3.7x slower (1.96 s against 0.47 s), to 4e-16 of the same optimum. Split code
 keeps its values in one work array of about 157,000 doubles (1.2 MB, the VM's own work
 vector), and at ``-O0`` every statement loads and stores it; a unit compiled at ``-O1`` ran
-its statements about 4x faster, which would at best match the VM. So the gradient solvers run
-on the VM (:mod:`mixopt.optimisers.gradient_model`) and this route is kept for measurement and
-for smaller models. What would make compiled code pay is a smaller graph: the cycle as a
-per-sample function mapped over the samples, whose code and derivatives stay small.
+its statements about 4x faster, which would at best match the VM. So this route (``route="split"``
+of :func:`mixopt.optimisers.gradient_model.model_functions`) is kept for measurement and for
+smaller models; the gradient solvers call the compiled graphs of
+:mod:`mixopt.evaluation.tangents` instead, whose values and forward derivatives are a few
+hundred thousand instructions each, evaluated one direction per lane.
 """
 
 from __future__ import annotations

@@ -16,9 +16,12 @@ register holds (the C picks it: 8 with AVX-512, 4 with AVX, else 2; at most
 
 What stays exact: ``+ - * /`` and ``sqrt`` are correctly rounded in every lane as in scalar
 code; ``sin``, ``cos``, ``pow`` and the other libm calls run lane by lane through the same libm
-(``sin`` and ``cos`` of one value through one ``sincos``, as GCC does in scalar code). What can
-change: under ``-march=native`` the compiler fuses ``a*b + c`` into FMAs, and it picks other
-pairs in vector code than in scalar code, so the last bits differ from the scalar build (about
+(``sin`` and ``cos`` of one value through one ``sincos``, as GCC does in scalar code); a lane
+whose argument has lane 0's bits takes lane 0's result, so a padded pass, or a pass whose
+lanes share a point (the derivative directions of :mod:`mixopt.evaluation.tangents`), calls
+libm once per operation instead of once per lane. What can change: under ``-march=native``
+the compiler fuses ``a*b + c`` into FMAs, and it picks other pairs in vector code than in
+scalar code, so the last bits differ from the scalar build (about
 1e-16 relative; the tests hold them to 1e-12).
 
 Speed (measured on this project's 2-core AVX-512 machine while writing this module, lane
@@ -37,6 +40,13 @@ graph's figure:
   51,000 columns/s; at ``-O3`` it compiled in 253 s and ran at 47,000 (its scheduling keeps
   more vectors live, and they spill). Explicit vector code needs no auto-vectoriser. Small
   functions keep the library's flags: at ``-O1`` the 4-joint inverse dynamics ran 20 % slower.
+- A lane body of more than :data:`SPLIT_INSTRUCTIONS` (or a library's ``split_above``) is
+  compiled in parts (:func:`split_source`): functions of :data:`PART_STATEMENTS` statements,
+  :data:`UNIT_PARTS` to a translation unit, compiled in parallel. As one function, the
+  460,000-instruction tangent of the per-condition graph took gcc 288 s and 6.5 GB even at
+  ``-O0``; in parts, each unit of 50,000 statements takes about 6.6 s at ``-O1``. A value used
+  only in its own part stays a local of that part; one read by a later part is stored to a
+  work array (the slot of its CasADi name) and read back from there.
 """
 
 from __future__ import annotations
@@ -46,7 +56,8 @@ from collections.abc import Sequence
 
 import casadi as ca
 
-__all__ = ["LARGE_INSTRUCTIONS", "LARGE_OPT", "MAX_WIDTH", "applies", "batch_source", "build_flags", "prelude"]
+__all__ = ["LARGE_INSTRUCTIONS", "LARGE_OPT", "MAX_WIDTH", "PART_STATEMENTS", "SPLIT_INSTRUCTIONS", "UNIT_PARTS", "applies",
+           "batch_source", "build_flags", "prelude", "split_source"]
 
 #: the most samples per pass of a lane body (8 doubles: one AVX-512 register; the C picks 8, 4
 #: or 2 by the target's instruction set, see the prelude); the work buffers are sized for it
@@ -55,6 +66,11 @@ MAX_WIDTH = 8
 #: (see the module docstring for the measurements either side)
 LARGE_INSTRUCTIONS = 50_000
 LARGE_OPT = "-O1"
+#: a lane function of more instructions than this is compiled in parts (:func:`split_source`)
+SPLIT_INSTRUCTIONS = 200_000
+#: statements per part of a split lane body, and parts per translation unit
+PART_STATEMENTS = 2_000
+UNIT_PARTS = 25
 
 _PRELUDE = r"""
 /* lanes per pass: one register of the target's widest vector unit (AVX-512: 8 doubles,
@@ -104,14 +120,24 @@ static inline mixopt_vd vsqrt(mixopt_vd x) { return (mixopt_vd)_mm_sqrt_pd((__m1
 static inline mixopt_vd vsqrt(mixopt_vd x) { mixopt_vd r; int l;
   for (l = 0; l < MIXOPT_LANES; ++l) r[l] = sqrt(x[l]); return r; }
 #endif
+/* a lane holding lane 0's bits takes lane 0's libm result (the same function of the same
+   bits): the padded lanes of a partial pass, and the lanes of a shared input (such as the
+   point whose derivative directions are the lanes) call libm once */
+#define MIXOPT_SAME(b, l) ((b)[l] == (b)[0])
 /* sin and cos of one value through one sincos where the C library has it (glibc), as GCC
    merges them in scalar code */
 #ifdef __GLIBC__
 static inline void vsincos(mixopt_vd x, mixopt_vd* s, mixopt_vd* c) { int l; double sl, cl;
-  for (l = 0; l < MIXOPT_LANES; ++l) { sincos(x[l], &sl, &cl); (*s)[l] = sl; (*c)[l] = cl; } }
+  mixopt_vl b = (mixopt_vl)x;
+  for (l = 0; l < MIXOPT_LANES; ++l) {
+    if (l && MIXOPT_SAME(b, l)) { (*s)[l] = (*s)[0]; (*c)[l] = (*c)[0]; continue; }
+    sincos(x[l], &sl, &cl); (*s)[l] = sl; (*c)[l] = cl; } }
 #else
 static inline void vsincos(mixopt_vd x, mixopt_vd* s, mixopt_vd* c) { int l;
-  for (l = 0; l < MIXOPT_LANES; ++l) { (*s)[l] = sin(x[l]); (*c)[l] = cos(x[l]); } }
+  mixopt_vl b = (mixopt_vl)x;
+  for (l = 0; l < MIXOPT_LANES; ++l) {
+    if (l && MIXOPT_SAME(b, l)) { (*s)[l] = (*s)[0]; (*c)[l] = (*c)[0]; continue; }
+    (*s)[l] = sin(x[l]); (*c)[l] = cos(x[l]); } }
 #endif
 """
 
@@ -119,11 +145,14 @@ static inline void vsincos(mixopt_vd x, mixopt_vd* s, mixopt_vd* c) { int l;
 _UNARY = ("sin", "cos", "tan", "asin", "acos", "atan", "sinh", "cosh", "tanh", "asinh", "acosh", "atanh", "exp",
           "log", "log10", "floor", "ceil", "erf", "expm1", "log1p")
 _BINARY = ("pow", "atan2", "fmod", "copysign", "hypot")
-_LANE_FN = ("static inline mixopt_vd v{f}({params}) {{ mixopt_vd r; int l; "
-            "for (l = 0; l < MIXOPT_LANES; ++l) r[l] = {f}({args}); return r; }}\n")
+_LANE_FN = ("static inline mixopt_vd v{f}({params}) {{ mixopt_vd r; int l; {bits}"
+            "r[0] = {f}({first}); "
+            "for (l = 1; l < MIXOPT_LANES; ++l) r[l] = {same} ? r[0] : {f}({args}); return r; }}\n")
 
 _HELPERS = {"sqrt": "vsqrt", "casadi_sq": "vsq", "casadi_fabs": "vfabs", "fabs": "vfabs", "casadi_fmax": "vfmax",
             "fmax": "vfmax", "casadi_fmin": "vfmin", "fmin": "vfmin", "casadi_sign": "vsign",
+            # CasADi's own helpers for these call libm's under C99 (which every build here is)
+            "casadi_log1p": "vlog1p", "casadi_expm1": "vexpm1",
             **{f: f"v{f}" for f in _UNARY + _BINARY}}
 
 _NUM = r"-?(?:\d+\.?\d*|\.\d+)(?:e[+-]?\d+)?"
@@ -145,9 +174,12 @@ def prelude() -> str:
     """The lane count, vector types and helpers every lane body uses (once per C file)."""
     src = _PRELUDE
     for f in _UNARY:
-        src += _LANE_FN.format(f=f, params="mixopt_vd x", args="x[l]")
+        src += _LANE_FN.format(f=f, params="mixopt_vd x", args="x[l]", bits="mixopt_vl b = (mixopt_vl)x; ",
+                               same="MIXOPT_SAME(b, l)", first="x[0]")
     for f in _BINARY:
-        src += _LANE_FN.format(f=f, params="mixopt_vd x, mixopt_vd y", args="x[l], y[l]")
+        src += _LANE_FN.format(f=f, params="mixopt_vd x, mixopt_vd y", args="x[l], y[l]",
+                               bits="mixopt_vl b = (mixopt_vl)x, c = (mixopt_vl)y; ",
+                               same="(MIXOPT_SAME(b, l) && MIXOPT_SAME(c, l))", first="x[0], y[0]")
     return src
 
 
@@ -215,11 +247,8 @@ def _body(fn: ca.Function) -> list[str] | None:
     return None if m is None else [line.strip() for line in m[1].splitlines() if line.strip()]
 
 
-def batch_source(fn: ca.Function) -> str | None:
-    """C of ``<name>_batch`` as a lane loop, and of ``<name>_batch_work`` (the doubles of work
-    it needs); None if ``fn`` is not an SX function, or its body has a statement this module
-    does not know (the caller then keeps the scalar loop). Needs :func:`prelude` earlier in the
-    file."""
+def _lane_body(fn: ca.Function) -> tuple[list[str], list[str]] | None:
+    """``(declared locals, statements)`` of ``fn``'s body in lane form, or None (see :func:`batch_source`)."""
     if not fn.is_a("SXFunction") or fn.sz_iw() != 0:
         return None
     body = _body(fn)
@@ -232,7 +261,77 @@ def batch_source(fn: ca.Function) -> str | None:
         out = s if s.startswith("vsincos(") else _statement(s)
         if out is None:
             return None
-        lines.append(f"  {out}")
+        lines.append(out)
+    return [d[len("casadi_real "):] for d in decls] + ([", ".join(temps) + ";"] if temps else []), lines
+
+
+_VAR = re.compile(r"\b[at]\d+\b")
+_DEF = re.compile(r"([at]\d+)=(?!=)")
+
+
+def _ref(name: str, local: frozenset[str], slot: dict[str, int]) -> str:
+    return name if name in local else f"v[{slot[name]}]"
+
+
+def _split(lines: list[str], part: int, slot: dict[str, int]) -> list[tuple[list[str], list[str]]]:
+    """``lines`` cut into parts of ``part`` statements: ``(locals, statements)`` per part.
+
+    A value (one assignment of a local) that is used only in the part that computes it stays a
+    local of that part; one used in a later part is also stored to ``v[slot]`` of the work
+    array ``v``, and read from there. CasADi's names are already allocated so that two values
+    alive at once never share one, so the slot of a local's name is free for its value."""
+    where: list[int] = []  # per statement: the part
+    version: dict[str, int] = {}
+    uses: list[list[tuple[str, int]]] = []
+    defs: list[list[tuple[str, int]]] = []
+    crossing: set[tuple[str, int]] = set()
+    born: dict[tuple[str, int], int] = {}
+    for i, line in enumerate(lines):
+        p = i // part
+        if line.startswith("vsincos("):
+            x, *outs = _VAR.findall(line)
+            used, defined = [x], outs
+        elif m := _DEF.match(line):
+            used, defined = _VAR.findall(line[m.end():]), [m[1]]
+        else:  # a store to an output
+            used, defined = _VAR.findall(line), []
+        u = [(v, version.get(v, 0)) for v in used]
+        for key in u:
+            if born.get(key, p) != p:
+                crossing.add(key)
+        for v in defined:
+            version[v] = version.get(v, 0) + 1
+            born[(v, version[v])] = p
+        d = [(v, version[v]) for v in defined]
+        where.append(p)
+        uses.append(u)
+        defs.append(d)
+    parts: list[tuple[list[str], list[str]]] = []
+    for i, line in enumerate(lines):
+        p = where[i]
+        if p == len(parts):
+            parts.append(([], []))
+        names, body = parts[p]
+        local = {v for v, ver in uses[i] if born[(v, ver)] == p}
+        m = None if line.startswith("vsincos(") else _DEF.match(line)
+        head, rest = ("", line) if m is None else (line[:m.end()], line[m.end():])
+        if line.startswith("vsincos("):  # its outputs are locals of this part (written through &tN)
+            x = uses[i][0][0]
+            rest = line.replace(f"({x},", f"({x if x in local else f'v[{slot[x]}]'},", 1)
+        else:
+            here = frozenset(local)
+            rest = _VAR.sub(lambda v: _ref(v[0], here, slot), rest)  # noqa: B023 - used at once, in this pass
+        body.append(head + rest)
+        for v, ver in defs[i]:
+            if v not in names:
+                names.append(v)
+            if (v, ver) in crossing:
+                body.append(f"v[{slot[v]}]={v};")
+    return parts
+
+
+def _entry(fn: ca.Function, call: str, extra_work: int) -> list[str]:
+    """The exported ``<name>_batch`` and ``<name>_batch_work`` around the lane body's call ``call``."""
     name, n_in, n_out = fn.name(), fn.n_in(), fn.n_out()
     in_sizes = [fn.sparsity_in(i).numel() for i in range(n_in)]
     out_sizes = [fn.sparsity_out(i).numel() for i in range(n_out)]
@@ -240,11 +339,8 @@ def batch_source(fn: ca.Function) -> str | None:
     for size in in_sizes + out_sizes:
         offsets.append(total)
         total += max(size, 1) * MAX_WIDTH
-    vars_ = [d[len("casadi_real "):] for d in decls] + ([", ".join(temps) + ";"] if temps else [])
-    sig = ", ".join([f"const double* restrict S{i}" for i in range(n_in)] + [f"double* restrict T{i}" for i in range(n_out)])
     W = "MIXOPT_LANES"
-    c = [f"static void {name}_lanes({sig}) {{", *[f"  mixopt_vd {v}" for v in vars_], *lines, "}",
-         f"CASADI_SYMBOL_EXPORT int {name}_batch(const casadi_real** arg0, const casadi_int* astride,",
+    c = [f"CASADI_SYMBOL_EXPORT int {name}_batch(const casadi_real** arg0, const casadi_int* astride,",
          "    casadi_real** res0, const casadi_int* rstride, casadi_int N, casadi_int* iw, casadi_real* w) {",
          "  double* buf = (double*)(((unsigned long long)w + 63ULL) & ~63ULL);  /* aligned for any lane count */",
          "  casadi_int k0, l, j, n, kk;",
@@ -255,19 +351,75 @@ def batch_source(fn: ca.Function) -> str | None:
                  f"S{i}[j*{W}+l] = arg0[{i}][j];")
     for i in range(n_out):
         c.append(f"  double* T{i} = buf + {offsets[n_in + i]};")
+    if extra_work:
+        c.append(f"  mixopt_vd* v = (mixopt_vd*)(buf + {total});")
     c.append(f"  for (k0 = 0; k0 < N; k0 += {W}) {{")
     c.append(f"    n = N - k0 < {W} ? N - k0 : {W};")
     for i, size in enumerate(in_sizes):
         c.append(f"    if (astride[{i}]) for (l = 0; l < {W}; ++l) {{ kk = (k0 + (l < n ? l : 0)) * astride[{i}]; "
                  f"for (j = 0; j < {size}; ++j) S{i}[j*{W}+l] = arg0[{i}][kk+j]; }}")
-    c.append(f"    {name}_lanes({', '.join([f'S{i}' for i in range(n_in)] + [f'T{i}' for i in range(n_out)])});")
+    c.append(f"    {call}")
     for i, size in enumerate(out_sizes):
         c.append(f"    for (l = 0; l < n; ++l) {{ kk = (k0 + l) * rstride[{i}]; "
                  f"for (j = 0; j < {size}; ++j) res0[{i}][kk+j] = T{i}[j*{W}+l]; }}")
     c += ["  }", "  return 0;", "}",
           f"CASADI_SYMBOL_EXPORT casadi_int {name}_batch_work(casadi_int which) {{",
-          f"  return which == 0 ? 0 : {total + MAX_WIDTH};", "}"]
+          f"  return which == 0 ? 0 : {total + extra_work * MAX_WIDTH + MAX_WIDTH};", "}"]
+    return c
+
+
+def _signature(fn: ca.Function) -> tuple[str, str]:
+    ins, outs = [f"S{i}" for i in range(fn.n_in())], [f"T{i}" for i in range(fn.n_out())]
+    sig = ", ".join([f"const double* restrict {a}" for a in ins] + [f"double* restrict {a}" for a in outs])
+    return sig, ", ".join(ins + outs)
+
+
+def batch_source(fn: ca.Function) -> str | None:
+    """C of ``<name>_batch`` as a lane loop, and of ``<name>_batch_work`` (the doubles of work
+    it needs); None if ``fn`` is not an SX function, or its body has a statement this module
+    does not know (the caller then keeps the scalar loop). Needs :func:`prelude` earlier in the
+    file."""
+    lane = _lane_body(fn)
+    if lane is None:
+        return None
+    vars_, lines = lane
+    sig, args = _signature(fn)
+    c = [f"static void {fn.name()}_lanes({sig}) {{", *[f"  mixopt_vd {v}" for v in vars_], *[f"  {s}" for s in lines],
+         "}", *_entry(fn, f"{fn.name()}_lanes({args});", 0)]
     return "\n".join(c) + "\n"
+
+
+def split_source(fn: ca.Function, part: int | None = None) -> tuple[str, list[str]] | None:
+    """:func:`batch_source` with the lane body cut into functions of ``part`` statements
+    (default :data:`PART_STATEMENTS`), for a body too large for the compiler in one function
+    (see the module docstring): ``(entry C, units)``. The entry C goes with :func:`prelude`
+    in the library's main file; each unit is a file of its own (with its own prelude) of
+    :data:`UNIT_PARTS` parts, compiled separately and linked in."""
+    lane = _lane_body(fn)
+    if lane is None:
+        return None
+    part = PART_STATEMENTS if part is None else int(part)
+    _, lines = lane
+    names = sorted({v for line in lines for v in _VAR.findall(line)}, key=lambda v: (v[0], int(v[1:])))
+    slot = {v: k for k, v in enumerate(names)}
+    parts = _split(lines, part, slot)
+    sig, args = _signature(fn)
+    psig = f"{sig}, mixopt_vd* restrict v"
+    pname = [f"{fn.name()}_lanes_{k}" for k in range(len(parts))]
+    hidden = '__attribute__((visibility("hidden"))) void '
+    units = []
+    for u in range(0, len(parts), UNIT_PARTS):
+        src = ["#define _GNU_SOURCE", "#include <math.h>", prelude()]
+        for k in range(u, min(u + UNIT_PARTS, len(parts))):
+            locals_, body = parts[k]
+            src += [f"{hidden}{pname[k]}({psig}) {{"]
+            src += [f"  mixopt_vd {', '.join(locals_[j:j + 50])};" for j in range(0, len(locals_), 50)]
+            src += [f"  {s}" for s in body] + ["}"]
+        units.append("\n".join(src) + "\n")
+    c = [*[f"{hidden}{p}({psig});" for p in pname],
+         f"static void {fn.name()}_lanes({psig}) {{", *[f"  {p}({args}, v);" for p in pname], "}",
+         *_entry(fn, f"{fn.name()}_lanes({args}, v);", len(slot))]
+    return "\n".join(c) + "\n", units
 
 
 def applies(flags: Sequence[str], cpu: str) -> bool:

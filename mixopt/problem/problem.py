@@ -9,8 +9,6 @@ derivatives are exact.
 
 from __future__ import annotations
 
-import hashlib
-import json
 from collections.abc import Iterable
 from dataclasses import dataclass, replace
 from functools import cache
@@ -22,10 +20,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..evaluation.config import EvaluationConfig, default_config, load_config, with_overrides
-from ..evaluation.envelope import Envelope, constraint_scope, weighted_mean
+from ..evaluation.envelope import Envelope
 from ..evaluation.evaluator import Evaluator, material_row
-from ..evaluation.mechanics import Ops
-from ..evaluation.model import build_condition, build_sizing
 from ..fitness.fitness import (
     FEASIBILITY_TOL,
     OBJECTIVES,
@@ -37,10 +33,10 @@ from ..fitness.fitness import (
     fitness_settings,
     penalised,
 )
-from ..fitness.provenance import model_fingerprint
 from ..spec.checks import SpecError
 from ..spec.mixing_arm import MixingArmSpec
 from ..spec.problem import ProblemSpec, default_problem_spec, load_problem_spec
+from . import graph
 from .design_space import DesignSpace
 from .normalisation import normalisation_for, problem_fingerprint
 
@@ -187,6 +183,11 @@ class MixingArmProblem:
         names = self.evaluator.constraint_names
         keep = [j for j, k in enumerate(names) if constraint_family(k) in spec.constraint_families]
         self._constraint_idx = None if len(keep) == len(names) else np.array(keep)
+
+    @property
+    def kept_constraints(self) -> np.ndarray | None:
+        """The evaluator's constraint indices the problem keeps (None: all of them)."""
+        return self._constraint_idx
 
     # -- declaration ------------------------------------------------------------------------
     @property
@@ -377,64 +378,12 @@ class MixingArmProblem:
         conditions too. ``condition`` gives the as-built model at one condition instead. One
         solver built on this graph serves every material assignment.
         """
-        S = self.space.n_seg
-        ev = self.evaluator
-        samples = ev.config.samples
-        x = ca.SX.sym("x", self.space.n_continuous)
-        p = ca.SX.sym("materials", 5 * S)
-        xs = ca.vertcat(*self.space.full_continuous(ca.vertsplit(x))) if self.space.fixed else x  # + fixed genes
-        design = ca.vertcat(xs[:3 * S] / 1e3, xs[3 * S] * np.pi / 180, p)
-        consts = ca.DM(ev.constants)
-        env = ev.envelope
-        cond = condition if condition is not None else self.condition
-        lo, hi = env.load_range_n
-        sizing = ca.DM([*env.angles_rad, env.concrete_weight_n, lo, hi])
-        rated = build_sizing(S, samples, len(env.angles_rad), smooth=smooth, layout=ev.layout)(design, sizing, consts)
-        fc = build_condition(S, samples, ev.n_loads, smooth=smooth, layout=ev.layout)
-        n_m, n_c = len(ev.metric_names), len(ev.constraint_names)
-        obj_idx = [ev.metric_names.index(k) for k in self.objective_names]
-        senses = self.objective_senses
-        norm = self.normalisation
-
-        def score(objs: list[Any]) -> Any:  # SX or float terms
-            F = 0
-            for k in range(self.n_obj):
-                s = (objs[k] - norm.minimum[k]) / (norm.maximum[k] - norm.minimum[k])
-                F += self.weights[k] * (1 - s if senses[k] < 0 else s)
-            return F
-
-        if cond is not None:
-            c = np.asarray(cond, float).ravel()
-            m, g = fc(design, rated, ca.DM([c[2], c[1]] + [c[0]] * ev.n_loads), consts)
-            kept = range(n_c) if self._constraint_idx is None else self._constraint_idx
-            return x, p, score([m[i] for i in obj_idx]), ca.vertcat(*[g[int(j)] for j in kept])
-        per_obj: list[list[Any]] = [[] for _ in self.objective_names]
-        per_angle = []
-        for angle in env.angles_rad:
-            m, g = fc(design, rated, ca.DM([angle, env.concrete_weight_n, *env.loads_n]), consts)
-            per_angle.append(g)
-            for l in range(ev.n_loads):
-                for k, i in enumerate(obj_idx):
-                    per_obj[k].append(m[l * n_m + i])
-        g_rows = [per_angle[a][l * n_c + j] for j, a, l in self.gradient_constraint_rows()]
-        w = env.weights.ravel()
-        if env.aggregate == "mean":
-            objs = [weighted_mean(v, w) for v in per_obj]
-        else:
-            ops = Ops(smooth)
-            objs = [ops.max(v, 1.0) if senses[k] < 0 else ops.min(v, 1.0) for k, v in enumerate(per_obj)]
-        return x, p, score(objs), ca.vertcat(*g_rows)
+        return graph.parametric_graph(self, smooth, condition)
 
     def casadi_model_key(self, smooth: float | None = 100.0) -> str | None:
         """Digest of every number :meth:`casadi_model_parametric` puts in its graph, and of the model
         code: the disk-cache key of its compiled derivatives (None if not ``compiled``)."""
-        if not self.evaluator.compiled:
-            return None
-        norm, idx = self.normalisation, self._constraint_idx
-        data = [self.fingerprint(), model_fingerprint(), smooth, self.evaluator.constants.tolist(), self.weights.tolist(),
-                norm.minimum.tolist(), norm.maximum.tolist(), None if idx is None else idx.tolist(),
-                None if self.condition is None else self.condition.tolist()]
-        return hashlib.sha256(json.dumps(data).encode()).hexdigest()[:16]
+        return graph.model_key(self, smooth)
 
     def gradient_constraint_rows(self) -> list[tuple[int, int, int]]:
         """``(constraint index, angle index, load index)`` of each row of the gradient model's
@@ -444,19 +393,7 @@ class MixingArmProblem:
         Jacobian rank-deficient). The drive-overload constraints are left out: over the
         envelope they hold by construction (each drive is sized over these very conditions,
         with the sizing margin), so they carry no information for the solver."""
-        n_a, n_l = self.envelope.shape
-        rows = []
-        names = self.evaluator.constraint_names
-        kept = set(range(len(names)) if self._constraint_idx is None else self._constraint_idx.tolist())
-        for a in range(n_a):
-            for l in range(n_l):
-                for j, name in enumerate(names):
-                    if j not in kept or name.startswith("overload_"):
-                        continue
-                    scope = constraint_scope(name)
-                    if scope == "condition" or (scope == "angle" and l == 0) or (scope == "design" and a == l == 0):
-                        rows.append((j, a, l))
-        return rows
+        return graph.constraint_rows(self)
 
     def casadi_model(self, materials: Iterable[int], *, smooth: float | None = 100.0,
                      condition: ArrayLike | None = None) -> tuple[ca.SX, ca.SX, ca.SX]:
