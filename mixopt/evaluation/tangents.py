@@ -16,7 +16,7 @@ one topology, four lane-vectorised functions with the KS parameter ``smooth`` as
 The directions are the batch: a call evaluates one direction per column, and the lanes of a
 pass hold directions at one point, whose values (and libm calls, see
 :mod:`mixopt.model.lanes`) they share. The tangent graphs are about 300,000 and 460,000
-instructions, so the library compiles their lane bodies in parts (about 1.5 minutes on this
+instructions, so the library compiles every lane body in parts (about 3 minutes on this
 2-core machine, once; later loads take a fraction of a second).
 """
 
@@ -72,6 +72,6 @@ def tangent_library(n_seg: int, samples: int, n_angles: int, n_loads: int, layou
     topology = shape if layout == DEFAULT_LAYOUT else (*shape, layout.key())
     lib = _compiled.load_or_build(
         "mixopt_tangents", topology, SOURCES, lambda: build(n_seg, samples, n_angles, n_loads, layout),
-        what="the evaluation graphs and their derivatives for the gradient solvers, about 2 minutes",
+        what="the evaluation graphs and their derivatives for the gradient solvers, about 3 minutes",
         split_above=_lanes.LARGE_INSTRUCTIONS)
     return {name: lib[name] for name in NAMES}

@@ -368,7 +368,14 @@ def compile_functions(funcs: Sequence[ca.Function], key: str, out: Path, flags: 
                       split_above: int | None = None) -> None:
     """Generate C for ``funcs`` (plus batch loops: lane-vectorised where ``lanes``, the build
     (:func:`mixopt.model.lanes.applies`) and the function (:func:`mixopt.model.lanes.batch_source`)
-    take it, else scalar) and compile it into the shared library ``out``."""
+    take it, else scalar) and compile it into the shared library ``out``.
+
+    A function of more than ``split_above`` instructions (default
+    :data:`mixopt.model.lanes.SPLIT_INSTRUCTIONS`) is compiled in parts: its lane body by
+    :func:`mixopt.model.lanes.split_source`, and CasADi's own C of the library by
+    :func:`mixopt.model.csplit.split` (at ``-O0`` where the batches run lane loops, else at
+    :data:`mixopt.model.lanes.LARGE_OPT`), the units in parallel (``progress(done, total)``
+    after each)."""
     cg = ca.CodeGenerator(f"{key}.c", {"with_header": False})
     for f in funcs:
         cg.add(f)

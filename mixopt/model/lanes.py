@@ -68,8 +68,9 @@ LARGE_INSTRUCTIONS = 50_000
 LARGE_OPT = "-O1"
 #: a lane function of more instructions than this is compiled in parts (:func:`split_source`)
 SPLIT_INSTRUCTIONS = 200_000
-#: statements per part of a split lane body, and parts per translation unit
+#: statements per part of a split lane body
 PART_STATEMENTS = 2_000
+#: parts per translation unit of a split lane body (about 6.6 s of gcc at -O1 on this machine)
 UNIT_PARTS = 25
 
 _PRELUDE = r"""

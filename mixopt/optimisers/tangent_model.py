@@ -22,8 +22,8 @@ disk) and builds the small aggregation function, so a solver on these functions 
 fraction of a second. The values are the SX graph's (:func:`mixopt.problem.graph.parametric_graph`)
 to rounding, and the derivatives are exact (forward mode); the tests compare both.
 
-The functions are ``casadi.Callback`` objects, so a solver (or :mod:`mixopt.optimisers.minlp`'s
-one-hot composition) uses them as any CasADi function; they are not differentiable themselves.
+The functions are ``casadi.Callback`` objects, so a solver (or the MINLP's one-hot
+composition, ``mixopt.optimisers.minlp``) uses them as any CasADi function; they are not differentiable themselves.
 """
 
 from __future__ import annotations
