@@ -39,6 +39,12 @@ from ..problem.graph import parts
 
 __all__ = ["NumericFunction", "TangentModel", "tangent_functions"]
 
+# Every callback made here, for the life of the process: a CasADi graph built on a callback
+# (the MINLP's one-hot functions) holds only a pointer to it, so a callback dropped from a
+# cache while such a graph lives would leave the graph a dangling pointer. A few small objects
+# per (problem, rho).
+_ALIVE: list[tuple[ca.Callback, ...]] = []
+
 
 class NumericFunction(ca.Callback):
     """``(z, p) -> outputs`` of dense shapes ``shapes`` through the numpy function ``fn``."""
@@ -139,4 +145,5 @@ def tangent_functions(problem, smooth: float, lo: np.ndarray, hi: np.ndarray) ->
     jac = NumericFunction("mixopt_tangent_jac", tm.jac_z, nz, np_, [(1, nz), (ng, nz)])
     jac_p = NumericFunction("mixopt_tangent_jac_p", tm.jac_p, nz, np_, [(1, np_), (ng, np_)])
     fn.model = jac.model = jac_p.model = tm  # type: ignore[attr-defined]
+    _ALIVE.append((fn, jac, jac_p))
     return fn, jac, jac_p
