@@ -12,7 +12,7 @@ genes ``z = (x - xl) / (xu - xl)`` and the material properties ``p``
 with a compiled evaluator and a smooth model, :func:`default_route`): compiled C, the
 evaluation graphs and their forward derivatives of :mod:`mixopt.evaluation.tangents`,
 assembled by :mod:`mixopt.optimisers.tangent_model`. The library is compiled once per
-topology (about 2.5 minutes on this 2-core machine) and cached on disk; a process after that
+topology (about 3 minutes on this 2-core machine) and cached on disk; a process after that
 has the functions in about 0.1 s, for every rho. ``route="vm"``: the inlined SX graph on
 CasADi's virtual machine, built once per (problem, smooth) in a process (about 13 s for the
 mixing arm: the graph, then its Jacobian); every problem that has a

@@ -57,9 +57,10 @@ yields a record with a non-success status and the solver's message; it never rai
 
 **Solvers on the model functions.** On a problem with a parametric model
 (``casadi_model_parametric`` and ``material_parameters``, the mixing arm's), the solver calls
-the problem's model functions, ``(F, g)`` and their Jacobian over ``z`` built once per
-process (:mod:`~mixopt.optimisers.gradient_model`; about 11 s for the mixing arm), through a
-CasADi callback with the materials' properties fixed. Building a solver on them takes
+the problem's model functions, ``(F, g)`` and their Jacobian over ``z``
+(:mod:`~mixopt.optimisers.gradient_model`: for the mixing arm compiled C, loaded in about
+0.1 s once the library is cached), through a CasADi callback with the materials' properties
+fixed. Building a solver on them takes
 milliseconds, as CasADi derives nothing; building it on the SX graph, as before, took about 7
 s, which the ``sqpmethod`` + qpOASES solver paid on every run, since it is rebuilt for every
 solve: qpOASES hot-starts from its previous call, and a cached solver would make a run's last
