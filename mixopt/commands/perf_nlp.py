@@ -31,7 +31,7 @@ import casadi as ca
 import numpy as np
 
 from mixopt.commands.common import add_json, counts_error, write_json_option
-from mixopt.evaluation.tangents import tangent_library
+from mixopt.evaluation.tangents import library_for, tangent_library
 from mixopt.model.compiled import compiler_flags
 from mixopt.optimisers import gradient_model as gm
 from mixopt.problem import MixingArmProblem
@@ -43,11 +43,6 @@ def counted_solver(fn, jac, opts: dict, name: str) -> tuple[Any, Any]:
     z, p = ca.MX.sym("z", model.nw), ca.MX.sym("p", model.np)
     F, g = model(z, p)
     return model, ca.nlpsol(name, "ipopt", {"x": z, "p": p, "f": -F, "g": g}, opts)
-
-
-def library_args(problem) -> tuple:
-    ev = problem.evaluator
-    return problem.space.n_seg, ev.config.samples, len(ev.envelope.angles_rad), ev.n_loads, ev.layout
 
 
 def per_call(f, z, p, repeats: int = 5) -> float:
@@ -88,7 +83,7 @@ def main(argv=None) -> int:
     t_vm_solver = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    tangent_library(*library_args(problem))  # cold cache: graphs, codegen, compiler; warm: just the load
+    library_for(problem.evaluator)  # cold cache: graphs, codegen, compiler; warm: just the load
     t_first = time.perf_counter() - t0
     tangent_library.cache_clear()  # the cached build below loads the library again, as a new process would
     t0 = time.perf_counter()

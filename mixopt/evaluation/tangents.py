@@ -32,7 +32,7 @@ from ..spec.provenance import source_files
 from . import model
 from .mechanics import DEFAULT_LAYOUT, Layout
 
-__all__ = ["NAMES", "SOURCES", "build", "tangent_library"]
+__all__ = ["NAMES", "SOURCES", "build", "library_for", "tangent_library"]
 
 #: the library's functions, in the order :func:`build` returns them
 NAMES = ("ks_sizing", "ks_condition", "tangent_sizing", "tangent_condition")
@@ -75,3 +75,9 @@ def tangent_library(n_seg: int, samples: int, n_angles: int, n_loads: int, layou
         what="the evaluation graphs and their derivatives for the gradient solvers, about 3 minutes",
         split_above=_lanes.LARGE_INSTRUCTIONS)
     return {name: lib[name] for name in NAMES}
+
+
+def library_for(evaluator) -> dict:
+    """:func:`tangent_library` of the topology of ``evaluator`` (an :class:`~mixopt.evaluation.evaluator.Evaluator`)."""
+    return tangent_library(evaluator.n_seg, evaluator.config.samples, len(evaluator.envelope.angles_rad),
+                           evaluator.n_loads, evaluator.layout)

@@ -33,7 +33,7 @@ from collections.abc import Callable
 import casadi as ca
 import numpy as np
 
-from ..evaluation.tangents import tangent_library
+from ..evaluation.tangents import library_for
 from ..model.lanes import MAX_WIDTH
 from ..problem.graph import parts
 
@@ -75,15 +75,12 @@ class TangentModel:
     """``problem``'s gradient model at KS parameter ``smooth`` on the compiled tangent library."""
 
     def __init__(self, problem, smooth: float, lo: np.ndarray, hi: np.ndarray):
-        ev = problem.evaluator
         pt = parts(problem, smooth)
-        self.lib = tangent_library(problem.space.n_seg, ev.config.samples, len(ev.envelope.angles_rad), ev.n_loads,
-                                   ev.layout)
+        self.lib = library_for(problem.evaluator)
         self.lo, self.span = np.asarray(lo, float), np.asarray(hi, float) - np.asarray(lo, float)
         self.rho = np.array([float(smooth)])
         self.sizing, self.constants, self.columns = pt.sizing, pt.constants, np.ascontiguousarray(pt.columns.T)
-        design = ca.Function("design", [pt.x, pt.p], [pt.design])
-        self.design = design
+        self.design = ca.Function("design", [pt.x, pt.p], [pt.design])
         zero_x, zero_p = np.zeros(pt.x.shape[0]), np.zeros(pt.p.shape[0])
         self.D_x = np.asarray(ca.Function("dx", [pt.x, pt.p], [ca.jacobian(pt.design, pt.x)])(zero_x, zero_p), float)
         self.D_p = np.asarray(ca.Function("dp", [pt.x, pt.p], [ca.jacobian(pt.design, pt.p)])(zero_x, zero_p), float)
