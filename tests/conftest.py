@@ -13,6 +13,7 @@ import math
 from functools import cache
 
 import numpy as np
+import pytest
 
 from mixopt.spec import ArmSpec, Inertial, dh_link
 
@@ -111,3 +112,31 @@ def assert_rel_close(actual, expected, rtol: float, floor: float = 1e-12, what: 
     """Relative closeness of whole vectors/matrices, with a tiny absolute floor for zeros."""
     err = rel_err(actual, expected, floor)
     assert err <= rtol, f"{what}: relative error {err:.3e} > {rtol:.1e}\nactual=\n{actual}\nexpected=\n{expected}"
+
+
+
+def build_libraries(problem_file=None):
+    """A problem's compiled libraries (dynamics, evaluation, the gradient solvers' tangents),
+    built in this process, with no timeout; returns the problem (``problem_file``: None for the
+    default problem)."""
+    from mixopt import load_problem
+    from mixopt.evaluation.tangents import library_for
+    from mixopt.problem import MixingArmProblem
+
+    problem = MixingArmProblem() if problem_file is None else load_problem(problem_file)
+    problem.evaluate(np.asarray(problem.baseline_x, float)[None, :])
+    library_for(problem.evaluator)
+    return problem
+
+
+@pytest.fixture(scope="session")
+def built_libraries():
+    """The default problem's compiled libraries, built once per test session (see below).
+
+    A test that runs a command in a subprocess gives it a timeout sized for the command's own
+    work. On a cold cache the first gradient run would also compile the tangent library (about
+    3 minutes on 2 cores, longer on a busy machine), which no such timeout can cover. With this
+    fixture the subprocess finds the libraries in the shared cache (``MIXOPT_CACHE_DIR``, which
+    the subprocess inherits); two xdist workers building at once wait on the cache's file lock.
+    """
+    return build_libraries()

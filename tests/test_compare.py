@@ -32,7 +32,7 @@ def _compare_json(tmp, records, study):
     return _strip(json.loads((tmp / "compare.json").read_text()))
 
 
-def test_quick_command_writes_every_output(tmp_path):
+def test_quick_command_writes_every_output(tmp_path, built_libraries):
     res = subprocess.run([sys.executable, "-m", "benchmarks.compare", "--quick", "--out", str(tmp_path), "--jobs",
                           "2", "--no-progress"], cwd=ROOT, check=False, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-3000:]

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import build_libraries
 
 from mixopt.commands.compare import main as compare_main
 from mixopt.spec.problem import shipped_problem_path
@@ -49,6 +50,7 @@ def test_bad_problem_files_are_refused_before_any_run(tmp_path, capsys):
 
 @pytest.mark.slow  # compiles the 4-section evaluation library on a fresh machine (a few minutes)
 def test_the_whole_harness_runs_on_the_pump_boom(tmp_path):
+    build_libraries(shipped_problem_path("pump_boom"))  # here, so the command's timeout covers only its run
     res = subprocess.run([sys.executable, "-m", "benchmarks.compare", "--problem", str(shipped_problem_path("pump_boom")),
                           "--quick", "--methods", "ga,de,sqp", "--runs", "2", "--budget", "200", "--jobs", "1",
                           "--no-progress", "--out", str(tmp_path)], cwd=ROOT, check=False, capture_output=True,

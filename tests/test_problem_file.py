@@ -11,6 +11,12 @@ sample rewritten with it by its own ``benchmarks.sampling --write-normalisation`
 (``compiler_flags`` in the file), so that both sides run the same machine code's arithmetic;
 and again in the same way when the native build's batch loops became lane-vectorised
 (``mixopt/model/lanes.py`` and its use in ``compile_functions`` patched in as well).
+
+The file was written on one machine (AVX-512, 8 lanes). Inputs read from files (bounds, the
+normalisation sample) compare bit for bit; values computed here compare to
+:data:`CROSS_MACHINE_RTOL`, because LAPACK's kernels (the AHP eigenvector) and the lane
+width of the batch loops differ between CPUs and move the last bits (1.1e-16 measured for the
+weights on an AVX2 machine).
 """
 
 from __future__ import annotations
@@ -37,8 +43,19 @@ DEFAULT_TEXT = default_problem_path().read_text()
 ARM_PATH = default_problem_path().parent / "reference_arm.toml"
 
 
+#: relative (and, for values near zero such as active constraints, absolute) tolerance of a
+#: computed value against the stored one: last-bit differences between CPUs are about 1e-16,
+#: and a change of the model or of the code path moves values by far more than 1e-12
+CROSS_MACHINE_RTOL = 1e-12
+
+
 def _floats(key: str) -> np.ndarray:
     return np.array([float.fromhex(v) for v in REFERENCE[key]])
+
+
+def _computed_close(actual, key: str) -> None:
+    np.testing.assert_allclose(np.asarray(actual, float), _floats(key), rtol=CROSS_MACHINE_RTOL,
+                               atol=CROSS_MACHINE_RTOL, err_msg=key)
 
 
 def _user_file(tmp_path, text: str, name: str = "problem.toml") -> Path:
@@ -62,20 +79,29 @@ def test_default_problem_file_reproduces_the_old_code_exactly(how):
     assert p.var_names == tuple(REFERENCE["var_names"])
     np.testing.assert_array_equal(p.xl, _floats("xl"))
     np.testing.assert_array_equal(p.xu, _floats("xu"))
-    np.testing.assert_array_equal(p.weights, _floats("weights"))
-    np.testing.assert_array_equal(p.normalisation.minimum, _floats("norm_min"))
+    _computed_close(p.weights, "weights")  # the AHP eigenvector (LAPACK)
+    np.testing.assert_array_equal(p.normalisation.minimum, _floats("norm_min"))  # read from the shipped sample
     np.testing.assert_array_equal(p.normalisation.maximum, _floats("norm_max"))
     X = _floats("X").reshape(-1, REFERENCE["n_var"])
     np.testing.assert_array_equal(X[0], p.baseline_x)
     ev = p.evaluate(X)
     assert ev.metric_names == tuple(REFERENCE["metric_names"])
     assert ev.constraint_names == tuple(REFERENCE["constraint_names"])
-    np.testing.assert_array_equal(ev.metrics.ravel(), _floats("metrics"))
-    np.testing.assert_array_equal(ev.constraints.ravel(), _floats("constraints"))
-    np.testing.assert_array_equal(ev.objectives.ravel(), _floats("objectives"))
-    np.testing.assert_array_equal(ev.fitness_raw, _floats("fitness_raw"))
-    np.testing.assert_array_equal(ev.fitness, _floats("fitness"))
+    for key, value in (("metrics", ev.metrics), ("constraints", ev.constraints), ("objectives", ev.objectives),
+                       ("fitness_raw", ev.fitness_raw), ("fitness", ev.fitness)):
+        _computed_close(np.ravel(value), key)
     assert ev.feasible[0] and not ev.feasible[1:].all()  # the designs test both sides of the penalty
+
+
+def test_the_cross_machine_tolerance_takes_last_bits_and_catches_a_change():
+    metrics = _floats("metrics")
+    _computed_close(metrics * (1 + 4e-16), "metrics")  # a few last bits, as between CPUs
+    with pytest.raises(AssertionError, match="metrics"):
+        _computed_close(metrics * (1 + 1e-10), "metrics")  # far less than any change of the model
+    one = metrics.copy()
+    one[7] = np.nextafter(one[7], np.inf) * (1 + 1e-9)
+    with pytest.raises(AssertionError):
+        _computed_close(one, "metrics")
 
 
 def test_the_default_problem_gets_the_shipped_sample_and_no_other_does(tmp_path, user_cache):

@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
-def quick(tmp_path_factory):
+def quick(tmp_path_factory, built_libraries):
     out = tmp_path_factory.mktemp("reference")
     res = subprocess.run([sys.executable, "-m", "benchmarks.reference", "--quick", "--no-progress", "--out", str(out)],
                          cwd=ROOT, check=False, capture_output=True, text=True, timeout=600)
