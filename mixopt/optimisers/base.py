@@ -332,11 +332,14 @@ BUILTIN_MODULES = ("ga", "pso", "de", "sqp", "nsga2", "ipopt_enum", "minlp", "me
 
 #: library prefix of an adapter name -> the module that registers its adapters
 PEER_MODULES = {"pymoo": "peers.with_pymoo", "pygmo": "peers.with_pygmo", "cma": "peers.with_cma",
-                "nevergrad": "peers.with_nevergrad"}
+                "nevergrad": "peers.with_nevergrad", "optuna": "peers.with_optuna", "nlopt": "peers.with_nlopt",
+                "egobox": "peers.with_egobox"}
 
 #: the adapters to other libraries (install with ``pip install 'mixopt[peers]'``)
 PEER_METHODS = ("pymoo:GA", "pymoo:DE", "pymoo:PSO", "pymoo:MixedVariableGA", "pymoo:CMAES", "pygmo:sade",
-                "pygmo:pso_gen", "pygmo:ihs", "pygmo:gaco", "cma:bipop", "nevergrad:NGOpt")
+                "pygmo:pso_gen", "pygmo:ihs", "pygmo:gaco", "cma:bipop", "nevergrad:NGOpt", "optuna:TPE",
+                "optuna:CmaEs", "optuna:NSGAII", "nlopt:ISRES", "nlopt:COBYLA", "nlopt:MMA", "nlopt:SLSQP",
+                "egobox:Egor")
 
 
 def _load_builtins() -> None:

@@ -14,7 +14,27 @@ method                     library algorithm (its defaults unless said)         
 ``pygmo:gaco``             ``pygmo.gaco`` (extended ant colony)                         integer (``get_nix``)
 ``cma:bipop``              ``cma.fmin2(..., restarts=9, bipop=True)``                   ``integer_variables``
 ``nevergrad:NGOpt``        ``nevergrad.optimizers.NGOpt``                               ``Choice`` / integer
+``optuna:TPE``             ``optuna.samplers.TPESampler`` (native: ``set_constraint``)  ``suggest_categorical``
+``optuna:CmaEs``           ``optuna.samplers.CmaEsSampler`` (needs ``cmaes``)           ``suggest_categorical``
+``optuna:NSGAII``          ``optuna.samplers.NSGAIISampler`` (native as TPE)            ``suggest_categorical``
+``nlopt:ISRES``            ``nlopt.GN_ISRES`` (native: inequality constraints)          rounded (box +-0.5)
+``nlopt:COBYLA``           ``nlopt.LN_COBYLA`` per assignment, multistart (native too)  enumerated
+``nlopt:MMA``              ``nlopt.LD_MMA`` per assignment, CasADi or FD gradients      enumerated
+``nlopt:SLSQP``            ``nlopt.LD_SLSQP`` per assignment, CasADi or FD gradients    enumerated
+``egobox:Egor``            ``egobox.Egor`` (EGO, kriging; native: ``n_cstr``)           ``XType.ENUM`` / INT
 =========================  ===========================================================  =====================
+
+**Constraint handling** is declared in every record, ``extra["constraint_handling"]``, one of
+:data:`CONSTRAINT_HANDLING`: ``"penalty"`` (the library minimises ``-fitness``, the protocol's
+penalised scalar), ``"native"`` (the library gets the unpenalised ``-fitness_raw`` and the
+constraints ``g <= 0`` and treats them its own way) or ``"exact"`` (a gradient method that
+imposes the constraints of the problem's CasADi model, with its exact derivatives). An
+adapter whose library handles constraints itself takes ``constraints="penalty"`` (the
+default, as every adapter before) or ``constraints="native"``: optuna's TPE and NSGA-II
+(``Trial.set_constraint``, which replaces ``constraints_func`` in optuna 5), NLopt's ISRES and
+COBYLA (``add_inequality_mconstraint``) and egobox (its constraint surrogates). The NLopt
+gradient methods always pass the constraints to NLopt (``"exact"`` on the CasADi model,
+``"native"`` on finite differences).
 
 Every adapter does the same few things (this module):
 
@@ -49,13 +69,26 @@ import numpy as np
 from ..base import STATUS_ERROR, STATUS_STOPPED, STATUS_SUCCESS, History, Stopwatch, best_record, bounds, jsonable_options
 from ..protocol import BudgetedProblem, BudgetExhausted
 
-__all__ = ["Objective", "StopRun", "finish", "library_seed", "widened_bounds"]
+__all__ = ["CONSTRAINT_HANDLING", "Objective", "StopRun", "constraint_option", "finish", "library_seed",
+           "widened_bounds"]
+
+#: how a method treats the constraints (``extra["constraint_handling"]`` of its record)
+CONSTRAINT_HANDLING = ("penalty", "native", "exact")
 
 _EDGE = 0.5 - 1e-9  # half-width of a category's interval, a hair inside
 
 
 class StopRun(Exception):
     """Raised inside the objective when the user's callback asks to stop."""
+
+
+def constraint_option(method: str, value, allowed=("penalty", "native")) -> str:
+    """The ``constraints`` option checked: one of ``allowed`` (a ValueError names the others)."""
+    if value not in allowed:
+        raise ValueError(f"{method}: option 'constraints' must be one of {allowed}, got {value!r} (see "
+                         "mixopt.optimisers.peers: 'penalty' is the protocol's penalised fitness, 'native' the "
+                         "library's own constraint handling)")
+    return str(value)
 
 
 def library_seed(rng) -> int:
@@ -73,8 +106,12 @@ def widened_bounds(problem) -> tuple[np.ndarray, np.ndarray]:
 class Objective:
     """What the library calls: repair, evaluate through the counter, keep the history.
 
-    ``fitness(X)`` returns the penalised fitness (maximised) of ``X`` ``(n, n_var)``; every
-    ``step`` evaluations one history entry is recorded and ``callback(history)`` called.
+    ``fitness(X)`` returns the penalised fitness (maximised) of ``X`` ``(n, n_var)``,
+    ``native(X)`` the unpenalised ``-fitness_raw`` (minimised) and the constraints ``(n,
+    n_constr)`` (``<= 0`` feasible), ``evaluate(X)`` the whole evaluation record; every
+    ``step`` evaluations one history entry is recorded and ``callback(history)`` called. A
+    population larger than what is left of the budget is cut to it (so a strict counter is
+    spent exactly too) and :class:`BudgetExhausted` raised after its evaluation.
     """
 
     def __init__(self, problem: BudgetedProblem, step: int, callback=None):
@@ -85,19 +122,34 @@ class Objective:
         self.stopped = False
         self._sum, self._n = 0.0, 0  # fitness sum and count since the last history entry
 
-    def fitness(self, X) -> np.ndarray:
+    def evaluate(self, X):
+        """The evaluation record of ``X`` (repaired), counted and kept in the history."""
         if self.stopped:
             raise StopRun("stopped by the callback")
         X = self.problem.repair(np.atleast_2d(np.asarray(X, float)))
+        left = self.problem.remaining
         try:
-            f = np.asarray(self.problem.evaluate(X).fitness, float)
+            ev = self.problem.evaluate(X[:max(left, 0)] if 0 < left < len(X) else X)
         except BudgetExhausted as e:
             if e.evaluation is not None:
                 self._account(np.asarray(e.evaluation.fitness, float))
             self.flush()
             raise
-        self._account(f)
-        return f
+        self._account(np.asarray(ev.fitness, float))
+        if len(ev.fitness) < len(X):
+            self.flush()
+            raise BudgetExhausted(f"budget of {self.problem.budget} evaluations spent: evaluated {len(ev.fitness)} "
+                                  f"of a population of {len(X)}", ev)
+        return ev
+
+    def fitness(self, X) -> np.ndarray:
+        return np.asarray(self.evaluate(X).fitness, float)
+
+    def native(self, X) -> tuple[np.ndarray, np.ndarray]:
+        """``(-fitness_raw, constraints)`` of ``X``: what a library with its own constraint handling minimises."""
+        ev = self.evaluate(X)
+        return -np.asarray(ev.fitness_raw, float), np.atleast_2d(np.asarray(ev.constraints, float)).reshape(
+            len(ev.fitness), -1)
 
     def minimise(self, X) -> np.ndarray:
         """``-fitness``: what a minimising library wants."""
@@ -126,15 +178,24 @@ class Objective:
 
 
 def finish(problem: BudgetedProblem, method: str, seed, objective: Objective, clock: Stopwatch, *, outcome,
-           nit: int, options: dict, library: str, extra: dict | None = None):
+           nit: int, options: dict, library: str, extra: dict | None = None, constraint_handling: str = "penalty",
+           nfev: int | None = None, njev: int = 0):
     """The run record: the counter's best design; ``outcome`` is what ended the run (None:
-    the library returned, a :class:`BudgetExhausted`, a :class:`StopRun` or another exception)."""
+    the library returned, a :class:`BudgetExhausted`, a :class:`StopRun` or another exception).
+
+    ``constraint_handling``: one of :data:`CONSTRAINT_HANDLING`, kept in ``extra``. ``nfev``
+    and ``njev``: a gradient method's counts of model evaluations and Jacobians (its
+    ``problem.evaluate`` calls then go to ``extra["n_evaluate"]``); by default the counter's."""
     objective.flush()
+    if constraint_handling not in CONSTRAINT_HANDLING:
+        raise ValueError(f"{method}: constraint_handling must be one of {CONSTRAINT_HANDLING}, got "
+                         f"{constraint_handling!r}")
     try:
         lib_version = version(library)
     except PackageNotFoundError:
         lib_version = "unknown"
-    extra = {"library": library, "library_version": lib_version, **(extra or {})}
+    extra = {"library": library, "library_version": lib_version, "constraint_handling": constraint_handling,
+             **(extra or {})}
     if isinstance(outcome, BudgetExhausted) or (outcome is None and problem.exhausted):
         status, message = STATUS_SUCCESS, f"spent the budget of {problem.budget} evaluations"
     elif isinstance(outcome, StopRun):
@@ -149,6 +210,7 @@ def finish(problem: BudgetedProblem, method: str, seed, objective: Objective, cl
         message += "; no design was evaluated"
     else:
         x = problem.best_x
-    return best_record(problem, method, seed, x, objective.history, nfev=problem.nfev, njev=0, nit=nit,
+    return best_record(problem, method, seed, x, objective.history, nfev=problem.nfev if nfev is None else nfev,
+                       njev=njev, nit=nit,
                        wall=clock.elapsed, status=status, message=message,
                        options={**jsonable_options(options), "budget": problem.budget}, extra=extra)
