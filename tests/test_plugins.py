@@ -23,10 +23,17 @@ from mixopt.optimisers.base import STATUS_ERROR, STATUS_STOPPED, STATUS_SUCCESS
 #: method -> (budget, tolerance on the fitness gap to the optimum). Integer genes must be exact.
 #: nevergrad's NGOpt asks and tells one design at a time (about 5 ms per design here), so it
 #: gets a smaller budget; pymoo's CMA-ES stops by its own tolerances well before 1,500.
+#: optuna's samplers cost 3-12 ms per trial of their own (TPE the most), so they get small
+#: budgets and wide tolerances; NLopt's ISRES converges slowly (its own 20 (n + 1)
+#: population, stochastic ranking); egobox's EGO runs at small budgets only (at most
+#: with_egobox.MAX_BUDGET, about 0.1 s per iteration here) and reaches these optima in 40.
 TARGETS = {"pymoo:GA": (4000, 1e-2), "pymoo:DE": (4000, 1e-2), "pymoo:PSO": (2000, 1e-4),
            "pymoo:MixedVariableGA": (2000, 1e-2), "pymoo:CMAES": (1500, 1e-6), "pygmo:sade": (2000, 1e-4),
            "pygmo:pso_gen": (2000, 1e-4), "pygmo:ihs": (2000, 1e-2), "pygmo:gaco": (2000, 2e-2),
-           "cma:bipop": (1500, 1e-6), "nevergrad:NGOpt": (400, 5e-2)}
+           "cma:bipop": (1500, 1e-6), "nevergrad:NGOpt": (400, 5e-2),
+           "optuna:TPE": (300, 5e-2), "optuna:CmaEs": (200, 2e-2), "optuna:NSGAII": (1000, 1e-1),
+           "nlopt:ISRES": (5000, 2e-1), "nlopt:COBYLA": (300, 1e-6), "nlopt:MMA": (300, 1e-8),
+           "nlopt:SLSQP": (300, 1e-8), "egobox:Egor": (40, 1e-3)}
 
 #: adapters that may stop before the budget by their library's own convergence test
 EARLY_STOPPERS = {"pymoo:CMAES"}
@@ -82,6 +89,7 @@ def test_adapter_reaches_the_optimum_within_its_budget(runs, method, name):
     integ = problem.integrality
     assert np.array_equal(np.asarray(rec.x)[integ], problem.optimum_x[integ])
     assert rec.extra["library"] == method.split(":")[0] and rec.extra["library_version"] != "unknown"
+    assert rec.extra["constraint_handling"] in ("penalty", "native", "exact")
     assert 0 < rec.eval_time_s <= rec.wall_time_s
     assert rec.history.nfev[-1] == rec.nfev and np.all(np.diff(rec.history.nfev) > 0)
 
@@ -93,7 +101,7 @@ def test_adapter_leaves_the_global_random_state(runs, method):
 
 @pytest.mark.parametrize("method", sorted(TARGETS))
 def test_adapter_same_seed_same_record(runs, method):
-    budget = 200
+    budget = min(200, TARGETS[method][0] // 2)  # EGO's small budgets
     a, b = (run(tp.mixed_integer(), method, budget=budget, rng=8) for _ in range(2))
     c = run(tp.mixed_integer(), method, budget=budget, rng=9)
     assert _comparable(a) == _comparable(b)
