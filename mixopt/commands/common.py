@@ -295,7 +295,8 @@ def run_interruptible(command: str, study, args: argparse.Namespace, *, note: st
     """``study.run`` with the command's ``--jobs``, ``--scheduler`` and ``--no-progress``:
     ``(records, wall time s)``, or the command's exit status: 130 after Ctrl-C (the finished
     runs are kept, and a line says how many and where: ``"<command>: interrupted; <note><done>
-    of <n> <what> are saved in ..."``), 1 if some runs have no result (:func:`missing_runs_error`)."""
+    of <n> <what> are saved in ..."``), 1 if some runs have no result (:func:`missing_runs_error`)
+    or a file of the study cannot be written (a full disk: one line, the saved runs kept)."""
     t0 = time.perf_counter()
     try:
         records = study.run(jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
@@ -304,6 +305,15 @@ def run_interruptible(command: str, study, args: argparse.Namespace, *, note: st
         print(f"\n{command}: interrupted; {note}{done} of {len(study.tasks)} {what} are saved in {study.folder}; "
               "rerun the same command to finish", file=sys.stderr)
         return 130
+    except OSError as e:  # a full disk, a folder gone read-only: the runs written so far are kept
+        where = f" {e.filename}" if e.filename else ""
+        try:
+            saved = f"{len(study.tasks) - len(study.pending())} of {len(study.tasks)}"
+        except OSError:
+            saved = "the"
+        print(f"{command}: error: cannot write{where} ({e.strerror or e}); {saved} {what} are saved in "
+              f"{study.folder}; free the space (or fix the folder) and rerun the same command", file=sys.stderr)
+        return 1
     wall = time.perf_counter() - t0
     return 1 if missing_runs_error(command, study) else (records, wall)
 

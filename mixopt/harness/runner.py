@@ -46,6 +46,7 @@ from ..optimisers import run
 from ..optimisers.base import STATUS_ERROR
 from ..spec.provenance import source_hash
 from .io import atomic_write
+from .records import record_error, with_task_identity
 
 
 @dataclass(frozen=True)
@@ -98,19 +99,63 @@ INVOCATIONS = "invocations.jsonl"
 
 
 def execute(task: Task, factory: Callable) -> dict:
-    """Run one task in this process (the problem is built once per process and reused)."""
+    """Run one task in this process (the problem is built once per process and reused).
+
+    Whatever the method does, the result is a record of this task: an exception, a
+    ``SystemExit`` or a ``KeyboardInterrupt`` of the method's own (not the user's Ctrl-C, see
+    :func:`user_interrupted`) is a failed run, and so is a record that fails
+    :func:`~mixopt.harness.records.record_error` (a NaN fitness, an empty history); the
+    record's ``method`` is the task's (:func:`~mixopt.harness.records.with_task_identity`)."""
     key = (factory.__module__, factory.__qualname__, json.dumps(task.problem, sort_keys=True))
     t0 = time.perf_counter()
     try:
         if key not in _PROBLEMS:
             _PROBLEMS[key] = factory(**task.problem)
         rec = run(_PROBLEMS[key], task.method, budget=task.budget, rng=task.seed, **task.options).to_json()
+        why = record_error(rec)
+        if why is not None:
+            rec = _failure(task, f"the method returned an invalid run record: {why}", t0, rejected=rec)
+    except KeyboardInterrupt:
+        if user_interrupted():
+            raise
+        rec = _failure(task, "KeyboardInterrupt raised by the method (not a Ctrl-C of the study)", t0)
+    except SystemExit as e:  # a plug-in's sys.exit() must not end the study
+        rec = _failure(task, f"SystemExit({e.code!r}) raised by the method", t0)
     except Exception as e:  # noqa: BLE001 - a failed run is recorded, the study goes on
-        rec = {"method": task.method, "seed": task.seed, "status": STATUS_ERROR, "success": False,
-               "message": f"{type(e).__name__}: {e}", "traceback": traceback.format_exc(limit=20),
-               "wall_time_s": time.perf_counter() - t0}
+        rec = _failure(task, f"{type(e).__name__}: {e}", t0)
     rec["task"] = asdict(task)
+    return with_task_identity(rec, rec["task"])
+
+
+def _failure(task: Task, message: str, t0: float, rejected: dict | None = None) -> dict:
+    """The record of a failed run of ``task`` (inside an ``except``: with its traceback)."""
+    rec = {"method": task.method, "seed": task.seed, "status": STATUS_ERROR, "success": False, "message": message,
+           "wall_time_s": time.perf_counter() - t0}
+    if sys.exc_info()[0] is not None:
+        rec["traceback"] = traceback.format_exc(limit=20)
+    if rejected is not None:
+        rec["rejected_record"] = rejected
     return rec
+
+
+#: set by the SIGINT handler :meth:`Study.run` installs: the user pressed Ctrl-C
+_SIGINT = threading.Event()
+
+
+def user_interrupted() -> bool:
+    """Whether a ``KeyboardInterrupt`` caught now is the user's Ctrl-C. In a pool worker
+    (SIGINT ignored) it never is: the method raised it. Under the handler of :meth:`Study.run`
+    it is if that handler saw SIGINT. Elsewhere it cannot be told apart, and is taken as the
+    user's."""
+    handler = signal.getsignal(signal.SIGINT)
+    if handler == signal.SIG_IGN:
+        return False
+    return _SIGINT.is_set() if handler is _on_sigint else True
+
+
+def _on_sigint(signum, frame) -> None:
+    _SIGINT.set()
+    raise KeyboardInterrupt
 
 
 def failed(rec: dict) -> bool:
@@ -162,28 +207,29 @@ class Study:
 
     def load(self, task: Task) -> dict | None:
         """The record of ``task``'s run file; None if there is none. A damaged file (not
-        JSON, not a run record, or another task's) is renamed aside with a warning naming
-        it, and counts as no file."""
+        UTF-8 JSON, not a run record, another task's, or a finished record that lacks what the
+        analyses read: :func:`~mixopt.harness.records.record_error`) is renamed aside with a
+        warning naming it, and counts as no file."""
         p = self.path(task)
         try:
-            text = p.read_text()
+            data = p.read_bytes()
         except FileNotFoundError:
             return None
         try:
-            rec = json.loads(text)
-            ok = isinstance(rec, dict) and isinstance(rec.get("task"), dict) and "status" in rec \
-                and Task(**rec["task"]).name == task.name
-            why = "" if ok else "not a run record of this task"
-        except (ValueError, TypeError) as e:
-            ok, why = False, f"{type(e).__name__}: {e}"
-        if ok:
-            return rec
+            rec = json.loads(data.decode("utf-8"))
+            why = record_error(rec)
+            if why is None and not (isinstance(rec.get("task"), dict) and Task(**rec["task"]).name == task.name):
+                why = "not a run record of this task"
+        except (ValueError, TypeError) as e:  # UnicodeDecodeError is a ValueError
+            why = f"{type(e).__name__}: {e}"
+        if why is None:
+            return with_task_identity(rec, rec["task"])
         aside = p.with_name(f"{p.name}.damaged-{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}")
         try:
             os.replace(p, aside)
         except FileNotFoundError:  # another process moved it first
             return None
-        warnings.warn(f"damaged run file {p} ({len(text)} bytes; {why}) moved to {aside.name}; the run will be redone",
+        warnings.warn(f"damaged run file {p} ({len(data)} bytes; {why}) moved to {aside.name}; the run will be redone",
                       RuntimeWarning, stacklevel=2)
         return None
 
@@ -220,8 +266,8 @@ class Study:
         computed (the others it found on disk), its jobs and when it ended (one JSON line each
         in ``invocations.jsonl``; a line that does not parse is skipped)."""
         out: list[dict] = []
-        try:
-            lines = (self.folder / INVOCATIONS).read_text().splitlines()
+        try:  # a byte that is not UTF-8 spoils its line only
+            lines = (self.folder / INVOCATIONS).read_bytes().decode("utf-8", errors="replace").splitlines()
         except FileNotFoundError:
             return out
         for line in lines:
@@ -258,6 +304,7 @@ class Study:
         todo = self.pending()
         bar = _progress(len(self.tasks), len(self.tasks) - len(todo), progress)
         t0, stored0 = time.perf_counter(), self._stored
+        previous = _watch_sigint()
         try:
             if scheduler:
                 self._run_dask(todo, scheduler, bar)
@@ -268,14 +315,36 @@ class Study:
             else:
                 self._run_pool(todo, jobs, bar)
         finally:
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
             bar.close()
             # appended even when interrupted: the runs stored so far cost this much wall time
-            line = {"wall_time_s": time.perf_counter() - t0, "runs_computed": self._stored - stored0,
-                    "runs_reused": len(self.tasks) - len(todo), "jobs": jobs, "scheduler": scheduler,
-                    "ended": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
-            with open(self.folder / INVOCATIONS, "a") as fh:
-                fh.write(json.dumps(line) + "\n")
+            self._log_invocation({"wall_time_s": time.perf_counter() - t0, "runs_computed": self._stored - stored0,
+                                  "runs_reused": len(self.tasks) - len(todo), "jobs": jobs, "scheduler": scheduler,
+                                  "ended": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
         return self.results()
+
+    def _log_invocation(self, line: dict) -> None:
+        """Append ``line`` to ``invocations.jsonl``. The log is a record of timings, not of
+        results: if it cannot be written (a full disk) it is left as it was, and the error that
+        stopped the study is the one the caller sees (a warning says so if none did)."""
+        path = self.folder / INVOCATIONS
+        size = path.stat().st_size if path.exists() else None
+        try:
+            with open(path, "ab") as fh:
+                lead = b"\n" if size and _last_byte(path) != b"\n" else b""  # a line spoilt by a damaged end
+                fh.write(lead + (json.dumps(line) + "\n").encode())
+        except OSError as e:
+            try:  # no half-written line left behind (and no empty file where there was none)
+                if size is None:
+                    path.unlink(missing_ok=True)
+                else:
+                    os.truncate(path, size)
+            except OSError:
+                pass
+            if e.__context__ is None:  # no error of the study's own is on its way to the caller: say it here
+                warnings.warn(f"could not log this invocation in {path} ({e.strerror or e})", RuntimeWarning,
+                              stacklevel=3)
 
     def _run_pool(self, todo: list[Task], jobs: int, bar, retried: bool = False) -> None:
         lost: list[Task] = []
@@ -319,6 +388,22 @@ class Study:
             except BaseException:
                 client.cancel(futures)
                 raise
+
+
+def _last_byte(path: Path) -> bytes:
+    with open(path, "rb") as fh:
+        fh.seek(-1, os.SEEK_END)
+        return fh.read(1)
+
+
+def _watch_sigint():
+    """Install the SIGINT handler that marks a Ctrl-C as the user's (:func:`user_interrupted`)
+    when Python's default one is in place in the main thread; the handler it replaced, or None."""
+    _SIGINT.clear()
+    if threading.current_thread() is not threading.main_thread() or \
+            signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        return None
+    return signal.signal(signal.SIGINT, _on_sigint)
 
 
 class _NoBar:

@@ -403,6 +403,9 @@ def run(problem: Problem, method: str, *, budget: int = DEFAULT_BUDGET, seconds:
     ``rng``: an int seed or a ``numpy.random.Generator`` (no global seeding anywhere).
     ``callback(history) -> bool``: called once per generation; returning True stops the run.
     ``options``: method settings (see each method's docstring); unknown ones raise.
+
+    The record is checked against the counter (:func:`check_record`): a record whose fitness or
+    ``nfev`` is not what the counter saw raises :class:`RecordMismatch`.
     """
     fn = resolve(method)
     if isinstance(budget, bool) or int(budget) != budget or budget < 1:
@@ -412,7 +415,7 @@ def run(problem: Problem, method: str, *, budget: int = DEFAULT_BUDGET, seconds:
         raise ValueError(f"seconds must be a positive number of wall seconds or None, got {seconds!r}")
     counted = BudgetedProblem(check_problem(problem), int(budget))
     if seconds is None:
-        return fn(counted, budget=int(budget), rng=rng, callback=callback, **options)
+        return check_record(counted, fn(counted, budget=int(budget), rng=rng, callback=callback, **options))
     counted.deadline = time.perf_counter() + float(seconds)
     asked = [False]
 
@@ -427,4 +430,44 @@ def run(problem: Problem, method: str, *, budget: int = DEFAULT_BUDGET, seconds:
             rec.status = STATUS_SUCCESS if rec.feasible else STATUS_FAILED
             rec.success = rec.status == STATUS_SUCCESS
         rec.message = f"{rec.message}; wall budget of {seconds:g} s spent"
+    return check_record(counted, rec)
+
+
+class RecordMismatch(ValueError):
+    """A method's run record disagrees with what its counter saw (:func:`check_record`)."""
+
+
+def check_record(counted: BudgetedProblem, rec: RunRecord) -> RunRecord:
+    """``rec`` if it agrees with the counter the method ran against, else :class:`RecordMismatch`.
+
+    The record's design ``x`` is re-evaluated (served from the counter's cache when the method
+    evaluated it, as :func:`best_record` ensures; otherwise evaluated outside the budget) and
+    must have the fitness the record claims (a finite one); its ``nfev`` (a gradient method's:
+    ``extra["n_evaluate"]``, since its ``nfev`` counts solver calls) must be the number of
+    designs the counter evaluated. A record built by hand that claims what was never
+    evaluated is refused, whatever method wrote it."""
+    if not isinstance(rec, RunRecord):
+        raise RecordMismatch(f"a method returns a RunRecord (mixopt.optimisers.base.best_record), got "
+                             f"{type(rec).__name__}")
+    who = f"method {rec.method!r}"
+    x = np.asarray(rec.x, float)
+    if x.shape != (counted.n_var,):
+        raise RecordMismatch(f"{who}: the record's x has shape {x.shape}, the problem has {counted.n_var} genes")
+    ev: EvaluationLike | None = counted.lookup(x)
+    if ev is None:
+        try:
+            ev = counted.problem.evaluate(x[None, :])
+        except Exception as e:  # noqa: BLE001 - any failure to evaluate the claim is the record's fault
+            raise RecordMismatch(f"{who}: the record's x cannot be evaluated ({type(e).__name__}: {e})") from None
+    f = float(np.ravel(ev.fitness)[0])
+    if not np.isfinite(rec.fitness) or not np.isfinite(f):
+        raise RecordMismatch(f"{who}: fitness {rec.fitness!r} of the record (its x evaluates to {f!r}); a run's "
+                             "fitness must be finite")
+    if not np.isclose(rec.fitness, f, rtol=1e-9, atol=1e-12):
+        raise RecordMismatch(f"{who}: the record claims fitness {rec.fitness!r}, but its x evaluates to {f!r}")
+    claimed = rec.nfev if rec.njev == 0 else rec.extra.get("n_evaluate")
+    if claimed != counted.nfev:
+        what = "nfev" if rec.njev == 0 else 'extra["n_evaluate"]'
+        raise RecordMismatch(f"{who}: the record claims {what} = {claimed!r}, but the counter saw {counted.nfev} "
+                             "evaluated designs")
     return rec

@@ -15,7 +15,9 @@
   ``(n_pop, n_obj)`` and ``constraints`` ``(n_pop, n_constr)``, ``<= 0`` feasible.
   ``evaluate`` raises on a gene outside its bounds or a non-integral integer gene;
 * ``repair(X)``: the nearest evaluable population: genes clipped to the bounds, integer and
-  categorical genes rounded to the nearest value. **Adapter writers:** a library that
+  categorical genes rounded to the nearest value, in the shape of ``X`` (one design
+  ``(n_var,)`` or a population ``(n_pop, n_var)``; the counter reshapes a ``(1, n_var)`` answer
+  for one design back to ``(n_var,)``). **Adapter writers:** a library that
   proposes continuous values (or values a hair outside the box) passes them through
   ``problem.repair`` before ``problem.evaluate``; a library with native integer or choice
   variables declares them from ``kinds`` and ``choices`` instead, so that categories are not
@@ -233,7 +235,17 @@ class BudgetedProblem:
     constraint_names = property(lambda self: self.problem.constraint_names)
 
     def repair(self, X: ArrayLike) -> np.ndarray:
-        return self.problem.repair(X)
+        """The wrapped problem's ``repair``, in the shape of ``X``: a problem whose ``repair``
+        always returns a population (``(1, n_var)`` for one design ``(n_var,)``, as a library's
+        wrapper may) is reshaped back; any other change of shape is an error that says so."""
+        out = self.problem.repair(X)
+        shape, got = np.shape(X), np.shape(out)
+        if got == shape:
+            return out
+        if np.size(out) == int(np.prod(shape)) and got[-1:] == shape[-1:]:
+            return np.reshape(out, shape)
+        raise ValueError(f"{type(self.problem).__name__}.repair returned an array of shape {got} for designs of shape "
+                         f"{shape}: repair must keep the shape ((n_var,) -> (n_var,), (n_pop, n_var) -> (n_pop, n_var))")
 
     @property
     def remaining(self) -> int:
