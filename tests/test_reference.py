@@ -27,7 +27,8 @@ def test_quick_command_writes_a_reference_with_its_provenance(quick):
     assert (out / "reference.md").stat().st_size > 0
     r, p = doc["reference"], doc["provenance"]
     assert doc["quick"] and p["assignments"] == 2 and p["starts_per_assignment"] == 1
-    assert p["total_starts"] == 2 and p["total_solves"] == 2 and len(doc["solves"]) == 2
+    # one KS solve per start, then each assignment's best start once more on the exact model
+    assert p["total_starts"] == 2 and p["total_solves"] == 4 and len(doc["solves"]) == 2
     for key in ("assignment", "start", "status", "iterations", "n_starts_within", "total_solves", "wall_time_s"):
         assert key in p
     assert r["feasible"] and p["n_starts_within"] >= 1
@@ -38,6 +39,18 @@ def test_quick_command_writes_a_reference_with_its_provenance(quick):
     base = MixingArmProblem().evaluate(MixingArmProblem().baseline_x[None]).fitness[0]
     assert r["fitness"] > base + 0.2
     assert doc["per_assignment"][0]["best_fitness"] == pytest.approx(r["fitness"])
+
+
+def test_the_exact_stage_beats_the_smoothed_one_and_is_certified(quick):
+    _, doc = quick
+    p = doc["provenance"]
+    ks, exact = p["stages"]
+    assert ks["smooth"] == 100.0 and exact["smooth"] is None and p["stage_smooth"] is None
+    assert exact["feasible"] and exact["fitness"] > ks["fitness"] + 1e-5  # the KS optimum is inside the exact set
+    c = doc["certificate"]
+    assert c["kkt_residual"] < 1e-5 and c["max_constraint"] <= 1e-9 and c["active_constraints"]
+    assert c["derivative_check"]["max_rel_difference"] < 1e-4
+    assert all(a["certificate"]["kkt_residual"] < 1e-4 for a in doc["per_assignment"])
 
 
 def test_reference_fitness_is_the_exact_model_at_its_design(quick):

@@ -42,6 +42,12 @@ One run of ``ipopt-enum``::
   optimum ranks first so and last penalised. ``order="lexicographic"`` keeps enumeration order.
 * **Smoothing continuation** as :mod:`mixopt.studies.reference`: KS ``smooth`` for every
   assignment, then ``continuation`` levels for the ``refine`` best.
+* **How this differs from the reference.** The run solves the KS-smoothed model only. The
+  reference study adds an exact stage (true maxima, ``g <= 0`` without IPOPT's bound
+  relaxation) and certifies its optimum there; a smoothed optimum lies inside the exact
+  feasible set and off the exact optimum, so a run that finds the reference's basin still
+  ends a few 1e-4 (relative) below F_ref. The exact model's graph is built on CasADi's
+  virtual machine (seconds per process), too dear for a run's budget.
 
 A failing solve (iteration limit, infeasible problem, an exception) gives its status and
 message; the run's record takes the status of the solve of its best design, and is not a

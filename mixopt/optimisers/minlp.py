@@ -34,7 +34,9 @@ which is the relaxation branch-and-bound works on.
   counts die with it), and the run goes on to its exact re-evaluation like any other failure.
 * **Polish.** The assignment Bonmin returns is re-solved by ``ipopt-enum``'s parametric
   solver through the smoothing ``continuation`` levels (warm-started), each stage exactly
-  re-evaluated; the best exactly-feasible design is the result.
+  re-evaluated; the best exactly-feasible design is the result. Like ``ipopt-enum``, it
+  works on the KS-smoothed model throughout, without the reference study's exact stage (see
+  :mod:`mixopt.optimisers.ipopt_enum`).
 
 A failing Bonmin run (infeasible, node or budget limit without an integer solution, an
 exception) gives a non-success record with Bonmin's status; it never raises.

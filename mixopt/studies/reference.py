@@ -24,6 +24,18 @@ starts:
 * **Exact re-evaluation.** After every stage the design is evaluated with the exact,
   non-smooth model (``problem.evaluate``); only designs feasible there count, and a start's
   result is its best exactly-feasible stage.
+* **Exact stage** (``exact_polish``). The KS stages stop at an optimum of the smoothed model,
+  which is not one of the exact problem: an independent SLSQP on the exact model once beat a
+  KS-only reference by 5.6e-4 relative. So each assignment's best start is solved once more on
+  the exact model (true maxima, ``smooth=None``; IPOPT to ``exact_tol`` with ``g <= 0`` and
+  IPOPT's bound relaxation off, so the design ends on its active constraints rather than 1e-6
+  inside them). From the KS optimum the exact model is smooth wherever each maximum is
+  attained by one sample, so this converges in a few iterations.
+* **Certificate.** The reference design, and the best design of every assignment, get a KKT
+  certificate on the exact model (:mod:`mixopt.studies.certificate`: stationarity residual,
+  active set and multipliers, and a check of the derivatives against central differences of
+  the compiled evaluation). :mod:`mixopt.studies.reference_check` then tries to beat the
+  reference with independent solves and reads every committed run against it.
 
 The reference is the best of all of them, with its provenance; the number of starts that
 reach within ``within`` (1e-4) of it, the per-assignment bests and a local sampling check
@@ -41,13 +53,15 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..harness.io import atomic_write, markdown_table
+from ..harness.io import atomic_write
 from ..optimisers.gradient_model import CountedModel, model_functions, scaled_graph
 from ..problem import MixingArmProblem
+from .certificate import kkt_certificate, summary
+from .reference_report import label, report
 
 DEFAULTS = dict(starts=16, seed=2024, smooth=100.0, continuation=(1e3, 1e4), max_iter=500, tol=1e-8,
                 constraint_margin=1e-6, hessian="limited-memory", within=1e-4, local_samples=2000,
-                local_box=0.005)
+                local_box=0.005, exact_polish=True, exact_tol=1e-10)
 QUICK = dict(starts=1, continuation=(), local_samples=200)
 QUICK_ASSIGNMENTS = ((0, 0, 0), (3, 3, 3))
 
@@ -62,28 +76,30 @@ def quick_assignments(problem) -> tuple[tuple[int, ...], ...]:
 class ParametricSolver:
     """IPOPT on the scaled parametric NLP: ``max F(z; p)`` s.t. ``g(z; p) <= -margin``, ``0 <= z <= 1``."""
 
-    def __init__(self, problem, smooth: float, *, max_iter: int = 500, tol: float = 1e-8,
-                 hessian: str = "limited-memory", constraint_margin: float = 1e-6):
+    def __init__(self, problem, smooth: float | None, *, max_iter: int = 500, tol: float = 1e-8,
+                 hessian: str = "limited-memory", constraint_margin: float = 1e-6, strict_bounds: bool = False):
         t0 = time.perf_counter()
         integ = np.asarray(problem.integrality, bool)
         self.lo, self.hi = np.asarray(problem.xl, float)[~integ], np.asarray(problem.xu, float)[~integ]
         opts: dict[str, Any] = {"print_time": False, "error_on_fail": False, "ipopt.max_iter": int(max_iter),
                 "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": float(tol),
                 "ipopt.hessian_approximation": hessian}
+        if strict_bounds:  # IPOPT relaxes every bound by 1e-8 by default: g would end up to 1e-8 above 0
+            opts.update({"ipopt.bound_relax_factor": 0.0, "ipopt.honor_original_bounds": "yes"})
         # the solver before the callback in this object's attributes: they are released in that
         # order, and a callback freed first would leave the solver a dangling pointer
         self.solver: Any = None
         self.model = None
         if hessian == "limited-memory":  # the model functions, built once per process: first derivatives
             fn, jac = model_functions(problem, smooth)
-            self.model = CountedModel(f"reference_model_{smooth:g}", fn, jac)
+            self.model = CountedModel(f"reference_model_{label(smooth)}", fn, jac)
             z, p = ca.MX.sym("z", self.model.nw), ca.MX.sym("p", self.model.np)
             Fz, gz = self.model(z, p)
             nlp: dict[str, Any] = {"x": z, "p": p, "f": -Fz, "g": gz}
         else:  # the exact Hessian: CasADi derives it on the SX graph
             zs, ps, Fs, gs = scaled_graph(problem, smooth)
             nlp = {"x": zs, "p": ps, "f": -Fs, "g": gs}
-        self.solver = ca.nlpsol(f"reference_{smooth:g}", "ipopt", nlp, opts)
+        self.solver = ca.nlpsol(f"reference_{label(smooth)}", "ipopt", nlp, opts)
         self.smooth, self.margin = smooth, float(constraint_margin)
         self.build_time_s = time.perf_counter() - t0
 
@@ -101,10 +117,55 @@ class ParametricSolver:
             z = np.array(res["x"], float).ravel()
             return {"z": z, "fitness_smooth": -float(res["f"]), "status": str(st.get("return_status", "")),
                     "success": bool(st.get("success", False)), "iterations": int(st.get("iter_count", 0)),
-                    "time_s": time.perf_counter() - t0}
+                    "time_s": time.perf_counter() - t0, "lam_g": np.array(res["lam_g"], float).ravel(),
+                    "g": np.array(res["g"], float).ravel()}
         except Exception as e:  # noqa: BLE001 - a failing solve is a record, never an exception
             return {"z": np.asarray(z0, float), "fitness_smooth": float("nan"), "status": f"{type(e).__name__}: {e}",
                     "success": False, "iterations": 0, "time_s": time.perf_counter() - t0}
+
+
+def _stage(problem, solver: ParametricSolver, r: dict, mats) -> dict[str, Any]:
+    """One stage's record: the solve ``r`` re-evaluated with the exact model."""
+    x = _assemble(problem, solver.to_x(r["z"]), mats)
+    ev = problem.evaluate(x[None, :])
+    return {"smooth": solver.smooth, "status": r["status"], "success": r["success"],
+            "iterations": r["iterations"], "fitness_smooth": r["fitness_smooth"],
+            "fitness": float(ev.fitness[0]), "fitness_raw": float(ev.fitness_raw[0]),
+            "feasible": bool(ev.feasible[0]), "time_s": r["time_s"], "x": x.tolist()}
+
+
+def _best_stage(stages: list[dict]) -> int | None:
+    ok = [i for i, s in enumerate(stages) if s["feasible"]]
+    return max(ok, key=lambda i: stages[i]["fitness"]) if ok else None
+
+
+def polish(problem, solves: list[dict], assignments, s0: ParametricSolver, st: dict, say) -> None:
+    """The exact stage: per assignment, its best start's best design solved again on the exact
+    model (true maxima, ``smooth=None``; IPOPT to ``exact_tol`` with ``g <= 0`` and no bound
+    relaxation), appended to that start's stages (in place).
+
+    The KS stages stop inside the exact feasible set (a KS max over-estimates the max) and at a
+    point of the smoothed objective; from there the exact model is smooth wherever each of its
+    maxima is attained by one sample, so IPOPT converges in a few iterations to a KKT point
+    of the exact problem (:func:`mixopt.studies.certificate.kkt_certificate` checks it)."""
+    exact = ParametricSolver(problem, None, max_iter=st["max_iter"], tol=st["exact_tol"], hessian="limited-memory",
+                             constraint_margin=0.0, strict_bounds=True)
+    say(f"exact-model solver built in {exact.build_time_s:.1f} s; polishing each assignment's best start")
+    for ai, mats in enumerate(assignments):
+        rs = [s for s in solves if tuple(s["assignment"]) == mats and s["fitness"] is not None]
+        if not rs:
+            continue
+        best = max(rs, key=lambda s: s["fitness"])
+        x0 = np.asarray(best["stages"][best["best_stage"]]["x"], float)
+        integ = np.asarray(problem.integrality, bool)
+        r = exact.solve(problem.material_parameters(mats), s0.to_z(x0[~integ]))
+        best["stages"].append(_stage(problem, exact, r, mats))
+        best["best_stage"] = _best_stage(best["stages"])
+        best["fitness"] = best["stages"][best["best_stage"]]["fitness"]
+        best["iterations"] += r["iterations"]
+        best["time_s"] += r["time_s"]
+        say(f"[{ai + 1}/{len(assignments)}] exact stage: {r['status']}, F {best['stages'][-1]['fitness']:.7f} "
+            f"(feasible {best['stages'][-1]['feasible']})")
 
 
 def _assemble(problem, x_cont, materials) -> np.ndarray:
@@ -162,16 +223,10 @@ def best_known_optimum(problem=None, *, assignments=None, progress=None, **setti
             stages: list[dict[str, Any]] = []
             for solver in solvers:
                 r = solver.solve(pv, z)
-                x = _assemble(problem, solver.to_x(r["z"]), mats)
-                ev = problem.evaluate(x[None, :])
-                stages.append({"smooth": solver.smooth, "status": r["status"], "success": r["success"],
-                               "iterations": r["iterations"], "fitness_smooth": r["fitness_smooth"],
-                               "fitness": float(ev.fitness[0]), "fitness_raw": float(ev.fitness_raw[0]),
-                               "feasible": bool(ev.feasible[0]), "time_s": r["time_s"], "x": x.tolist()})
+                stages.append(_stage(problem, solver, r, mats))
                 if np.all(np.isfinite(r["z"])):
                     z = r["z"]
-            ok = [i for i, s in enumerate(stages) if s["feasible"]]
-            best = max(ok, key=lambda i: stages[i]["fitness"]) if ok else None
+            best = _best_stage(stages)
             solves.append({"assignment": list(mats), "keys": keys_of(mats), "start": name,
                            "stages": stages, "best_stage": best,
                            "fitness": stages[best]["fitness"] if best is not None else None,
@@ -181,6 +236,8 @@ def best_known_optimum(problem=None, *, assignments=None, progress=None, **setti
         say(f"[{ai + 1}/{len(assignments)}] {'-'.join(keys_of(mats))}: best "
             f"{max((s['fitness'] for s in solves[-len(starts):] if s['fitness'] is not None), default=float('nan')):.6f}"
             f"; overall {max(done, default=float('nan')):.6f}")
+    if st["exact_polish"]:
+        polish(problem, solves, assignments, s0, st, say)
     solve_time = time.perf_counter() - t_solve
 
     feasible = [s for s in solves if s["fitness"] is not None]
@@ -199,16 +256,24 @@ def best_known_optimum(problem=None, *, assignments=None, progress=None, **setti
         rs = [s for s in solves if tuple(s["assignment"]) == mats]
         fs = [s["fitness"] for s in rs if s["fitness"] is not None]
         b = max(fs) if fs else None
+        top = max((s for s in rs if s["fitness"] is not None), key=lambda s: s["fitness"]) if fs else None
         per_assign.append({"assignment": list(mats), "keys": keys_of(mats), "best_fitness": b,
                            "feasible_starts": len(fs),
                            "converged_first_stage": sum(s["stages"][0]["success"] for s in rs),
                            "starts_within_1e-4_of_own_best": sum(f >= b - within for f in fs) if b is not None else 0,
-                           "best_start": max((s for s in rs if s["fitness"] is not None),
-                                             key=lambda s: s["fitness"])["start"] if fs else None})
+                           "best_start": top["start"] if top else None,
+                           "best_stage": label(top["stages"][top["best_stage"]]["smooth"]) if top else None,
+                           "certificate": (summary(kkt_certificate(problem, top["stages"][top["best_stage"]]["x"]))
+                                           if top and st["exact_polish"] else None)})
     per_assign.sort(key=lambda r: -np.inf if r["best_fitness"] is None else -r["best_fitness"])
     local = local_check(problem, x_ref, f_ref, n=int(st["local_samples"]), box=float(st["local_box"]), seed=st["seed"])
-    gain = [s["stages"][-1]["fitness"] - s["stages"][0]["fitness"] for s in solves
-            if s["stages"][0]["feasible"] and s["stages"][-1]["feasible"]]
+    gain = [s["stages"][len(solvers) - 1]["fitness"] - s["stages"][0]["fitness"] for s in solves
+            if s["stages"][0]["feasible"] and s["stages"][len(solvers) - 1]["feasible"]]
+    # the exact stage over the best KS stage of the same start
+    exact_gain = [s["stages"][-1]["fitness"] - max((t["fitness"] for t in s["stages"][:-1] if t["feasible"]),
+                                                   default=np.nan)
+                  for s in solves if len(s["stages"]) > len(solvers) and s["stages"][-1]["feasible"]]
+    exact_gain = [v for v in exact_gain if np.isfinite(v)]
     iters = [s["iterations"] for s in solves]
     wall = time.perf_counter() - clock
     return {
@@ -225,7 +290,7 @@ def best_known_optimum(problem=None, *, assignments=None, progress=None, **setti
                        "starts_within": within, "n_starts_within": len(near),
                        "n_starts_within_same_assignment": sum(s["assignment"] == ref["assignment"] for s in near),
                        "assignments_within": sorted({"-".join(s["keys"]) for s in near}),
-                       "total_solves": len(solves) * len(solvers), "total_starts": len(solves),
+                       "total_solves": sum(len(s["stages"]) for s in solves), "total_starts": len(solves),
                        "assignments": len(assignments), "assignments_in_space": len(every),
                        "starts_per_assignment": len(starts),
                        "feasible_starts": len(feasible), "wall_time_s": wall, "build_time_s": build_time,
@@ -239,7 +304,12 @@ def best_known_optimum(problem=None, *, assignments=None, progress=None, **setti
                    "continuation_gain": {"median": float(np.median(gain)) if gain else None,
                                          "max": float(np.max(gain)) if gain else None,
                                          "min": float(np.min(gain)) if gain else None},
+                   "exact_stage_gain": {"polished": len(exact_gain),
+                                        "median": float(np.median(exact_gain)) if exact_gain else None,
+                                        "max": float(np.max(exact_gain)) if exact_gain else None,
+                                        "min": float(np.min(exact_gain)) if exact_gain else None},
                    "seconds_per_solve": solve_time / max(1, len(solves) * len(solvers))},
+        "certificate": kkt_certificate(problem, x_ref) if st["exact_polish"] else None,
         "per_assignment": per_assign,
         "local_check": local,
         "solves": [{k: v for k, v in s.items() if k != "stages"} | {
@@ -275,90 +345,6 @@ def load_reference(reference) -> dict | None:
     if not p.exists():
         return None
     return json.loads(p.read_text())
-
-
-def report(doc: dict) -> str:
-    """``reference.md``."""
-    r, p, s, e = doc["reference"], doc["provenance"], doc["settings"], doc["effort"]
-
-    def f(v, nd=6):
-        return "-" if v is None else (f"{v:.{nd}g}" if isinstance(v, float) else str(v))
-
-    d = r["design"]
-    every = p["assignments"] == p.get("assignments_in_space", 4 ** 3)
-    pf = doc.get("problem_file")
-    L = ["# Best-known optimum of the full design problem", "",
-         *([f"**Problem file** `{pf['path']}` (sha256 `{pf['sha256'][:16]}`), not the default problem.", ""]
-           if pf else []),
-         f"**F_ref = {r['fitness']:.6f}** (exact model, feasible: {r['feasible']}), materials "
-         f"{' / '.join(p['assignment_keys'])}, from start `{p['start']}`.", "",
-         f"Method: {'every material assignment (' if every else ''}{p['assignments']} "
-         f"assignment{'s' if p['assignments'] != 1 else ''}{')' if every else ' (a subset)'} x "
-         f"{p['starts_per_assignment']} starts (the baseline's continuous genes + "
-         f"{p['starts_per_assignment'] - 1} random points from seed {s['seed']}, the same for every assignment); "
-         f"IPOPT ({s['hessian']} Hessian, tol {s['tol']:g}, max_iter {s['max_iter']}) on one parametric CasADi graph "
-         f"per smoothing level (KS rho = {', '.join(f'{v:g}' for v in s['smoothing_levels'])}, each level "
-         "warm-started from the previous); every stage re-evaluated with the exact model, infeasible designs "
-         "discarded. See `mixopt/studies/reference.py`.", "",
-         "## The design", "",
-         markdown_table(["segment", "length mm", "outer diameter mm", "wall mm", "material"],
-                        [[g["name"], f(g["length_mm"]), f(g["outer_diameter_mm"]), f(g["wall_thickness_mm"]),
-                          g["material"]] for g in d["segments"]]), "",
-         f"Joint range {f(d['joint_range_deg'])} deg. Objectives: " + ", ".join(
-             f"{k} {f(v)}" for k, v in r["objectives"].items()) + ".", "",
-         "Active constraints (g > -1e-4): " + (", ".join(k for k, v in r["constraints"].items() if v > -1e-4) or
-                                               "none") + ".", "",
-         "## Provenance", "",
-         markdown_table(["field", "value"], [
-             ["assignment", " / ".join(p["assignment_keys"])], ["start", p["start"]],
-             ["solver status (best stage)", p["status"]], ["stage of the best design (KS rho)", f(p["stage_smooth"])],
-             ["iterations (all stages of that start)", p["iterations"]],
-             ["exact fitness", f(r["fitness"])], ["smooth fitness (that stage)", f(r["fitness_smooth"])],
-             [f"starts within {p['starts_within']:g} of F_ref", f"{p['n_starts_within']} of {p['total_starts']} "
-              f"({p['n_starts_within_same_assignment']} in the same assignment)"],
-             ["assignments with a start within that", ", ".join(p["assignments_within"])],
-             ["total solves (starts x stages)", p["total_solves"]], ["feasible starts", p["feasible_starts"]],
-             ["wall time s (build / solves)", f"{p['wall_time_s']:.1f} ({p['build_time_s']:.1f} / "
-                                              f"{p['solve_time_s']:.1f})"],
-             ["s per solve", f(e["seconds_per_solve"], 3)],
-         ]), "",
-         "Stages of the reference's start:", "",
-         markdown_table(["KS rho", "status", "iterations", "smooth F", "exact F", "feasible"],
-                        [[f(t["smooth"]), t["status"], t["iterations"], f(t["fitness_smooth"]), f(t["fitness"]),
-                          t["feasible"]] for t in p["stages"]]), "",
-         "## Effort and why a better optimum is unlikely", "",
-         f"- {p['total_starts']} starts, {e['iterations']['total']} IPOPT iterations in all (median "
-         f"{f(e['iterations']['median_per_start'])} per start over all stages), {e['first_stage_converged']} first "
-         f"stages converged (Solve_Succeeded).",
-         "- Smoothing continuation raised the exact fitness of a start by median "
-         f"{f(e['continuation_gain']['median'], 3)} (max {f(e['continuation_gain']['max'], 3)}); at the reference's "
-         f"stage (KS rho = {f(p['stage_smooth'])}) its smooth and exact fitness differ by "
-         f"{f(r['fitness'] - r['fitness_smooth'], 2)}.",
-         f"- {p['n_starts_within']} starts reached within {p['starts_within']:g} of F_ref"
-         f" ({p['n_starts_within_same_assignment']} of the {p['starts_per_assignment']} of its assignment).",
-         ]
-    lc = doc["local_check"]
-    if lc.get("samples"):
-        L.append(f"- Local check: {lc['samples']} random designs within +-{100 * lc['box_fraction_of_range']:g} % of "
-                 f"each gene's range around the reference (exact model): {lc['feasible']} feasible, best "
-                 f"{f(lc['best_feasible'])}, {lc['better_than_reference']} better than F_ref (best improvement "
-                 f"{f(lc['best_improvement'], 3)}).")
-    n_all = len(doc["per_assignment"])
-    agree = sum(a["starts_within_1e-4_of_own_best"] == a["feasible_starts"] for a in doc["per_assignment"])
-    n_space = p.get("assignments_in_space", 4 ** 3)  # documents before it was recorded: the default problem's
-    if p["assignments"] == n_space:
-        L.append("- Every material assignment was searched, so the categorical part is exhaustive; what remains is "
-                 "local to the continuous genes of each assignment (a non-convex NLP, multi-started): in "
-                 f"{agree} of the {n_all} assignments every start ended within 1e-4 of that assignment's best.")
-    else:
-        L.append(f"- Only {p['assignments']} of the {n_space} material assignments were searched (a quick run).")
-    L += ["",
-          "## Best per material assignment", "",
-          markdown_table(["rank", "materials", "best F", "feasible starts", "within 1e-4 of own best", "best start"],
-                         [[i + 1, " / ".join(a["keys"]), f(a["best_fitness"]), a["feasible_starts"],
-                           a["starts_within_1e-4_of_own_best"], a["best_start"]]
-                          for i, a in enumerate(doc["per_assignment"])]), ""]
-    return "\n".join(L)
 
 
 __all__ = ["DEFAULTS", "ParametricSolver", "QUICK", "QUICK_ASSIGNMENTS", "best_known_optimum", "load_reference",
