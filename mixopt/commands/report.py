@@ -10,12 +10,34 @@ loads nothing from the network. ``mixopt figures`` redraws the figures first, if
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
 from mixopt.commands.common import RESULTS, OneLineParser
-from mixopt.studies.site import build_index
-from mixopt.studies.verdicts import verdict_markdown, verdict_rows, write_readme_table
+from mixopt.studies.site import TABLE_REPORTS, build_index
+from mixopt.studies.verdicts import SOURCES, verdict_markdown, verdict_rows, write_readme_table
+
+
+def inputs_error(results: Path) -> str | None:
+    """Why the report cannot be made from ``results`` (one line), or None: no study document
+    there at all (the table would be "not run" throughout, over the committed one), or one
+    that is damaged (truncated, not UTF-8, not JSON), named with the command that rewrites it."""
+    documents = {name: command for name, _, command in SOURCES.values()}
+    present = [n for n in documents if (results / n).is_file()]
+    if not present:
+        return (f"no study document in {str(results)!r} (none of {sorted(documents)}): run the studies first, or "
+                "give --results the folder that holds them")
+    for name in [*present, *(n for n, _ in TABLE_REPORTS if (results / n).is_file())]:
+        path = results / name
+        try:
+            text = path.read_bytes().decode("utf-8")
+            if name.endswith(".json"):
+                json.loads(text)
+        except ValueError as e:  # UnicodeDecodeError and JSONDecodeError alike
+            redo = documents.get(name) or documents.get(name.replace(".md", ".json"), "the study")
+            return f"{path} is damaged ({type(e).__name__}: {e}); regenerate it with `{redo}`, or remove it"
+    return None
 
 
 def main(argv=None) -> int:
@@ -29,6 +51,10 @@ def main(argv=None) -> int:
     results = Path(args.results) if args.results else RESULTS
     if not results.is_dir():
         print(f"report: error: --results {str(results)!r} is not a folder", file=sys.stderr)
+        return 2
+    err = inputs_error(results)
+    if err:
+        print(f"report: error: {err}", file=sys.stderr)
         return 2
     rows = verdict_rows(results)
     written = [build_index(results)]

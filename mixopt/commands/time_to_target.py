@@ -39,9 +39,14 @@ def main(argv=None) -> int:
               "first", file=sys.stderr)
         return 2
     try:
-        doc = json.loads(path.read_text())
+        doc = json.loads(path.read_bytes().decode("utf-8"))
         per = analyse(doc)
-    except (ValueError, KeyError, TypeError) as e:
+        for key in ("reference_fitness", "cost_ratio"):
+            if key not in doc:
+                raise ValueError(f"{key} is missing")
+            if isinstance(doc[key], bool) or not isinstance(doc[key], (int, float)):
+                raise ValueError(f"{key} must be a number, got {doc[key]!r}")
+    except (ValueError, KeyError, TypeError, AttributeError) as e:
         print(f"time_to_target: error: {path} is not a league document with time-to-target figures "
               f"({type(e).__name__}: {e}); regenerate it with `python -m benchmarks.compare --suite extended`",
               file=sys.stderr)

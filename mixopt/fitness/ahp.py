@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..spec.checks import SpecError
+from ..spec.constants import AHP_MAX_RATIO as MAX_RATIO
 
 #: Saaty's random consistency index for n = 1..10 (1980).
 RANDOM_INDEX = (0.0, 0.0, 0.58, 0.90, 1.12, 1.24, 1.32, 1.41, 1.45, 1.49)
@@ -41,6 +42,9 @@ def from_upper_triangle(upper) -> np.ndarray:
             v = float(v)
             if not np.isfinite(v) or v <= 0:
                 raise SpecError(f"pairwise judgment [{i}][{j}] must be a positive number, got {v!r}")
+            if not 1 / MAX_RATIO <= v <= MAX_RATIO:
+                raise SpecError(f"pairwise judgment [{i}][{j}] must be an importance ratio within "
+                                f"[{1 / MAX_RATIO:g}, {MAX_RATIO:g}] (Saaty's scale: 1/9 to 9), got {v!r}")
             A[i, j], A[j, i] = v, 1.0 / v
     return A
 
@@ -63,4 +67,9 @@ def ahp(A) -> AHPResult:
     ci = (lam - n) / (n - 1) if n > 1 else 0.0
     ri = RANDOM_INDEX[n - 1] if n <= len(RANDOM_INDEX) else RANDOM_INDEX[-1]
     cr = ci / ri if ri > 0 else 0.0
+    # a positive reciprocal matrix has lambda_max >= n (Perron-Frobenius) and positive weights:
+    # anything else is a computation that lost its precision, never a result to use
+    if not (np.isfinite(lam) and lam >= n * (1 - 1e-9) and np.all(np.isfinite(w)) and np.all(w > 0)):
+        raise SpecError(f"pairwise matrix gives no usable weights (lambda_max = {lam!r} for n = {n}, weights "
+                        f"{w.tolist()!r}): are its entries within [{1 / MAX_RATIO:g}, {MAX_RATIO:g}]? got {A.tolist()!r}")
     return AHPResult(w, lam, ci, cr)

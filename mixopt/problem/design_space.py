@@ -242,7 +242,13 @@ class DesignSpace:
     # -- checks --------------------------------------------------------------------------
     def check(self, X) -> np.ndarray:
         """Validate a population ``(n_pop, n_var)``; raise naming the gene, row and value."""
-        X = np.asarray(X, dtype=float)
+        raw = np.asarray(X)
+        if raw.dtype.kind not in "biuf":  # float() would parse "1300" silently
+            odd = next((v for v in raw.flat if not isinstance(v, (int, float, np.number))), None)
+            if odd is not None:
+                raise SpecError(f"population must hold numbers (genes {list(self.names)}), got an array of "
+                                f"{raw.dtype} holding {odd!r}")
+        X = np.asarray(raw, dtype=float)
         if X.ndim != 2 or X.shape[1] != self.n_var:
             raise SpecError(f"population must have shape (n_pop, {self.n_var}) with genes {list(self.names)}, "
                             f"got shape {np.shape(X)}")

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .checks import SpecError, finite, inertia_tensor, non_negative, positive, rotation, vector
+from .checks import SpecError, bounded, finite, inertia_tensor, non_negative, positive, rotation, vector
 from .constants import DEFAULT_GRAVITY_M_PER_S2
 
 if TYPE_CHECKING:  # for the annotation only: loading a spec never loads the model (ALLOWED_EDGES)
@@ -67,9 +67,15 @@ class Inertial:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mass_kg", non_negative(f"{self.label}.mass_kg", self.mass_kg))
+        bounded(f"{self.label}.mass_kg", self.mass_kg, "kg")
         object.__setattr__(self, "com_m", vector(f"{self.label}.com_m", self.com_m, 3))
+        for i, c in enumerate(self.com_m):
+            bounded(f"{self.label}.com_m[{i}]", c, "m")
         object.__setattr__(self, "inertia_kg_m2", inertia_tensor(f"{self.label}.inertia_kg_m2", self.inertia_kg_m2,
                                                                  massless=self.mass_kg == 0.0))
+        for i, row in enumerate(self.inertia_kg_m2):
+            for j, v in enumerate(row):
+                bounded(f"{self.label}.inertia_kg_m2[{i}][{j}]", v, "kg m^2")
 
     @staticmethod
     def combine(parts: list[tuple[float, np.ndarray, np.ndarray]], label: str = "link") -> Inertial:
@@ -147,6 +153,8 @@ class Link:
             raise SpecError(f"{self.name}.drive must be a Drive, got {self.drive!r}")
         for f in ("a_m", "alpha_rad", "d_m", "theta_offset_rad", "q_min_rad", "q_max_rad"):
             object.__setattr__(self, f, finite(f"{self.name}.{f}", getattr(self, f)))
+        for f in ("a_m", "d_m"):
+            bounded(f"{self.name}.{f}", getattr(self, f), "m")
         if self.q_min_rad >= self.q_max_rad:
             raise SpecError(
                 f"{self.name}.q_min_rad must be < q_max_rad (did you swap the limits?), "

@@ -34,6 +34,23 @@ def finite(field: str, value: object) -> float:
     return x
 
 
+#: magnitudes beyond any machine this package describes, per unit: a value past one is a typo
+#: (an exponent too many) and would overflow the dynamics silently (a link of 1e308 kg gives
+#: G = NaN, an ``a_m`` of 1e308 gives G = inf); well inside float range for every product the
+#: model forms (mass x length^2 x gravity)
+MAGNITUDE_LIMITS = {"m": 1e4, "kg": 1e9, "kg m^2": 1e17}
+
+
+def bounded(field: str, value: object, unit: str) -> float:
+    """:func:`finite`, and within +- :data:`MAGNITUDE_LIMITS` ``[unit]``."""
+    x = finite(field, value)
+    limit = MAGNITUDE_LIMITS[unit]
+    if abs(x) > limit:
+        raise SpecError(f"{field} must be within +-{limit:g} {unit} (larger than any machine this package "
+                        f"describes: a typo in the exponent?), got {value!r}")
+    return x
+
+
 def positive(field: str, value: object) -> float:
     x = finite(field, value)
     if x <= 0.0:

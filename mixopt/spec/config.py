@@ -138,7 +138,14 @@ def _mixing_arm(data: dict[str, Any], source: str, base: Path | None) -> MixingA
                 {"turret", "head", "joint", "segment"})
     catalogue: Catalogue = default_catalogue()
     if "materials" in data:  # a path to another catalogue, relative to the arm file
-        catalogue = load_catalogue((base or Path(".")) / data["materials"])
+        if not isinstance(data["materials"], str):
+            raise SpecError(f"materials must be the path of a materials file, got {data['materials']!r}")
+        path = (base or Path(".")) / data["materials"]
+        try:
+            catalogue = load_catalogue(path)
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
+            why = getattr(e, "strerror", None) or str(e)
+            raise SpecError(f"materials = {data['materials']!r}: cannot load {str(path)!r}: {why}") from None
     tube_keys = {"name", "length_mm", "outer_diameter_mm", "wall_thickness_mm", "material"}
     turret = dict(data["turret"])
     _check_keys(f"{source}: turret", turret, tube_keys - {"length_mm"} | {"height_mm", "a_mm", "alpha_deg"},
@@ -162,8 +169,9 @@ def _mixing_arm(data: dict[str, Any], source: str, base: Path | None) -> MixingA
         if lo >= hi:
             raise SpecError(f"{label}.q_min_deg must be < q_max_deg (did you swap the limits?), got "
                             f"{row['q_min_deg']!r} >= {row['q_max_deg']!r}")
-        joints.append(ArmJoint(label, math.radians(row["q_min_deg"]), math.radians(row["q_max_deg"]),
-                               row["actuator_mass_kg"], math.radians(row.get("theta_offset_deg", 0.0)),
+        offset = finite(f"{label}.theta_offset_deg", row.get("theta_offset_deg", 0.0))
+        joints.append(ArmJoint(label, math.radians(lo), math.radians(hi),
+                               row["actuator_mass_kg"], math.radians(offset),
                                row.get("viscous_friction_nm_s_per_rad", 0.0), row.get("coulomb_friction_nm", 0.0)))
     head = data["head"]
     _check_keys(f"{source}: head", head, {"mass_kg", "radius_mm"}, {"mass_kg", "radius_mm"})

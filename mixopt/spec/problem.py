@@ -55,6 +55,7 @@ from .checks import SpecError, finite, vector
 from .checks import check_keys as _check_keys
 from .checks import named_source as _named
 from .config import mixing_arm_from_dict
+from .constants import AHP_MAX_RATIO
 from .mixing_arm import MixingArmSpec
 
 #: the constraint families of the mixing-arm evaluation, each ``g <= 0`` feasible:
@@ -124,13 +125,42 @@ class ProblemSpec:
         return tuple(o.criterion for o in self.objectives)
 
 
+#: the physical range of each gene's bounds (unit of the key): a bound outside it is no tube
+#: or sweep a machine has, and every design of the box would fail to evaluate
+GENE_RANGES = {"length_mm": (1.0, 1e7), "outer_diameter_mm": (1.0, 1e5), "wall_thickness_mm": (0.01, 5e4),
+               RANGE_GENE: (0.1, 360.0)}
+
+
 def _bounds(field: str, value: object) -> tuple[float, float]:
     lo, hi = vector(field, value, 2)
     if not lo < hi:
         raise SpecError(f"{field} must be [low, high] with low < high (did you swap the limits?), got {value!r}")
     if lo <= 0:
         raise SpecError(f"{field} must be positive, got {value!r}")
+    least, most = GENE_RANGES[field.rsplit(".", 1)[-1]]
+    if lo < least or hi > most:
+        unit = field.rsplit("_", 1)[-1]
+        raise SpecError(f"{field} must lie within [{least:g}, {most:g}] {unit} (no machine's tube or sweep lies "
+                        f"outside: a typo in the exponent?), got {value!r}")
     return lo, hi
+
+
+def _tube_bounds(where: str, bounds: dict[str, tuple[float, float]]) -> None:
+    """Every tube of the box must be a tube: the thickest wall below the smallest outer radius."""
+    t_hi, d_lo = bounds["wall_thickness_mm"][1], bounds["outer_diameter_mm"][0]
+    if t_hi >= d_lo / 2:
+        raise SpecError(f"{where}.wall_thickness_mm = {list(bounds['wall_thickness_mm'])!r} must stay below the "
+                        f"smallest outer radius, {d_lo / 2:g} mm ({where}.outer_diameter_mm starts at {d_lo:g}): "
+                        "the thickest wall on the thinnest tube is no tube")
+
+
+def _arm_file(path: Path) -> dict[str, Any]:
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:  # its line and column are the arm file's: name it
+        raise SpecError(f"arm file {str(path)!r} is not valid TOML: {e}") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise SpecError(f"cannot read the arm file {str(path)!r}: {getattr(e, 'strerror', None) or e}") from None
 
 
 def load_problem_spec(path: str | Path) -> ProblemSpec:
@@ -142,6 +172,8 @@ def load_problem_spec(path: str | Path) -> ProblemSpec:
         raise SpecError(f"{path}: not valid TOML: {e}") from None
     except OSError as e:
         raise SpecError(f"problem file {str(path)!r} cannot be read: {e.strerror}") from None
+    except UnicodeDecodeError as e:
+        raise SpecError(f"problem file {str(path)!r} is not UTF-8 text ({e})") from None
     return problem_spec_from_dict(data, source=str(path), base=path.parent)
 
 
@@ -152,17 +184,17 @@ def problem_spec_from_dict(data: dict[str, Any], *, source: str = "<dict>", base
 
 
 def _problem(data: dict[str, Any], source: str, base: Path) -> ProblemSpec:
+    if data.get("kind") in ("mixing_arm", "dh") or ("kind" not in data and {"link", "segment"} & set(data)):
+        raise SpecError(f"this is an arm file (kind = {data.get('kind', 'dh')!r}), not a problem file: a problem file "
+                        "has kind = \"problem\" and names its arm (arm = \"<arm file>\"), see "
+                        "mixopt/spec/data/pump_boom_problem.toml")
     _check_keys(source, data, _TOP_KEYS, {"kind", "arm", "objective", "ahp"})
     if data["kind"] != "problem":
         raise SpecError(f"kind must be 'problem' in a problem file, got {data['kind']!r}")
     arm_field = data["arm"]
     if isinstance(arm_field, str):
         arm_path = base / arm_field
-        try:
-            arm_data = tomllib.loads(arm_path.read_text())
-        except OSError as e:
-            raise SpecError(f"arm = {arm_field!r}: cannot read {str(arm_path)!r}: {e.strerror}") from None
-        arm = mixing_arm_from_dict(arm_data, source=str(arm_path), base=arm_path.parent)
+        arm = mixing_arm_from_dict(_arm_file(arm_path), source=str(arm_path), base=arm_path.parent)
     elif isinstance(arm_field, dict):
         arm = mixing_arm_from_dict(arm_field, source=f"{source} [arm]", base=base)
     else:
@@ -180,7 +212,8 @@ def _problem(data: dict[str, Any], source: str, base: Path) -> ProblemSpec:
         raise SpecError(f"design.segment must hold one table per segment of the arm ({len(arm.segments)}), got {rows!r}")
 
     def materials(field: str, value: object) -> tuple[str, ...]:
-        if not isinstance(value, list) or not value or len(set(value)) != len(value):
+        if not isinstance(value, list) or not value or not all(isinstance(v, str) for v in value) \
+                or len(set(value)) != len(value):
             raise SpecError(f"{field} must be a non-empty list of distinct catalogue keys, got {value!r}")
         unknown = [k for k in value if k not in catalogue_keys]
         if unknown:
@@ -194,6 +227,7 @@ def _problem(data: dict[str, Any], source: str, base: Path) -> ProblemSpec:
         where = f"design.segment[{s}]"
         _check_keys(where, row, {*SEGMENT_GENES, "materials"})
         bounds = {g: _bounds(f"{where}.{g}" if g in row else f"design.{g}", row.get(g, design[g])) for g in SEGMENT_GENES}
+        _tube_bounds(where if {"wall_thickness_mm", "outer_diameter_mm"} & set(row) else "design", bounds)
         mats = materials(f"{where}.materials", row["materials"]) if "materials" in row else default_mats
         segments.append(SegmentGenes(**bounds, materials=mats))
     joint_range = _bounds(f"design.{RANGE_GENE}", design[RANGE_GENE])
@@ -205,7 +239,7 @@ def _problem(data: dict[str, Any], source: str, base: Path) -> ProblemSpec:
     objs = []
     for i, row in enumerate(objectives):
         _check_keys(f"objective[{i}]", row, {"metric", "sense", "criterion"}, {"metric", "sense"})
-        if row["sense"] not in SENSE_WORDS:
+        if not isinstance(row["sense"], str) or row["sense"] not in SENSE_WORDS:
             raise SpecError(f"objective[{i}].sense must be 'min' or 'max', got {row['sense']!r}")
         if not isinstance(row["metric"], str):
             raise SpecError(f"objective[{i}].metric must be a metric name, got {row['metric']!r}")
@@ -226,6 +260,10 @@ def _problem(data: dict[str, Any], source: str, base: Path) -> ProblemSpec:
     if bad:
         raise SpecError(f"ahp.upper_triangle entries must be > 0 (importance ratios), got {bad[0][2]!r} at "
                         f"[{bad[0][0]}][{bad[0][1]}]")
+    bad = [(i, j, v) for i, r in enumerate(upper) for j, v in enumerate(r) if not 1 / AHP_MAX_RATIO <= v <= AHP_MAX_RATIO]
+    if bad:
+        raise SpecError(f"ahp.upper_triangle[{bad[0][0]}][{bad[0][1]}] must be an importance ratio within "
+                        f"[{1 / AHP_MAX_RATIO:g}, {AHP_MAX_RATIO:g}] (Saaty's scale: 1/9 to 9), got {bad[0][2]!r}")
 
     cset = data.get("constraint_set", {})
     _check_keys("constraint_set", cset, {"use"})

@@ -10,6 +10,7 @@ problem with :func:`mixopt.problem.load_problem` from the path the task carries.
 from __future__ import annotations
 
 import hashlib
+import json
 import tomllib
 from collections.abc import Callable
 from pathlib import Path
@@ -43,10 +44,50 @@ def problem_task(problem_file: str | Path | None) -> tuple[dict, Callable[..., M
     return {"path": str(Path(problem_file).resolve())}, load_problem
 
 
+#: the study documents a reader of a problem's results folder (the trade-off notebook) takes
+RESULT_DOCUMENTS = ("pareto.json", "compare.json")
+
+
+def _inputs(setting: object) -> object:
+    """What identifies a problem in its settings entry: the hashes, not the paths (a copy of
+    the same bytes elsewhere is the same problem; the same path edited is another)."""
+    if not isinstance(setting, dict):
+        return None
+    names = setting.get("names")
+    hashes = {k: v.get("sha256") for k, v in names.items() if isinstance(v, dict)} if isinstance(names, dict) else {}
+    return setting.get("sha256"), hashes
+
+
+def problem_results(problem_file: str | Path, folder: str | Path | None) -> tuple[Path | None, str]:
+    """``(folder, "")`` if the study documents in ``folder`` (:data:`RESULT_DOCUMENTS`, e.g.
+    ``results/problems/<file stem>/``) were made from ``problem_file`` as it is now (the
+    SHA-256 of the file and of the arm and model files it names, as their settings record
+    them); else ``(None, why)``: no folder, or a study of another problem that shares the file's
+    name (another folder's copy with other bounds), or of an older version of it. A reader then
+    computes its own studies instead of reading another problem's."""
+    if folder is None:
+        return None, ""
+    mine = _inputs(problem_setting(problem_file))
+    for name in RESULT_DOCUMENTS:
+        path = Path(folder) / name
+        if not path.is_file():
+            continue
+        try:
+            doc = json.loads(path.read_bytes().decode("utf-8"))
+            theirs = doc["settings"].get("problem_file")
+        except (ValueError, KeyError, TypeError, AttributeError) as e:
+            return None, f"{path} is not a readable study document ({type(e).__name__}: {e}); not used"
+        if _inputs(theirs) != mine:
+            made = f"problem file {theirs['path']}" if isinstance(theirs, dict) else "the default problem"
+            return None, (f"{path} is a study of {made}, not of {problem_file} as it is now (their SHA-256 "
+                          "differ): not used")
+    return Path(folder), ""
+
+
 def study_problem(problem_file: str | Path | None) -> MixingArmProblem:
     """The problem a study's analysis evaluates on: the file's, else the default one."""
     kwargs, factory = problem_task(problem_file)
     return factory(**kwargs)
 
 
-__all__ = ["problem_setting", "problem_task", "study_problem"]
+__all__ = ["RESULT_DOCUMENTS", "problem_results", "problem_setting", "problem_task", "study_problem"]
