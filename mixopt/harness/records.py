@@ -74,7 +74,7 @@ def record_error(rec: object) -> str | None:
     """Why ``rec`` is not a usable run record (one line), or None.
 
     A failed run's record (``status`` ``STATUS_ERROR``) needs only its status; a finished one
-    needs every field of :data:`_FIELDS` (a finite ``fitness``, counts as integers) and a
+    needs every field the analyses read, of its type (a finite ``fitness``, counts as integers) and a
     history with one entry per generation in each column and at least one generation."""
     if not isinstance(rec, dict):
         return f"a run record is a JSON object, got {type(rec).__name__}"
