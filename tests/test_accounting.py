@@ -26,23 +26,27 @@ BUILTIN = ("ga", "pso", "de", "nsga2", "sqp")
 UNDER_BUDGET = {"ga": "paper generations, unchanged designs not re-evaluated", "sqp": "converges",
                 "pymoo:CMAES": "its own tolerances"}
 BUDGET = 400
+#: methods run at a smaller budget here: egobox refits its kriging model every evaluation
+#: (about 0.1 s an iteration at 40 evaluations, and O(n^3)), and caps budgets at 300
+SMALL_BUDGETS = {"egobox:Egor": 40}
 
 
 @pytest.mark.parametrize("method", BUILTIN + PEER_METHODS)
 def test_strict_counter_every_method(method):
-    strict = BudgetedProblem(tp.mixed_integer(), BUDGET, strict=True)
-    rec = run(strict, method, budget=BUDGET, rng=0)
+    budget = SMALL_BUDGETS.get(method, BUDGET)
+    strict = BudgetedProblem(tp.mixed_integer(), budget, strict=True)
+    rec = run(strict, method, budget=budget, rng=0)
     assert rec.success, rec.message
-    assert strict.nfev <= BUDGET
+    assert strict.nfev <= budget
     if method == "sqp":
         assert rec.extra["n_evaluate"] == strict.nfev
     else:
         assert rec.nfev == strict.nfev  # the final record was served from the cache, not evaluated again
     if method in UNDER_BUDGET:
-        if strict.nfev < BUDGET and method != "sqp":
-            assert f"used {rec.nfev} of the budget of {BUDGET}" in rec.message
+        if strict.nfev < budget and method != "sqp":
+            assert f"used {rec.nfev} of the budget of {budget}" in rec.message
     else:
-        assert strict.nfev == BUDGET, rec.message
+        assert strict.nfev == budget, rec.message
 
 
 def test_strict_counter_refuses_and_the_default_spends_exactly():

@@ -18,7 +18,7 @@ from mixopt.studies.league_report import RUN_FIELDS, write_outputs
 F_REF = MaterialTrap.optimum_fitness  # -0.2: a non-zero optimum, so relative gaps are defined
 REF = {"reference": {"fitness": F_REF}}
 TINY = dict(methods=("ga", "sqp", "ipopt-enum", "pymoo:DE"), runs=3, peer_runs=2, budget=400, cost_ratio=2.0,
-            factory=material_trap)
+            factory=material_trap, min_champion_runs=1)  # too few runs for a champion: lowered to test the answer
 
 
 def fake(method, run, finals, *, nfev=1000, njev=0, wall=1.0, wall_column=False, feasible=True):
@@ -83,9 +83,10 @@ def test_cost_axes_convert_gradients_and_interpolate_time():
 @pytest.mark.parametrize("gradient_wins", (True, False))
 def test_the_answer_is_computed_from_the_runs(gradient_wins):
     good, poor = F_REF * 1.0001, F_REF * 1.2  # gaps 0.01 % and 20 %
-    recs = [fake("ipopt-enum", i, good if gradient_wins else poor, wall=5.0) for i in range(4)]
-    recs += [fake("ga", i, poor if gradient_wins else good, wall=1.0) for i in range(4)]
-    a = L.analyse(recs, settings(("ipopt-enum", "ga")), REF)
+    n = L.MIN_CHAMPION_RUNS
+    recs = [fake("ipopt-enum", i, good if gradient_wins else poor, wall=5.0) for i in range(n)]
+    recs += [fake("ga", i, poor if gradient_wins else good, wall=1.0) for i in range(n)]
+    a = L.analyse(recs, settings(("ipopt-enum", "ga"), runs=n), REF)
     r = a["answer"]["equal_evaluations"]
     assert r["winner"] == ("gradient" if gradient_wins else "evolutionary")
     assert r["margin_pct_points"] == pytest.approx(20 - 0.01, rel=1e-6)
@@ -95,6 +96,21 @@ def test_the_answer_is_computed_from_the_runs(gradient_wins):
     assert a["equal_wall_s"] == 1.0
     assert w["champions"]["gradient"]["median_gap_pct"] > r["champions"]["gradient"]["median_gap_pct"]
     assert w["winner"] == "evolutionary"
+
+
+def test_no_champion_on_fewer_runs_than_the_floor():
+    n = L.MIN_CHAMPION_RUNS
+    recs = [fake("ipopt-enum", i, F_REF, wall=5.0) for i in range(n)]
+    recs += [fake("ga", i, F_REF * 1.2) for i in range(n - 1)] + [fake("pymoo:DE", i, F_REF * 1.1) for i in range(2)]
+    st = settings(("ipopt-enum", "ga", "pymoo:DE"), runs=n)
+    st["runs"].update({"ga": n - 1, "pymoo:DE": 2})
+    r = L.analyse(recs, st, REF)["answer"]["equal_evaluations"]
+    assert r["winner"] is None and "evolutionary" not in r["champions"]
+    assert r["champions"]["gradient"]["method"] == "ipopt-enum" and r["not_eligible"] == ["ga", "pymoo:DE"]
+    recs.append(fake("ga", n - 1, F_REF * 1.2))
+    st["runs"]["ga"] = n
+    r = L.analyse(recs, st, REF)["answer"]["equal_evaluations"]
+    assert r["winner"] == "gradient" and r["champions"]["evolutionary"]["method"] == "ga"  # DE, 2 runs, not eligible
 
 
 def test_ert_and_gaps_per_method():

@@ -49,14 +49,23 @@ from .reference import load_reference
 #: the project's methods in the extended suite
 CORE_METHODS = ("ga", "pso", "de", "sqp", "ipopt-enum", "minlp", "memetic")
 EXTENDED_METHODS = CORE_METHODS + tuple(PEER_METHODS)
-#: methods that take ``cost_ratio`` (gradient evaluations converted to evaluation-equivalents)
-GRADIENT_OPTION_METHODS = ("ipopt-enum", "minlp", "memetic")
+#: methods that take ``cost_ratio`` (gradient evaluations converted to evaluation-equivalents);
+#: NLopt's gradient algorithms call the same counted CasADi model as ours
+GRADIENT_OPTION_METHODS = ("ipopt-enum", "minlp", "memetic", "nlopt:MMA", "nlopt:SLSQP")
 #: the method families of the answer; ``memetic`` (a GA with gradient polishing) is neither
-FAMILIES = {"gradient": ("sqp", "ipopt-enum", "minlp"), "hybrid": ("memetic",)}
+FAMILIES = {"gradient": ("sqp", "ipopt-enum", "minlp", "nlopt:MMA", "nlopt:SLSQP"), "hybrid": ("memetic",)}
 #: runs per project method and per library adapter by default (the module docstring gives
-#: the measurement behind them: the study within 15 minutes on 2 cores)
-DEFAULT_RUNS = 10
+#: the measurement behind them)
+DEFAULT_RUNS = 15
 DEFAULT_PEER_RUNS = 2
+#: a method is named its family's champion only on at least this many runs (fewer cannot
+#: carry a ranking); the others are listed, and the report says they were not eligible
+MIN_CHAMPION_RUNS = 15
+#: budgets (evaluations) that an adapter's own cost per evaluation caps, with the reason: each
+#: such run ends there, and the report says so. optuna's TPE refits its Parzen estimators on
+#: every past trial at each new one (29 s for 500 trials and 158 s for 2,000 here, so hours at
+#: 15,000); egobox caps itself at its MAX_BUDGET (a kriging refit per evaluation)
+BUDGET_CAPS = {"optuna:TPE": 1000, "egobox:Egor": 300}
 #: at most this many runs of an adapter whose own overhead dwarfs the evaluations (NGOpt:
 #: about 500 s of its own per run at 15,000 evaluations, measured); its runs start first so
 #: that the other core works through the rest meanwhile
@@ -118,9 +127,11 @@ def method_options(method: str, run: int, cost_ratio: float) -> dict:
 
 def build_study(root, *, cost_ratio: float, methods=EXTENDED_METHODS, runs: int = DEFAULT_RUNS,
                 peer_runs: int = DEFAULT_PEER_RUNS, budget: int = DEFAULT_BUDGET, seed: int = 2024,
-                options: dict | None = None, factory=MixingArmProblem) -> Study:
+                options: dict | None = None, factory=MixingArmProblem, min_champion_runs: int = MIN_CHAMPION_RUNS) -> Study:
     """The extended study: ``runs`` runs of each project method, ``peer_runs`` of each library
-    adapter (any ``lib:Name`` method), all at ``budget`` evaluation-equivalents."""
+    adapter (any ``lib:Name`` method), all at ``budget`` evaluation-equivalents (capped by
+    :data:`BUDGET_CAPS`). ``min_champion_runs``: the runs a method needs to be named its
+    family's champion (:data:`MIN_CHAMPION_RUNS`; a test of the answer's code may lower it)."""
     if not (np.isfinite(cost_ratio) and cost_ratio > 0):
         raise ValueError(f"league: cost_ratio must be a positive number, got {cost_ratio!r}")
     for name, v in (("runs", runs), ("peer_runs", peer_runs), ("budget", budget)):
@@ -129,10 +140,13 @@ def build_study(root, *, cost_ratio: float, methods=EXTENDED_METHODS, runs: int 
     options = options or {}
     n_runs = {m: min(max(int(peer_runs if ":" in m else runs), RUN_FLOORS.get(m, 0) if runs >= DEFAULT_RUNS else 0),
                      RUN_CAPS.get(m, 10**9)) for m in methods}
+    caps = {m: BUDGET_CAPS[m] for m in methods if m in BUDGET_CAPS and BUDGET_CAPS[m] < int(budget)}
     settings = {"study": "league", "methods": list(methods), "runs": n_runs, "budget": int(budget), "seed": seed,
                 "cost_ratio": float(cost_ratio), "options": options,
-                "problem": f"{factory.__module__}.{factory.__qualname__}"}
-    tasks = [Task(m, r, task_seed(seed, m, r), int(budget), {**method_options(m, r, cost_ratio), **options.get(m, {})})
+                "problem": f"{factory.__module__}.{factory.__qualname__}", **({"budget_caps": caps} if caps else {}),
+                **({} if min_champion_runs == MIN_CHAMPION_RUNS else {"min_champion_runs": int(min_champion_runs)})}
+    tasks = [Task(m, r, task_seed(seed, m, r), min(int(budget), caps.get(m, int(budget))),
+                  {**method_options(m, r, cost_ratio), **options.get(m, {})})
              for m in sorted(methods, key=lambda m: m not in RUN_CAPS) for r in range(n_runs[m])]
     return Study(root, settings, tasks, factory)
 
@@ -235,7 +249,9 @@ def analyse(records: list[dict], settings: dict, reference, *, allow_missing: bo
         evt = np.array([r.get("eval_time_s", np.nan) for r in rs], float)
         nfev = np.array([r["nfev"] for r in rs], float)
         lib, ver = library_of(m)
+        handling = sorted({str((r.get("extra") or {}).get("constraint_handling")) for r in rs} - {"None"})
         per[m] = {"family": family(m), "library": lib, "library_version": ver, "runs": len(rs),
+                  "constraint_handling": "/".join(handling) or None,
                   "failed": settings["runs"][m] - len(rs), "feasible": int(sum(bool(r["feasible"]) for r in rs)),
                   "fitness": _summary(fit), "gap_pct": {"median": _med(g), "best": _min(g), "worst": _max(g)},
                   "within": {f"{100 * t:g}": float(np.mean(g <= 100 * t)) if len(g) else None for t in ERT_GAPS},
@@ -251,7 +267,7 @@ def analyse(records: list[dict], settings: dict, reference, *, allow_missing: bo
            "ecdf": {"target_gaps_pct": (100 * gaps).tolist(), "targets": targets.tolist(),
                     "eq": {"grid": eq_grid.tolist(), "fraction": ecdf_eq},
                     "wall": {"grid": wall_grid.tolist(), "fraction": ecdf_wall}}}
-    out["answer"] = family_answer(out, by_m, axes, f_ref, t_equal)
+    out["answer"] = family_answer(out, by_m, axes, f_ref, t_equal, int(settings.get("min_champion_runs", MIN_CHAMPION_RUNS)))
     return out
 
 
@@ -288,7 +304,8 @@ def _max(v):
     return float(np.max(v)) if len(v) else None
 
 
-def family_answer(out: dict, by_m: dict, axes: dict, f_ref: float, t_equal: float) -> dict:
+def family_answer(out: dict, by_m: dict, axes: dict, f_ref: float, t_equal: float,
+                  min_runs: int = MIN_CHAMPION_RUNS) -> dict:
     """Which family wins, at equal evaluation-equivalents (final fitness: every run spends at
     most the budget) and at equal wall time (best fitness reached by ``t_equal``): each
     family's champion is its method with the smallest median gap; the champions are compared
@@ -305,12 +322,13 @@ def family_answer(out: dict, by_m: dict, axes: dict, f_ref: float, t_equal: floa
                 samples[m] = np.array([best_within(a[1], a[2], t_equal) for a in axes[m]], float)
         champs = {}
         for fam in ("gradient", "evolutionary", "hybrid"):
-            ms = [m for m in samples if family(m) == fam]
+            ms = [m for m in samples if family(m) == fam and len(samples[m]) >= min_runs]
             if ms:
                 champ = min(ms, key=lambda m: _med(_gap(samples[m], f_ref)))
                 champs[fam] = {"method": champ, "median_gap_pct": _med(_gap(samples[champ], f_ref)),
                                "within_0.1": float(np.mean(_gap(samples[champ], f_ref) <= 0.1))}
-        r: dict[str, Any] = {"champions": champs, "winner": None, "margin_pct_points": None, "p": None}
+        r: dict[str, Any] = {"champions": champs, "winner": None, "margin_pct_points": None, "p": None,
+                             "min_runs": int(min_runs), "not_eligible": sorted(m for m in samples if len(samples[m]) < min_runs)}
         if "gradient" in champs and "evolutionary" in champs:
             g, e = champs["gradient"], champs["evolutionary"]
             d = e["median_gap_pct"] - g["median_gap_pct"]

@@ -15,7 +15,7 @@ from ..harness.io import atomic_write, markdown_table, rebuild_from_json, timing
 from ..harness.io import fmt as _f
 from ..harness.machine import machine
 from ..harness.runner import code_version
-from .league import ERT_GAPS, WALL_REFERENCE, family, library_of
+from .league import ERT_GAPS, MIN_CHAMPION_RUNS, WALL_REFERENCE, family, library_of
 from .league_figures import league_figures
 
 #: the per-run fields of league.json (besides the run's whole record under "record")
@@ -87,7 +87,8 @@ def answer_sentences(doc: dict) -> list[str]:
         ch = r["champions"]
         if r["winner"] is None:
             L.append(f"- {what.capitalize()}: no answer, the study lacks a "
-                     f"{'gradient' if 'gradient' not in ch else 'evolutionary'} method.")
+                     f"{'gradient' if 'gradient' not in ch else 'evolutionary'} method with at least "
+                     f"{MIN_CHAMPION_RUNS} runs.")
             continue
         g, e = ch["gradient"], ch["evolutionary"]
         sig = "significant" if r["p"] < 0.05 else "not significant"
@@ -105,6 +106,14 @@ def answer_sentences(doc: dict) -> list[str]:
                  f"= {_f(r['a12_gradient'], 3)}.")
         if "hybrid" in ch:
             L.append(f"  The hybrid (GA with gradient polishing): {_champ(ch['hybrid'])}.")
+    out = list(a["equal_evaluations"].get("not_eligible", []))
+    if out:
+        L.append(f"- Not eligible as champions (fewer than {MIN_CHAMPION_RUNS} runs each, too few to carry a "
+                 f"ranking): {', '.join(f'`{m}`' for m in out)}; their runs are in the table below.")
+    caps = st.get("budget_caps") or {}
+    if caps:
+        L.append("- Budget capped by the method's own cost per evaluation (see `mixopt/studies/league.py`, "
+                 "`BUDGET_CAPS`): " + ", ".join(f"`{m}` at {c}" for m, c in caps.items()) + "; those runs end there.")
     return L
 
 
@@ -118,11 +127,13 @@ def report(doc: dict) -> str:
          f"{st['seed']}; code `{doc['code_version']}`; {doc['machine'].get('cpus')} CPUs; "
          f"{timing_sentence(doc)}, {doc.get('jobs')} jobs"
          f"{'; a QUICK study (smoke test), not the full league' if doc.get('quick') else ''}.", "",
-         "Families: gradient = sqp (baseline materials), ipopt-enum, minlp; hybrid = memetic; evolutionary = every "
+         "Families: gradient = sqp (baseline materials), ipopt-enum, minlp, nlopt:MMA, nlopt:SLSQP; hybrid = memetic; "
+         "evolutionary = every "
          "other method (population-based, derivative-free). Each family's champion is its method with the smallest "
          "median gap.", "", "## Per method", ""]
     e1, e2 = (f"{100 * g:g}" for g in ERT_GAPS)
-    hdr = ["method", "family", "library", "version", "runs", "feasible", "median gap %", "best gap %", "worst gap %",
+    hdr = ["method", "family", "constraints", "library", "version", "runs", "feasible", "median gap %", "best gap %",
+           "worst gap %",
            f"ERT {e1} % (eq.)", f"ERT {e2} % (eq.)", f"ERT {e2} % (s)", "median wall s",
            "overhead per eval (us)", "median gap % at equal wall"]
     order = sorted(st["methods"], key=lambda m: (per[m]["gap_pct"]["median"] is None, per[m]["gap_pct"]["median"] or 0))
@@ -130,12 +141,15 @@ def report(doc: dict) -> str:
     for m in order:
         p = per[m]
         ov = p["overhead_per_eval_s"]
-        rows.append([m, p["family"], p["library"], p["library_version"], p["runs"], p["feasible"],
+        rows.append([m, p["family"], p.get("constraint_handling") or "-", p["library"], p["library_version"], p["runs"],
+                     p["feasible"],
                      _f(p["gap_pct"]["median"], 3), _f(p["gap_pct"]["best"], 3), _f(p["gap_pct"]["worst"], 3),
                      _ert(p["ert"][e1]["eq"]), _ert(p["ert"][e2]["eq"]), _ert(p["ert"][e2]["wall_s"], 3),
                      _f(p["wall_s"].get("median"), 3), _f(None if ov is None else 1e6 * ov, 3),
                      _f(p["at_equal_wall"]["gap_pct_median"], 3)])
     L += [markdown_table(hdr, rows), "",
+          "Constraints: how the method treats them (penalty: the protocol's penalised fitness; native: the library's "
+          "own constraint handling; exact: a gradient method's constraint functions). "
           "ERT (expected running time, COCO): the cost of all runs (a successful run counted to its first hit) over "
           "the number of runs that reach the target; `inf`: no run reached it. Columns (eq.) in "
           "evaluation-equivalents, (s) in wall seconds. Overhead per evaluation: (wall time - time inside "
