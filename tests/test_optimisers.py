@@ -186,7 +186,7 @@ def test_infeasible_problem_stochastic(method):
 
 
 def test_unknown_method_lists_the_methods():
-    with pytest.raises(ValueError, match=r"unknown method 'nope'; available: \[.*'de', 'ga'.*'nsga2', 'pso'.*'sqp'"):
+    with pytest.raises(ValueError, match=r"unknown method 'nope'; available: \[.*'de'.*'ga'.*'nsga2'.*'pso'.*'sqp'"):
         run(tp.sphere(), "nope")
 
 
@@ -268,3 +268,17 @@ def test_de_budget_is_exact():
     assert r.nfev == base.DEFAULT_BUDGET and r.options["maxiter"] == 149 and r.nit == 150
     r = run(tp.sphere(), "de", budget=777, rng=0, population=50)
     assert r.nfev == 750
+
+
+@pytest.mark.parametrize("method,handling", [("ga", "penalty"), ("pso", "penalty"), ("de", "penalty"),
+                                              ("nsga2", "native")])
+def test_every_record_declares_its_constraint_handling(method, handling):
+    assert run(tp.g04(), method, budget=200, rng=0).extra["constraint_handling"] == handling
+
+
+def test_a_plugin_that_declares_nothing_is_undeclared():
+    rec = run(tp.sphere(), "de", budget=100, rng=0)
+    rec.extra.pop("constraint_handling")
+    assert base.declared("my_pkg.mod:search", rec).extra["constraint_handling"] == "undeclared"
+    rec.extra["constraint_handling"] = "native"
+    assert base.declared("my_pkg.mod:search", rec).extra["constraint_handling"] == "native"  # a method's own word stands

@@ -415,7 +415,8 @@ def run(problem: Problem, method: str, *, budget: int = DEFAULT_BUDGET, seconds:
         raise ValueError(f"seconds must be a positive number of wall seconds or None, got {seconds!r}")
     counted = BudgetedProblem(check_problem(problem), int(budget))
     if seconds is None:
-        return check_record(counted, fn(counted, budget=int(budget), rng=rng, callback=callback, **options))
+        return declared(method, check_record(counted, fn(counted, budget=int(budget), rng=rng, callback=callback,
+                                                         **options)))
     counted.deadline = time.perf_counter() + float(seconds)
     asked = [False]
 
@@ -430,7 +431,22 @@ def run(problem: Problem, method: str, *, budget: int = DEFAULT_BUDGET, seconds:
             rec.status = STATUS_SUCCESS if rec.feasible else STATUS_FAILED
             rec.success = rec.status == STATUS_SUCCESS
         rec.message = f"{rec.message}; wall budget of {seconds:g} s spent"
-    return check_record(counted, rec)
+    return declared(method, check_record(counted, rec))
+
+
+#: how each built-in method treats the constraints: ``penalty`` (it maximises the protocol's
+#: penalised fitness), ``native`` (its own rule: NSGA-II's constrained domination, or a
+#: library's handling), ``exact`` (a gradient method: the constraint functions and their
+#: derivatives); the library adapters declare theirs in their records (``peers.finish``)
+CONSTRAINT_HANDLING = {"ga": "penalty", "pso": "penalty", "de": "penalty", "nsga2": "native", "sqp": "exact",
+                       "ipopt-enum": "exact", "minlp": "exact", "memetic": "penalty+exact"}
+
+
+def declared(method: str, rec: RunRecord) -> RunRecord:
+    """``rec`` with ``extra["constraint_handling"]``: the method's own declaration, else
+    :data:`CONSTRAINT_HANDLING`'s, else ``"undeclared"`` (a plug-in that says nothing)."""
+    rec.extra.setdefault("constraint_handling", CONSTRAINT_HANDLING.get(method, "undeclared"))
+    return rec
 
 
 class RecordMismatch(ValueError):
