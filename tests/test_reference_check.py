@@ -102,3 +102,11 @@ def test_the_command_exits_1_naming_the_margin_on_a_doctored_reference(tmp_path)
     missing = subprocess.run([*cmd[:4], str(tmp_path / "nowhere")], cwd=ROOT, check=False, capture_output=True,
                              text=True, timeout=120)
     assert missing.returncode == 2 and "no reference.json" in missing.stderr
+
+
+def test_a_study_whose_run_beats_the_reference_fails_and_says_by_how_much():
+    from mixopt.studies.reference_check import ReferenceBeaten, check_runs
+
+    check_runs({"ga": [0.5, 0.78], "sqp": [-3.0]}, 0.78, "compare")  # equal, below, infeasible: fine
+    with pytest.raises(ReferenceBeaten, match=r"league: a run of sqp reached F = 0\.781000000, 1\.28e-03"):
+        check_runs({"ga": [0.7801], "sqp": [0.781]}, 0.78, "league")

@@ -124,7 +124,13 @@ def main(argv=None) -> int:
     # the best-known optimum: the output folder's, else the committed one (a quick study in
     # results/quick/ still measures its gaps against results/reference.json)
     reference = out / "reference.json" if problem is not None else input_file(out, "reference.json")
-    analysis = analyse(records, study.settings, reference=str(reference))
+    from mixopt.studies.reference_check import ReferenceBeaten
+
+    try:
+        analysis = analyse(records, study.settings, reference=str(reference))
+    except ReferenceBeaten as e:  # the runs are saved; the reference must be recomputed first
+        print(f"compare: error: {e}", file=sys.stderr)
+        return 1
     timing = timing_fields(study, wall, out / "compare.json")
     paths = write_outputs(out, analysis, records, {"study_key": study.key, **timing,
                                                   "jobs": args.jobs, "scheduler": args.scheduler, "quick": quick})
@@ -199,7 +205,13 @@ def main_extended(args) -> int:
     if isinstance(done, int):  # interrupted, or runs without a result
         return done
     records, wall = done
-    analysis = L.analyse(records, study.settings, reference=str(input_file(out, "reference.json")))
+    from mixopt.studies.reference_check import ReferenceBeaten
+
+    try:
+        analysis = L.analyse(records, study.settings, reference=str(input_file(out, "reference.json")))
+    except ReferenceBeaten as e:
+        print(f"compare: error: {e}", file=sys.stderr)
+        return 1
     timing = timing_fields(study, wall, out / "league.json")
     paths = write_outputs(out, analysis, records, {"study_key": study.key, **timing,
                                                   "jobs": args.jobs, "scheduler": args.scheduler, "quick": quick,

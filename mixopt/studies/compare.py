@@ -29,6 +29,7 @@ from .compare_ecdf import ecdf_section, ecdf_sentence
 from .compare_figures import compare_figures
 from .problem_file import problem_setting, problem_task
 from .reference import load_reference
+from .reference_check import check_runs
 
 DEFAULT_METHODS = ("ga", "pso", "de", "sqp")
 ALPHA_REPORT = rules("compare")["alpha_report"]
@@ -146,6 +147,7 @@ def analyse(records: list[dict], settings: dict, reference=None, *, allow_missin
     out: dict[str, Any] = {"settings": settings, "per_method": per_method, "pairwise": rows, "ranking": rank,
                            "ecdf": ecdf_section(curves, grid, finals, f_ref)}
     if f_ref is not None and ref_doc:  # one implies the other (f_ref is read from ref_doc)
+        check_runs(finals, f_ref, "compare")
         out["reference"] = reference_summary(ref_doc, reference)
         for m in methods:
             per_method[m]["gap"] = optimality_gaps(finals[m], f_ref)

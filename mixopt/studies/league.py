@@ -45,6 +45,7 @@ from ..harness.runner import Study, Task, task_seed
 from ..optimisers.base import DEFAULT_BUDGET, PEER_METHODS, STATUS_ERROR
 from ..problem import MixingArmProblem
 from .reference import load_reference
+from .reference_check import check_runs
 
 #: the project's methods in the extended suite
 CORE_METHODS = ("ga", "pso", "de", "sqp", "ipopt-enum", "minlp", "memetic")
@@ -261,6 +262,7 @@ def analyse(records: list[dict], settings: dict, reference, *, allow_missing: bo
                   "at_equal_wall": {"fitness": _summary(at_t), "gap_pct_median": _med(_gap(at_t, f_ref))}}
         ecdf_eq[m] = S.ecdf_runtimes([(a[0], a[2]) for a in axes[m]], targets, eq_grid).tolist()
         ecdf_wall[m] = S.ecdf_runtimes([(a[1], a[2]) for a in axes[m]], targets, wall_grid).tolist()
+    check_runs(finals, f_ref, "league")
     rows = S.pairwise(finals)
     out = {"settings": settings, "reference_fitness": f_ref, "cost_ratio": ratio, "equal_wall_s": t_equal,
            "per_method": per, "pairwise": rows,

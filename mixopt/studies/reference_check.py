@@ -24,7 +24,8 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize
 
-__all__ = ["FD_STEP", "TOLERANCE", "beaten_by", "check_reference", "committed_runs", "slsqp_exact"]
+__all__ = ["FD_STEP", "TOLERANCE", "ReferenceBeaten", "beaten_by", "check_reference", "check_runs", "committed_runs",
+           "slsqp_exact"]
 
 #: how far (relative) a solve or a run may exceed F_ref before the reference is beaten: the
 #: solvers' own stopping tolerances are about 1e-8 in F, and a real better optimum is found by
@@ -38,6 +39,25 @@ def beaten_by(fitness: float, f_ref: float, tolerance: float = TOLERANCE) -> flo
     """The relative margin by which ``fitness`` beats ``f_ref``, or None if it does not (beyond ``tolerance``)."""
     margin = (float(fitness) - f_ref) / abs(f_ref)
     return margin if np.isfinite(margin) and margin > tolerance else None
+
+
+class ReferenceBeaten(ValueError):
+    """A study's run beats F_ref by more than :data:`TOLERANCE`: the reference does not hold."""
+
+
+def check_runs(finals: dict, f_ref: float, study: str, tolerance: float = TOLERANCE) -> None:
+    """Raise :class:`ReferenceBeaten`, naming the best offender and its margin, if any final
+    (penalised) fitness of ``finals`` (method -> values) beats ``f_ref`` beyond ``tolerance``."""
+    worst = None
+    for m, values in finals.items():
+        for v in np.asarray(values, float):
+            margin = beaten_by(float(v), f_ref, tolerance)
+            if margin is not None and (worst is None or margin > worst[1]):
+                worst = (m, margin, float(v))
+    if worst is not None:
+        raise ReferenceBeaten(f"{study}: a run of {worst[0]} reached F = {worst[2]:.9f}, {worst[1]:.2e} (relative) above "
+                              f"F_ref = {f_ref:.9f}: the reference does not hold; recompute it (python -m "
+                              "benchmarks.reference) before reading any gap")
 
 
 def slsqp_exact(problem, x0, *, maxiter: int = 200, fd_step: float = FD_STEP) -> dict[str, Any]:
