@@ -51,7 +51,6 @@ import os
 import platform
 import shutil
 import subprocess
-import tempfile
 import threading
 from collections.abc import Callable, Iterable, Sequence
 from functools import cache
@@ -60,7 +59,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from . import csplit, libcache
+from . import csplit, libcache, orphans
 from . import lanes as _lanes
 from .libcache import cache_dir
 
@@ -412,7 +411,7 @@ def compile_functions(funcs: Sequence[ca.Function], key: str, out: Path, flags: 
 
 def _run(cmd: list[str], key: str, n_flags: int) -> None:
     try:
-        res = subprocess.run(cmd, check=False, capture_output=True, text=True)
+        res = orphans.run_tied(cmd)  # killed with this process: no orphan compiler
     except OSError as e:
         res = subprocess.CompletedProcess(cmd, -1, "", str(e))
     if res.returncode != 0:
@@ -434,7 +433,7 @@ def compile_c(src: str, key: str, out: Path, flags: Sequence[str] | None = None)
     """Compile the C source ``src`` into the shared library ``out`` (``key`` names the files)."""
     cc = _compiler()
     flags = tuple(compiler_flags(cc) if flags is None else flags)
-    with tempfile.TemporaryDirectory(prefix="mixopt_cg_") as tmp:
+    with orphans.scratch_dir() as tmp:
         c_file = Path(tmp) / f"{key}.c"
         c_file.write_text(src)
         _run([cc, *flags, *LINK_FLAGS, str(c_file), "-o", str(out), "-lm"], key, len(flags))
@@ -450,7 +449,7 @@ def compile_units(srcs: Sequence[str], key: str, out: Path, flags: Sequence[str]
 
     cc = _compiler()
     flags = tuple(compiler_flags(cc) if flags is None else flags)
-    with tempfile.TemporaryDirectory(prefix="mixopt_cg_") as tmp:
+    with orphans.scratch_dir() as tmp:
         objs = []
         for k, src in enumerate(srcs):
             (Path(tmp) / f"{key}_{k}.c").write_text(src)

@@ -5,7 +5,9 @@ format: the digest and the library's file name), written after the library has b
 into place. A library is loaded only if its checksum matches: loading a truncated or foreign
 shared object crashes Python (a bus error or segfault) with no message, so the check must
 come first. A file that fails the check is moved aside (renamed ``<key>.so.bad-<time>``, kept
-for inspection) and rebuilt, with one warning naming it.
+for inspection, the newest :data:`KEEP_QUARANTINED` of each library) and rebuilt, with one
+warning naming it. A build's temporary ``.<key>.<owner>.so.tmp`` carries its owner
+(:func:`mixopt.model.orphans.owner_tag`); those of dead builders are removed before a build.
 
 Builders of one key take a file lock (``<key>.so.lock``, the ``filelock`` package), so
 processes that start together (pool workers, pytest-xdist) compile each library once: the
@@ -30,7 +32,11 @@ from pathlib import Path
 
 from filelock import FileLock, Timeout
 
+from . import orphans
+
 CHECKSUM_SUFFIX = ".sha256"
+#: set-aside copies kept per library (the newest); older ones are deleted
+KEEP_QUARANTINED = 3
 
 
 class CacheWarning(UserWarning):
@@ -122,9 +128,24 @@ def quarantine(so: Path, reason: str) -> Path | None:
     with contextlib.suppress(FileNotFoundError):  # a library written without its checksum file
         os.replace(checksum_path(so), dest.with_name(dest.name + CHECKSUM_SUFFIX) if dest else checksum_path(so))
     if dest is not None:
+        prune_quarantined(so)
         warnings.warn(f"mixopt: cached library {so} was rejected because {reason}; moved it to {dest.name} "
                       f"and rebuilding it", CacheWarning, stacklevel=3)
     return dest
+
+
+def prune_quarantined(so: Path, keep: int = KEEP_QUARANTINED) -> list[Path]:
+    """Delete all but the newest ``keep`` set-aside copies ``<key>.so.bad-<time>-<pid>`` of
+    ``so`` (and their checksum files); the deleted."""
+    copies = sorted((p for p in so.parent.glob(f"{so.name}.bad-*") if not p.name.endswith(CHECKSUM_SUFFIX)),
+                    key=lambda p: (p.name.split(".bad-", 1)[1].split("-")[0], p.stat().st_ctime), reverse=True)
+    gone = []
+    for old in copies[keep:]:
+        for f in (old, old.with_name(old.name + CHECKSUM_SUFFIX)):
+            with contextlib.suppress(FileNotFoundError):
+                f.unlink()
+                gone.append(f)
+    return gone
 
 
 def _write_atomic(path: Path, data: bytes) -> None:
@@ -168,7 +189,8 @@ def ensure(key: str, build: Callable[[Path], None], *, what: str = "") -> Path:
         note = f" ({what})" if what else ""
         print(f"mixopt: compiling {key} into {d}{note}...", file=sys.stderr, flush=True)
         t0 = time.perf_counter()
-        fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{key}.", suffix=".so.tmp")
+        orphans.remove_stale(d, ".*.so.tmp")  # of builders killed mid-build (never a live one's)
+        fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{key}.{orphans.owner_tag()}.", suffix=".so.tmp")
         os.close(fd)
         try:
             build(Path(tmp))
