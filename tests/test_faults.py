@@ -50,8 +50,9 @@ def sphere_study(root: Path, flag: str = "", runs: int = 2) -> Study:
                  flaky_sphere)
 
 
-def fake_record(task: Task, final: float = 0.8) -> dict:
-    """A finished run record of the comparison's shape (what ``execute`` returns)."""
+def fake_record(task: Task, final: float = 0.7) -> dict:
+    """A finished run record of the comparison's shape (what ``execute`` returns); its fitness is
+    below F_ref, since a study fails when a run beats the reference."""
     nfev = np.linspace(100, task.budget, 10).astype(int)
     best = final - np.geomspace(0.2, 1e-6, 10)
     best[-1] = final
@@ -70,11 +71,11 @@ def failing_execute(task: Task, factory) -> dict:
     if task.run == 1:
         return {"method": task.method, "seed": task.seed, "status": STATUS_ERROR, "success": False,
                 "message": "RuntimeError: injected fault", "task": asdict(task)}
-    return fake_record(task, 0.8 - 0.01 * task.run)
+    return fake_record(task, 0.7 - 0.01 * task.run)
 
 
 def healthy_execute(task: Task, factory) -> dict:
-    return fake_record(task, 0.8 - 0.01 * task.run)
+    return fake_record(task, 0.7 - 0.01 * task.run)
 
 
 def slow_execute(task: Task, factory) -> dict:

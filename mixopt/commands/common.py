@@ -12,6 +12,8 @@ import time
 from pathlib import Path
 
 from mixopt.harness.io import atomic_write, markdown_table, write_json
+from mixopt.harness.runner import SchedulerLost
+from mixopt.harness.study_lock import StudyBusy
 
 #: the checkout this package runs from (mixopt/commands/common.py -> the root), else the working
 #: directory: an installed package writes into ./results
@@ -121,6 +123,8 @@ def check_scheduler(address: str) -> str | None:
         return "--scheduler needs dask.distributed (pip install 'dask[distributed]')"
     try:
         Client(address, timeout="5s").close()
+    except MemoryError:  # a server that answers, but not in Dask's protocol: its reply read as a message length
+        return f"{address!r} answers, but it is not a Dask scheduler (its reply is not Dask's protocol)"
     except Exception as e:  # noqa: BLE001 - unreachable, refused, bad address: each is one error line
         return f"cannot reach Dask scheduler {address!r}: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
     return None
@@ -305,6 +309,10 @@ def run_interruptible(command: str, study, args: argparse.Namespace, *, note: st
         print(f"\n{command}: interrupted; {note}{done} of {len(study.tasks)} {what} are saved in {study.folder}; "
               "rerun the same command to finish", file=sys.stderr)
         return 130
+    except (StudyBusy, SchedulerLost) as e:  # another process on --out; the cluster gone: finished runs kept
+        more = "; the finished runs are saved: rerun the same command to finish" if isinstance(e, SchedulerLost) else ""
+        print(f"{command}: error: {e}{more}", file=sys.stderr)
+        return 1
     except OSError as e:  # a full disk, a folder gone read-only: the runs written so far are kept
         where = f" {e.filename}" if e.filename else ""
         try:

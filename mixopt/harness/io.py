@@ -12,10 +12,13 @@ import numpy as np
 
 def atomic_write(path: str | Path, text: str) -> Path:
     """Write ``text`` to a temporary file beside ``path`` and rename it into place (an
-    ``OSError`` of the write, e.g. a full disk, names ``path``; the temporary file is removed)."""
+    ``OSError`` of the write, e.g. a full disk, names ``path``; the temporary file is removed).
+
+    The temporary file is ``.<name>.<pid>.<random>.tmp``: the writer's pid tells a clean-up
+    (:func:`mixopt.harness.study_lock.remove_stale_temporaries`) whether its writer is alive."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "w") as fh:
             fh.write(text)

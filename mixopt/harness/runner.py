@@ -23,9 +23,11 @@ thread polls the parent's pid.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import hashlib
 import json
+import logging
 import multiprocessing
 import os
 import signal
@@ -47,6 +49,7 @@ from ..optimisers.base import STATUS_ERROR
 from ..spec.provenance import source_hash
 from .io import atomic_write
 from .records import record_error, with_task_identity
+from .study_lock import prune_damaged, remove_stale_temporaries, study_lock
 
 
 @dataclass(frozen=True)
@@ -224,13 +227,15 @@ class Study:
             why = f"{type(e).__name__}: {e}"
         if why is None:
             return with_task_identity(rec, rec["task"])
-        aside = p.with_name(f"{p.name}.damaged-{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}")
+        stamp = f"{time.strftime('%Y%m%dT%H%M%S')}.{time.time_ns() // 1000 % 10**6:06d}"  # two in a second differ
+        aside = p.with_name(f"{p.name}.damaged-{stamp}-{os.getpid()}")
         try:
             os.replace(p, aside)
         except FileNotFoundError:  # another process moved it first
             return None
         warnings.warn(f"damaged run file {p} ({len(data)} bytes; {why}) moved to {aside.name}; the run will be redone",
                       RuntimeWarning, stacklevel=2)
+        prune_damaged(p)
         return None
 
     def pending(self) -> list[Task]:
@@ -295,12 +300,18 @@ class Study:
         """Execute the pending tasks (failed runs included) and return every result on disk.
 
         ``KeyboardInterrupt`` propagates after the queued and in-flight runs are cancelled;
-        the finished ones are on disk already."""
+        the finished ones are on disk already. The study folder is locked for the call
+        (:func:`~mixopt.harness.study_lock.study_lock`): a second process on the same folder
+        gets :class:`~mixopt.harness.study_lock.StudyBusy` at once, and computes nothing. A
+        Dask scheduler lost mid-study gives :class:`SchedulerLost`; the finished runs are kept."""
         self.folder.mkdir(parents=True, exist_ok=True)
+        with study_lock(self.folder):
+            return self._run_locked(jobs, scheduler, progress)
+
+    def _run_locked(self, jobs: int, scheduler: str | None, progress: bool) -> list[dict]:
         if not (self.folder / "settings.json").exists():
             write_atomic(self.folder / "settings.json", {"settings": self.settings, "code": code_version()})
-        for stale in self.folder.glob(".*.tmp"):  # half-written files of runs that were in flight
-            stale.unlink(missing_ok=True)
+        remove_stale_temporaries(self.folder)  # half-written files of runs that were in flight
         todo = self.pending()
         bar = _progress(len(self.tasks), len(self.tasks) - len(todo), progress)
         t0, stored0 = time.perf_counter(), self._stored
@@ -379,15 +390,52 @@ class Study:
     def _run_dask(self, todo: list[Task], address: str, bar) -> None:
         from distributed import Client, as_completed
 
-        with Client(address, timeout="10s") as client:
+        with _quiet_client_log(), Client(address, timeout="10s") as client:
             futures = client.map(execute, todo, factory=self.factory, pure=False)
             try:
                 for f in as_completed(futures):
-                    self._store(f.result())
+                    try:
+                        rec = f.result()
+                    except Exception as e:  # execute() returns a record for any failure of a run: this is the cluster's
+                        if client.status != "running" or f.status == "cancelled" or _is_connection_error(e):
+                            raise SchedulerLost(address, e) from e
+                        raise
+                    self._store(rec)
                     bar.update(1)
             except BaseException:
-                client.cancel(futures)
+                with contextlib.suppress(Exception):  # a scheduler that is gone cannot cancel anything
+                    client.cancel(futures)
                 raise
+
+
+class SchedulerLost(RuntimeError):
+    """The Dask scheduler went away in the middle of a study; the message is one line."""
+
+    def __init__(self, address: str, cause: BaseException):
+        self.address = address
+        first = str(cause).splitlines()[0] if str(cause) else ""
+        super().__init__(f"lost the Dask scheduler {address} in the middle of the study "
+                         f"({type(cause).__name__}{': ' + first[:160] if first else ''})")
+
+
+@contextlib.contextmanager
+def _quiet_client_log():
+    """Dask's client logs a lost scheduler as a traceback at ERROR level (while it tries to
+    reconnect); for the study it is one :class:`SchedulerLost` line, so that log is muted for the
+    study's duration (CRITICAL still shows)."""
+    log = logging.getLogger("distributed.client")
+    level = log.level
+    log.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        log.setLevel(level)
+
+
+def _is_connection_error(e: BaseException) -> bool:
+    from distributed.comm.core import CommClosedError
+
+    return isinstance(e, (CommClosedError, OSError, TimeoutError)) or type(e).__name__.endswith("CancelledError")
 
 
 def _last_byte(path: Path) -> bytes:
