@@ -223,3 +223,16 @@ def test_a_host_that_is_no_dask_scheduler_gets_one_line():
     finally:
         srv.close()
     assert msg is not None and "\n" not in msg and "EiB" not in msg, msg
+
+
+# -- LOW: outputs get the umask's mode, not mkstemp's 0600 ---------------------------------------
+@pytest.mark.parametrize("mask", [0o022, 0o077])
+def test_outputs_are_written_with_the_umask_mode(tmp_path, mask):
+    from mixopt.harness.io import write_json
+
+    old = os.umask(mask)
+    try:
+        p = write_json(tmp_path / "out.json", {"a": 1})
+    finally:
+        os.umask(old)
+    assert p.stat().st_mode & 0o777 == 0o666 & ~mask

@@ -10,6 +10,13 @@ from pathlib import Path
 import numpy as np
 
 
+def _file_mode() -> int:
+    """The mode ``open`` would give a new file: 0o666 less the umask (read once per call)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def atomic_write(path: str | Path, text: str) -> Path:
     """Write ``text`` to a temporary file beside ``path`` and rename it into place (an
     ``OSError`` of the write, e.g. a full disk, names ``path``; the temporary file is removed).
@@ -22,6 +29,7 @@ def atomic_write(path: str | Path, text: str) -> Path:
     try:
         with os.fdopen(fd, "w") as fh:
             fh.write(text)
+        os.chmod(tmp, _file_mode())  # mkstemp makes it 0600; an output is as readable as any new file
         os.replace(tmp, path)
     except OSError as e:
         Path(tmp).unlink(missing_ok=True)
