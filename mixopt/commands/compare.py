@@ -69,7 +69,7 @@ def parser() -> argparse.ArgumentParser:
                    help="paper (default): the paper's GA/PSO/DE/SQP comparison; extended: the league of every "
                         "method family and library adapter (mixopt/studies/league.py)")
     p.add_argument("--peer-runs", type=int, default=None,
-                   help="--suite extended: runs per library adapter (default 2, NGOpt 1; --quick: 2)")
+                   help="--suite extended: runs per library adapter (default 15; --quick: 2)")
     add_problem(p, note="paper suite only; the gaps to F_ref need that problem's reference.json (benchmarks.reference "
                        "--problem) in the output folder")
     p.add_argument("--seed", type=int, default=2024, help="study seed; per-run seeds derive from it (default 2024)")

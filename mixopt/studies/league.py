@@ -26,7 +26,7 @@ Default runs: the full study must finish within 15 minutes on the 2-core machine
 on 2026-12-16 (the defaults below, 101 runs, 2 jobs, code ``6f7b5d03ad4a1737``, one core shared
 with a test run for part of it): **498 s**. Median seconds per run: ga 5.4, pso 4.8, de 5.7,
 sqp 6.9, ipopt-enum 6.7, minlp 8.3, memetic 6.1, the pymoo / pygmo / cma adapters 5.3-12.8,
-nevergrad:NGOpt 270 (its own overhead; hence :data:`RUN_CAPS`). Every method's solvers are built
+nevergrad:NGOpt 270 (its own overhead; now capped, :data:`BUDGET_CAPS`). Every method's solvers are built
 once per worker (:class:`~mixopt.optimisers.base.ProblemCache`), about 15 s each for the gradient
 methods; before that cache was keyed right, every gradient run rebuilt them and the same study
 took 2,440 s on a loaded machine. ``ipopt-enum`` has 20 runs (:data:`RUN_FLOORS`): issue 11's
@@ -58,19 +58,21 @@ FAMILIES = {"gradient": ("sqp", "ipopt-enum", "minlp", "nlopt:MMA", "nlopt:SLSQP
 #: runs per project method and per library adapter by default (the module docstring gives
 #: the measurement behind them)
 DEFAULT_RUNS = 15
-DEFAULT_PEER_RUNS = 2
+DEFAULT_PEER_RUNS = 15
 #: a method is named its family's champion only on at least this many runs (fewer cannot
 #: carry a ranking); the others are listed, and the report says they were not eligible
 MIN_CHAMPION_RUNS = 15
 #: budgets (evaluations) that an adapter's own cost per evaluation caps, with the reason: each
 #: such run ends there, and the report says so. optuna's TPE refits its Parzen estimators on
 #: every past trial at each new one (29 s for 500 trials and 158 s for 2,000 here, so hours at
-#: 15,000); egobox caps itself at its MAX_BUDGET (a kriging refit per evaluation)
-BUDGET_CAPS = {"optuna:TPE": 1000, "egobox:Egor": 300}
-#: at most this many runs of an adapter whose own overhead dwarfs the evaluations (NGOpt:
-#: about 500 s of its own per run at 15,000 evaluations, measured); its runs start first so
-#: that the other core works through the rest meanwhile
-RUN_CAPS = {"nevergrad:NGOpt": 1}
+#: 15,000); egobox caps itself at its MAX_BUDGET (a kriging refit per evaluation); nevergrad's
+#: NGOpt asks and tells one design at a time, about 16 ms of its own per design (242 s for one
+#: run of 15,000 here: 15 runs would be an hour of the study)
+BUDGET_CAPS = {"optuna:TPE": 1000, "egobox:Egor": 300, "nevergrad:NGOpt": 2000}
+#: the adapters whose runs take longest (their own overhead): their runs start first, so that
+#: the other core works through the short ones meanwhile
+SLOW_FIRST = ("nevergrad:NGOpt", "optuna:TPE", "optuna:CmaEs", "optuna:NSGAII", "egobox:Egor", "pygmo:sade",
+              "pygmo:ihs")
 #: more runs than the default for a method whose claim needs them: issue 11's acceptance is
 #: "within 0.1 % of F_ref in at least 19 of 20 runs", checked on ipopt-enum, the method that
 #: reaches F_ref (20 runs of 10-25 s each, about 2.5 minutes more on 2 cores)
@@ -139,8 +141,8 @@ def build_study(root, *, cost_ratio: float, methods=EXTENDED_METHODS, runs: int 
         if isinstance(v, bool) or int(v) != v or v < 1:
             raise ValueError(f"league: {name} must be an integer >= 1, got {v!r}")
     options = options or {}
-    n_runs = {m: min(max(int(peer_runs if ":" in m else runs), RUN_FLOORS.get(m, 0) if runs >= DEFAULT_RUNS else 0),
-                     RUN_CAPS.get(m, 10**9)) for m in methods}
+    n_runs = {m: max(int(peer_runs if ":" in m else runs), RUN_FLOORS.get(m, 0) if runs >= DEFAULT_RUNS else 0)
+              for m in methods}
     caps = {m: BUDGET_CAPS[m] for m in methods if m in BUDGET_CAPS and BUDGET_CAPS[m] < int(budget)}
     settings = {"study": "league", "methods": list(methods), "runs": n_runs, "budget": int(budget), "seed": seed,
                 "cost_ratio": float(cost_ratio), "options": options,
@@ -148,7 +150,7 @@ def build_study(root, *, cost_ratio: float, methods=EXTENDED_METHODS, runs: int 
                 **({} if min_champion_runs == MIN_CHAMPION_RUNS else {"min_champion_runs": int(min_champion_runs)})}
     tasks = [Task(m, r, task_seed(seed, m, r), min(int(budget), caps.get(m, int(budget))),
                   {**method_options(m, r, cost_ratio), **options.get(m, {})})
-             for m in sorted(methods, key=lambda m: m not in RUN_CAPS) for r in range(n_runs[m])]
+             for m in sorted(methods, key=lambda m: m not in SLOW_FIRST) for r in range(n_runs[m])]
     return Study(root, settings, tasks, factory)
 
 
