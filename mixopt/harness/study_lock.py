@@ -27,6 +27,8 @@ from pathlib import Path
 
 from filelock import FileLock, Timeout
 
+from ..model.orphans import pid_alive
+
 LOCK = ".lock"
 OWNER = ".lock.owner"
 
@@ -76,16 +78,6 @@ def study_lock(folder: Path) -> Iterator[None]:
         lock.release()
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # someone else's process: alive
-        return True
-    return True
-
-
 def remove_stale_temporaries(folder: Path) -> list[Path]:
     """Delete the half-written temporary files (``.*.tmp``) in ``folder`` whose writer is gone;
     the files deleted. Call it holding :func:`study_lock` (no other runner writes then).
@@ -96,7 +88,7 @@ def remove_stale_temporaries(folder: Path) -> list[Path]:
     gone = []
     for tmp in folder.glob(".*.tmp"):
         m = _TMP_PID.search(tmp.name)
-        if m is not None and int(m.group(1)) != os.getpid() and _alive(int(m.group(1))):
+        if m is not None and int(m.group(1)) != os.getpid() and pid_alive(int(m.group(1))):
             continue
         tmp.unlink(missing_ok=True)
         gone.append(tmp)
