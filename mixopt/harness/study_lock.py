@@ -62,7 +62,7 @@ def _owner(folder: Path) -> int | None:
 def study_lock(folder: Path) -> Iterator[None]:
     """Hold ``folder``'s lock for the body; :class:`StudyBusy` at once if another process holds it.
 
-    Re-entrant within a process (one ``FileLock`` object per lock file, kept in :data:`_LOCKS`), so a study whose
+    Re-entrant within a process (one ``FileLock`` object per lock file, kept in ``_LOCKS``), so a study whose
     ``run`` calls itself (the pool's retry) does not lock itself out."""
     with _REGISTRY_LOCK:
         lock = _LOCKS.setdefault(str(Path(folder).resolve() / LOCK), FileLock(folder / LOCK, timeout=0))
