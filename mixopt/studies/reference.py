@@ -265,7 +265,7 @@ def best_known_optimum(problem=None, *, assignments=None, progress=None, **setti
                            "best_stage": label(top["stages"][top["best_stage"]]["smooth"]) if top else None,
                            "certificate": (summary(kkt_certificate(problem, top["stages"][top["best_stage"]]["x"]))
                                            if top and st["exact_polish"] else None)})
-    per_assign.sort(key=lambda r: -np.inf if r["best_fitness"] is None else -r["best_fitness"])
+    per_assign.sort(key=lambda r: np.inf if r["best_fitness"] is None else -r["best_fitness"])
     local = local_check(problem, x_ref, f_ref, n=int(st["local_samples"]), box=float(st["local_box"]), seed=st["seed"])
     gain = [s["stages"][len(solvers) - 1]["fitness"] - s["stages"][0]["fitness"] for s in solves
             if s["stages"][0]["feasible"] and s["stages"][len(solvers) - 1]["feasible"]]
