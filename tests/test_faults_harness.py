@@ -236,3 +236,48 @@ def test_outputs_are_written_with_the_umask_mode(tmp_path, mask):
     finally:
         os.umask(old)
     assert p.stat().st_mode & 0o777 == 0o666 & ~mask
+
+
+# -- LOW: another method list or more runs keeps every finished run ------------------------------
+def fast_sphere():
+    return Sphere(3)
+
+
+def _composed(root: Path, methods: tuple[str, ...], runs: int, code_note: str = "") -> Study:
+    tasks = [Task(m, r, task_seed(3, m, r), 400, {}, {}) for m in methods for r in range(runs)]
+    settings = {"study": "composed", "methods": list(methods), "runs": runs, "budget": 400, "note": code_note}
+    return Study(root, settings, tasks, fast_sphere, composition=("methods", "runs"))
+
+
+def test_reordered_methods_and_more_runs_reuse_every_finished_run(tmp_path, monkeypatch):
+    import mixopt.harness.runner as runner
+
+    first = _composed(tmp_path, ("ga", "de"), 2)
+    assert all(r["success"] for r in first.run(progress=False))
+    computed: list[str] = []
+    real = runner.execute
+
+    def counting(task, factory):
+        computed.append(task.name)
+        return real(task, factory)
+
+    monkeypatch.setattr(runner, "execute", counting)
+    second = _composed(tmp_path, ("de", "pso", "ga"), 3)
+    assert second.folder != first.folder
+    recs = second.run(progress=False)
+    assert sorted(computed) == ["de-002", "ga-002", "pso-000", "pso-001", "pso-002"]
+    assert len(recs) == 9
+    for t in first.tasks:  # the same record, byte for byte
+        assert second.path(t).read_bytes() == first.path(t).read_bytes()
+    # another setting that decides how a run is computed: nothing is shared
+    computed.clear()
+    third = _composed(tmp_path, ("ga", "de"), 2, code_note="other")
+    third.run(progress=False)
+    assert len(computed) == 4
+    # and a study that declares no composition shares nothing either
+    computed.clear()
+    tasks = [Task(m, r, task_seed(3, m, r), 400, {}, {}) for m in ("ga",) for r in range(2)]
+    plain = Study(tmp_path, {"study": "composed", "methods": ["ga"], "runs": 2, "budget": 400, "note": ""}, tasks,
+                  fast_sphere)
+    plain.run(progress=False)
+    assert len(computed) == 2

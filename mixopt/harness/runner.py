@@ -193,10 +193,19 @@ def _watch_parent(parent: int, interval: float = 1.0) -> None:
 class Study:
     """A folder of run files for one set of settings."""
 
-    def __init__(self, root: str | Path, settings: dict, tasks: Iterable[Task], factory: Callable):
+    def __init__(self, root: str | Path, settings: dict, tasks: Iterable[Task], factory: Callable, *,
+                 composition: Iterable[str] = ()):
+        """``composition``: the settings keys that say which runs the study holds (its method
+        list, its runs per method), not how any one run is computed. A run this study lacks is
+        then taken from a sibling study folder (same ``root``) whose settings differ only in
+        those keys, whose code version is this one and whose run file is a finished run of the
+        same task (method, run, seed, budget, options, problem): reordering the methods, adding
+        one or raising the runs keeps every finished run. Without ``composition`` nothing is
+        shared."""
         self.settings = settings
         self.key = study_key(settings)
         self.folder = Path(root) / self.key
+        self.composition = frozenset(composition)
         self.tasks = list(tasks)
         self._stored = 0  # runs stored by this object's run() calls (computed, not reused)
         self.factory = factory
@@ -217,7 +226,9 @@ class Study:
         try:
             data = p.read_bytes()
         except FileNotFoundError:
-            return None
+            data = self._from_sibling(task)
+            if data is None:
+                return None
         try:
             rec = json.loads(data.decode("utf-8"))
             why = record_error(rec)
@@ -236,6 +247,38 @@ class Study:
         warnings.warn(f"damaged run file {p} ({len(data)} bytes; {why}) moved to {aside.name}; the run will be redone",
                       RuntimeWarning, stacklevel=2)
         prune_damaged(p)
+        return None
+
+    def _same_runs(self, settings: dict) -> bool:
+        def strip(d: dict) -> str:
+            return json.dumps({k: v for k, v in d.items() if k not in self.composition}, sort_keys=True, default=str)
+
+        return strip(settings) == strip(self.settings)
+
+    def _from_sibling(self, task: Task) -> bytes | None:
+        """A finished run file of ``task`` from a sibling study folder that computes it the same
+        way (see ``composition``), copied into this folder; None if there is none."""
+        if not self.composition or not self.folder.parent.is_dir():
+            return None
+        want = json.loads(json.dumps(asdict(task), default=str))
+        code = code_version()
+        for d in sorted(self.folder.parent.iterdir()):
+            f = d / f"{task.name}.json"
+            if d == self.folder or not f.is_file():
+                continue
+            try:
+                meta = json.loads((d / "settings.json").read_text(encoding="utf-8"))
+                if meta.get("code") != code or not self._same_runs(meta["settings"]):
+                    continue
+                data = f.read_bytes()
+                rec = json.loads(data.decode("utf-8"))
+            except (OSError, ValueError, KeyError, TypeError, AttributeError):
+                continue  # no settings, damaged: not a donor
+            if rec.get("task") != want or record_error(rec) is not None or failed(rec):
+                continue
+            self.folder.mkdir(parents=True, exist_ok=True)
+            atomic_write(self.path(task), data.decode("utf-8"))
+            return data
         return None
 
     def pending(self) -> list[Task]:

@@ -66,9 +66,16 @@ MIN_CHAMPION_RUNS = 15
 #: such run ends there, and the report says so. optuna's TPE refits its Parzen estimators on
 #: every past trial at each new one (29 s for 500 trials and 158 s for 2,000 here, so hours at
 #: 15,000); egobox caps itself at its MAX_BUDGET (a kriging refit per evaluation); nevergrad's
-#: NGOpt asks and tells one design at a time, about 16 ms of its own per design (242 s for one
-#: run of 15,000 here: 15 runs would be an hour of the study)
-BUDGET_CAPS = {"optuna:TPE": 1000, "egobox:Egor": 300, "nevergrad:NGOpt": 2000}
+#: NGOpt asks and tells one design at a time (242 s for one run of 15,000 on the AVX-512
+#: machine; at 2,000 it picks another optimiser and takes about 190 s here, AVX2); optuna's
+#: CMA-ES sampler rereads every past trial at each new one (10 ms a trial at 1,000-2,000
+#: trials, 24.5 ms at 4,000: about 25 minutes a run at 15,000) and its NSGA-II costs about
+#: 10 ms a trial (150 s a run at 15,000), measured here on 2026-12-22
+BUDGET_CAPS = {"optuna:TPE": 1000, "egobox:Egor": 300, "nevergrad:NGOpt": 2000, "optuna:CmaEs": 2000,
+               "optuna:NSGAII": 2000}
+#: the league's settings that say which runs it holds, not how one is computed: a league with
+#: other methods, runs or caps reuses every finished run of the same task (Study ``composition``)
+COMPOSITION = ("methods", "runs", "budget_caps", "min_champion_runs")
 #: the adapters whose runs take longest (their own overhead): their runs start first, so that
 #: the other core works through the short ones meanwhile
 SLOW_FIRST = ("nevergrad:NGOpt", "optuna:TPE", "optuna:CmaEs", "optuna:NSGAII", "egobox:Egor", "pygmo:sade",
@@ -151,7 +158,7 @@ def build_study(root, *, cost_ratio: float, methods=EXTENDED_METHODS, runs: int 
     tasks = [Task(m, r, task_seed(seed, m, r), min(int(budget), caps.get(m, int(budget))),
                   {**method_options(m, r, cost_ratio), **options.get(m, {})})
              for m in sorted(methods, key=lambda m: m not in SLOW_FIRST) for r in range(n_runs[m])]
-    return Study(root, settings, tasks, factory)
+    return Study(root, settings, tasks, factory, composition=COMPOSITION)
 
 
 # -- analysis -------------------------------------------------------------------------------------
