@@ -49,7 +49,10 @@ from .reference_check import check_runs
 
 #: the project's methods in the extended suite
 CORE_METHODS = ("ga", "pso", "de", "sqp", "ipopt-enum", "minlp", "memetic")
-EXTENDED_METHODS = CORE_METHODS + tuple(PEER_METHODS)
+#: adapters left out of the league by default, with the reason (``--methods`` still runs them)
+LEFT_OUT = {"egobox:Egor": "a kriging refit per evaluation: 2 runs at 300 evaluations had not ended after 12 minutes "
+                           "each here (2026-12-22), so 15 runs would take hours; it belongs to a small-budget suite"}
+EXTENDED_METHODS = CORE_METHODS + tuple(m for m in PEER_METHODS if m not in LEFT_OUT)
 #: methods that take ``cost_ratio`` (gradient evaluations converted to evaluation-equivalents);
 #: NLopt's gradient algorithms call the same counted CasADi model as ours
 GRADIENT_OPTION_METHODS = ("ipopt-enum", "minlp", "memetic", "nlopt:MMA", "nlopt:SLSQP")

@@ -15,7 +15,7 @@ from ..harness.io import atomic_write, markdown_table, rebuild_from_json, timing
 from ..harness.io import fmt as _f
 from ..harness.machine import machine
 from ..harness.runner import code_version
-from .league import ERT_GAPS, MIN_CHAMPION_RUNS, WALL_REFERENCE, family, library_of
+from .league import ERT_GAPS, LEFT_OUT, MIN_CHAMPION_RUNS, WALL_REFERENCE, family, library_of
 from .league_figures import league_figures
 
 #: the per-run fields of league.json (besides the run's whole record under "record")
@@ -114,6 +114,9 @@ def answer_sentences(doc: dict) -> list[str]:
     if caps:
         L.append("- Budget capped by the method's own cost per evaluation (see `mixopt/studies/league.py`, "
                  "`BUDGET_CAPS`): " + ", ".join(f"`{m}` at {c}" for m, c in caps.items()) + "; those runs end there.")
+    gone = [m for m in LEFT_OUT if m not in st.get("methods", ())]
+    if gone:
+        L.append("- Left out by default (`LEFT_OUT`): " + "; ".join(f"`{m}`: {LEFT_OUT[m]}" for m in gone) + ".")
     return L
 
 
