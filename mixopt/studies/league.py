@@ -51,7 +51,11 @@ from .reference_check import check_runs
 CORE_METHODS = ("ga", "pso", "de", "sqp", "ipopt-enum", "minlp", "memetic")
 #: adapters left out of the league by default, with the reason (``--methods`` still runs them)
 LEFT_OUT = {"egobox:Egor": "a kriging refit per evaluation: 2 runs at 300 evaluations had not ended after 12 minutes "
-                           "each here (2026-12-22), so 15 runs would take hours; it belongs to a small-budget suite"}
+                           "each here (2026-12-22), so 15 runs would take hours; it belongs to a small-budget suite",
+            "nlopt:MMA": "fails on the envelope problem (ValueError: could not broadcast input array from shape (27,) "
+                         "into shape (15,): its exact-derivative constraints are per condition, the adapter sizes them "
+                         "per constraint name); a bug to fix, not a verdict",
+            "nlopt:SLSQP": "fails on the envelope problem, as nlopt:MMA"}
 EXTENDED_METHODS = CORE_METHODS + tuple(m for m in PEER_METHODS if m not in LEFT_OUT)
 #: methods that take ``cost_ratio`` (gradient evaluations converted to evaluation-equivalents);
 #: NLopt's gradient algorithms call the same counted CasADi model as ours
