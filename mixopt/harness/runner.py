@@ -206,6 +206,7 @@ class Study:
         self.key = study_key(settings)
         self.folder = Path(root) / self.key
         self.composition = frozenset(composition)
+        self._code: str | None = None
         self.tasks = list(tasks)
         self._stored = 0  # runs stored by this object's run() calls (computed, not reused)
         self.factory = factory
@@ -261,7 +262,9 @@ class Study:
         if not self.composition or not self.folder.parent.is_dir():
             return None
         want = json.loads(json.dumps(asdict(task), default=str))
-        code = code_version()
+        if self._code is None:  # hashing the sources costs milliseconds: once per study object
+            self._code = code_version()
+        code = self._code
         for d in sorted(self.folder.parent.iterdir()):
             f = d / f"{task.name}.json"
             if d == self.folder or not f.is_file():
