@@ -11,8 +11,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from mixopt.harness.cluster import SchedulerLost
 from mixopt.harness.io import atomic_write, markdown_table, write_json
-from mixopt.harness.runner import SchedulerLost
 from mixopt.harness.study_lock import StudyBusy
 
 #: the checkout this package runs from (mixopt/commands/common.py -> the root), else the working

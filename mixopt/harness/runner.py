@@ -27,7 +27,6 @@ import contextlib
 import ctypes
 import hashlib
 import json
-import logging
 import multiprocessing
 import os
 import signal
@@ -47,6 +46,7 @@ import numpy as np
 from ..optimisers import run
 from ..optimisers.base import STATUS_ERROR
 from ..spec.provenance import source_hash
+from .cluster import SchedulerLost, is_connection_error, quiet_client_log
 from .io import atomic_write
 from .records import record_error, with_task_identity
 from .study_lock import prune_damaged, remove_stale_temporaries, study_lock
@@ -227,9 +227,10 @@ class Study:
         try:
             data = p.read_bytes()
         except FileNotFoundError:
-            data = self._from_sibling(task)
-            if data is None:
+            donor = self._from_sibling(task)
+            if donor is None:
                 return None
+            data = donor
         try:
             rec = json.loads(data.decode("utf-8"))
             why = record_error(rec)
@@ -349,7 +350,8 @@ class Study:
         the finished ones are on disk already. The study folder is locked for the call
         (:func:`~mixopt.harness.study_lock.study_lock`): a second process on the same folder
         gets :class:`~mixopt.harness.study_lock.StudyBusy` at once, and computes nothing. A
-        Dask scheduler lost mid-study gives :class:`SchedulerLost`; the finished runs are kept."""
+        Dask scheduler lost mid-study gives :class:`~mixopt.harness.cluster.SchedulerLost`; the
+        finished runs are kept."""
         self.folder.mkdir(parents=True, exist_ok=True)
         with study_lock(self.folder):
             return self._run_locked(jobs, scheduler, progress)
@@ -436,14 +438,14 @@ class Study:
     def _run_dask(self, todo: list[Task], address: str, bar) -> None:
         from distributed import Client, as_completed
 
-        with _quiet_client_log(), Client(address, timeout="10s") as client:
+        with quiet_client_log(), Client(address, timeout="10s") as client:
             futures = client.map(execute, todo, factory=self.factory, pure=False)
             try:
                 for f in as_completed(futures):
                     try:
                         rec = f.result()
                     except Exception as e:  # execute() returns a record for any failure of a run: this is the cluster's
-                        if client.status != "running" or f.status == "cancelled" or _is_connection_error(e):
+                        if client.status != "running" or f.status == "cancelled" or is_connection_error(e):
                             raise SchedulerLost(address, e) from e
                         raise
                     self._store(rec)
@@ -452,36 +454,6 @@ class Study:
                 with contextlib.suppress(Exception):  # a scheduler that is gone cannot cancel anything
                     client.cancel(futures)
                 raise
-
-
-class SchedulerLost(RuntimeError):
-    """The Dask scheduler went away in the middle of a study; the message is one line."""
-
-    def __init__(self, address: str, cause: BaseException):
-        self.address = address
-        first = str(cause).splitlines()[0] if str(cause) else ""
-        super().__init__(f"lost the Dask scheduler {address} in the middle of the study "
-                         f"({type(cause).__name__}{': ' + first[:160] if first else ''})")
-
-
-@contextlib.contextmanager
-def _quiet_client_log():
-    """Dask's client logs a lost scheduler as a traceback at ERROR level (while it tries to
-    reconnect); for the study it is one :class:`SchedulerLost` line, so that log is muted for the
-    study's duration (CRITICAL still shows)."""
-    log = logging.getLogger("distributed.client")
-    level = log.level
-    log.setLevel(logging.CRITICAL)
-    try:
-        yield
-    finally:
-        log.setLevel(level)
-
-
-def _is_connection_error(e: BaseException) -> bool:
-    from distributed.comm.core import CommClosedError
-
-    return isinstance(e, (CommClosedError, OSError, TimeoutError)) or type(e).__name__.endswith("CancelledError")
 
 
 def _last_byte(path: Path) -> bytes:
