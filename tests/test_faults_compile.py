@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
+from test_faults import _wait_for
 
 from mixopt.model import libcache, orphans
 
@@ -47,15 +48,6 @@ def _marked() -> list[int]:
     return pids
 
 
-def _wait(cond, timeout: float) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if cond():
-            return True
-        time.sleep(0.05)
-    return cond()
-
-
 @pytest.fixture
 def folders(tmp_path, monkeypatch):
     cache, tmp = tmp_path / "cache", tmp_path / "tmp"
@@ -76,12 +68,12 @@ def test_kill_9_during_a_compile_leaves_no_compiler_and_the_next_build_cleans_up
     proc = subprocess.Popen([sys.executable, "-c", BUILD, key], env={**env, "CC": str(fake)},
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
-        assert _wait(lambda: bool(_marked()), 60), "the stand-in compiler never started"
+        assert _wait_for(lambda: bool(_marked()), 60), "the stand-in compiler never started"
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait()
     # the compiler (and what it started) dies with the process that ran it
-    assert _wait(lambda: not _marked(), 10), f"orphan compiler processes left: {_marked()}"
+    assert _wait_for(lambda: not _marked(), 10), f"orphan compiler processes left: {_marked()}"
     # what the killed build left: its temporary library and its scratch folder
     left_tmp = list(cache.glob(".*.so.tmp"))
     left_dirs = list(tmp.glob(f"{orphans.SCRATCH_PREFIX}*"))

@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_faults import _wait_for
+from test_faults_compile import _dead_pid
 
 from mixopt.commands.common import check_scheduler, run_interruptible
 from mixopt.harness.runner import Study, Task, task_seed
@@ -49,12 +51,6 @@ def slow_study(root: Path, runs: int = 6, budget: int = 400) -> Study:
 
 def _args(**kw) -> argparse.Namespace:
     return argparse.Namespace(**{"jobs": 1, "scheduler": None, "no_progress": True, **kw})
-
-
-def _dead_pid() -> int:
-    p = subprocess.Popen(["true"])
-    p.wait()
-    return p.pid
 
 
 HOLD = """
@@ -185,18 +181,6 @@ def test_a_killed_dask_scheduler_gives_one_line_and_keeps_the_finished_runs(tmp_
     assert len(mine) == 1 and "lost the Dask scheduler" in mine[0], err
     runs = [p for p in folder.rglob("*.json") if p.name != "settings.json"]
     assert runs and all(json.loads(p.read_text())["success"] for p in runs)
-
-
-def _wait_for(cond, timeout: float) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        try:
-            if cond():
-                return True
-        except OSError:
-            pass
-        time.sleep(0.2)
-    return False
 
 
 # -- LOW: a host that answers but is no Dask scheduler -------------------------------------------
