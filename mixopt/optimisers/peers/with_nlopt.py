@@ -85,7 +85,9 @@ class Local:
     last point: from the counter (handling ``"penalty"``: ``-fitness`` and no constraints;
     ``"native"``: ``-fitness_raw`` and the constraints, finite differences for ``grad``) or
     from the model (``"exact"``, counted on ``ledger``; ``best_z`` is the best model point of
-    the solve, feasible first).
+    the solve, feasible first). ``n_g`` is the length of ``g``: the problem's constraints for
+    ``"native"``, the model's constraint rows for ``"exact"`` (``fn.size1_out(1)``; over the
+    envelope of the default problem 27 rows for its 15 constraint names).
     """
 
     def __init__(self, problem, objective: Objective, handling: str, opts: dict):
@@ -94,8 +96,12 @@ class Local:
         self.integ = np.asarray(problem.integrality, bool)
         self.margin = float(opts["constraint_margin"])
         self.ledger: Ledger | None = None
+        # the length of g: the counter's constraints, or the model's rows (over the envelope one
+        # per constraint and condition it depends on, not one per constraint name)
+        self.n_g = 0 if handling == "penalty" else len(problem.constraint_names)
         if handling == "exact":
             self.fn, self.jac = model_functions(problem, float(opts["smooth"]))
+            self.n_g = int(self.fn.size1_out(1))  # as CountedModel sizes it for sqp and ipopt-enum
             self.ledger = Ledger(problem.budget, opts["cost_ratio"], getattr(problem, "deadline", None))
         self._key: tuple | None = None
         self._val: tuple = ()
@@ -171,7 +177,6 @@ def run_local(name: str, problem, local: Local, gen: np.random.Generator, opts: 
     ends the run (by :class:`BudgetExhausted`, :class:`Spent` or :class:`StopRun`); ``state``
     counts the solves, rounds and failed solves."""
     n = len(local.lo)
-    n_g = len(problem.constraint_names) if local.handling != "penalty" else 0
     state.update(solves=0, rounds=0, failures=0)
     todo = assignments(problem)
     z0 = gen.random(n)
@@ -200,7 +205,7 @@ def run_local(name: str, problem, local: Local, gen: np.random.Generator, opts: 
                 if grad.size > 0:
                     grad[:] = val[3]
 
-            opt = _opt(ALGORITHMS[name], n, np.zeros(n), np.ones(n), f, g, n_g, opts["tolerances"])
+            opt = _opt(ALGORITHMS[name], n, np.zeros(n), np.ones(n), f, g, local.n_g, opts["tolerances"])
             local.start(z_start)
             spent = None
             try:
