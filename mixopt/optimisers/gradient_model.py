@@ -38,10 +38,10 @@ import numpy as np
 
 from ..model import compiled_nlp
 from .base import ProblemCache, bounds
-from .tangent_model import tangent_functions
+from .tangent_model import Buffered, NumericFunction, tangent_functions
 
 __all__ = ["ROUTES", "CountedModel", "Ledger", "compiled_functions", "continuous_bounds", "default_route",
-           "model_functions", "parameter_jacobian", "scaled_graph"]
+           "model_functions", "numeric", "parameter_jacobian", "scaled_graph"]
 
 _CACHE = ProblemCache(8)
 #: the files that turn a problem's graph into the compiled functions (the graph's own code is
@@ -110,16 +110,45 @@ class _CountedJacobian(ca.Callback):
         return [ca.Sparsity.dense(1, m.nw), ca.Sparsity(1, m.np), ca.Sparsity.dense(m.ng, m.nw),
                 ca.Sparsity(m.ng, m.np)][i]
 
-    def eval(self, arg):
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
         m = self.parent
-        key = (np.asarray(arg[0]).tobytes(), np.asarray(arg[1]).tobytes())
+        z, p = np.frombuffer(arg[0], float), np.frombuffer(arg[1], float)
+        key = (z.tobytes(), p.tobytes())
         if key != self._key:
             if m.ledger is not None and not m.ledger.take(n_j=1, reserve=m.reserve):
                 m.refused = True
-                return [ca.DM.nan(1, m.nw), ca.DM(1, m.np), ca.DM.nan(m.ng, m.nw), ca.DM(m.ng, m.np)]
-            self._key, self._val = key, m.jac(arg[0], arg[1])
-        dF, dg = self._val
-        return [dF, ca.DM(1, m.np), dg, ca.DM(m.ng, m.np)]
+                _fill(res, None)
+                return 0
+            dF, dg = m.numeric_jac(z, p)
+            self._key, self._val = key, [_flat(dF), None, _flat(dg), None]
+        _fill(res, self._val)
+        return 0
+
+
+def _flat(a) -> np.ndarray:
+    """A dense output as CasADi stores it (column by column)."""
+    return np.asarray(a, float).ravel(order="F")
+
+
+def _fill(res, values) -> None:
+    """Write ``values`` (None: NaN; a None entry: a structurally empty output) into CasADi's
+    output buffers; an output nobody asked for has no buffer."""
+    for i, r in enumerate(res):
+        if r is None or not len(r):
+            continue
+        out = np.frombuffer(r, float)
+        v = None if values is None else values[i]
+        out[:] = np.nan if v is None else v
+
+
+def numeric(fn: ca.Function):
+    """``fn`` as a function of numpy arrays: a compiled model function's own numpy function
+    (:class:`~mixopt.optimisers.tangent_model.NumericFunction`), else ``fn`` through its
+    zero-copy buffer (:class:`~mixopt.optimisers.tangent_model.Buffered`)."""
+    return fn.fn if isinstance(fn, NumericFunction) else Buffered(fn)
 
 
 class CountedModel(ca.Callback):
@@ -133,6 +162,7 @@ class CountedModel(ca.Callback):
     def __init__(self, name: str, fn: ca.Function, jac: ca.Function):
         ca.Callback.__init__(self)
         self.fn, self.jac = fn, jac
+        self.numeric_fn, self.numeric_jac = numeric(fn), numeric(jac)
         self.nw, self.np, self.ng = fn.size1_in(0), fn.size1_in(1), fn.size1_out(1)
         self.ledger: Ledger | None = None
         self.reserve, self.refused = 0, False
@@ -161,14 +191,21 @@ class CountedModel(ca.Callback):
     def get_sparsity_out(self, i):
         return ca.Sparsity.dense([1, self.ng][i])
 
-    def eval(self, arg):
-        key = (np.asarray(arg[0]).tobytes(), np.asarray(arg[1]).tobytes())
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
+        z, p = np.frombuffer(arg[0], float), np.frombuffer(arg[1], float)
+        key = (z.tobytes(), p.tobytes())
         if key != self._key:
             if self.ledger is not None and not self.ledger.take(n_f=1, reserve=self.reserve):
                 self.refused = True
-                return [ca.DM.nan(1, 1), ca.DM.nan(self.ng, 1)]
-            self._key, self._val = key, self.fn(arg[0], arg[1])
-        return list(self._val)
+                _fill(res, None)
+                return 0
+            F, g = self.numeric_fn(z, p)
+            self._key, self._val = key, [_flat(F), _flat(g)]
+        _fill(res, self._val)
+        return 0
 
     def has_jacobian(self):
         return True
