@@ -24,6 +24,7 @@ import pytest
 import mixopt.harness.runner as runner
 from benchmarks import compare as compare_cli
 from mixopt.commands.common import QUICK_RESULTS, RESULTS, check_out, output_folder, quick_input_error
+from mixopt.harness.records import failed_record, missing, ok, run_names
 from mixopt.harness.runner import Study, Task, task_seed
 from mixopt.optimisers.base import STATUS_ERROR
 from mixopt.optimisers.testproblems import sphere
@@ -69,8 +70,7 @@ def fake_record(task: Task, final: float = 0.7) -> dict:
 def failing_execute(task: Task, factory) -> dict:
     """Stand-in for ``runner.execute``: run 1 of every method fails, the others finish."""
     if task.run == 1:
-        return {"method": task.method, "seed": task.seed, "status": STATUS_ERROR, "success": False,
-                "message": "RuntimeError: injected fault", "task": asdict(task)}
+        return failed_record(asdict(task), "RuntimeError: injected fault")
     return fake_record(task, 0.7 - 0.01 * task.run)
 
 
@@ -165,6 +165,25 @@ def test_analyse_refuses_missing_or_failed_runs():
     with pytest.raises(MissingRuns, match="ga-002"):
         analyse([healthy_execute(t, None) for t in tasks[:2]], settings)
     assert analyse([healthy_execute(t, None) for t in tasks], settings)["per_method"]["ga"]["runs"] == 3
+
+
+def test_the_study_and_both_analyses_list_missing_runs_with_one_function(tmp_path, monkeypatch):
+    """One ``missing`` and one ``ok`` (mixopt.harness.records) for the runner, the comparison and the league."""
+    from mixopt.studies import league
+
+    monkeypatch.setattr(runner, "execute", failing_execute)
+    st = sphere_study(tmp_path / "runs")
+    recs = [r for r in st.run(jobs=1, progress=False) if r["task"]["run"] == 1 or r["method"] == "ga"]  # no de-000
+    assert [ok(r) for r in recs] == [True, False, False]
+    why = "failed: RuntimeError: injected fault"
+    want = {"ga-001": why, "de-000": "not run", "de-001": why}
+    assert missing(run_names(["ga", "de"], 2), recs) == want
+    assert st.missing() == {"ga-001": why, "de-001": why}
+    with pytest.raises(MissingRuns) as e:
+        analyse(recs, {"methods": ["ga", "de"], "runs": 2, "budget": 200})
+    assert e.value.missing == want
+    with pytest.raises(ValueError, match=r"^3 runs have no finished result \(ga-001, de-000, de-001\)"):
+        league.analyse(recs, {"methods": ["ga", "de"], "runs": {"ga": 2, "de": 2}}, reference=None)
 
 
 CLI_SMALL = ["--methods", "ga,pso", "--runs", "3", "--budget", "1000", "--jobs", "1", "--no-progress"]

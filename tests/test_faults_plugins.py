@@ -23,7 +23,7 @@ from test_faults import fake_record, flaky_sphere, healthy_execute, sphere_study
 
 import mixopt.harness.runner as runner
 from benchmarks import compare as compare_cli
-from mixopt.harness.records import record_error
+from mixopt.harness.records import CODE_VERSION, ok, record_error
 from mixopt.harness.runner import Study, Task, task_seed
 from mixopt.optimisers import register, run
 from mixopt.optimisers.base import STATUS_ERROR, History, RecordMismatch, RunRecord, Stopwatch, best_record, seed_of
@@ -212,6 +212,19 @@ def test_a_plugin_that_calls_sys_exit_is_a_failed_run_and_the_study_goes_on(tmp_
         f"{HERE}:exits-000": "failed: SystemExit(3) raised by the method",
         f"{HERE}:exits-001": "failed: SystemExit(3) raised by the method"}
     assert [p.name for p in sorted(st.folder.glob("ga-*.json"))] == ["ga-000.json", "ga-001.json"]
+
+
+def test_a_failed_run_is_stored_in_the_one_shape_of_a_failed_record(tmp_path):
+    """mixopt.harness.records.failed_record: the task's method and seed, the error status and
+    message, the wall time and traceback of the failure, the task, and the method's code version."""
+    st = plugin_study(tmp_path / "runs", "exits", runs=1)
+    st.run(jobs=1, progress=False)
+    rec = json.loads(st.path(st.tasks[1]).read_text())
+    assert set(rec) == {"method", "seed", "status", "success", "message", "wall_time_s", "traceback", "task",
+                        CODE_VERSION}
+    assert rec["status"] == STATUS_ERROR and not rec["success"] and not ok(rec)
+    assert rec["task"] == asdict(st.tasks[1]) and rec[CODE_VERSION] == st.version(st.tasks[1].method)
+    assert "SystemExit" in rec["traceback"]
 
 
 def test_a_plugins_own_keyboard_interrupt_is_a_failed_run(tmp_path):

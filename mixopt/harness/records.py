@@ -11,18 +11,28 @@ file (set aside and recomputed).
 A run's identity is its task's: :func:`with_task_identity` sets the record's ``method`` to the
 task's method name (what the study lists and the analysis looks for) and keeps a different
 label the method wrote under ``method_label``.
+
+A run has one of two shapes. A finished run is a :class:`~mixopt.optimisers.base.RunRecord`
+(as JSON); a failed one (the method raised, returned a record that fails the check, or its
+worker died) is the record :func:`failed_record` builds: the task's method and seed,
+``status`` ``STATUS_ERROR``, ``success`` false and the error in ``message``. Every study tells
+them apart with :func:`ok` and lists the runs without a finished record with :func:`missing`.
+Each stored run also carries the code version of its method (:data:`CODE_VERSION`, see
+:mod:`mixopt.harness.code_versions`).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 from ..optimisers.base import STATUS_ERROR
 
 #: the history columns every finished record carries, one entry per generation
 HISTORY_COLUMNS = ("gen", "nfev", "best", "mean")
+#: the key of a stored run's code version (its method's: ``code_versions.method_version``)
+CODE_VERSION = "code_version"
 
 
 def _number(v: object) -> bool:
@@ -105,4 +115,53 @@ def with_task_identity(rec: dict[str, Any], task: Mapping[str, Any]) -> dict[str
     return rec
 
 
-__all__ = ["HISTORY_COLUMNS", "record_error", "with_task_identity"]
+def failed_record(task: Mapping[str, Any], message: str, *, wall_time_s: float | None = None,
+                  traceback: str | None = None, rejected: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The record of a failed run of ``task`` (a task as a dict: ``method``, ``seed``, ...):
+    status ``STATUS_ERROR`` with the error in ``message``; the run's wall time until it failed,
+    the traceback and a record the check refused (``rejected_record``) when there are some."""
+    rec: dict[str, Any] = {"method": task["method"], "seed": task["seed"], "status": STATUS_ERROR, "success": False,
+                           "message": message}
+    if wall_time_s is not None:
+        rec["wall_time_s"] = wall_time_s
+    if traceback is not None:
+        rec["traceback"] = traceback
+    if rejected is not None:
+        rec["rejected_record"] = dict(rejected)
+    rec["task"] = dict(task)
+    return rec
+
+
+def ok(rec: Mapping[str, Any]) -> bool:
+    """Whether ``rec`` is a finished run that an analysis may read: not a failed run, and with a
+    fitness (a record read from a run file has passed :func:`record_error` as well)."""
+    return rec.get("status") != STATUS_ERROR and "fitness" in rec
+
+
+def run_name(method: str, run: int) -> str:
+    """A run's name in its study: ``<method>-<run, three digits>`` (its run file's stem)."""
+    return f"{method}-{int(run):03d}"
+
+
+def run_names(methods: Iterable[str], runs: int | Mapping[str, int]) -> list[str]:
+    """The names of ``runs`` runs of each method (a count for all, or one per method), method by method."""
+    return [run_name(m, i) for m in methods for i in range(runs[m] if isinstance(runs, Mapping) else runs)]
+
+
+def missing(expected: Iterable[str], records: Iterable[Mapping[str, Any]]) -> dict[str, str]:
+    """The runs named in ``expected`` (:func:`run_name`) without a finished record among
+    ``records``, name -> why: ``"not run"``, or ``"failed: <message>"``. A record is the run of
+    its ``method`` and ``task["run"]``."""
+    have = {run_name(r["method"], r["task"]["run"]): r for r in records}
+    out = {}
+    for name in expected:
+        r = have.get(name)
+        if r is None:
+            out[name] = "not run"
+        elif not ok(r):
+            out[name] = f"failed: {r.get('message', '')}".strip()
+    return out
+
+
+__all__ = ["CODE_VERSION", "HISTORY_COLUMNS", "failed_record", "missing", "ok", "record_error", "run_name",
+           "run_names", "with_task_identity"]

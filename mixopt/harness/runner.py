@@ -3,9 +3,13 @@
 A *study* is a list of :class:`Task` (method, run index, seed, options). Each finished run is
 written at once to its own JSON file in the study folder (temporary file, then rename); a
 rerun of the same study skips the files that exist. The folder's name is a hash of the
-study's settings and the code version, so a changed setting or changed code never mixes
-with old runs. Runs execute serially, in a process pool (default) or on a Dask cluster; the
-result of a run depends only on its task, so every schedule gives the same files.
+study's settings, so a changed setting never mixes with old runs. Each run file carries the
+code version of its method (:func:`~mixopt.harness.code_versions.method_version`: its module,
+the optimiser kit, the problem), and a run whose version is not its method's current one is not
+a run of this code: a rerun recomputes it (and replaces its file), and keeps the runs of every
+method whose code did not change. Runs execute serially, in a process pool (default) or on a
+Dask cluster; the result of a run depends only on its task, so every schedule gives the same
+files.
 
 A worker that raises is recorded as a failed run (status ``STATUS_ERROR`` with the error);
 a worker process that dies loses only the runs in flight, which are retried once in a new
@@ -44,11 +48,12 @@ from pathlib import Path
 import numpy as np
 
 from ..optimisers import run
-from ..optimisers.base import STATUS_ERROR
-from ..spec.provenance import source_hash
 from .cluster import SchedulerLost, is_connection_error, quiet_client_log
+from .code_versions import method_version, study_code_version
 from .io import atomic_write
-from .records import record_error, with_task_identity
+from .records import CODE_VERSION, failed_record, ok, record_error, run_name, with_task_identity
+from .records import missing as missing_runs
+from .siblings import Siblings
 from .study_lock import prune_damaged, remove_stale_temporaries, study_lock
 
 
@@ -65,20 +70,16 @@ class Task:
 
     @property
     def name(self) -> str:
-        return f"{self.method}-{self.run:03d}"
-
-
-#: what a run's numbers depend on: the optimisers (every module: they register by name) and
-#: the default problem, with everything they import and their packages' data files (the
-#: studies' own analysis and figure code is not among them: editing a report never
-#: invalidates finished runs)
-RUN_PACKAGES = ("mixopt.optimisers", "mixopt.problem")
+        return run_name(self.method, self.run)
 
 
 def code_version() -> str:
-    """Hash of every source and data file the runs depend on (:data:`RUN_PACKAGES`, followed
-    through their imports by :func:`mixopt.spec.provenance.source_hash`)."""
-    return source_hash((), packages=RUN_PACKAGES, with_package_data=True)
+    """The code version of a whole study, every optimiser and the problem
+    (:func:`~mixopt.harness.code_versions.study_code_version`): the header of a study document.
+    Whether a finished run is reused is decided by its method's version (:meth:`Study.version`);
+    the studies' own analysis and figure code is in neither, so editing a report never
+    invalidates finished runs."""
+    return study_code_version()
 
 
 def task_seed(base_seed: int, method: str, run: int) -> int:
@@ -88,12 +89,25 @@ def task_seed(base_seed: int, method: str, run: int) -> int:
 
 
 def study_key(settings: dict) -> str:
-    blob = json.dumps({**settings, "code": code_version()}, sort_keys=True, default=str)
+    """The study folder's name: a hash of the settings (the code versions are the runs', not the folder's)."""
+    blob = json.dumps(settings, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
 def write_atomic(path: Path, data: dict) -> None:
     atomic_write(path, json.dumps(data))
+
+
+def _parse(data: bytes, task: Task) -> tuple[dict, str | None]:
+    """``(record, None)`` for the bytes of a run file of ``task``, else ``({}, why)``."""
+    try:
+        rec = json.loads(data.decode("utf-8"))
+        why = record_error(rec)
+        if why is None and not (isinstance(rec.get("task"), dict) and Task(**rec["task"]).name == task.name):
+            why = "not a run record of this task"
+    except (ValueError, TypeError) as e:  # UnicodeDecodeError is a ValueError
+        return {}, f"{type(e).__name__}: {e}"
+    return (with_task_identity(rec, rec["task"]), None) if why is None else ({}, why)
 
 
 _PROBLEMS: dict = {}
@@ -107,8 +121,9 @@ def execute(task: Task, factory: Callable) -> dict:
     Whatever the method does, the result is a record of this task: an exception, a
     ``SystemExit`` or a ``KeyboardInterrupt`` of the method's own (not the user's Ctrl-C, see
     :func:`user_interrupted`) is a failed run, and so is a record that fails
-    :func:`~mixopt.harness.records.record_error` (a NaN fitness, an empty history); the
-    record's ``method`` is the task's (:func:`~mixopt.harness.records.with_task_identity`)."""
+    :func:`~mixopt.harness.records.record_error` (a NaN fitness, an empty history): its record
+    is :func:`~mixopt.harness.records.failed_record`'s. The record's ``method`` is the task's
+    (:func:`~mixopt.harness.records.with_task_identity`)."""
     key = (factory.__module__, factory.__qualname__, json.dumps(task.problem, sort_keys=True))
     t0 = time.perf_counter()
     try:
@@ -131,14 +146,9 @@ def execute(task: Task, factory: Callable) -> dict:
 
 
 def _failure(task: Task, message: str, t0: float, rejected: dict | None = None) -> dict:
-    """The record of a failed run of ``task`` (inside an ``except``: with its traceback)."""
-    rec = {"method": task.method, "seed": task.seed, "status": STATUS_ERROR, "success": False, "message": message,
-           "wall_time_s": time.perf_counter() - t0}
-    if sys.exc_info()[0] is not None:
-        rec["traceback"] = traceback.format_exc(limit=20)
-    if rejected is not None:
-        rec["rejected_record"] = rejected
-    return rec
+    """The failed run of ``task`` after ``t0`` (inside an ``except``: with its traceback)."""
+    tb = traceback.format_exc(limit=20) if sys.exc_info()[0] is not None else None
+    return failed_record(asdict(task), message, wall_time_s=time.perf_counter() - t0, traceback=tb, rejected=rejected)
 
 
 #: set by the SIGINT handler :meth:`Study.run` installs: the user pressed Ctrl-C
@@ -159,11 +169,6 @@ def user_interrupted() -> bool:
 def _on_sigint(signum, frame) -> None:
     _SIGINT.set()
     raise KeyboardInterrupt
-
-
-def failed(rec: dict) -> bool:
-    """True for the record of a run that raised or whose worker died (not a finished run)."""
-    return rec.get("status") == STATUS_ERROR
 
 
 PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
@@ -198,15 +203,16 @@ class Study:
         """``composition``: the settings keys that say which runs the study holds (its method
         list, its runs per method), not how any one run is computed. A run this study lacks is
         then taken from a sibling study folder (same ``root``) whose settings differ only in
-        those keys, whose code version is this one and whose run file is a finished run of the
-        same task (method, run, seed, budget, options, problem): reordering the methods, adding
-        one or raising the runs keeps every finished run. Without ``composition`` nothing is
-        shared."""
+        those keys, whose run file is a finished run of the same task with this study's code
+        version of its method (:class:`~mixopt.harness.siblings.Siblings`): reordering the
+        methods, adding one or raising the runs keeps every finished run. Without
+        ``composition`` only a folder of an older runner with the same settings is a sibling."""
         self.settings = settings
         self.key = study_key(settings)
         self.folder = Path(root) / self.key
         self.composition = frozenset(composition)
-        self._code: str | None = None
+        self._versions: dict[str, str] = {}
+        self._siblings = Siblings(self.folder, settings, self.composition, self.version)
         self.tasks = list(tasks)
         self._stored = 0  # runs stored by this object's run() calls (computed, not reused)
         self.factory = factory
@@ -218,8 +224,18 @@ class Study:
     def path(self, task: Task) -> Path:
         return self.folder / f"{task.name}.json"
 
+    def version(self, method: str) -> str:
+        """The code version of ``method``'s runs in this study
+        (:func:`~mixopt.harness.code_versions.method_version` with the study's problem factory),
+        hashed once per study object: a run file holding another version is not a run of this code."""
+        if method not in self._versions:
+            self._versions[method] = method_version(method, self.factory)
+        return self._versions[method]
+
     def load(self, task: Task) -> dict | None:
-        """The record of ``task``'s run file; None if there is none. A damaged file (not
+        """The record of ``task``'s run file; None if there is none, or if it was run by other code
+        than today's (its method's code version differs: the file stays until the rerun replaces
+        it), unless a sibling folder supplies the run (see ``composition``). A damaged file (not
         UTF-8 JSON, not a run record, another task's, or a finished record that lacks what the
         analyses read: :func:`~mixopt.harness.records.record_error`) is renamed aside with a
         warning naming it, and counts as no file."""
@@ -227,90 +243,55 @@ class Study:
         try:
             data = p.read_bytes()
         except FileNotFoundError:
-            donor = self._from_sibling(task)
-            if donor is None:
+            data = None
+        if data is not None:
+            rec, why = _parse(data, task)
+            if why is None:
+                if rec.get(CODE_VERSION) == self.version(task.method):
+                    return rec
+            else:
+                self._set_aside(p, data, why)
                 return None
-            data = donor
-        try:
-            rec = json.loads(data.decode("utf-8"))
-            why = record_error(rec)
-            if why is None and not (isinstance(rec.get("task"), dict) and Task(**rec["task"]).name == task.name):
-                why = "not a run record of this task"
-        except (ValueError, TypeError) as e:  # UnicodeDecodeError is a ValueError
-            why = f"{type(e).__name__}: {e}"
-        if why is None:
-            return with_task_identity(rec, rec["task"])
+        donor = self._siblings.supply(asdict(task), task.name)
+        if donor is None:
+            return None
+        self.folder.mkdir(parents=True, exist_ok=True)
+        atomic_write(p, donor.decode("utf-8"))
+        return _parse(donor, task)[0]
+
+    def _set_aside(self, p: Path, data: bytes, why: str) -> None:
         stamp = f"{time.strftime('%Y%m%dT%H%M%S')}.{time.time_ns() // 1000 % 10**6:06d}"  # two in a second differ
         aside = p.with_name(f"{p.name}.damaged-{stamp}-{os.getpid()}")
         try:
             os.replace(p, aside)
         except FileNotFoundError:  # another process moved it first
-            return None
+            return
         warnings.warn(f"damaged run file {p} ({len(data)} bytes; {why}) moved to {aside.name}; the run will be redone",
-                      RuntimeWarning, stacklevel=2)
+                      RuntimeWarning, stacklevel=3)
         prune_damaged(p)
-        return None
-
-    def _same_runs(self, settings: dict) -> bool:
-        def strip(d: dict) -> str:
-            return json.dumps({k: v for k, v in d.items() if k not in self.composition}, sort_keys=True, default=str)
-
-        return strip(settings) == strip(self.settings)
-
-    def _from_sibling(self, task: Task) -> bytes | None:
-        """A finished run file of ``task`` from a sibling study folder that computes it the same
-        way (see ``composition``), copied into this folder; None if there is none."""
-        if not self.composition or not self.folder.parent.is_dir():
-            return None
-        want = json.loads(json.dumps(asdict(task), default=str))
-        if self._code is None:  # hashing the sources costs milliseconds: once per study object
-            self._code = code_version()
-        code = self._code
-        for d in sorted(self.folder.parent.iterdir()):
-            f = d / f"{task.name}.json"
-            if d == self.folder or not f.is_file():
-                continue
-            try:
-                meta = json.loads((d / "settings.json").read_text(encoding="utf-8"))
-                if meta.get("code") != code or not self._same_runs(meta["settings"]):
-                    continue
-                data = f.read_bytes()
-                rec = json.loads(data.decode("utf-8"))
-            except (OSError, ValueError, KeyError, TypeError, AttributeError):
-                continue  # no settings, damaged: not a donor
-            if rec.get("task") != want or record_error(rec) is not None or failed(rec):
-                continue
-            self.folder.mkdir(parents=True, exist_ok=True)
-            atomic_write(self.path(task), data.decode("utf-8"))
-            return data
-        return None
 
     def pending(self) -> list[Task]:
-        """Tasks without a finished run: no run file, a damaged one, or a failed run."""
+        """Tasks without a finished run of today's code: no run file, a damaged one, one of other
+        code, or a failed run."""
         out = []
         for t in self.tasks:
             rec = self.load(t)
-            if rec is None or failed(rec):
+            if rec is None or not ok(rec):
                 out.append(t)
         return out
 
     def results(self) -> list[dict]:
-        """The records of every run on disk, finished or failed (damaged files set aside)."""
+        """The records of every run of today's code on disk, finished or failed (damaged files set aside)."""
         return [rec for t in self.tasks if (rec := self.load(t)) is not None]
 
     def missing(self) -> dict[str, str]:
-        """Runs of the study with no finished result, name -> why (no file, or the error)."""
-        out = {}
-        for t in self.tasks:
-            rec = self.load(t)
-            if rec is None:
-                out[t.name] = "not run"
-            elif failed(rec):
-                out[t.name] = f"failed: {rec.get('message', '')}".strip()
-        return out
+        """Runs of the study with no finished result, name -> why (no file, or the error):
+        :func:`~mixopt.harness.records.missing` over its tasks."""
+        return missing_runs([t.name for t in self.tasks], self.results())
 
     def _store(self, rec: dict) -> None:
-        write_atomic(self.folder / f"{Task(**rec['task']).name}.json", rec)
+        task = Task(**rec["task"])
+        write_atomic(self.path(task), {**rec, CODE_VERSION: self.version(task.method)})
         self._stored += 1
 
     def invocations(self) -> list[dict]:
@@ -358,7 +339,7 @@ class Study:
 
     def _run_locked(self, jobs: int, scheduler: str | None, progress: bool) -> list[dict]:
         if not (self.folder / "settings.json").exists():
-            write_atomic(self.folder / "settings.json", {"settings": self.settings, "code": code_version()})
+            write_atomic(self.folder / "settings.json", {"settings": self.settings})
         remove_stale_temporaries(self.folder)  # half-written files of runs that were in flight
         todo = self.pending()
         bar = _progress(len(self.tasks), len(self.tasks) - len(todo), progress)
@@ -431,8 +412,7 @@ class Study:
             self._run_pool(lost, jobs, bar, retried=True)
         elif lost:
             for t in lost:
-                self._store({"method": t.method, "seed": t.seed, "status": STATUS_ERROR, "success": False,
-                             "message": "worker process died (twice)", "task": asdict(t)})
+                self._store(failed_record(asdict(t), "worker process died (twice)"))
                 bar.update(1)
 
     def _run_dask(self, todo: list[Task], address: str, bar) -> None:

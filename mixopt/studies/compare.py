@@ -22,8 +22,9 @@ from ..harness import statistics as S
 from ..harness.io import atomic_write, markdown_table, timing_sentence
 from ..harness.io import fmt as _f
 from ..harness.machine import machine
+from ..harness.records import missing, ok, run_names
 from ..harness.runner import Study, Task, code_version, task_seed
-from ..optimisers.base import DEFAULT_BUDGET, STATUS_ERROR
+from ..optimisers.base import DEFAULT_BUDGET
 from .claims import claim, rules
 from .compare_ecdf import ecdf_section, ecdf_sentence
 from .compare_figures import compare_figures
@@ -62,10 +63,6 @@ def build_study(root: str | Path, *, methods=DEFAULT_METHODS, runs: int = 20, bu
 
 
 # -- analysis -------------------------------------------------------------------------------
-def _ok(rec: dict) -> bool:
-    return rec.get("status") != STATUS_ERROR and "fitness" in rec
-
-
 class MissingRuns(ValueError):
     """Some runs of a study have no finished result; ``missing`` maps run name -> why."""
 
@@ -74,21 +71,6 @@ class MissingRuns(ValueError):
         names = ", ".join(list(missing)[:10]) + (" ..." if len(missing) > 10 else "")
         super().__init__(f"{len(missing)} runs have no finished result ({names}): no statistic is computed "
                          "from missing data; rerun the study to retry them")
-
-
-def missing_runs(records: list[dict], settings: dict) -> dict[str, str]:
-    """Runs of the study (``settings``: methods x runs) without a finished record, name -> why
-    ("not run", or "failed: <message>")."""
-    have = {(r["method"], r["task"]["run"]): r for r in records}
-    out = {}
-    for m in settings["methods"]:
-        for i in range(settings["runs"]):
-            r = have.get((m, i))
-            if r is None:
-                out[f"{m}-{i:03d}"] = "not run"
-            elif not _ok(r):
-                out[f"{m}-{i:03d}"] = f"failed: {r.get('message', '')}".strip()
-    return out
 
 
 def analyse(records: list[dict], settings: dict, reference=None, *, allow_missing: bool = False) -> dict:
@@ -101,9 +83,9 @@ def analyse(records: list[dict], settings: dict, reference=None, *, allow_missin
     ``allow_missing`` (for diagnosing failures: the statistics then cover the finished runs
     only and must not be reported as the study's)."""
 
-    missing = missing_runs(records, settings)
-    if missing and not allow_missing:
-        raise MissingRuns(missing)
+    lacking = missing(run_names(settings["methods"], settings["runs"]), records)
+    if lacking and not allow_missing:
+        raise MissingRuns(lacking)
 
     ref_doc = load_reference(reference)
     f_ref = float(ref_doc["reference"]["fitness"]) if ref_doc else None
@@ -112,8 +94,8 @@ def analyse(records: list[dict], settings: dict, reference=None, *, allow_missin
     grid = np.linspace(0, budget, 151)
     per_method, finals, curves = {}, {}, {}
     for m in methods:
-        recs = [r for r in records if r["method"] == m and _ok(r)]
-        failed = [r for r in records if r["method"] == m and not _ok(r)]
+        recs = [r for r in records if r["method"] == m and ok(r)]
+        failed = [r for r in records if r["method"] == m and not ok(r)]
         fit = np.array([r["fitness"] for r in recs])
         finals[m] = fit
         obj = {k: np.array([r["objectives"][k] for r in recs]) for k in OBJECTIVES}
@@ -170,8 +152,8 @@ def _nanq(c: np.ndarray, q: float) -> list:
         return []
     with np.errstate(all="ignore"):
         out = np.full(c.shape[1], np.nan)
-        ok = np.isfinite(c).any(0)
-        out[ok] = np.nanpercentile(c[:, ok], q, axis=0)
+        finite = np.isfinite(c).any(0)
+        out[finite] = np.nanpercentile(c[:, finite], q, axis=0)
     return [None if not np.isfinite(v) else float(v) for v in out]
 
 
@@ -256,7 +238,7 @@ def paper_comparison(out: dict, records: list[dict]) -> dict:
         ga_m, sqp_m = _mean(out, "ga", "objectives", "mass_kg"), _mean(out, "sqp", "objectives", "mass_kg")
         d_f = _pct(_mean(out, "ga", "fitness"), _mean(out, "sqp", "fitness"))
         d_s, d_m = _pct(ga_s, sqp_s), _pct(ga_m, sqp_m)
-        best = {m: max((r for r in records if r["method"] == m and _ok(r)), key=lambda r: r["fitness"], default=None)
+        best = {m: max((r for r in records if r["method"] == m and ok(r)), key=lambda r: r["fitness"], default=None)
                 for m in ("ga", "sqp")}
         bb = None
         if best["ga"] and best["sqp"]:

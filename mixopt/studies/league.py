@@ -41,8 +41,9 @@ from typing import Any
 import numpy as np
 
 from ..harness import statistics as S
+from ..harness.records import missing, ok, run_names
 from ..harness.runner import Study, Task, task_seed
-from ..optimisers.base import DEFAULT_BUDGET, PEER_METHODS, STATUS_ERROR
+from ..optimisers.base import DEFAULT_BUDGET, PEER_METHODS
 from ..problem import MixingArmProblem
 from .reference import load_reference
 from .reference_check import check_runs
@@ -169,21 +170,6 @@ def build_study(root, *, cost_ratio: float, methods=EXTENDED_METHODS, runs: int 
 
 
 # -- analysis -------------------------------------------------------------------------------------
-def _ok(rec: dict) -> bool:
-    return rec.get("status") != STATUS_ERROR and "fitness" in rec
-
-
-def missing_runs(records: list[dict], settings: dict) -> dict[str, str]:
-    have = {(r["method"], r["task"]["run"]): r for r in records}
-    out = {}
-    for m in settings["methods"]:
-        for i in range(settings["runs"][m]):
-            r = have.get((m, i))
-            if r is None or not _ok(r):
-                out[f"{m}-{i:03d}"] = "not run" if r is None else f"failed: {r.get('message', '')}".strip()
-    return out
-
-
 def cost_axes(rec: dict, cost_ratio: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(evaluation-equivalents, wall seconds, best-so-far)`` along a run's history, with the
     run's final point appended (its totals and final fitness)."""
@@ -227,9 +213,9 @@ def _gap(f, f_ref: float) -> np.ndarray:
 def analyse(records: list[dict], settings: dict, reference, *, allow_missing: bool = False) -> dict:
     """Statistics of the league (module docstring). ``reference``: the path of
     ``reference.json`` or its loaded document (required: every measure is a gap to F_ref)."""
-    missing = missing_runs(records, settings)
-    if missing and not allow_missing:
-        raise ValueError(f"{len(missing)} runs have no finished result ({', '.join(list(missing)[:10])}); rerun "
+    lacking = missing(run_names(settings["methods"], settings["runs"]), records)
+    if lacking and not allow_missing:
+        raise ValueError(f"{len(lacking)} runs have no finished result ({', '.join(list(lacking)[:10])}); rerun "
                          "the study to retry them")
     doc = load_reference(reference)
     if not doc:
@@ -239,7 +225,7 @@ def analyse(records: list[dict], settings: dict, reference, *, allow_missing: bo
         raise ValueError(f"league: the reference fitness must be finite and non-zero (gaps are relative), got {f_ref}")
     ratio, budget = float(settings["cost_ratio"]), float(settings["budget"])
     gaps, targets = S.gap_targets(f_ref, N_TARGETS, LARGEST_GAP, SMALLEST_GAP)
-    by_m = {m: [r for r in records if r["method"] == m and _ok(r)] for m in settings["methods"]}
+    by_m = {m: [r for r in records if r["method"] == m and ok(r)] for m in settings["methods"]}
     axes = {m: [cost_axes(r, ratio) for r in rs] for m, rs in by_m.items()}
     walls = [float(r["wall_time_s"]) for rs in by_m.values() for r in rs]
     ref_runs = by_m.get(WALL_REFERENCE) or []

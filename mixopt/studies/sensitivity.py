@@ -27,8 +27,9 @@ from ..harness import statistics as S
 from ..harness.io import atomic_write, markdown_table, rebuild_from_json, timing_sentence
 from ..harness.io import fmt as _fmt
 from ..harness.machine import machine
+from ..harness.records import ok
 from ..harness.runner import Study, Task, code_version, task_seed
-from ..optimisers.base import DEFAULT_BUDGET, STATUS_ERROR
+from ..optimisers.base import DEFAULT_BUDGET
 from .claims import claim, rules
 from .problem_file import problem_setting, problem_task
 from .sensitivity_figures import figures
@@ -68,15 +69,11 @@ def build_study(root: str | Path, *, pc=DEFAULT_PC, pm=DEFAULT_PM, seeds: int = 
 
 
 # -- analysis -----------------------------------------------------------------------------------
-def _ok(rec: dict) -> bool:
-    return rec.get("status") != STATUS_ERROR and "fitness" in rec
-
-
 def run_summary(rec: dict, seeds: int) -> dict:
     """The numbers of one run that the study keeps (its full record stays in the run file)."""
     t = rec["task"]
     out = {"pc": t["options"]["pc"], "pm": t["options"]["pm"], "seed_index": t["run"] % seeds, "seed": t["seed"],
-           "ok": _ok(rec)}
+           "ok": ok(rec)}
     if not out["ok"]:
         return {**out, "message": rec.get("message", "")}
     h = rec["history"]
@@ -115,19 +112,19 @@ def analyse(records: list[dict], settings: dict) -> dict:
     cells, curves = [], {}
     for (i, a), (j, b) in itertools.product(enumerate(pcs), enumerate(pms)):
         rs = [r for r in runs if np.isclose(r["pc"], a) and np.isclose(r["pm"], b)]
-        ok = [r for r in rs if r["ok"]]
-        n_ok[i, j], n_failed[i, j] = len(ok), len(rs) - len(ok)
-        fit = [r["fitness"] for r in ok]
-        conv = [r["convergence_generation"] for r in ok]
+        done = [r for r in rs if r["ok"]]
+        n_ok[i, j], n_failed[i, j] = len(done), len(rs) - len(done)
+        fit = [r["fitness"] for r in done]
+        conv = [r["convergence_generation"] for r in done]
         for k, v in (("mean_fitness", _mean(fit)), ("std_fitness", _std(fit)),
                      ("median_fitness", float(np.median(fit)) if fit else None),
                      ("mean_convergence_generation", _mean(conv)), ("std_convergence_generation", _std(conv)),
-                     ("feasible_rate", _mean([float(r["feasible"]) for r in ok])),
-                     ("boosted_share", _mean([r["boosted_share"] for r in ok])),
-                     ("mean_initial_fitness", _mean([r["initial_fitness"] for r in ok]))):
+                     ("feasible_rate", _mean([float(r["feasible"]) for r in done])),
+                     ("boosted_share", _mean([r["boosted_share"] for r in done])),
+                     ("mean_initial_fitness", _mean([r["initial_fitness"] for r in done]))):
             grid[k][i, j] = np.nan if v is None else v
         cells.append({"pc": a, "pm": b, "fitness": fit, "convergence_generation": [c for c in conv if c is not None]})
-        hist = [rec["history"]["best"] for rec in records if _ok(rec) and np.isclose(rec["task"]["options"]["pc"], a)
+        hist = [rec["history"]["best"] for rec in records if ok(rec) and np.isclose(rec["task"]["options"]["pc"], a)
                 and np.isclose(rec["task"]["options"]["pm"], b)]
         if hist:
             n = min(len(h) for h in hist)
