@@ -19,9 +19,9 @@ from .league import ERT_GAPS, LEFT_OUT, MIN_CHAMPION_RUNS, WALL_REFERENCE, famil
 from .league_figures import league_figures
 
 #: the per-run fields of league.json (besides the run's whole record under "record")
-RUN_FIELDS = ("method", "run", "seed", "family", "fitness", "feasible", "nfev", "njev", "evaluation_equivalents",
-              "wall_s", "eval_time_s", "materials", "library", "library_version", "reference_fitness", "status",
-              "message")
+RUN_FIELDS = ("method", "run", "seed", "family", "constraint_handling", "fitness", "feasible", "nfev", "njev",
+              "evaluation_equivalents", "wall_s", "eval_time_s", "materials", "library", "library_version",
+              "reference_fitness", "status", "message")
 
 
 def run_row(rec: dict, f_ref: float, cost_ratio: float) -> dict:
@@ -31,7 +31,8 @@ def run_row(rec: dict, f_ref: float, cost_ratio: float) -> dict:
     mats = [s["material"] for s in segs] if segs else None
     njev = int(rec.get("njev") or 0)
     return {"method": rec["method"], "run": rec["task"]["run"], "seed": rec["task"]["seed"],
-            "family": family(rec["method"]), "fitness": rec.get("fitness"), "feasible": rec.get("feasible"),
+            "family": family(rec["method"]), "constraint_handling": (rec.get("extra") or {}).get("constraint_handling"),
+            "fitness": rec.get("fitness"), "feasible": rec.get("feasible"),
             "nfev": rec.get("nfev"), "njev": njev,
             "evaluation_equivalents": None if rec.get("nfev") is None else rec["nfev"] + cost_ratio * njev,
             "wall_s": rec.get("wall_time_s"), "eval_time_s": rec.get("eval_time_s"), "materials": mats,
@@ -151,8 +152,10 @@ def report(doc: dict) -> str:
                      _f(p["wall_s"].get("median"), 3), _f(None if ov is None else 1e6 * ov, 3),
                      _f(p["at_equal_wall"]["gap_pct_median"], 3)])
     L += [markdown_table(hdr, rows), "",
-          "Constraints: how the method treats them (penalty: the protocol's penalised fitness; native: the library's "
-          "own constraint handling; exact: a gradient method's constraint functions). "
+          "Constraints: how the method treats them, as its run records declare (penalty: the protocol's penalised "
+          "fitness; native: the library's own constraint handling, its adapter's `constraints=\"native\"`; exact: "
+          "a gradient method's constraint functions and their derivatives; penalty+exact: the memetic GA's penalty "
+          "with exact local solves; two values joined by `/`: runs with different handling). "
           "ERT (expected running time, COCO): the cost of all runs (a successful run counted to its first hit) over "
           "the number of runs that reach the target; `inf`: no run reached it. Columns (eq.) in "
           "evaluation-equivalents, (s) in wall seconds. Overhead per evaluation: (wall time - time inside "

@@ -1,40 +1,50 @@
 """Adapters to other optimiser libraries, one module per library, registered as ``"lib:Name"``.
 
-=========================  ===========================================================  =====================
-method                     library algorithm (its defaults unless said)                 material genes
-=========================  ===========================================================  =====================
-``pymoo:GA``               ``pymoo.algorithms.soo.nonconvex.ga.GA``                     rounded (box +-0.5)
-``pymoo:DE``               ``pymoo.algorithms.soo.nonconvex.de.DE``                     rounded (box +-0.5)
-``pymoo:PSO``              ``pymoo.algorithms.soo.nonconvex.pso.PSO``                   rounded (box +-0.5)
-``pymoo:MixedVariableGA``  ``pymoo.core.mixed.MixedVariableGA``                         ``Choice`` / ``Integer``
-``pymoo:CMAES``            ``pymoo.algorithms.soo.nonconvex.cmaes.CMAES``               rounded (box +-0.5)
-``pygmo:sade``             ``pygmo.sade`` (jDE), tolerances off                         rounded (box +-0.5)
-``pygmo:pso_gen``          ``pygmo.pso_gen``                                            rounded (box +-0.5)
-``pygmo:ihs``              ``pygmo.ihs`` (improved harmony search)                      integer (``get_nix``)
-``pygmo:gaco``             ``pygmo.gaco`` (extended ant colony)                         integer (``get_nix``)
-``cma:bipop``              ``cma.fmin2(..., restarts=9, bipop=True)``                   ``integer_variables``
-``nevergrad:NGOpt``        ``nevergrad.optimizers.NGOpt``                               ``Choice`` / integer
-``optuna:TPE``             ``optuna.samplers.TPESampler`` (native: ``set_constraint``)  ``suggest_categorical``
-``optuna:CmaEs``           ``optuna.samplers.CmaEsSampler`` (needs ``cmaes``)           ``suggest_categorical``
-``optuna:NSGAII``          ``optuna.samplers.NSGAIISampler`` (native as TPE)            ``suggest_categorical``
-``nlopt:ISRES``            ``nlopt.GN_ISRES`` (native: inequality constraints)          rounded (box +-0.5)
-``nlopt:COBYLA``           ``nlopt.LN_COBYLA`` per assignment, multistart (native too)  enumerated
-``nlopt:MMA``              ``nlopt.LD_MMA`` per assignment, CasADi or FD gradients      enumerated
-``nlopt:SLSQP``            ``nlopt.LD_SLSQP`` per assignment, CasADi or FD gradients    enumerated
-``egobox:Egor``            ``egobox.Egor`` (EGO, kriging; native: ``n_cstr``)           ``XType.ENUM`` / INT
-=========================  ===========================================================  =====================
+=========================  =========================================================  ==================  ========================
+method                     library algorithm (its defaults unless said)               constraints         material genes
+=========================  =========================================================  ==================  ========================
+``pymoo:GA``               ``pymoo.algorithms.soo.nonconvex.ga.GA``                   penalty, native     rounded (box +-0.5)
+``pymoo:DE``               ``pymoo.algorithms.soo.nonconvex.de.DE``                   penalty, native     rounded (box +-0.5)
+``pymoo:PSO``              ``pymoo.algorithms.soo.nonconvex.pso.PSO``                 penalty, native     rounded (box +-0.5)
+``pymoo:MixedVariableGA``  ``pymoo.core.mixed.MixedVariableGA``                       penalty, native     ``Choice`` / ``Integer``
+``pymoo:CMAES``            ``pymoo.algorithms.soo.nonconvex.cmaes.CMAES``             penalty, native     rounded (box +-0.5)
+``pygmo:sade``             ``pygmo.sade`` (jDE), tolerances off                       penalty             rounded (box +-0.5)
+``pygmo:pso_gen``          ``pygmo.pso_gen``                                          penalty             rounded (box +-0.5)
+``pygmo:ihs``              ``pygmo.ihs`` (improved harmony search)                    penalty, native     integer (``get_nix``)
+``pygmo:gaco``             ``pygmo.gaco`` (extended ant colony)                       penalty, native     integer (``get_nix``)
+``cma:bipop``              ``cma.fmin2(..., restarts=9, bipop=True)``                 penalty, native     ``integer_variables``
+``nevergrad:NGOpt``        ``nevergrad.optimizers.NGOpt``                             penalty, native     ``Choice`` / integer
+``optuna:TPE``             ``optuna.samplers.TPESampler``                             penalty, native     ``suggest_categorical``
+``optuna:CmaEs``           ``optuna.samplers.CmaEsSampler`` (needs ``cmaes``)         penalty             ``suggest_categorical``
+``optuna:NSGAII``          ``optuna.samplers.NSGAIISampler``                          penalty, native     ``suggest_categorical``
+``nlopt:ISRES``            ``nlopt.GN_ISRES``                                         penalty, native     rounded (box +-0.5)
+``nlopt:COBYLA``           ``nlopt.LN_COBYLA`` per assignment, multistart             penalty, native     enumerated
+``nlopt:MMA``              ``nlopt.LD_MMA`` per assignment, CasADi or FD gradients    exact (FD: native)  enumerated
+``nlopt:SLSQP``            ``nlopt.LD_SLSQP`` per assignment, CasADi or FD gradients  exact (FD: native)  enumerated
+``egobox:Egor``            ``egobox.Egor`` (EGO, kriging)                             penalty, native     ``XType.ENUM`` / INT
+=========================  =========================================================  ==================  ========================
 
 **Constraint handling** is declared in every record, ``extra["constraint_handling"]``, one of
 :data:`CONSTRAINT_HANDLING`: ``"penalty"`` (the library minimises ``-fitness``, the protocol's
 penalised scalar), ``"native"`` (the library gets the unpenalised ``-fitness_raw`` and the
 constraints ``g <= 0`` and treats them its own way) or ``"exact"`` (a gradient method that
-imposes the constraints of the problem's CasADi model, with its exact derivatives). An
+imposes the constraints of the problem's CasADi model, with its exact derivatives). Every
 adapter whose library handles constraints itself takes ``constraints="penalty"`` (the
-default, as every adapter before) or ``constraints="native"``: optuna's TPE and NSGA-II
-(``Trial.set_constraint``, which replaces ``constraints_func`` in optuna 5), NLopt's ISRES and
-COBYLA (``add_inequality_mconstraint``) and egobox (its constraint surrogates). The NLopt
-gradient methods always pass the constraints to NLopt (``"exact"`` on the CasADi model,
-``"native"`` on finite differences).
+default, as every adapter before) or ``constraints="native"`` (:data:`NATIVE_METHODS`):
+pymoo's algorithms (``n_ieq_constr``, ``out["G"]``), pygmo's ihs and gaco (``get_nic``),
+cma's BIPOP (``cma.ConstrainedFitnessAL``), nevergrad (``tell``'s ``constraint_violation``),
+optuna's TPE and NSGA-II (``Trial.set_constraint``, which replaces ``constraints_func`` in
+optuna 5), NLopt's ISRES and COBYLA (``add_inequality_mconstraint``) and egobox (its
+constraint surrogates). The others (pygmo's sade and pso_gen, optuna's CMA-ES: their
+libraries refuse or ignore constraints) take ``"penalty"`` only, and a ``"native"`` raises.
+The NLopt gradient methods always pass the constraints to NLopt (``"exact"`` on the CasADi
+model, ``"native"`` on finite differences).
+
+The protocol's penalty (a feasible design keeps its fitness, an infeasible one scores a
+floor minus its violation) orders designs as Deb's feasibility rules do, so a library whose
+own handling is those rules (pymoo's GA, DE, PSO and mixed-variable GA: feasibility first,
+then the objective, then the violation) makes the same choices under both, up to the
+protocol's feasibility tolerance.
 
 Every adapter does the same few things (this module):
 
@@ -69,11 +79,16 @@ import numpy as np
 from ..base import STATUS_ERROR, STATUS_STOPPED, STATUS_SUCCESS, History, Stopwatch, best_record, bounds, jsonable_options
 from ..protocol import BudgetedProblem, BudgetExhausted
 
-__all__ = ["CONSTRAINT_HANDLING", "Objective", "StopRun", "constraint_option", "finish", "library_seed",
+__all__ = ["CONSTRAINT_HANDLING", "NATIVE_METHODS", "Objective", "StopRun", "constraint_option", "finish", "library_seed",
            "widened_bounds"]
 
 #: how a method treats the constraints (``extra["constraint_handling"]`` of its record)
 CONSTRAINT_HANDLING = ("penalty", "native", "exact")
+
+#: the adapters that take ``constraints="native"`` (the library's own constraint handling)
+NATIVE_METHODS = ("pymoo:GA", "pymoo:DE", "pymoo:PSO", "pymoo:MixedVariableGA", "pymoo:CMAES", "pygmo:ihs",
+                  "pygmo:gaco", "cma:bipop", "nevergrad:NGOpt", "optuna:TPE", "optuna:NSGAII", "nlopt:ISRES",
+                  "nlopt:COBYLA", "egobox:Egor")
 
 _EDGE = 0.5 - 1e-9  # half-width of a category's interval, a hair inside
 

@@ -18,6 +18,14 @@ Settings (everything else is pycma's default):
   rounded value, so categories are ordered by index;
 * ``maxfevals`` the budget, ``seed`` the run's library seed, ``verbose`` -9.
 
+Constraints (option ``constraints``): ``"penalty"`` (default) minimises ``-fitness``;
+``"native"`` minimises pycma's ``ConstrainedFitnessAL`` (its augmented Lagrangian) of
+``-fitness_raw`` and the constraints (``<= 0`` feasible), its coefficients updated after
+every iteration (``callback=ConstrainedFitnessAL.update``) and ``tolstagnation`` 0, as
+``cma.fmin_con2`` does, with one instance across the restarts as there (a problem without
+constraints gets ``-fitness_raw`` itself). Each population is still evaluated in one call:
+its values are kept and handed to ``ConstrainedFitnessAL`` design by design.
+
 pycma seeds and draws from the global ``numpy.random`` stream; the caller's state is
 restored after the run. A run ends at the budget (the counter stops it) or after its last
 restart's own termination criteria, whichever comes first.
@@ -25,22 +33,72 @@ restart's own termination criteria, whichever comes first.
 
 from __future__ import annotations
 
+import warnings
+
 import cma
 import numpy as np
 
 from ..base import Stopwatch, bounds, register, resolve_options, seed_of
 from ..protocol import preserved_global_rng
-from . import Objective, finish, library_seed, widened_bounds
+from . import Objective, constraint_option, finish, library_seed, widened_bounds
 
-DEFAULTS = dict(sigma0=0.25, restarts=9, cma_options={})
+DEFAULTS = dict(sigma0=0.25, restarts=9, cma_options={}, constraints="penalty")
+
+
+class Augmented:
+    """pycma's ``ConstrainedFitnessAL`` over whole populations: ``population(xs)`` evaluates
+    ``xs`` through the objective at once and returns the augmented-Lagrangian fitness of each."""
+
+    def __init__(self, objective: Objective, n_var: int, logging: bool | None):
+        self.objective = objective
+        self._values: dict[bytes, tuple[float, list[float]]] = {}
+        self.al = cma.ConstrainedFitnessAL(self._f, self._g, dimension=n_var, logging=logging)
+        if logging is False:
+            # pycma's AugmentedLagrangian builds its loggers, and their folder outcmaes/ in the
+            # working directory, when it is made, before the logging value is applied; its
+            # source names the switch (constraints_handler._Logger = cma.logger.LoggerDummy),
+            # set here while it is made and restored at once
+            handler = cma.constraints_handler
+            real, handler._Logger = handler._Logger, cma.logger.LoggerDummy
+            try:
+                _ = self.al.al
+            finally:
+                handler._Logger = real
+
+    def _f(self, x) -> float:
+        return self._values[np.asarray(x, float).tobytes()][0]
+
+    def _g(self, x) -> list[float]:
+        return self._values[np.asarray(x, float).tobytes()][1]
+
+    def population(self, xs) -> list[float]:
+        f, g_ineq = self.objective.native(np.array(xs, float))
+        self._values = {np.asarray(x, float).tobytes(): (float(fi), gi.tolist()) for x, fi, gi in zip(xs, f, g_ineq)}
+        return [float(self.al(x)) for x in xs]
+
+
+def population_objective(objective: Objective, handling: str, n_constr: int, verbose: int):
+    """What pycma's ``parallel_objective`` calls, and the callback that goes with it (None, or
+    ``ConstrainedFitnessAL.update`` for native handling of ``n_constr`` > 0 constraints; its
+    log files off for ``verbose <= -3``, as ``cma.fmin_con2`` decides)."""
+    if handling == "native" and n_constr:
+        augmented = Augmented(objective, objective.problem.n_var, False if verbose <= -3 else None)
+        return augmented.population, augmented.al.update
+
+    def values(xs) -> list[float]:
+        X = np.array(xs, float)
+        return (objective.native(X)[0] if handling == "native" else objective.minimise(X)).tolist()
+
+    return values, None
 
 
 @register("cma:bipop")
 def run_cma_bipop(problem, *, budget: int, rng=None, callback=None, **options):
     """BIPOP-CMA-ES (see the module docstring); options ``sigma0``, ``restarts``,
-    ``cma_options`` (more pycma options)."""
+    ``cma_options`` (more pycma options), ``constraints``."""
     clock = Stopwatch()
     opts = resolve_options("cma:bipop", DEFAULTS, options)
+    handling = constraint_option("cma:bipop", opts["constraints"])
     _, _, integ = bounds(problem)
     lo, hi = widened_bounds(problem)
     seed = library_seed(rng)
@@ -49,17 +107,20 @@ def run_cma_bipop(problem, *, budget: int, rng=None, callback=None, **options):
     objective = Objective(problem, 4 + int(3 * np.log(n)), callback)  # pycma's default population
     cma_opts = {"bounds": [lo.tolist(), hi.tolist()], "CMA_stds": (hi - lo).tolist(),
                 "integer_variables": np.flatnonzero(integ).tolist(), "maxfevals": budget, "seed": seed,
-                "verbose": -9, **opts["cma_options"]}
+                "verbose": -9, **({"tolstagnation": 0} if handling == "native" else {}), **opts["cma_options"]}
     outcome, nit = None, 0
-    with preserved_global_rng():
+    with preserved_global_rng(), warnings.catch_warnings():
+        # ConstrainedFitnessAL's archives (bookkeeping only) warn that moarchiving is missing
+        warnings.filterwarnings("ignore", message=".*moarchiving")
         try:
+            evaluate, update = population_objective(objective, handling, len(problem.constraint_names),
+                                                    int(cma_opts["verbose"]))
             _, es = cma.fmin2(None, lambda: lo + starts.random(n) * (hi - lo), opts["sigma0"], cma_opts,
-                              restarts=opts["restarts"], bipop=True,
-                              parallel_objective=lambda xs: objective.minimise(np.array(xs, float)).tolist())
+                              restarts=opts["restarts"], bipop=True, parallel_objective=evaluate, callback=update)
             nit = int(es.countiter)
         except Exception as e:  # noqa: BLE001 - BudgetExhausted / StopRun end the run; others are recorded
             outcome = e
     return finish(problem, "cma:bipop", seed_of(rng), objective, clock, outcome=outcome,
                   nit=nit or len(objective.history.gen),
                   options={**opts, "cma_options": {k: v for k, v in cma_opts.items() if k != "bounds"},
-                           "library_seed": seed}, library="cma")
+                           "library_seed": seed}, library="cma", constraint_handling=handling)

@@ -40,7 +40,9 @@ no default stopping criterion; option ``tolerances``), or by the budget.
 
 Constraints of ISRES and COBYLA (option ``constraints``): ``"penalty"`` (default) minimises
 ``-fitness``; ``"native"`` minimises ``-fitness_raw`` with the constraints as NLopt inequality
-constraints (``add_inequality_mconstraint``, tolerance 0). MMA and SLSQP always impose them.
+constraints (``add_inequality_mconstraint``, tolerance 0). MMA and SLSQP always impose them
+(their ``constraints`` is ``"native"``, the only value they take: the constraints go to NLopt;
+the record's handling is ``"exact"`` on the model, ``"native"`` on finite differences).
 
 Seeding: ``nlopt.srand(seed)`` with the run's library seed before every run (NLopt's own
 generator, process-wide in its C library; the Python and numpy global states are untouched).
@@ -62,7 +64,7 @@ ALGORITHMS = {"ISRES": nlopt.GN_ISRES, "COBYLA": nlopt.LN_COBYLA, "MMA": nlopt.L
 GRADIENT = ("MMA", "SLSQP")
 GRADIENTS = ("model", "finite-differences")
 FD_STEP = 1e-7
-DEFAULTS = dict(constraints="penalty", start="random", gradients=None, smooth=100.0, cost_ratio=None,
+DEFAULTS = dict(constraints=None, start="random", gradients=None, smooth=100.0, cost_ratio=None,
                 constraint_margin=1e-6, tolerances={"xtol_abs": 1e-10, "ftol_rel": 1e-12}, step=None)
 
 
@@ -265,10 +267,10 @@ def _runner(name: str):
                                 f"material_parameters(materials); {type(problem).__name__} has neither: use "
                                 "gradients='finite-differences'")
             handling = "exact" if opts["gradients"] == "model" else "native"
-            opts["constraints"] = "native"
+            opts["constraints"] = constraint_option(method, opts["constraints"] or "native", ("native",))
         else:
             opts["gradients"] = None
-            handling = constraint_option(method, opts["constraints"])
+            handling = opts["constraints"] = constraint_option(method, opts["constraints"] or "penalty")
         if opts["start"] not in ("random", "baseline"):
             raise ValueError(f"{method}: option 'start' must be 'random' or 'baseline', got {opts['start']!r}")
         gen, _ = generators(rng)

@@ -18,6 +18,12 @@ at a time, as pygmo does. The initial population is built through ``bfe`` too.
 Material genes: ihs and gaco declare them as pygmo integer genes (``get_nix``, the last
 genes, as in the problem's layout); sade and pso_gen are continuous solvers, which search
 the box widened by half a category and are evaluated at the rounded value.
+
+Constraints (option ``constraints``): ``"penalty"`` (default) minimises ``-fitness``;
+``"native"``, for the algorithms that handle constraints (``NATIVE``: ihs and gaco; sade and
+pso_gen refuse them), gives pygmo ``-fitness_raw`` and every constraint as an inequality
+constraint (``get_nic``, pygmo's default tolerance ``c_tol`` 0), which ihs and gaco treat
+their own way.
 """
 
 from __future__ import annotations
@@ -26,24 +32,37 @@ import numpy as np
 import pygmo as pg
 
 from ..base import Stopwatch, bounds, register, resolve_options, seed_of
-from . import Objective, finish, library_seed, widened_bounds
+from . import Objective, constraint_option, finish, library_seed, widened_bounds
 
 #: pygmo algorithm, population, whether it handles integer genes, whether it takes a bfe
 ALGORITHMS = {"sade": (pg.sade, 20, False, False), "pso_gen": (pg.pso_gen, 20, False, True),
               "ihs": (pg.ihs, 20, True, False), "gaco": (pg.gaco, 63, True, True)}
+#: the algorithms that take pygmo's inequality constraints
+NATIVE = ("ihs", "gaco")
 
 
 class UDP:
-    """A pygmo user-defined problem over the objective (minimise ``-fitness``)."""
+    """A pygmo user-defined problem over the objective: minimise ``-fitness``, or (``nic``
+    constraints) ``-fitness_raw`` subject to the constraints."""
 
-    def __init__(self, objective: Objective, lo, hi, nix: int):
-        self.objective, self.lo, self.hi, self.nix = objective, list(lo), list(hi), int(nix)
+    def __init__(self, objective: Objective, lo, hi, nix: int, nic: int = 0):
+        self.objective, self.lo, self.hi, self.nix, self.nic = objective, list(lo), list(hi), int(nix), int(nic)
+
+    def _values(self, X) -> np.ndarray:
+        """pygmo's fitness vectors of the rows of ``X``: ``[f]``, or ``[f, g_1, ..., g_nic]``."""
+        if self.nic:
+            f, g_ineq = self.objective.native(X)
+            return np.column_stack([f, g_ineq])
+        return self.objective.minimise(X)[:, None]
 
     def fitness(self, x):
-        return [float(self.objective.minimise(np.asarray(x, float)[None, :])[0])]
+        return self._values(np.asarray(x, float)[None, :])[0].tolist()
 
     def batch_fitness(self, dvs):
-        return self.objective.minimise(np.asarray(dvs, float).reshape(-1, len(self.lo)))
+        return self._values(np.asarray(dvs, float).reshape(-1, len(self.lo))).ravel()
+
+    def get_nic(self):
+        return self.nic
 
     def get_bounds(self):
         return self.lo, self.hi
@@ -60,10 +79,14 @@ class UDP:
 
 def _runner(name: str):
     algorithm_class, default_pop, integer, batched = ALGORITHMS[name]
+    allowed = ("penalty", "native") if name in NATIVE else ("penalty",)
 
     def run_pygmo(problem, *, budget: int, rng=None, callback=None, **options):
         clock = Stopwatch()
-        opts = resolve_options(f"pygmo:{name}", {"population": default_pop, "algorithm": {}}, options)
+        opts = resolve_options(f"pygmo:{name}", {"population": default_pop, "algorithm": {}, "constraints": "penalty"},
+                               options)
+        handling = constraint_option(f"pygmo:{name}", opts["constraints"], allowed)
+        nic = len(problem.constraint_names) if handling == "native" else 0
         n_pop = int(opts["population"])
         xl, xu, integ = bounds(problem)
         if integer:
@@ -81,7 +104,7 @@ def _runner(name: str):
         outcome = None
         try:
             algo = pg.algorithm(algorithm_class(**settings))
-            prob = pg.problem(UDP(objective, lo, hi, nix))
+            prob = pg.problem(UDP(objective, lo, hi, nix, nic))
             if batched:
                 algo.extract(algorithm_class).set_bfe(pg.bfe())
                 pop = pg.population(prob, size=n_pop, b=pg.bfe(), seed=seed)
@@ -92,11 +115,11 @@ def _runner(name: str):
             outcome = e
         nit = 1 + (problem.nfev - n_pop if name == "ihs" else -(-(problem.nfev - n_pop) // n_pop))
         return finish(problem, f"pygmo:{name}", seed_of(rng), objective, clock, outcome=outcome, nit=max(nit, 1),
-                      options={**opts, "settings": settings}, library="pygmo")
+                      options={**opts, "settings": settings}, library="pygmo", constraint_handling=handling)
 
     run_pygmo.__name__ = run_pygmo.__qualname__ = f"run_pygmo_{name}"
     run_pygmo.__doc__ = f"pygmo's ``{name}`` with its defaults (see the module docstring); options ``population``, " \
-                        "``algorithm`` (keyword arguments of the pygmo algorithm)."
+                        "``algorithm`` (keyword arguments of the pygmo algorithm), ``constraints``."
     return register(f"pygmo:{name}")(run_pygmo)
 
 

@@ -6,13 +6,20 @@ Each runs with pymoo's defaults (population sizes GA 100, DE 100, PSO 25, mixed-
 GA 50; CMA-ES from a random start, pymoo's ``sigma`` 0.1 of the normalised box) through
 ``pymoo.optimize.minimize`` with ``termination=("n_eval", budget)``, ``seed`` the run's
 library seed, and a vectorised problem (``elementwise=False``: a whole population per
-``_evaluate`` call). Options are passed to the algorithm's constructor unchanged.
+``_evaluate`` call). Options other than ``constraints`` are passed to the algorithm's constructor unchanged.
 
 Material genes: the mixed-variable GA declares them as ``Choice`` variables over the
 material keys (ordered integer genes as ``Integer``); the real-coded algorithms search the
 box widened by half a category each side and are evaluated at the rounded value.
 CMA-ES stops by its own tolerances (``tolfun``/``tolx`` 1e-11) when it converges before the
 budget; its record then says how much was used.
+
+Constraints (option ``constraints``): ``"penalty"`` (default) gives pymoo ``F = -fitness``
+and no constraints; ``"native"`` gives it ``F = -fitness_raw`` and every constraint value as
+an inequality constraint (``n_ieq_constr``, pymoo's ``out["G"]``, ``<= 0`` feasible), which
+each algorithm treats its own way (pymoo's feasibility-first comparisons: the GA's and DE's
+selection and survival, PSO's personal bests; CMA-ES sets an infeasible design's ``F`` to
+infinity).
 """
 
 from __future__ import annotations
@@ -29,20 +36,30 @@ from pymoo.optimize import minimize
 
 from ..base import Stopwatch, register, seed_of
 from ..protocol import CATEGORICAL, CONTINUOUS, preserved_global_rng
-from . import Objective, finish, library_seed, widened_bounds
+from . import Objective, constraint_option, finish, library_seed, widened_bounds
 
 ALGORITHMS = {"GA": GA, "DE": DE, "PSO": PSO, "MixedVariableGA": MixedVariableGA, "CMAES": CMAES}
 
 
-class BoxProblem(PymooProblem):
-    """The problem as pymoo sees it: real genes in a box, minimise ``-fitness``."""
+def fill(objective: Objective, native: bool, X: np.ndarray, out: dict) -> None:
+    """pymoo's outputs of the gene vectors ``X``: ``F`` (and, for ``native``, the constraints as ``G``)."""
+    if native:
+        f, g_ineq = objective.native(X)
+        out["F"], out["G"] = f[:, None], g_ineq
+    else:
+        out["F"] = objective.minimise(X)[:, None]
 
-    def __init__(self, objective: Objective, lo, hi):
-        super().__init__(n_var=len(lo), n_obj=1, xl=lo, xu=hi, elementwise=False)
+
+class BoxProblem(PymooProblem):
+    """The problem as pymoo sees it: real genes in a box, minimise ``-fitness`` (``native``:
+    ``-fitness_raw`` subject to ``n_constr`` inequality constraints)."""
+
+    def __init__(self, objective: Objective, lo, hi, n_constr: int = 0):
+        super().__init__(n_var=len(lo), n_obj=1, n_ieq_constr=n_constr, xl=lo, xu=hi, elementwise=False)
         self.objective = objective
 
     def _evaluate(self, X, out, *args, **kwargs):
-        out["F"] = self.objective.minimise(np.asarray(X, float))[:, None]
+        fill(self.objective, self.n_ieq_constr > 0, np.asarray(X, float), out)
 
     def __deepcopy__(self, memo):  # pymoo copies problems; the counter must stay one
         return self
@@ -51,7 +68,7 @@ class BoxProblem(PymooProblem):
 class MixedProblem(PymooProblem):
     """The problem with pymoo variables: ``Real``, ``Integer`` or ``Choice`` over the labels."""
 
-    def __init__(self, objective: Objective, problem):
+    def __init__(self, objective: Objective, problem, n_constr: int = 0):
         xl, xu = np.asarray(problem.xl, float), np.asarray(problem.xu, float)
         self.names = [f"x{i:03d}" for i in range(len(xl))]
         self.labels = list(problem.choices)
@@ -63,7 +80,7 @@ class MixedProblem(PymooProblem):
                 vars_[name] = Choice(options=list(self.labels[i]))
             else:
                 vars_[name] = Integer(bounds=(int(xl[i]), int(xu[i])))
-        super().__init__(vars=vars_, n_obj=1, elementwise=False)
+        super().__init__(vars=vars_, n_obj=1, n_ieq_constr=n_constr, elementwise=False)
         self.xl_genes = xl
         self.objective = objective
 
@@ -76,7 +93,7 @@ class MixedProblem(PymooProblem):
         return np.array(rows, float)
 
     def _evaluate(self, X, out, *args, **kwargs):
-        out["F"] = self.objective.minimise(self.genes(X))[:, None]
+        fill(self.objective, self.n_ieq_constr > 0, self.genes(X), out)
 
     def __deepcopy__(self, memo):
         return self
@@ -85,14 +102,16 @@ class MixedProblem(PymooProblem):
 def _runner(name: str):
     algorithm_class = ALGORITHMS[name]
 
-    def run_pymoo(problem, *, budget: int, rng=None, callback=None, **options):
+    def run_pymoo(problem, *, budget: int, rng=None, callback=None, constraints="penalty", **options):
         clock = Stopwatch()
+        handling = constraint_option(f"pymoo:{name}", constraints)
+        n_constr = len(problem.constraint_names) if handling == "native" else 0
         algorithm = algorithm_class(**options)  # pymoo names an unknown option itself
         # one history entry per generation: pymoo's population size (CMA-ES: pycma's default)
         step = getattr(algorithm, "pop_size", None) or 4 + int(3 * np.log(problem.n_var))
         objective = Objective(problem, step, callback)
-        pp = MixedProblem(objective, problem) if name == "MixedVariableGA" else BoxProblem(objective,
-                                                                                            *widened_bounds(problem))
+        pp = (MixedProblem(objective, problem, n_constr) if name == "MixedVariableGA" else
+              BoxProblem(objective, *widened_bounds(problem), n_constr))
         seed = library_seed(rng)
         outcome, nit = None, 0
         with preserved_global_rng():
@@ -102,10 +121,12 @@ def _runner(name: str):
             except Exception as e:  # noqa: BLE001 - BudgetExhausted / StopRun end the run; others are recorded
                 outcome, nit = e, int(algorithm.n_gen or 0)
         return finish(problem, f"pymoo:{name}", seed_of(rng), objective, clock, outcome=outcome, nit=nit,
-                      options={**options, "library_seed": seed}, library="pymoo")
+                      options={**options, "constraints": handling, "library_seed": seed}, library="pymoo",
+                      constraint_handling=handling)
 
     run_pymoo.__name__ = run_pymoo.__qualname__ = f"run_pymoo_{name}"
-    run_pymoo.__doc__ = f"pymoo's ``{algorithm_class.__name__}`` with its defaults (see the module docstring)."
+    run_pymoo.__doc__ = (f"pymoo's ``{algorithm_class.__name__}`` with its defaults (see the module docstring); "
+                         "``constraints`` 'penalty' or 'native'.")
     return register(f"pymoo:{name}")(run_pymoo)
 
 
