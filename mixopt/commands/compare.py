@@ -100,7 +100,7 @@ def main(argv=None) -> int:
     quick = args.quick or runs < FULL["runs"] or budget < FULL["budget"]
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     out = output_folder(args.out, args.quick, problem)  # never over the default problem's results
-    err = _common_errors(runs, budget, args, methods)
+    err = common_errors(runs, budget, args, methods)
     if err is None:
         err = check_out(out)
     if err is None and quick:
@@ -182,7 +182,7 @@ def main_extended(args) -> int:
     quick = (args.quick or runs < L.DEFAULT_RUNS or peer_runs < L.DEFAULT_PEER_RUNS or budget < FULL["budget"]
              or set(L.EXTENDED_METHODS) - set(methods) != set())
     out = output_folder(args.out, args.quick)
-    err = _common_errors(runs, budget, args, methods)
+    err = common_errors(runs, budget, args, methods)
     if err is None and peer_runs < 1:
         err = f"--peer-runs must be >= 1, got {peer_runs}"
     if err is None:
@@ -224,7 +224,7 @@ def main_extended(args) -> int:
     return 0
 
 
-def _common_errors(runs: int, budget: int, args, methods: list[str]) -> str | None:
+def common_errors(runs: int, budget: int, args, methods: list[str]) -> str | None:
     """The argument checks shared by both suites (one line, or None)."""
     if runs < 1:
         return f"--runs must be >= 1, got {runs}"

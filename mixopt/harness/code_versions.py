@@ -64,8 +64,9 @@ KIT = (f"{OPTIMISERS}.base", f"{OPTIMISERS}.protocol")
 PROBLEM_PACKAGES = (f"{PACKAGE}.problem",)
 #: what a study's version covers (:func:`study_code_version`): every optimiser and the problem
 RUN_PACKAGES = (OPTIMISERS, *PROBLEM_PACKAGES)
-#: the module whose method tables name every method, and those tables (module docstring)
+#: the module whose method tables name every method (module docstring)
 REGISTRY_MODULE = f"{OPTIMISERS}.base"
+#: those tables: the names in that module that list the methods and their modules
 REGISTRY_TABLES = ("BUILTIN_MODULES", "PEER_MODULES", "PEER_METHODS", "CONSTRAINT_HANDLING")
 
 
