@@ -7,7 +7,9 @@ import json
 
 import numpy as np
 import pytest
+from test_faults import fake_record
 
+import mixopt.harness.runner as runner
 from mixopt.commands.compare import main as compare_main
 from mixopt.harness.ranking_check import ranking_violations
 from mixopt.optimisers.testproblems import MaterialTrap, material_trap
@@ -66,6 +68,21 @@ def test_tasks_follow_the_suite_rules():
             L.build_study("/nonexistent", cost_ratio=bad)
     with pytest.raises(ValueError, match="peer_runs"):
         L.build_study("/nonexistent", cost_ratio=1.0, peer_runs=0)
+
+
+def test_a_new_cost_ratio_recomputes_only_the_runs_whose_task_carries_it(tmp_path, monkeypatch):
+    """A re-measured ratio is another league (another folder), but only the methods that take a
+    ``cost_ratio`` option have other tasks: every other finished run is taken from the sibling."""
+    computed: list[str] = []
+    monkeypatch.setattr(runner, "execute", lambda task, factory: computed.append(task.name) or fake_record(task))
+    kw = dict(methods=("ga", "sqp", "ipopt-enum"), runs=1, budget=400, factory=material_trap)
+    L.build_study(tmp_path, cost_ratio=2.0, **kw).run(jobs=1, progress=False)
+    assert sorted(computed) == ["ga-000", "ipopt-enum-000", "sqp-000"]
+    computed.clear()
+    again = L.build_study(tmp_path, cost_ratio=2.5, **kw)
+    recs = again.run(jobs=1, progress=False)
+    assert computed == ["ipopt-enum-000"] and len(recs) == 3
+    assert next(r for r in recs if r["method"] == "ipopt-enum")["task"]["options"]["cost_ratio"] == 2.5
 
 
 def test_cost_axes_convert_gradients_and_interpolate_time():

@@ -82,8 +82,11 @@ MIN_CHAMPION_RUNS = 15
 BUDGET_CAPS = {"optuna:TPE": 1000, "egobox:Egor": 300, "nevergrad:NGOpt": 2000, "optuna:CmaEs": 2000,
                "optuna:NSGAII": 2000}
 #: the league's settings that say which runs it holds, not how one is computed: a league with
-#: other methods, runs or caps reuses every finished run of the same task (Study ``composition``)
-COMPOSITION = ("methods", "runs", "budget_caps", "min_champion_runs")
+#: other methods, runs or caps reuses every finished run of the same task (Study ``composition``);
+#: so does one with another cost ratio, which the tasks of the methods that take one carry in
+#: their options (the other methods' tasks are the same under any ratio, and the analysis
+#: applies its own ratio to every record's gradient evaluations)
+COMPOSITION = ("methods", "runs", "budget_caps", "min_champion_runs", "cost_ratio")
 #: the adapters whose runs take longest (their own overhead): their runs start first, so that
 #: the other core works through the short ones meanwhile
 SLOW_FIRST = ("nevergrad:NGOpt", "optuna:TPE", "optuna:CmaEs", "optuna:NSGAII", "egobox:Egor", "pygmo:sade",
