@@ -14,7 +14,7 @@ from mixopt.optimisers import testproblems as tp
 from mixopt.studies import suite as SU
 from mixopt.studies.reference_check import ReferenceBeaten
 
-SMALL, LARGE = 350, 800
+SMALL, LARGE = 300, 900
 
 
 def _curve(rec, upto: int) -> list[tuple[int, float]]:

@@ -98,6 +98,13 @@ NEEDS_MODEL = frozenset({"sqp", "ipopt-enum", "minlp", "memetic", "nlopt:MMA", "
 #: problem at the small budgets; 3 runs)
 QUICK: dict[str, Any] = {"problems": ("mixing_arm", "g6", "g9", "g4"), "budgets": (300, 1000, 3000),
                          "methods": ("ga", "de", "pso", "pymoo:DE", "ipopt-enum"), "runs": 3}
+#: the CI check of the suite (tests/test_suite_ranking.py): a quick variant on cheap outside
+#: instances, 8 runs (the fewest whose Mann-Whitney p can pass Holm at 0.01 over a cell's
+#: pairs), an independent seed, checked against the committed results/suite.json
+CI_CHECK: dict[str, Any] = {"problems": ("g6", "g9"), "budgets": (1000, 3000), "methods": ("ga", "de", "pymoo:DE"),
+                            "runs": 8, "seed": 1}
+#: options that cripple a method for the sabotage test of the CI check (the league's)
+CRIPPLED = L.CRIPPLED
 #: settings of a cell's study that say which runs it holds, not how one is computed
 COMPOSITION = ("methods", "runs", "budget_caps")
 
@@ -202,6 +209,13 @@ def build_studies(root, *, problems: Iterable[str], methods: Iterable[str], budg
     return out
 
 
+def compute(root, *, jobs: int = 1, progress: bool = False, **build) -> list[tuple[dict, list[dict], dict]]:
+    """Run every study of :func:`build_studies` (``build``: its arguments) in this process
+    and return ``(cell, records, settings)`` per study, the input of :func:`analyse` (the
+    command runs the same studies one by one, with its interrupt handling)."""
+    return [(c, s.run(jobs=jobs, progress=progress), s.settings) for c, s in build_studies(root, **build)]
+
+
 def _source_digest(name: str) -> str | None:
     """The problem file's digest (a changed file is another problem), None for the others."""
     p = PROBLEMS[name]
@@ -290,7 +304,11 @@ def analyse(cells: list[tuple[dict, list[dict], dict]], references: dict[str, tu
             per_budget[str(b)] = {
                 "answer": cell_answer(samples, f_ref, min_champion_runs),
                 "methods": {m: {"runs": int(len(v)), "median_gap_pct": float(np.median(_gap(v, f_ref))),
-                                "family": L.family(m)} for m, v in samples.items()}}
+                                "median_fitness": float(np.median(v)), "family": L.family(m)}
+                            for m, v in samples.items()},
+                # every pair of methods in the cell: Mann-Whitney with Holm over the cell's pairs
+                "pairwise": S.pairwise({m: np.where(np.isfinite(v), v, -1e300) for m, v in samples.items()})
+                if len(samples) > 1 else []}
             winner_map.setdefault(p, {})[str(b)] = per_budget[str(b)]["answer"]["winner"]
         targets = f_ref - gaps_grid / 100 * abs(f_ref)
         largest = budgets[-1]
@@ -319,6 +337,40 @@ def analyse(cells: list[tuple[dict, list[dict], dict]], references: dict[str, tu
                      "wall": {"grid": wall_grid.tolist(), "fraction": ecdf_wall},
                      "families": {m: L.family(m) for m in ecdf}},
             "summary": summary_sentences(winner_map, budgets), "min_champion_runs": int(min_champion_runs)}
+
+
+def suite_violations(committed: dict, fresh: dict, alpha: float = 0.01, tie_alpha: float = 0.05) -> list[str]:
+    """The CI check of the suite: in every (problem, budget) cell of ``fresh`` that
+    ``committed`` also has, a pair of methods that differs significantly in ``committed``
+    (``p_holm < alpha``) keeps its order in ``fresh`` (by median fitness), and a pair that
+    clearly ties there (``p_holm > tie_alpha``) does not differ significantly in ``fresh``.
+    A pair between the two thresholds is undecided by the committed runs and not compared (at
+    the threshold a p of 0.011 against 0.009 is noise, not a changed ranking); a cell only one
+    of them has is not compared."""
+    out = []
+    for p, d in fresh["problems"].items():
+        for b, cell in d["budgets"].items():
+            ref = committed.get("problems", {}).get(p, {}).get("budgets", {}).get(b)
+            if ref is None:
+                continue
+            med = {m: r["median_fitness"] for m, r in cell["methods"].items()}
+            pairs = {frozenset((r["a"], r["b"])): r for r in cell["pairwise"]}
+            for r in ref["pairwise"]:
+                x, y = r["a"], r["b"]
+                if x not in med or y not in med:
+                    continue
+                where = f"{p} at {int(b):,}"
+                if r["p_holm"] < alpha and r["better"]:
+                    win, lose = r["better"], y if r["better"] == x else x
+                    if not med[win] > med[lose]:
+                        out.append(f"{where}: {win} beat {lose} in the committed suite (p_holm {r['p_holm']:.2g}) but "
+                                   f"the fresh one has median {med[win]:.6g} vs {med[lose]:.6g}")
+                elif r["p_holm"] > tie_alpha:
+                    f = pairs.get(frozenset((x, y)))
+                    if f is not None and f["p_holm"] < alpha:
+                        out.append(f"{where}: {x} and {y} tie in the committed suite (p_holm {r['p_holm']:.2g}) but "
+                                   f"differ in the fresh one (p_holm {f['p_holm']:.2g}, better {f['better']})")
+    return out
 
 
 def check_beaten(samples: dict[str, np.ndarray], f_ref: float, problem: str, budget: int) -> None:
