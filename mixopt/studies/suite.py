@@ -301,15 +301,16 @@ def analyse(cells: list[tuple[dict, list[dict], dict]], references: dict[str, tu
         for b in budgets:
             samples = cell_samples(d["anytime"], d["at"].get(b, []), b, ratio)
             check_beaten(samples, f_ref, p, b)
+            answer = cell_answer(samples, f_ref, min_champion_runs)
             per_budget[str(b)] = {
-                "answer": cell_answer(samples, f_ref, min_champion_runs),
+                "answer": answer,
                 "methods": {m: {"runs": int(len(v)), "median_gap_pct": float(np.median(_gap(v, f_ref))),
                                 "median_fitness": float(np.median(v)), "family": L.family(m)}
                             for m, v in samples.items()},
                 # every pair of methods in the cell: Mann-Whitney with Holm over the cell's pairs
                 "pairwise": S.pairwise({m: np.where(np.isfinite(v), v, -1e300) for m, v in samples.items()})
                 if len(samples) > 1 else []}
-            winner_map.setdefault(p, {})[str(b)] = per_budget[str(b)]["answer"]["winner"]
+            winner_map.setdefault(p, {})[str(b)] = answer["winner"]
         targets = f_ref - gaps_grid / 100 * abs(f_ref)
         largest = budgets[-1]
         for r in d["anytime"] + d["at"].get(largest, []):
