@@ -11,6 +11,7 @@ import pytest
 from mixopt.commands import suite as command
 from mixopt.optimisers import run
 from mixopt.optimisers import testproblems as tp
+from mixopt.optimisers.peers import NATIVE_METHODS
 from mixopt.studies import suite as SU
 from mixopt.studies.reference_check import ReferenceBeaten
 
@@ -22,12 +23,12 @@ def _curve(rec, upto: int) -> list[tuple[int, float]]:
     return [(int(n), float(b)) for n, b in zip(h.nfev, h.best) if n <= upto]
 
 
-def _anytime(method: str, problem) -> bool:
+def _anytime(method: str, problem, **options) -> bool:
     """A run at SMALL and one at LARGE (same seed) agree on every best-so-far entry up to SMALL;
     the small run's last entry may be a generation the budget cut short (the large run has no
     entry at that count then)."""
-    a = run(problem, method, budget=SMALL, rng=7)
-    b = run(problem, method, budget=LARGE, rng=7)
+    a = run(problem, method, budget=SMALL, rng=7, **options)
+    b = run(problem, method, budget=LARGE, rng=7, **options)
     ca, cb = _curve(a, SMALL), _curve(b, LARGE)
     if len(ca) < 2 or ca[:-1] != cb[:len(ca) - 1]:
         return False
@@ -38,6 +39,12 @@ def _anytime(method: str, problem) -> bool:
 @pytest.mark.parametrize("method", sorted(SU.ANYTIME))
 def test_a_method_declared_anytime_is(method):
     assert _anytime(method, tp.g04()), f"{method}: its run at {SMALL} is not the start of its run at {LARGE}"
+
+
+@pytest.mark.parametrize("method", sorted(SU.ANYTIME & set(NATIVE_METHODS)))
+def test_a_method_declared_anytime_is_so_with_its_own_constraint_handling(method):
+    """The suite runs these with constraints="native" too, under the same declaration."""
+    assert _anytime(method, tp.g04(), constraints="native")
 
 
 @pytest.mark.parametrize("method", ["ga", "pygmo:ihs", "nevergrad:NGOpt"])
@@ -86,6 +93,10 @@ def test_the_studies_split_anytime_from_budget_dependent_methods(tmp_path):
     studies = SU.build_studies(tmp_path, problems=["g6"], methods=["de", "ga", "sqp"], budgets=[300, 1000], runs=2)
     cells = [(c["budget"], sorted(s.settings["methods"]), len(s.tasks)) for c, s in studies]
     assert cells == [(None, ["de"], 2), (300, ["ga"], 2), (1000, ["ga"], 2)]  # sqp: no CasADi model on g6
+    native = SU.build_studies(tmp_path, problems=["g6"], methods=["de", "pymoo:DE"], budgets=[300, 1000], runs=2)
+    assert [(c["variant"], s.settings["methods"]) for c, s in native] == [(None, ["de", "pymoo:DE"]),
+                                                                          ("native", ["pymoo:DE"])]
+    assert {t.options.get("constraints") for t in native[1][1].tasks} == {"native"}
     assert {t.budget for _, s in studies[:1] for t in s.tasks} == {1000}
     with pytest.raises(ValueError, match="unknown problem 'g99'"):
         SU.build_studies(tmp_path, problems=["g99"], methods=["de"], budgets=[300])

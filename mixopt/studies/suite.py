@@ -42,6 +42,7 @@ import numpy as np
 from ..harness import statistics as S
 from ..harness.records import ok
 from ..harness.runner import Study, Task, task_seed
+from ..optimisers.peers import NATIVE_METHODS
 from ..problem import MixingArmProblem
 from ..problem.external import ExternalProblem
 from . import league as L
@@ -167,10 +168,13 @@ def _seed(seed: int, problem: str, method: str, run: int) -> int:
 
 def build_studies(root, *, problems: Iterable[str], methods: Iterable[str], budgets: Iterable[int],
                   runs: int | None = None, seed: int = 2024, cost_ratios: dict[str, float] | None = None,
-                  options: dict | None = None) -> list[tuple[dict, Study]]:
-    """The suite's studies: ``(cell, study)`` with ``cell = {"problem", "budget"}`` (``budget``
-    None: the anytime methods' study, at the largest budget). ``runs`` per (method, problem)
-    (default :data:`DEFAULT_RUNS`, :data:`DEFAULT_PROBLEM_RUNS` on the default problem);
+                  options: dict | None = None, native: bool = True) -> list[tuple[dict, Study]]:
+    """The suite's studies: ``(cell, study)`` with ``cell = {"problem", "budget", "variant"}``
+    (``budget`` None: the anytime methods' study, at the largest budget; ``variant``
+    ``"native"``: the adapters of :data:`~mixopt.optimisers.peers.NATIVE_METHODS` run with
+    their library's own constraint handling, ``constraints="native"``, beside their default
+    penalty runs, when ``native``). ``runs`` per (method, problem) (default
+    :data:`DEFAULT_RUNS`, :data:`DEFAULT_PROBLEM_RUNS` on the default problem);
     ``cost_ratios``: per problem with a model, a gradient evaluation in evaluation-equivalents."""
     problems, methods = list(problems), list(methods)
     budgets = sorted(int(b) for b in budgets)
@@ -191,21 +195,27 @@ def build_studies(root, *, problems: Iterable[str], methods: Iterable[str], budg
         n = int(runs) if runs is not None else (DEFAULT_PROBLEM_RUNS if PROBLEMS[p].kind == "default" else DEFAULT_RUNS)
         ratio = float(cost_ratios.get(p, 1.0))
         ms = [m for m in methods if applicable(m, p)]
-        groups: list[tuple[int | None, list[str]]] = [(None, [m for m in ms if m in ANYTIME])]
-        groups += [(b, [m for m in ms if m not in ANYTIME]) for b in budgets]
-        for at, group in groups:
-            if not group:
-                continue
-            budget = budgets[-1] if at is None else at
-            caps = {m: L.BUDGET_CAPS[m] for m in group if m in L.BUDGET_CAPS and L.BUDGET_CAPS[m] < budget}
-            settings = {"study": "suite", "problem": p, "problem_source": _source_digest(p), "methods": group,
-                        "runs": {m: n for m in group}, "budget": budget, "anytime": at is None, "seed": seed,
-                        "cost_ratio": ratio, "options": options, **({"budget_caps": caps} if caps else {})}
-            tasks = [Task(m, r, _seed(seed, p, m, r), min(budget, caps.get(m, budget)),
-                          {**L.method_options(m, r, ratio), **options.get(m, {})}, {"name": p})
-                     for m in sorted(group, key=lambda m: m not in L.SLOW_FIRST) for r in range(n)]
-            out.append(({"problem": p, "budget": at}, Study(root, settings, tasks, suite_problem,
-                                                           composition=COMPOSITION)))
+        variants: list[tuple[str | None, list[str]]] = [(None, ms)]
+        if native:
+            variants.append(("native", [m for m in ms if m in NATIVE_METHODS]))
+        for variant, vms in variants:
+            extra = {"constraints": "native"} if variant else {}
+            groups: list[tuple[int | None, list[str]]] = [(None, [m for m in vms if m in ANYTIME])]
+            groups += [(b, [m for m in vms if m not in ANYTIME]) for b in budgets]
+            for at, group in groups:
+                if not group:
+                    continue
+                budget = budgets[-1] if at is None else at
+                caps = {m: L.BUDGET_CAPS[m] for m in group if m in L.BUDGET_CAPS and L.BUDGET_CAPS[m] < budget}
+                settings = {"study": "suite", "problem": p, "problem_source": _source_digest(p), "methods": group,
+                            "runs": {m: n for m in group}, "budget": budget, "anytime": at is None, "seed": seed,
+                            "cost_ratio": ratio, "options": options, **({"variant": variant} if variant else {}),
+                            **({"budget_caps": caps} if caps else {})}
+                tasks = [Task(m, r, _seed(seed, p, m, r), min(budget, caps.get(m, budget)),
+                              {**L.method_options(m, r, ratio), **extra, **options.get(m, {})}, {"name": p})
+                         for m in sorted(group, key=lambda m: m not in L.SLOW_FIRST) for r in range(n)]
+                out.append(({"problem": p, "budget": at, "variant": variant},
+                            Study(root, settings, tasks, suite_problem, composition=COMPOSITION)))
     return out
 
 
@@ -242,6 +252,27 @@ def cell_samples(anytime: list[dict], at: list[dict], budget: int, cost_ratio: f
         if ok(r):
             out.setdefault(r["method"], []).append(float(r["fitness"]))
     return {m: np.asarray(v, float) for m, v in out.items()}
+
+
+def variant_label(method: str, variant: str) -> str:
+    """How the suite's tables name a method run in ``variant`` (``"pymoo:DE+native"``)."""
+    return f"{method}+{variant}"
+
+
+def handling_differences(samples: dict[str, np.ndarray], f_ref: float) -> dict[str, dict]:
+    """Per adapter run both ways in a cell: the median gaps with the penalty and with the
+    library's own constraint handling, their difference (native minus penalty, percentage
+    points: negative means native is closer to the reference) and the Mann-Whitney p."""
+    out = {}
+    for m, v in samples.items():
+        nat = samples.get(variant_label(m, "native"))
+        if nat is None or m.endswith("+native"):
+            continue
+        gp, gn = float(np.median(_gap(v, f_ref))), float(np.median(_gap(nat, f_ref)))
+        row = S.pairwise({"p": np.where(np.isfinite(v), v, -1e300), "n": np.where(np.isfinite(nat), nat, -1e300)})[0]
+        out[m] = {"penalty_gap_pct": gp, "native_gap_pct": gn, "difference_pct_points": gn - gp, "p": row["p"],
+                  "runs": [int(len(v)), int(len(nat))]}
+    return out
 
 
 def _gap(f, f_ref: float) -> np.ndarray:
@@ -283,6 +314,8 @@ def analyse(cells: list[tuple[dict, list[dict], dict]], references: dict[str, tu
     by_problem: dict[str, dict] = {}
     for cell, records, settings in cells:
         p = cell["problem"]
+        if cell.get("variant"):  # the same adapter with its library's constraint handling: its own entry
+            records = [{**r, "method": variant_label(r["method"], cell["variant"])} for r in records]
         d = by_problem.setdefault(p, {"anytime": [], "at": {}, "cost_ratio": float(settings["cost_ratio"]),
                                       "methods": set()})
         d["methods"].update(settings["methods"])
@@ -307,6 +340,7 @@ def analyse(cells: list[tuple[dict, list[dict], dict]], references: dict[str, tu
                 "methods": {m: {"runs": int(len(v)), "median_gap_pct": float(np.median(_gap(v, f_ref))),
                                 "median_fitness": float(np.median(v)), "family": L.family(m)}
                             for m, v in samples.items()},
+                "constraint_handling": handling_differences(samples, f_ref),
                 # every pair of methods in the cell: Mann-Whitney with Holm over the cell's pairs
                 "pairwise": S.pairwise({m: np.where(np.isfinite(v), v, -1e300) for m, v in samples.items()})
                 if len(samples) > 1 else []}

@@ -77,6 +77,16 @@ def report(doc: dict) -> str:
              ", ".join(d.get("not_applicable", {})) or "-"] for p, d in doc["problems"].items()]
     lines += [markdown_table(["problem", "F_ref", "reference", "cost ratio", "methods", "not applicable (no CasADi model)"],
                              rows), ""]
+    lines += ["## Penalty or the library's own constraint handling", "",
+              "Each adapter whose library handles constraints runs both ways (`+native`: its library's handling). "
+              "Difference: native minus penalty median gap, percentage points (negative: native closer to the "
+              "reference); p: two-sided Mann-Whitney.", ""]
+    rows = [[p, f"{int(b):,}", m, _f(r["penalty_gap_pct"], 3), _f(r["native_gap_pct"], 3), _f(r["difference_pct_points"], 3),
+             _f(r["p"], 2), "/".join(map(str, r["runs"]))]
+            for p, d in doc["problems"].items() for b in budgets
+            for m, r in d["budgets"][b].get("constraint_handling", {}).items()]
+    lines += [markdown_table(["problem", "budget", "adapter", "penalty gap %", "native gap %", "difference", "p", "runs"],
+                             rows) if rows else "No adapter ran both ways.", ""]
     lines += ["## Median gap (%) per method and budget", ""]
     for p, d in doc["problems"].items():
         methods = sorted({m for b in budgets for m in d["budgets"][b]["methods"]})
