@@ -40,8 +40,18 @@ def vm_pair(problem, smooth: float):
     return fn, jac, time.perf_counter() - t0
 
 
+def baseline_pair(problem, smooth: float):
+    """``fn`` and ``jac`` built as before issue 29 (:class:`~mixopt.optimisers.tangent_model.TangentModel`'s
+    ``baseline``: 8-wide direction padding, ``DM`` conversions)."""
+    from mixopt.optimisers.gradient_model import continuous_bounds
+    from mixopt.optimisers.tangent_model import tangent_functions
+
+    fn, jac, _ = tangent_functions(problem, float(smooth), *continuous_bounds(problem), baseline=True)
+    return fn, jac
+
+
 def measure(problem, *, smooth: float = 100.0, batch: int = 100, repeats: int = 5, calls: int = 20,
-            seed: int = 0, vm: bool = False) -> dict:
+            seed: int = 0, vm: bool = False, baseline: bool = False) -> dict:
     """The timings and ratios (see the module docstring)."""
     rng = np.random.default_rng(seed)
     X = problem.space.latin_hypercube(batch, seed) if hasattr(problem, "space") else (
@@ -58,6 +68,12 @@ def measure(problem, *, smooth: float = 100.0, batch: int = 100, repeats: int = 
     t_fg = best_time(lambda: [fn(z[i], P[i]) for i in range(calls)], repeats) / calls
     t_jac = best_time(lambda: [jac(z[i], P[i]) for i in range(calls)], repeats) / calls
     doc_c = {}
+    if baseline:
+        bfn, bjac = baseline_pair(problem, smooth)
+        bjac(z[0], P[0])
+        t_bfg = best_time(lambda: [bfn(z[i], P[i]) for i in range(calls)], repeats) / calls
+        t_bjac = best_time(lambda: [bjac(z[i], P[i]) for i in range(calls)], repeats) / calls
+        doc_c["baseline"] = {"cost_ratio": t_bjac / t_eval, "fg_ratio": t_bfg / t_eval, "t_fg_s": t_bfg, "t_jac_s": t_bjac}
     if vm:
         cfn, cjac, graph_s = vm_pair(problem, smooth)
         cjac(z[0], P[0])
@@ -79,6 +95,8 @@ def main(argv=None) -> int:
     ap.add_argument("--batch", type=int, default=100, help="designs per evaluate() batch timed for t_eval (default 100)")
     ap.add_argument("--repeats", type=int, default=5, help="timings per loop; the best is kept (default 5)")
     ap.add_argument("--vm", action="store_true", help="also time the functions on CasADi's virtual machine")
+    ap.add_argument("--baseline", action="store_true",
+                    help="also time the functions as built before issue 29 (8-wide padding, DM conversions)")
     ap.add_argument("--out", type=Path, default=Path("cost_ratio.json"),
                     help="JSON to write (default ./cost_ratio.json)")
     args = ap.parse_args(argv)
@@ -86,11 +104,15 @@ def main(argv=None) -> int:
         ap.error(f"--batch and --repeats must be >= 1 and --smooth > 0, got {args.batch}, {args.repeats}, "
                  f"{args.smooth}")
     doc = measure(MixingArmProblem(), smooth=args.smooth, batch=args.batch, repeats=args.repeats,
-                  vm=args.vm)
+                  vm=args.vm, baseline=args.baseline)
     print(f"problem.evaluate: {doc['t_eval_per_design_s'] * 1e6:.1f} us per design (batches of {args.batch})")
     print(f"model (F, g):     {doc['t_fg_s'] * 1e6:.1f} us  -> {doc['fg_ratio']:.2f} evaluation-equivalents "
           f"({doc['route']} route)")
     print(f"model Jacobian:   {doc['t_jac_s'] * 1e6:.1f} us  -> cost_ratio {doc['cost_ratio']:.2f}")
+    if "baseline" in doc:
+        c = doc["baseline"]
+        print(f"before issue 29 (same run): (F, g) {c['t_fg_s'] * 1e6:.1f} us -> {c['fg_ratio']:.2f}; "
+              f"Jacobian {c['t_jac_s'] * 1e6:.1f} us -> cost_ratio {c['cost_ratio']:.2f}")
     if "vm" in doc:
         c = doc["vm"]
         print(f"virtual machine (graph {c['build_s']:.0f} s): (F, g) {c['t_fg_s'] * 1e6:.1f} us -> "

@@ -47,7 +47,7 @@ from ..evaluation.tangents import library_for
 from ..model import compiled, lanes
 from ..problem.graph import parts
 
-__all__ = ["Buffered", "NumericFunction", "TangentModel", "lanes_per_pass", "tangent_functions"]
+__all__ = ["Buffered", "Converted", "NumericFunction", "TangentModel", "lanes_per_pass", "tangent_functions"]
 
 # Every callback made here, for the life of the process: a CasADi graph built on a callback
 # (the MINLP's one-hot functions) holds only a pointer to it, so a callback dropped from a
@@ -138,16 +138,34 @@ def lanes_per_pass() -> int:
     return 8 if "avx512f" in cpu.split("|")[-1].split() else 4
 
 
-class TangentModel:
-    """``problem``'s gradient model at KS parameter ``smooth`` on the compiled tangent library."""
+class Converted:
+    """A CasADi function called through the Python API (each argument and output converted to
+    and from a ``DM``): the baseline :class:`Buffered` is measured against."""
 
-    def __init__(self, problem, smooth: float, lo: np.ndarray, hi: np.ndarray):
+    def __init__(self, fn: ca.Function):
+        self.fn = fn
+
+    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
+        out = self.fn(*args)
+        return [np.asarray(o, float) for o in (out if isinstance(out, (list, tuple)) else [out])]
+
+
+class TangentModel:
+    """``problem``'s gradient model at KS parameter ``smooth`` on the compiled tangent library.
+
+    ``baseline=True`` builds it as it was before issue 29 (directions padded to
+    :data:`~mixopt.model.lanes.MAX_WIDTH` whatever the build's width, CasADi functions called
+    through the Python API): ``python -m benchmarks.cost_ratio --baseline`` times both in one
+    run."""
+
+    def __init__(self, problem, smooth: float, lo: np.ndarray, hi: np.ndarray, *, baseline: bool = False):
+        call = Converted if baseline else Buffered
         pt = parts(problem, smooth)
         self.lib = library_for(problem.evaluator)
         self.lo, self.span = np.asarray(lo, float), np.asarray(hi, float) - np.asarray(lo, float)
         self.rho = np.array([float(smooth)])
         self.sizing, self.constants, self.columns = pt.sizing, pt.constants, np.ascontiguousarray(pt.columns.T)
-        self.design = Buffered(ca.Function("design", [pt.x, pt.p], [pt.design]))
+        self.design = call(ca.Function("design", [pt.x, pt.p], [pt.design]))
         zero_x, zero_p = np.zeros(pt.x.shape[0]), np.zeros(pt.p.shape[0])
         self.D_x = np.asarray(ca.Function("dx", [pt.x, pt.p], [ca.jacobian(pt.design, pt.x)])(zero_x, zero_p), float)
         self.D_p = np.asarray(ca.Function("dp", [pt.x, pt.p], [ca.jacobian(pt.design, pt.p)])(zero_x, zero_p), float)
@@ -158,11 +176,11 @@ class TangentModel:
         ms, gs = ca.vertsplit(M, M.shape[0] // n_cols), ca.vertsplit(G, G.shape[0] // n_cols)
         F, g = pt.aggregate(ms, gs)
         self.n_z, self.n_p, self.n_g = pt.x.shape[0], pt.p.shape[0], g.shape[0]
-        self.back = Buffered(ca.Function("aggregate", [M, G], [F, g]))
-        self.back_jac = Buffered(ca.Function("aggregate_jac", [M, G],
+        self.back = call(ca.Function("aggregate", [M, G], [F, g]))
+        self.back_jac = call(ca.Function("aggregate_jac", [M, G],
                                              [ca.densify(ca.jacobian(F, M)), ca.densify(ca.jacobian(F, G)),
                                               ca.densify(ca.jacobian(g, M)), ca.densify(ca.jacobian(g, G))]))
-        self.width = lanes_per_pass()
+        self.width = lanes.MAX_WIDTH if baseline else lanes_per_pass()
         self._layout: dict[int, tuple[int, np.ndarray]] = {}
 
     def _design(self, z: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -216,13 +234,23 @@ class TangentModel:
         return self.derivatives(z, p, self.D_p)
 
 
-def tangent_functions(problem, smooth: float, lo: np.ndarray, hi: np.ndarray) -> tuple[ca.Function, ...]:
-    """``fn``, ``jac`` and ``jac_p`` (see the module docstring) over ``z = (x - lo) / (hi - lo)``."""
-    tm = TangentModel(problem, smooth, lo, hi)
+class _ConvertedNumericFunction(NumericFunction):
+    """:class:`NumericFunction` through ``eval`` (``DM`` in and out): the baseline's callback."""
+
+    def has_eval_buffer(self):
+        return False
+
+
+def tangent_functions(problem, smooth: float, lo: np.ndarray, hi: np.ndarray, *,
+                      baseline: bool = False) -> tuple[ca.Function, ...]:
+    """``fn``, ``jac`` and ``jac_p`` (see the module docstring) over ``z = (x - lo) / (hi - lo)``
+    (``baseline``: see :class:`TangentModel`)."""
+    tm = TangentModel(problem, smooth, lo, hi, baseline=baseline)
     nz, np_, ng = tm.n_z, tm.n_p, tm.n_g
-    fn = NumericFunction("mixopt_tangent_fg", tm.values, nz, np_, [(1, 1), (ng, 1)])
-    jac = NumericFunction("mixopt_tangent_jac", tm.jac_z, nz, np_, [(1, nz), (ng, nz)])
-    jac_p = NumericFunction("mixopt_tangent_jac_p", tm.jac_p, nz, np_, [(1, np_), (ng, np_)])
+    kind = _ConvertedNumericFunction if baseline else NumericFunction
+    fn = kind("mixopt_tangent_fg" + "_baseline" * baseline, tm.values, nz, np_, [(1, 1), (ng, 1)])
+    jac = kind("mixopt_tangent_jac" + "_baseline" * baseline, tm.jac_z, nz, np_, [(1, nz), (ng, nz)])
+    jac_p = kind("mixopt_tangent_jac_p" + "_baseline" * baseline, tm.jac_p, nz, np_, [(1, np_), (ng, np_)])
     fn.model = jac.model = jac_p.model = tm  # type: ignore[attr-defined]
     _ALIVE.append((fn, jac, jac_p))
     return fn, jac, jac_p
