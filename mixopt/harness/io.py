@@ -1,13 +1,27 @@
-"""Atomic writes and small Markdown tables for study outputs."""
+"""Atomic writes, the one JSON writer, the header of a study document, and small Markdown tables.
+
+Every JSON file the package writes above this layer goes through :func:`write_json` (numpy
+scalars and arrays through :func:`jsonable`), and every study document opens with
+:func:`header`; ``tests/test_architecture.py`` checks that no other module writes JSON or a
+header by hand.
+"""
 
 from __future__ import annotations
 
 import json
 import os
 import tempfile
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+
+from .code_versions import study_code_version
+from .machine import machine
+
+#: the keys a study document opens with, in this order (:func:`header`)
+HEADER = ("code_version", "machine", "settings", "quick")
 
 
 def _file_mode() -> int:
@@ -42,8 +56,34 @@ def atomic_write(path: str | Path, text: str) -> Path:
     return path
 
 
-def write_json(path: str | Path, data, **kw) -> Path:
-    return atomic_write(path, json.dumps(data, **{"indent": 2, **kw}) + "\n")
+def jsonable(v: object) -> object:
+    """The JSON value of a numpy scalar or array (``json``'s ``default`` hook): ``np.bool_`` as a
+    truth value, numpy integers and floats as Python numbers, arrays as nested lists. Anything
+    else raises ``TypeError`` naming its type, as ``json`` does."""
+    if isinstance(v, np.bool_):
+        return bool(v)
+    if isinstance(v, (np.integer, np.floating)):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    raise TypeError(f"Object of type {type(v).__name__} is not JSON serializable")
+
+
+def write_json(path: str | Path, data, *, indent: int | None = 2, allow_nan: bool = True) -> Path:
+    """Write ``data`` as JSON to ``path`` (atomically, :func:`atomic_write`), numpy values through
+    :func:`jsonable`, with a final newline. ``allow_nan=False`` refuses NaN and infinities
+    (``ValueError``) instead of writing JavaScript's ``NaN`` / ``Infinity``."""
+    return atomic_write(path, json.dumps(data, indent=indent, allow_nan=allow_nan, default=jsonable) + "\n")
+
+
+def header(settings: Mapping[str, Any], *, quick: bool) -> dict[str, Any]:
+    """The opening of every study document (:data:`HEADER`): the code version of the whole
+    study (:func:`~mixopt.harness.code_versions.study_code_version`), the machine it ran on, its
+    settings and whether it is a quick (smoke-test) study rather than the full one.
+
+    Put it first: ``{**header(settings, quick=q), **analysis}`` (a ``settings`` key of the
+    analysis then keeps the header's place)."""
+    return {"code_version": study_code_version(), "machine": machine(), "settings": settings, "quick": bool(quick)}
 
 
 def fmt(v, nd: int = 4, *, truth: tuple[str, str] = ("yes", "no")) -> str:
