@@ -322,3 +322,17 @@ def test_minlp_one_hot_jacobian_is_the_chain_rule_of_the_model_functions():
         Fm, gm_ = (np.array(a).ravel() for a in fn(w - e, np.zeros(0)))
         np.testing.assert_allclose(dF[0, i], (Fp - Fm)[0] / (2 * h), rtol=1e-5, atol=1e-7)
         np.testing.assert_allclose(dg[:, i], (gp - gm_) / (2 * h), rtol=1e-5, atol=1e-7)
+
+
+def test_memetic_polishing_keeps_to_its_share_of_the_budget():
+    """Issue 29: the GA keeps at least two thirds of the budget whatever a gradient costs; the
+    same run with the share lifted lets the polishing take more (so the cap is what binds)."""
+    kw = dict(SETTINGS["memetic"], budget=3000, cost_ratio=40.0, population=20, polish_every=1)
+    capped = run(material_trap(), "memetic", rng=2, **kw)
+    free = run(material_trap(), "memetic", rng=2, polish_share=1.0, **kw)
+    spent = [sum(p["nfev"] + 40.0 * p["njev"] for p in r.extra["polishing"]) for r in (capped, free)]
+    assert capped.extra["polishing_equivalents"] == pytest.approx(spent[0])
+    assert spent[0] <= 3000 / 3 + 1e-9 < spent[1]
+    assert capped.nfev + 40.0 * capped.njev <= 3000
+    with pytest.raises(ValueError, match="'polish_share' must be a number in"):
+        run(material_trap(), "memetic", budget=3000, rng=2, polish_share=0)

@@ -25,6 +25,10 @@ the polishing step)::
   share one assignment, and a good assignment with poorly tuned geometry (the case gradient
   polishing helps most) would never be polished. A design a solve has already converged on
   (IPOPT's Solve_Succeeded) is passed over for the next assignment.
+* **The GA keeps its share.** The polishing solves together spend at most ``polish_share``
+  (a third) of the budget: each solve gets a ledger of what is left of that share, and its
+  spending is paid from the run's. With gradient evaluations at about 80-150
+  evaluation-equivalents, uncapped polishing took 11,000 of 15,000 and left the GA 3,870.
 * **Write-back only when better** (exact model, feasible): the KS-smoothed optimum of a
   short solve can be slightly worse in the exact model, and a Lamarckian step should not
   undo the GA's work.
@@ -61,7 +65,7 @@ from .gradient_model import Ledger, continuous_bounds
 from .ipopt_enum import check_common, solve
 
 DEFAULTS = {**ga.DEFAULTS, "polish_every": 10, "polish_elites": 2, "polish_iter": 10, "smooth": 100.0,
-            "tol": 1e-8, "constraint_margin": 1e-6, "cost_ratio": None}
+            "tol": 1e-8, "constraint_margin": 1e-6, "cost_ratio": None, "polish_share": 1 / 3}
 
 
 def _check(problem, opts: dict, budget: int) -> dict:
@@ -74,6 +78,10 @@ def _check(problem, opts: dict, budget: int) -> dict:
     opts["polish_every"] = check_positive_int("memetic", "polish_every", opts["polish_every"])
     opts["polish_elites"] = check_positive_int("memetic", "polish_elites", opts["polish_elites"], 0)
     opts["polish_iter"] = check_positive_int("memetic", "polish_iter", opts["polish_iter"])
+    share = opts["polish_share"]
+    if isinstance(share, bool) or not isinstance(share, (int, float)) or not 0 < share <= 1:
+        raise ValueError(f"memetic: option 'polish_share' must be a number in (0, 1], got {share!r}")
+    opts["polish_share"] = float(share)
     return opts
 
 
@@ -106,6 +114,17 @@ def run_memetic(problem, *, budget: int, rng=None, callback=None, **options):
                 ind.feasible = bool(ok)
 
     polish_log, converged = [], set()
+    polish_cap = opts["polish_share"] * budget  # evaluation-equivalents the polishing may spend in all
+    spent = [0.0]
+
+    def polish_ledger() -> Ledger:
+        """The next solve's ledger: what the run has left, and at most what the polishing has
+        left of its share (with ``cost_ratio`` None the share is not applied: there is no one
+        currency to cap)."""
+        if ledger.ratio is None:
+            return ledger
+        left = min(polish_cap - spent[0], budget - float(ledger.equivalents or 0.0))
+        return Ledger(max(int(np.floor(left + 1e-9)), 0), ledger.ratio, ledger.deadline)
 
     def polish(pop, t):
         seen, done = set(), 0
@@ -121,8 +140,15 @@ def run_memetic(problem, *, budget: int, rng=None, callback=None, **options):
             done += 1
             genes = np.asarray(ind, float)
             z0 = (genes[~integ] - lo) / np.where(hi > lo, hi - lo, 1.0)
+            sub = polish_ledger()
+            if not sub.affords(2, 1):  # the polishing's share (or the run's budget) is spent
+                return
             r = solve(problem, genes[integ], z0, smooth=opts["smooth"], max_iter=opts["polish_iter"], tol=opts["tol"],
-                      margin=opts["constraint_margin"], ledger=ledger)
+                      margin=opts["constraint_margin"], ledger=sub)
+            if sub is not ledger:  # the solve's spending, paid from the run's ledger
+                ledger.nfev += sub.nfev
+                ledger.njev += sub.njev
+                spent[0] += float(sub.equivalents or 0.0)
             if r is None:
                 return
             better = r["feasible"] and r["fitness"] > fit(ind)
@@ -175,6 +201,7 @@ def run_memetic(problem, *, budget: int, rng=None, callback=None, **options):
     accepted = sum(p["accepted"] for p in polish_log)
     message += f"; {len(polish_log)} polishing solves, {accepted} written back"
     extra = {"polishing": polish_log, "cost_ratio": ledger.ratio, "evaluation_equivalents": ledger.equivalents,
+             "polishing_equivalents": spent[0],
              "materials": [float(v) for v in np.asarray(best, float)[integ]]}
     used = {**jsonable_options(opts), "budget": budget}
     return best_record(problem, "memetic", seed_of(rng), np.array(best, float), hist, nfev=ledger.nfev,
