@@ -87,6 +87,9 @@ def test_the_sentences_follow_the_winner_map():
     assert s == ["from 300 to 1,000 evaluation-equivalents evolutionary wins on at least 1 of the 2 problems where both "
                  "families run", "at 3,000 evaluation-equivalents gradient wins on at least 2 of the 2 problems where "
                  "both families run"]
+    wm["c"] = {"300": "gradient", "1000": None, "3000": None}  # with "a": one problem each at 300
+    s = SU.summary_sentences({"a": wm["a"], "c": wm["c"]}, [300])
+    assert s == ["at 300 evaluation-equivalents the families split the 2 problems where both run (1 each for the leaders)"]
 
 
 def test_the_studies_split_anytime_from_budget_dependent_methods(tmp_path):

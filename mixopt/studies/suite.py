@@ -423,8 +423,11 @@ def summary_sentences(winner_map: dict[str, dict[str, str | None]], budgets: lis
         if not decided:
             rows.append((b, None, 0, 0))
             continue
-        top = max(sorted(set(decided)), key=decided.count)
-        rows.append((b, top, decided.count(top), len(decided)))
+        counts = {w: decided.count(w) for w in set(decided)}
+        most = max(counts.values())
+        tops = sorted(w for w, c in counts.items() if c == most)
+        # an even split names no winner ("split"), rather than the alphabetically first
+        rows.append((b, tops[0] if len(tops) == 1 else "split", most, len(decided)))
     out, i = [], 0
     while i < len(rows):
         j = i
@@ -436,6 +439,9 @@ def summary_sentences(winner_map: dict[str, dict[str, str | None]], budgets: lis
         m = rows[i][3]
         if rows[i][1] is None:
             out.append(f"{span} evaluation-equivalents no problem has both families with the runs to decide")
+        elif rows[i][1] == "split":
+            out.append(f"{span} evaluation-equivalents the families split the {m} problems where both run "
+                       f"({k} each for the leaders)")
         else:
             out.append(f"{span} evaluation-equivalents {rows[i][1]} wins on at least {k} of the {m} problems "
                        "where both families run")
