@@ -7,33 +7,38 @@ envelope is the rectangle ``[L_lo, L_hi] x [beta_lo, beta_hi]`` of ``data/model.
 chosen by a convergence study (``python -m benchmarks.sampling --envelope-convergence``).
 
 * **Constraints** hold at every grid condition (the worst case over the grid).
-* **Objectives** aggregate over the envelope: by default the *mean* over the rectangle
-  (composite Simpson weights on an odd grid, trapezoid otherwise: the natural reading of the
-  paper's Table 6, which reports each quantity over the conditions), or optionally the *worst*
-  case (``aggregate = "worst"``).
-* Other metrics aggregate by their meaning: peaks, deflection and speed by the maximum; safety
-  factor, natural frequency and reach by the minimum; everything else by the mean.
+* **Metrics** aggregate as the metric table says (``envelope`` of
+  ``mixopt/spec/data/metrics.toml``, read by ``mixopt.spec.metrics``): a ``"mean"`` metric by the
+  *mean* over the rectangle (composite Simpson weights on an odd grid, trapezoid otherwise:
+  the natural reading of the paper's Table 6, which reports each quantity over the
+  conditions), or by its *worst* case when the envelope says ``aggregate = "worst"``; a
+  ``"worst"`` metric (peaks, deflection, speed, safety factor, natural frequency, reach) by
+  its worst case always, the worse end of its sense. An objective aggregates as its metric.
 
 The mean is written once for numpy arrays and lists of CasADi expressions alike
 (:func:`weighted_mean`); the gradient model of :mod:`mixopt.problem` uses it.
+
+A working condition has one shape in the API: ``(resistance N, concrete weight N, boom angle
+rad)``, :data:`~mixopt.evaluation.model.CONDITION_NAMES`. The per-condition graph takes its
+input in another order, ``(boom angle, concrete weight, n_loads resistances)``
+(:func:`~mixopt.evaluation.model.condition_input_names`): one column is one pose, and the
+graph evaluates all its resistances in one Newton-Euler pass, the torques being affine in the
+resistance. :func:`condition_columns` and :func:`grid_columns` are the one translation from
+the first to the second, for the evaluator and the gradient model alike.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, lru_cache
 
 import numpy as np
 
-AGGREGATES = ("mean", "worst")
+from ..spec.metrics import ENVELOPE_RULES, facts
 
-#: metrics that aggregate by the maximum / minimum over the envelope (the rest: by the mean)
-_BY_MAX = ("max_joint_speed_rad_per_s", "deflection_mm", "tip_height_m")
-_BY_MAX_PREFIX = ("peak_torque_nm_", "peak_stress_mpa_")
-_BY_MIN = ("min_safety_factor", "f1_hz", "reach_m", "worst_direction_stiffness_n_per_mm")
-#: metrics with a sense (+1 larger is better): the "worst" aggregate takes the worse end
-SENSE = {"mass_kg": -1, "stiffness_n_per_mm": 1, "strength_margin_mpa": 1, "efficiency_pct": 1, "energy_j": -1}
+#: how the objectives aggregate over the envelope (the model's ``[envelope] aggregate``)
+AGGREGATES = ENVELOPE_RULES
 
 
 def grid_weights(points: int) -> np.ndarray:
@@ -54,16 +59,12 @@ def grid_weights(points: int) -> np.ndarray:
 
 
 def aggregation(name: str, how: str = "mean") -> str:
-    """``"mean"``, ``"min"`` or ``"max"``: how metric ``name`` aggregates over the envelope."""
+    """``"mean"``, ``"min"`` or ``"max"``: how metric ``name`` aggregates over the envelope when
+    the objectives aggregate by ``how`` (the metric table's rule,
+    ``mixopt.spec.metrics.MetricFacts.aggregation``)."""
     if how not in AGGREGATES:
         raise ValueError(f"aggregate must be one of {AGGREGATES}, got {how!r}")
-    if how == "worst" and name in SENSE:
-        return "min" if SENSE[name] > 0 else "max"
-    if name in _BY_MAX or name.startswith(_BY_MAX_PREFIX):
-        return "max"
-    if name in _BY_MIN:
-        return "min"
-    return "mean"
+    return facts(name).aggregation(how)
 
 
 #: what each constraint depends on: the design only, the boom angle (pose), or the whole condition
@@ -80,6 +81,30 @@ def constraint_scope(name: str) -> str:
     if name.startswith(_SCOPE_ANGLE):
         return "angle"
     return "condition"
+
+
+def condition_columns(conditions, n_loads: int) -> np.ndarray:
+    """Conditions ``(n, 3)`` in the API's shape ``(resistance, concrete weight, boom angle)`` ->
+    the per-condition graph's input columns ``(n, 2 + n_loads)``: ``(boom angle, concrete weight,
+    the resistance n_loads times)`` (see the module docstring: one pose per column)."""
+    C = np.asarray(conditions, float)
+    return np.column_stack([C[:, 2], C[:, 1], np.repeat(C[:, :1], n_loads, axis=1)])
+
+
+@lru_cache(maxsize=64)
+def grid_columns(loads: tuple[float, ...], angles: tuple[float, ...], weight: float, n_loads: int) -> np.ndarray:
+    """One design's input columns of the grid ``angles x loads`` ``(n_angles * n_groups, 2 +
+    n_loads)``: ``(boom angle, concrete weight, n_loads loads)`` per angle and group of
+    ``n_loads`` loads, the last group padded with the last load (read-only). Cached: a
+    population re-uses it, and a single design pays no set-up."""
+    n_groups = -(-len(loads) // n_loads)
+    lv = np.asarray(loads, float)
+    padded = np.concatenate([lv, np.full(n_groups * n_loads - len(lv), lv[-1])]).reshape(n_groups, n_loads)
+    A = len(angles)
+    block = np.column_stack([np.repeat(np.asarray(angles, float), n_groups), np.full(A * n_groups, weight),
+                             np.tile(padded, (A, 1))])
+    block.setflags(write=False)
+    return block
 
 
 def weighted_mean(values, weights):
@@ -179,4 +204,5 @@ def worst(values: np.ndarray) -> np.ndarray:
     return values.max(axis=(1, 2))
 
 
-__all__ = ["AGGREGATES", "Envelope", "aggregation", "constraint_scope", "grid_weights", "weighted_mean", "worst"]
+__all__ = ["AGGREGATES", "Envelope", "aggregation", "condition_columns", "constraint_scope", "grid_columns",
+           "grid_weights", "weighted_mean", "worst"]

@@ -17,7 +17,7 @@ lighter.
 from __future__ import annotations
 
 import math
-from functools import cache, lru_cache
+from functools import cache
 
 import numpy as np
 
@@ -27,7 +27,7 @@ from ..spec.mixing_arm import MixingArmSpec
 from ..spec.provenance import source_files
 from . import model
 from .config import EvaluationConfig, default_config
-from .envelope import Envelope, worst
+from .envelope import Envelope, condition_columns, grid_columns, worst
 from .mechanics import DEFAULT_LAYOUT, Layout
 
 #: the graphs' sources, found by following the imports of the graph module and the compiler
@@ -35,21 +35,6 @@ from .mechanics import DEFAULT_LAYOUT, Layout
 #: what they import (not the packages' __init__, through which everything else would come in:
 #: editing the problem or the fitness, which run on the library's outputs, rebuilds nothing)
 GRAPH_SOURCES = source_files(["mixopt.evaluation.model", "mixopt.model.compiled"], with_inits=False)
-
-
-@lru_cache(maxsize=64)
-def _condition_block(loads: tuple[float, ...], angles: tuple[float, ...], weight: float, L: int) -> np.ndarray:
-    """One design's condition columns ``(n_angles * n_groups, 2 + L)``: ``(boom angle, concrete
-    weight, L loads)`` per angle and group of ``L`` loads (the last group padded with the last
-    load). Cached: a population re-uses it, and a single design pays no set-up."""
-    n_groups = -(-len(loads) // L)
-    lv = np.asarray(loads, float)
-    padded = np.concatenate([lv, np.full(n_groups * L - len(lv), lv[-1])]).reshape(n_groups, L)
-    A = len(angles)
-    block = np.column_stack([np.repeat(np.asarray(angles, float), n_groups), np.full(A * n_groups, weight),
-                             np.tile(padded, (A, 1))])
-    block.setflags(write=False)
-    return block
 
 
 def _topology(shape: tuple, layout: Layout) -> tuple:
@@ -258,7 +243,7 @@ class Evaluator:
         P, A = len(D), len(angles)
         # columns: design-major, then angle, then load group (one design's block, repeated)
         idx_d = np.repeat(np.arange(P), A * n_groups)
-        cond = np.tile(_condition_block(tuple(loads), tuple(angles), weight, L), (P, 1))
+        cond = np.tile(grid_columns(tuple(loads), tuple(angles), weight, L), (P, 1))
         fn = condition_function(self.n_seg, self.config.samples, L, self.smooth, self.compiled, layout=self.layout)
         metrics, constraints = fn(np.ascontiguousarray(D[idx_d].T), np.ascontiguousarray(R[idx_d].T),
                                   np.ascontiguousarray(cond.T), self.constants, N=len(idx_d))
@@ -283,7 +268,7 @@ class Evaluator:
         n_m, n_c, L = len(self.metric_names), len(self.constraint_names), self.n_loads
         if len(D) == 0:
             return np.empty((0, n_m)), np.empty((0, n_c))
-        cond = np.column_stack([C[:, 2], C[:, 1], np.repeat(C[:, :1], L, axis=1)])
+        cond = condition_columns(C, L)
         fn = condition_function(self.n_seg, self.config.samples, L, self.smooth, self.compiled, layout=self.layout)
         metrics, constraints = fn(np.ascontiguousarray(D.T), np.ascontiguousarray(R.T), np.ascontiguousarray(cond.T),
                                   self.constants, N=len(D))

@@ -22,16 +22,23 @@ from dataclasses import dataclass
 from functools import cache
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from ..spec.checks import SpecError
+from ..spec.metrics import facts, senses
 from ..spec.problem import default_problem_spec
 from .ahp import AHPResult, ahp, from_upper_triangle
 
+#: the paper's four objectives (section 2.3.1), which its studies compare; the default problem
+#: file names the same four
 OBJECTIVES = ("mass_kg", "stiffness_n_per_mm", "strength_margin_mpa", "efficiency_pct")
-#: +1: larger is better; -1: smaller is better
-SENSES = (-1, 1, 1, 1)
+#: their senses, from the metric table (+1: larger is better; -1: smaller is better)
+SENSES = senses(OBJECTIVES)
+#: their AHP criteria, the metric table's short names
+CRITERIA = tuple(facts(k).short for k in OBJECTIVES)
+#: the range of every score: a full sample range either side of [0, 1] (see the module docstring)
 SCORE_CLIP = (-1.0, 2.0)
 NAN_VIOLATION = 1e6
 #: constraint values (relative: most are ratios to their limit minus one) up to this count as met
@@ -60,12 +67,25 @@ class Normalisation:
             raise SpecError(f"normalisation of objectives {list(self.objectives)!r} with senses {list(self.senses)!r} "
                             f"needs as many min/max entries, got {np.shape(self.minimum)} and {np.shape(self.maximum)}")
 
-    def scores(self, objectives: np.ndarray) -> np.ndarray:
-        span = self.maximum - self.minimum
-        raw = (objectives - self.minimum) / span
-        raw = np.where(np.asarray(self.senses) < 0, 1.0 - raw, raw)
+    def score(self, k: int, value, *, clip: bool = True):
+        """Objective ``k``'s min-max score of ``value``: a number, a numpy array or a CasADi
+        expression (the fitness and the gradient model share this one formula).
+
+        ``clip``: the score clipped to :data:`SCORE_CLIP`, NaN to its bottom (numpy values
+        only; the gradient model's graph takes ``clip=False``, see
+        :func:`mixopt.problem.graph.parts`)."""
+        f = (value - self.minimum[k]) / (self.maximum[k] - self.minimum[k])
+        if self.senses[k] < 0:
+            f = 1.0 - f
+        if not clip:
+            return f
         # NaN scores the bottom of the clip; +-inf clip to its ends (as nan_to_num then clip did)
-        return np.clip(np.where(np.isnan(raw), SCORE_CLIP[0], raw), *SCORE_CLIP)
+        return np.clip(np.where(np.isnan(f), SCORE_CLIP[0], f), *SCORE_CLIP)
+
+    def scores(self, objectives: np.ndarray) -> np.ndarray:
+        """The clipped scores of objectives ``(..., n_obj)``, one column per objective."""
+        o = np.asarray(objectives, float)
+        return np.stack([self.score(k, o[..., k]) for k in range(o.shape[-1])], axis=-1)
 
     @classmethod
     def from_sample(cls, objectives: np.ndarray, provenance: dict, names: tuple[str, ...] = OBJECTIVES,
@@ -114,8 +134,7 @@ def default_settings() -> FitnessSettings:
                             spec.normalisation_seed)
 
 
-def settings_from_dict(d: dict, criteria: tuple[str, ...] = ("mass", "stiffness", "strength", "efficiency")
-                       ) -> FitnessSettings:
+def settings_from_dict(d: dict, criteria: tuple[str, ...] = CRITERIA) -> FitnessSettings:
     crit = tuple(d["criteria"])
     if crit != tuple(criteria):
         raise SpecError(f"criteria must be {list(criteria)!r}, got {list(crit)!r}")
@@ -152,7 +171,7 @@ def load_normalisation(path: str | Path | None = None, *, objectives: tuple[str,
     """
     p = Path(path) if path else stored_normalisation_path()
     if not p.exists():
-        raise FileNotFoundError(f"no normalisation sample at {p}; run `python -m benchmarks.sampling "
+        raise FileNotFoundError(f"no normalisation sample at {p}; run `python3 tasks.py run sampling "
                                 "--write-normalisation`")
     norm = Normalisation.from_json(json.loads(p.read_text()), objectives, senses)
     stored = norm.provenance.get("problem")
@@ -182,13 +201,23 @@ def penalised(raw: np.ndarray, constraints: np.ndarray, floor: float,
     return np.where(feasible, raw, floor - v), feasible, v
 
 
+def weighted_score(values, norm: Normalisation, weights, *, clip: bool = True):
+    """``F = sum_k w_k f_k``, the scores of ``values`` (one entry per objective: numpy columns,
+    numbers or CasADi expressions) weighted by ``weights``: the fitness and the gradient model
+    share this one sum. ``clip`` as :meth:`Normalisation.score`."""
+    # term by term, in objective order, not ``scores @ weights``: BLAS rounds a matrix-vector
+    # product differently for 1 and for n rows, and a design's fitness must not depend on the
+    # batch it was evaluated in (run records serve it from the evaluated population)
+    F: Any = 0
+    for k, v in enumerate(values):
+        F = F + weights[k] * norm.score(k, v, clip=clip)
+    return F
+
+
 def fitness(objectives: np.ndarray, constraints: np.ndarray, norm: Normalisation, weights: np.ndarray):
     """``(raw F, penalised F, feasible, violation)`` for a population, never NaN."""
-    # an elementwise weighted sum, not ``scores @ weights``: BLAS rounds a matrix-vector
-    # product differently for 1 and for n rows, and a design's fitness must not depend on
-    # the batch it was evaluated in (run records serve it from the evaluated population)
-    s, w = norm.scores(objectives), np.asarray(weights, float)
-    raw = sum(s[:, k] * w[k] for k in range(s.shape[1]))
+    o, w = np.asarray(objectives, float), np.asarray(weights, float)
+    raw = weighted_score([o[:, k] for k in range(o.shape[1])], norm, w)
     bad = ~np.all(np.isfinite(objectives), axis=1)
     pen, feasible, v = penalised(raw, constraints, SCORE_CLIP[0], np.where(bad, NAN_VIOLATION, 0.0))
     return raw, pen, feasible, v

@@ -15,7 +15,7 @@ from ..spec.provenance import source_hash
 MODEL_MODULES = ("mixopt.evaluation.evaluator", "mixopt.problem.design_space", "mixopt.fitness.fitness")
 #: the data they read (not fitness/data/normalisation.json: it stores this fingerprint)
 MODEL_DATA = ("evaluation/data/model.toml", "spec/data/materials.toml", "spec/data/reference_arm.toml",
-              "spec/data/mixing_arm_problem.toml")
+              "spec/data/mixing_arm_problem.toml", "spec/data/metrics.toml")
 
 
 def model_fingerprint() -> str:

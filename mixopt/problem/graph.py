@@ -21,9 +21,10 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..evaluation.envelope import constraint_scope, weighted_mean
+from ..evaluation.envelope import aggregation, condition_columns, constraint_scope, grid_columns, weighted_mean
 from ..evaluation.mechanics import Ops
 from ..evaluation.model import build_condition, build_sizing
+from ..fitness.fitness import weighted_score
 from ..fitness.provenance import model_fingerprint
 
 __all__ = ["Parts", "constraint_rows", "model_key", "parametric_graph", "parts"]
@@ -56,6 +57,10 @@ def parts(problem, smooth: float | None, condition: ArrayLike | None = None) -> 
     x = ca.SX.sym("x", space.n_continuous)
     p = ca.SX.sym("materials", 5 * S)
     xs = ca.vertcat(*space.full_continuous(ca.vertsplit(x))) if space.fixed else x  # + fixed genes
+    # DesignSpace.to_evaluation in CasADi. Its joint range is x * pi / 180, numpy's np.radians
+    # x * (pi / 180): the two differ by one ulp in about a quarter of the ranges. Kept so, as
+    # either change would move the last bits of every committed gradient run; the rest of the
+    # mapping agrees bit for bit (tests/test_score_mappings.py checks both).
     design = ca.vertcat(xs[:3 * S] / 1e3, xs[3 * S] * np.pi / 180, p)
     env = ev.envelope
     cond = condition if condition is not None else problem.condition
@@ -63,37 +68,35 @@ def parts(problem, smooth: float | None, condition: ArrayLike | None = None) -> 
     sizing = np.array([*env.angles_rad, env.concrete_weight_n, lo, hi])
     n_m, n_c = len(ev.metric_names), len(ev.constraint_names)
     obj_idx = [ev.metric_names.index(k) for k in problem.objective_names]
-    senses = problem.objective_senses
     norm = problem.normalisation
 
     def score(objs: list[Any]) -> Any:  # SX or float terms
-        F = 0
-        for k in range(problem.n_obj):
-            s = (objs[k] - norm.minimum[k]) / (norm.maximum[k] - norm.minimum[k])
-            F += problem.weights[k] * (1 - s if senses[k] < 0 else s)
-        return F
+        # the fitness's own weighted sum, unclipped: SCORE_CLIP's flat ends would give a
+        # gradient solver a zero gradient (and a kink) where a score leaves [-1, 2], a full
+        # sample range beyond the normalisation's extremes; inside, the two agree exactly
+        # (tests/test_score_mappings.py), and every run's reported fitness is the numpy one
+        return weighted_score(objs, norm, problem.weights, clip=False)
 
     if cond is not None:
-        c = np.asarray(cond, float).ravel()
-        columns = np.array([[c[2], c[1]] + [c[0]] * ev.n_loads])
+        columns = condition_columns(np.asarray(cond, float).reshape(1, 3), ev.n_loads)
         kept = range(n_c) if problem.kept_constraints is None else problem.kept_constraints
 
         def aggregate(ms, gs):
             return score([ms[0][i] for i in obj_idx]), ca.vertcat(*[gs[0][int(j)] for j in kept])
     else:
-        columns = np.array([[angle, env.concrete_weight_n, *env.loads_n] for angle in env.angles_rad])
+        columns = np.array(grid_columns(env.loads_n, env.angles_rad, env.concrete_weight_n, ev.n_loads))
         rows = constraint_rows(problem)
         w = env.weights.ravel()
+        # each objective aggregates as its metric does in the numpy envelope (the metric table)
+        how = [aggregation(k, env.aggregate) for k in problem.objective_names]
+        ops = Ops(smooth)
 
         def aggregate(ms, gs):
             per_obj: list[list[Any]] = [[ms[a][l * n_m + i] for a in range(len(ms)) for l in range(ev.n_loads)]
                                         for i in obj_idx]
             g_rows = [gs[a][l * n_c + j] for j, a, l in rows]
-            if env.aggregate == "mean":
-                objs = [weighted_mean(v, w) for v in per_obj]
-            else:
-                ops = Ops(smooth)
-                objs = [ops.max(v, 1.0) if senses[k] < 0 else ops.min(v, 1.0) for k, v in enumerate(per_obj)]
+            objs = [weighted_mean(v, w) if h == "mean" else ops.max(v, 1.0) if h == "max" else ops.min(v, 1.0)
+                    for h, v in zip(how, per_obj)]
             return score(objs), ca.vertcat(*g_rows)
 
     return Parts(x, p, design, sizing, np.asarray(ev.constants, float), columns, aggregate)

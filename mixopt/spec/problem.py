@@ -24,8 +24,8 @@ A problem file (TOML, ``kind = "problem"``) holds::
 
     [[objective]]                  # one per objective, chosen from the evaluation's metrics
     metric = "mass_kg"
-    sense = "min"                  # or "max"
-    criterion = "mass"             # the AHP row's label (default: the metric)
+    sense = "min"                  # optional: the metric table's sense, repeated for the reader
+    criterion = "mass"             # optional: the AHP row's label (default: the table's short name)
 
     [ahp]                          # pairwise comparison of the objectives, upper triangle by rows
     upper_triangle = [[1.5, 1.0, 1.5], [1.5, 1.0], [1.5]]
@@ -38,9 +38,15 @@ A problem file (TOML, ``kind = "problem"``) holds::
     samples = 2000
     seed = 20240601
 
-The spec checks what it can know (types, bounds, senses, families, a consistent AHP matrix);
-the problem layer (:func:`mixopt.problem.load_problem`) checks the metric names and the model
-overrides against the evaluation model when it builds the problem, still at load time.
+An objective's facts (its sense, how it aggregates over the working envelope, its unit and
+labels) are its metric's, from the metric table (``mixopt.spec.metrics``): a file may
+repeat the sense, and one that contradicts the table is refused.
+
+The spec checks what it can know (types, bounds, metrics and senses against the table,
+families, a consistent AHP matrix); the problem layer (:func:`mixopt.problem.load_problem`)
+checks the metric names and the model overrides against the evaluation model when it builds
+the problem (a family member such as ``peak_torque_nm_7`` exists only on an arm with that
+joint), still at load time.
 """
 
 from __future__ import annotations
@@ -56,6 +62,7 @@ from .checks import check_keys as _check_keys
 from .checks import named_source as _named
 from .config import mixing_arm_from_dict
 from .constants import AHP_MAX_RATIO
+from .metrics import SENSE_WORDS, facts, is_metric, metric_table, metrics_path
 from .mixing_arm import MixingArmSpec
 
 #: the constraint families of the mixing-arm evaluation, each ``g <= 0`` feasible:
@@ -71,7 +78,6 @@ SEGMENT_GENES = ("length_mm", "outer_diameter_mm", "wall_thickness_mm")
 RANGE_GENE = "joint_range_deg"
 #: model-file sections a problem may override
 MODEL_SECTIONS = ("cycle", "load", "envelope", "drive", "constraints", "calibration")
-SENSE_WORDS = {"min": -1, "max": 1}
 _TOP_KEYS = {"kind", "name", "arm", "model", "gravity_m_per_s2", "design", "objective", "ahp", "constraint_set",
              "normalisation", *MODEL_SECTIONS}
 
@@ -236,17 +242,7 @@ def _problem(data: dict[str, Any], source: str, base: Path) -> ProblemSpec:
     objectives = data["objective"]
     if not isinstance(objectives, list) or not objectives:
         raise SpecError(f"expected one or more [[objective]] tables, got {objectives!r}")
-    objs = []
-    for i, row in enumerate(objectives):
-        _check_keys(f"objective[{i}]", row, {"metric", "sense", "criterion"}, {"metric", "sense"})
-        if not isinstance(row["sense"], str) or row["sense"] not in SENSE_WORDS:
-            raise SpecError(f"objective[{i}].sense must be 'min' or 'max', got {row['sense']!r}")
-        if not isinstance(row["metric"], str):
-            raise SpecError(f"objective[{i}].metric must be a metric name, got {row['metric']!r}")
-        objs.append(Objective(row["metric"], SENSE_WORDS[row["sense"]], str(row.get("criterion", row["metric"]))))
-    names = [o.metric for o in objs]
-    if len(set(names)) != len(names):
-        raise SpecError(f"objective metrics must be distinct, got {names!r}")
+    objs = _objectives(objectives)
 
     ahp_table = data["ahp"]
     _check_keys("ahp", ahp_table, {"upper_triangle"}, {"upper_triangle"})
@@ -293,6 +289,36 @@ def _problem(data: dict[str, Any], source: str, base: Path) -> ProblemSpec:
             raise SpecError(f"{field} must be an integer >= {lo}, got {v!r}")
     return ProblemSpec(str(data.get("name", Path(source).stem)), arm, tuple(segments), joint_range, tuple(objs), upper,
                        families, model_path, tuple(overrides), samples, seed, source, fixed)
+
+
+def _objectives(rows: list[Any]) -> list[Objective]:
+    """The ``[[objective]]`` tables: metrics of the metric table, each taking the table's sense
+    (a ``sense`` the file gives must agree) and, unless the file names one, its short name as
+    the AHP criterion."""
+    for i, row in enumerate(rows):
+        _check_keys(f"objective[{i}]", row, {"metric", "sense", "criterion"}, {"metric"})
+        if "sense" in row and (not isinstance(row["sense"], str) or row["sense"] not in SENSE_WORDS):
+            raise SpecError(f"objective[{i}].sense must be 'min' or 'max', got {row['sense']!r}")
+        if not isinstance(row["metric"], str):
+            raise SpecError(f"objective[{i}].metric must be a metric name, got {row['metric']!r}")
+        if "criterion" in row and (not isinstance(row["criterion"], str) or not row["criterion"]):
+            raise SpecError(f"objective[{i}].criterion must be a non-empty string, got {row['criterion']!r}")
+    names = [row["metric"] for row in rows]
+    unknown = [k for k in names if not is_metric(k)]
+    if unknown:
+        raise SpecError(f"objective metrics {unknown!r} are not metrics of the evaluation: the metric table "
+                        f"({metrics_path().name}) has no entry for them; it has {[m.name for m in metric_table()]}")
+    if len(set(names)) != len(names):
+        raise SpecError(f"objective metrics must be distinct, got {names!r}")
+    objs = []
+    for i, row in enumerate(rows):
+        metric = facts(row["metric"])
+        if "sense" in row and SENSE_WORDS[row["sense"]] != metric.sense:
+            raise SpecError(f"objective[{i}].sense = {row['sense']!r} contradicts the metric table: "
+                            f"{metric.name} is {metric.sense_word}imised ({metrics_path().name} gives each "
+                            f"metric's sense with its reason); write sense = {metric.sense_word!r} or leave it out")
+        objs.append(Objective(metric.name, metric.sense, row.get("criterion", metric.short)))
+    return objs
 
 
 def _fixed_genes(value: object, n_seg: int) -> tuple[str, ...]:
