@@ -276,7 +276,10 @@ class DesignSpace:
     def to_evaluation(self, X: np.ndarray, *, checked: bool = False) -> np.ndarray:
         """Gene rows -> evaluation-layer design rows (SI units, material properties).
 
-        ``checked=True``: ``X`` has passed :meth:`check` already (skip the second check).
+        ``checked=True``: ``X`` has passed :meth:`check` already (skip the second check). The
+        gradient model writes the same mapping in CasADi (:func:`mixopt.problem.graph.parts`,
+        where the one-ulp difference of its joint range is explained);
+        ``tests/test_score_mappings.py`` holds the two together.
         """
         X = self.expand(X if checked else self.check(X))
         S = self.n_seg
