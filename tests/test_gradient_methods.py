@@ -336,3 +336,26 @@ def test_memetic_polishing_keeps_to_its_share_of_the_budget():
     assert capped.nfev + 40.0 * capped.njev <= 3000
     with pytest.raises(ValueError, match="'polish_share' must be a number in"):
         run(material_trap(), "memetic", budget=3000, rng=2, polish_share=0)
+
+
+def test_the_one_hot_form_keeps_material_properties_positive_off_the_simplex():
+    """Bonmin's iterates visit b with sum_k b[s, k] != 1 (the equality not yet met); there the
+    properties must stay positive (a negative density gave the model a NaN, and Bonmin
+    stopped). The offset form p(m0) + D b, which the encoding replaced, fails this on the
+    same sample."""
+    from mixopt.problem import MixingArmProblem
+
+    problem = MixingArmProblem()
+    values, c, H = one_hot_encoding(problem)
+    B = np.random.default_rng(0).random((500, H.shape[1]))
+    assert np.all(c + B @ H.T > 0)
+    m0 = np.array([v[0] for v in values])
+    p0 = np.asarray(problem.material_parameters(m0), float)
+    offsets = np.cumsum([0] + [len(v) for v in values])
+    D = np.zeros_like(H)
+    for s, vals in enumerate(values):
+        for k, v in enumerate(vals):
+            m = m0.copy()
+            m[s] = v
+            D[:, offsets[s] + k] = np.asarray(problem.material_parameters(m), float) - p0
+    assert np.any(p0 + B @ D.T <= 0)

@@ -5,14 +5,16 @@ The mixed-integer NLP::
     maximise    F(z; p(b))
     subject to  g(z; p(b)) <= -margin,   sum_k b[s, k] = 1  (each integer gene s),
                 0 <= z <= 1,  b[s, k] in {0, 1}
-    with        p(b) = p(m0) + sum_{s,k} b[s, k] * (p(m0 with gene s := value k) - p(m0))
+    with        p_e(b) = sum_k b[s, k] * p_e(value k of gene s)   (entry e of gene s)
 
-where ``p(m) = problem.material_parameters(m)`` and ``m0`` is the assignment of lowest
-values. The linear form is *exactly* ``p`` at every one-hot point when each entry of ``p``
-depends on one integer gene only (the mixing arm: each segment's five material properties);
-:func:`one_hot_encoding` verifies that on every assignment (a sample beyond 4,096) and
-refuses a problem where it fails. Between the vertices the model sees blended properties,
-which is the relaxation branch-and-bound works on.
+where ``p(m) = problem.material_parameters(m)``. The linear form is *exactly* ``p`` at every
+one-hot point when each entry of ``p`` depends on one integer gene only (the mixing arm:
+each segment's five material properties); :func:`one_hot_encoding` builds it and verifies it
+on every assignment (a sample beyond 4,096), and refuses a problem where it fails. Between
+the vertices the model sees blended properties, which is the relaxation branch-and-bound
+works on; off the simplex (an iterate before ``sum_k b = 1`` holds) the properties scale and
+stay positive, where an offset form from the lowest assignment extrapolated to negative
+densities and gave Bonmin NaN (see :func:`one_hot_encoding`).
 
 * **Bonmin** (Bonami et al. 2008), algorithm ``B-BB`` by default: NLP-based branch-and-bound,
   each node a continuous relaxation solved by IPOPT (limited-memory Hessian). For a
@@ -89,10 +91,19 @@ FULL_CHECK = 4096
 
 # -- the one-hot encoding ------------------------------------------------------------------------------
 def one_hot_encoding(problem) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
-    """``(values, p0, D)``: the values of each integer gene, ``p(m0)`` and the columns
-    ``D[:, j]`` of each (gene, value) pair, so that ``p = p0 + D @ b`` for one-hot ``b``.
+    """``(values, c, H)``: the values of each integer gene and the affine form ``p = c + H @ b``
+    that is ``problem.material_parameters`` at every one-hot ``b``.
 
-    Raises ValueError naming an assignment where the linear form is not exact.
+    An entry of ``p`` that depends on one integer gene ``s`` only (the mixing arm: each
+    segment's five material properties) is the combination ``sum_k b[s, k] p(value k)`` of
+    that gene's values (its row of ``c`` is 0): between the vertices it blends the materials'
+    properties, and off the simplex (``sum_k b[s, k] != 1``, which IPOPT's iterates visit
+    before the equality holds) it scales them, so positive properties stay positive. The
+    offset form ``p(m0) + sum_k b[s, k] (p(value k) - p(m0))`` that this replaces
+    extrapolated there: a density ``7850 - 6250 b_1 - 5150 b_2`` went negative, and the
+    natural frequency's square root gave Bonmin a NaN. An entry of no gene is constant (``c``);
+    an entry of several genes keeps the offset form. Raises ValueError naming an assignment
+    where the form is not exact.
     """
     xl, xu, integ = bounds(problem)
     values = [np.arange(int(a), int(b) + 1, dtype=float) for a, b in zip(xl[integ], xu[integ])]
@@ -105,34 +116,40 @@ def one_hot_encoding(problem) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]
             m[s] = v
             cols.append(np.asarray(problem.material_parameters(m), float) - p0)
     D = np.column_stack(cols) if cols else np.zeros((len(p0), 0))
+    offsets = np.cumsum([0] + [len(v) for v in values])
+    c, H = p0.copy(), D.copy()
+    for e in range(len(p0)):
+        genes = [s for s in range(len(values)) if np.any(D[e, offsets[s]:offsets[s + 1]] != 0)]
+        if len(genes) == 1:
+            s = genes[0]
+            c[e], H[e, offsets[s]:offsets[s + 1]] = 0.0, p0[e] + D[e, offsets[s]:offsets[s + 1]]
     combos = list(itertools.product(*[range(len(v)) for v in values]))
     if len(combos) > FULL_CHECK:
         pick = np.random.default_rng(0).choice(len(combos), FULL_CHECK, replace=False)
         combos = [combos[i] for i in pick]
-    offsets = np.cumsum([0] + [len(v) for v in values])
-    for c in combos:
+    for combo in combos:
         b = np.zeros(D.shape[1])
-        b[[offsets[s] + k for s, k in enumerate(c)]] = 1.0
-        assignment = [values[s][k] for s, k in enumerate(c)]
-        if not np.allclose(p0 + D @ b, problem.material_parameters(assignment), rtol=1e-12, atol=1e-12):
+        b[[offsets[s] + k for s, k in enumerate(combo)]] = 1.0
+        assignment = [values[s][k] for s, k in enumerate(combo)]
+        if not np.allclose(c + H @ b, problem.material_parameters(assignment), rtol=1e-12, atol=1e-12):
             raise ValueError(f"minlp: material_parameters is not separable by integer gene (assignment {assignment}); the "
-                             "one-hot form p = p0 + D b would not be exact")
-    return values, p0, D
+                             "one-hot form p = c + H b would not be exact")
+    return values, c, H
 
 
 def one_hot_functions(problem, smooth):
-    """``fn(w, []) -> (F, g)`` and its Jacobian for ``w = (z, b)``, ``p = p0 + D b`` (cached): the
+    """``fn(w, []) -> (F, g)`` and its Jacobian for ``w = (z, b)``, ``p = c + H b`` (cached): the
     model functions of :mod:`~mixopt.optimisers.gradient_model`,
     composed with the one-hot encoding, the material derivatives by the chain rule."""
 
     def build():
-        values, p0, D = one_hot_encoding(problem)
+        values, c, H = one_hot_encoding(problem)
         fg, jac = model_functions(problem, smooth)
         jac_p = parameter_jacobian(problem, smooth)
-        nz, Dm = fg.size1_in(0), ca.DM(D)
-        w = ca.MX.sym("w", nz + D.shape[1])
+        nz, Dm = fg.size1_in(0), ca.DM(H)
+        w = ca.MX.sym("w", nz + H.shape[1])
         z, b = w[:nz], w[nz:]
-        p = ca.DM(p0) + Dm @ b
+        p = ca.DM(c) + Dm @ b
         Fw, gw = fg(z, p)
         dFz, dgz = jac(z, p)
         dFp, dgp = jac_p(z, p)
