@@ -343,6 +343,12 @@ PEER_METHODS = ("pymoo:GA", "pymoo:DE", "pymoo:PSO", "pymoo:MixedVariableGA", "p
 
 
 def _load_builtins() -> None:
+    # By name, not by an import statement that tests/test_architecture.py could see: every
+    # built-in module imports this one (``register``, the run-record kit), so importing them
+    # here, at module level or in this function, would be an import circle, and at module
+    # level it would load DEAP and the solvers on ``import mixopt.optimisers``. The edge is
+    # declared instead, in BUILTIN_MODULES, which mixopt.harness.code_versions reads from this
+    # file's source (REGISTRY_TABLES) to hash each method's own module.
     for mod in BUILTIN_MODULES:
         try:
             importlib.import_module(f"{__package__}.{mod}")

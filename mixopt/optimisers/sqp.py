@@ -1,74 +1,50 @@
 """The gradient baseline: CasADi ``nlpsol`` (``sqpmethod`` or ``ipopt``) on the problem's CasADi graph.
 
-One run solves, from one start point,
+One run solves, from one start point and with the material (integer) genes fixed,
 
-    maximise F(x)  subject to  g(x) <= -margin,  xl <= x <= xu        (continuous genes)
+    maximise F(x)  subject to  g(x) <= -constraint_margin,  xl <= x <= xu        (continuous genes)
 
-with the material (integer) genes fixed, where ``(x, F, g) = problem.casadi_model(materials,
-smooth=...)`` is the same evaluation model as ``problem.evaluate``, with the peaks over the
-mixing cycle replaced by a Kreisselmeier-Steinhauser aggregate of parameter ``smooth`` so that
-it is differentiable. The final design is **re-evaluated with the exact model**
-(``problem.evaluate``) and that is what the run record reports (``extra["fitness_model"]``
+on ``problem.casadi_model(materials, smooth=...)``: the evaluation model with the peaks over
+the mixing cycle replaced by a Kreisselmeier-Steinhauser aggregate of parameter ``smooth``, so
+that it is differentiable. The final design is **re-evaluated with the exact model**
+(``problem.evaluate``), and that is what the run record reports (``extra["fitness_model"]``
 keeps the solver's smoothed value).
 
-Choices (each an option):
+Options, each with the reason for its default:
 
-* **Solver.** ``solver="sqpmethod"`` (default; CasADi's SQP with a line search on an l1
-  merit function) or ``"ipopt"`` (interior point, Waechter & Biegler 2006). The QP solver of
-  ``sqpmethod`` is qpOASES (``qpsol="qpoases"``): with a quasi-Newton Hessian CasADi's own
-  ``qrqp`` can fail on an indefinite QP and ``sqpmethod`` then reports convergence at a
-  non-stationary point (seen on Rosenbrock with a linear constraint: "Solve_Succeeded" at
-  f = 77 instead of 0); ``qrqp`` stays available.
-* **Derivatives.** First derivatives are exact, by CasADi's algorithmic differentiation.
-  The Hessian is a limited-memory BFGS approximation by default
-  (``hessian="limited-memory"`` for both solvers), as in the quasi-Newton SQP methods the
-  paper compares with. The exact Hessian (``hessian="exact"``) works too: on the mixing arm
-  its graph has about 3.0 million SX instructions against 0.11 million for (F, g), it adds
-  about 4 s to building the solver and costs 0.3-0.9 s per solve instead of about 0.1 s, for
-  the same optimum.
-* **Line search.** ``sqpmethod``'s ``max_iter_ls`` is raised from CasADi's 3 to 20: with 3,
-  a step whose merit function still rises after three backtracks is taken anyway, and on
-  Rastrigin from x = 0.1 the run ended at f = 85.6, far above its start (f = 9.6).
-* **Scaling.** The solver sees ``z = (x - xl) / (xu - xl)`` in ``[0, 1]`` (genes span
-  4-20 mm to 820-1460 mm otherwise), which conditions the quasi-Newton updates.
-* **Constraint margin.** The constraints are imposed as ``g <= -margin`` (``1e-6``): the
-  exact model counts any positive constraint value, even 1e-16 of round-off at an active
-  constraint, as a violation, so the solver's boundary optimum must lie strictly inside.
-* **Materials.** ``materials="baseline"`` (default) fixes them to ``baseline_x``'s;
-  ``"enumerate"`` solves once for every assignment and keeps the best by exact fitness (on the
-  mixing arm 4^3 = 64 assignments at about 8 s each for graph, solver and solve: 507 s with
-  IPOPT from the baseline, all 64 converged, best 0.8207 with carbon fibre in every segment,
-  where the baseline's materials give 0.6052); a sequence fixes them explicitly.
-* **Start.** ``start="random"`` (default): continuous genes uniform in their bounds, from
-  ``rng``; ``"baseline"``: ``problem.baseline_x`` (the harness's run 0); or an array.
-* **Budget.** Gradient runs stop by the iteration limit ``max_iter`` (100), not by the
-  evaluation budget; the record gives both (``nfev``, ``njev`` from the solver's
-  ``stats()``: ``n_call_nlp_f`` / ``n_call_nlp_grad_f`` for IPOPT, ``n_call_nlp_fg`` /
-  ``n_call_nlp_jac_fg`` for sqpmethod, whose calls return f and g, or their derivatives,
-  together) beside ``options["budget"]``.
+* ``solver``: ``"sqpmethod"`` (CasADi's SQP, line search on an l1 merit function) or
+  ``"ipopt"``. sqpmethod's QP solver is qpOASES: with a quasi-Newton Hessian, CasADi's
+  ``qrqp`` can fail on an indefinite QP and sqpmethod then reports convergence at a
+  non-stationary point (``qpsol="qrqp"`` stays available).
+* ``hessian``: ``"limited-memory"`` BFGS (the quasi-Newton SQP the paper compares with) or
+  ``"exact"`` (same optimum, a far larger graph). First derivatives are always exact.
+* Line search: sqpmethod's ``max_iter_ls`` is 20, not CasADi's 3, after which a step whose
+  merit function still rises is taken anyway.
+* Scaling: the solver sees ``z = (x - xl) / (xu - xl)`` in ``[0, 1]``, which conditions the
+  quasi-Newton updates (the genes span millimetres to metres otherwise).
+* ``constraint_margin`` (1e-6): the exact model counts any positive constraint value as a
+  violation, so the solver's boundary optimum must lie strictly inside.
+* ``materials``: ``"baseline"`` (``baseline_x``'s), ``"enumerate"`` (one solve per assignment,
+  the best by exact fitness kept) or a sequence.
+* ``start``: ``"random"`` (uniform in the bounds, from ``rng``), ``"baseline"`` or an array.
+* Budget: a run stops by ``max_iter`` (100), not by the evaluation budget; the record gives
+  ``nfev`` and ``njev`` from the solver's ``stats()`` beside ``options["budget"]``.
 
-History: one entry per solver iteration (from CasADi's ``iteration_callback``), with the
-exact penalised fitness of the iterate (monitoring evaluations, not counted in ``nfev``).
-The solver reports its call counts only at the end, so ``history.nfev`` spreads them evenly
-over the iterations (the last entry is exact); ``extra["history_nfev_estimated"]`` says so.
+History: one entry per solver iteration (CasADi's ``iteration_callback``) with the exact
+penalised fitness of the iterate (monitoring evaluations, not counted in ``nfev``); the solver
+reports its call counts only at the end, so ``history.nfev`` spreads them over the iterations
+(``extra["history_nfev_estimated"]``). A solver that fails yields a record with a non-success
+status and the solver's message; it never raises.
 
-A solver that fails (IPOPT at its iteration limit, an infeasible problem, an exception)
-yields a record with a non-success status and the solver's message; it never raises.
-
-**Solvers on the model functions.** On a problem with a parametric model
-(``casadi_model_parametric`` and ``material_parameters``, the mixing arm's), the solver calls
-the problem's model functions, ``(F, g)`` and their Jacobian over ``z``
-(:mod:`~mixopt.optimisers.gradient_model`: for the mixing arm compiled C, loaded in about
-0.1 s once the library is cached), through a CasADi callback with the materials' properties
-fixed. Building a solver on them takes
-milliseconds, as CasADi derives nothing; building it on the SX graph, as before, took about 7
-s, which the ``sqpmethod`` + qpOASES solver paid on every run, since it is rebuilt for every
-solve: qpOASES hot-starts from its previous call, and a cached solver would make a run's last
-bits depend on the run before it. (Measured on the mixing arm, one run after the first in a
-process: 0.26-0.53 s, against 6.3-7.0 s on the SX graph, for the same iterations.) The
-exact Hessian, and problems with only ``casadi_model(materials)`` (the test problems), use
+On a problem with a parametric model (``casadi_model_parametric`` and
+``material_parameters``), the solver calls the problem's compiled model functions
+(:mod:`~mixopt.optimisers.gradient_model`) through a CasADi callback, so building one costs
+milliseconds; the sqpmethod + qpOASES solver is built anew for every solve, because qpOASES
+hot-starts from its previous call and a cached solver would make a run's last bits depend on
+the run before it. The exact Hessian, and problems with only ``casadi_model(materials)``, use
 the SX graph, cached per (problem, materials, smooth); IPOPT and qrqp solvers are cached too
-(the last ``CACHE_SIZE``).
+(the last ``CACHE_SIZE``). ``python3 tasks.py run optimisers_table`` and ``python3 tasks.py run
+perf_nlp`` measure the runs and the routes.
 
 References: Nocedal & Wright, *Numerical Optimization* (2006), ch. 18; Andersson et al.,
 "CasADi: a software framework for nonlinear optimization and optimal control", Math. Prog.
