@@ -7,7 +7,7 @@ reading; ``[envelope]`` of ``data/model.toml``). Two constants of our model are 
 coefficient of the actuator-mass catalogue fit and the joint (gear + bearing + mounting)
 stiffness per unit of rated torque. They are solved once so that the *baseline* lands on
 the paper's two numbers, then written into ``data/model.toml`` and frozen: nothing about any
-other design is calibrated. ``python -m benchmarks.calibrate`` reruns it and prints the
+other design is calibrated. ``python3 tasks.py run calibrate`` reruns it and prints the
 values beside the frozen ones.
 """
 

@@ -4,7 +4,7 @@ A working condition is a mean mixing resistance ``L`` (N) and a boom angle ``bet
 cycle's nominal pose; the concrete on the paddles weighs the same at every condition. The
 envelope is the rectangle ``[L_lo, L_hi] x [beta_lo, beta_hi]`` of ``data/model.toml``
 (``[envelope]``, with the reason for each number), sampled on a tensor grid whose size was
-chosen by a convergence study (``python -m benchmarks.sampling --envelope-convergence``).
+chosen by a convergence study (``python3 tasks.py run sampling --envelope-convergence``).
 
 * **Constraints** hold at every grid condition (the worst case over the grid).
 * **Metrics** aggregate as the metric table says (``envelope`` of
