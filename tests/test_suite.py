@@ -64,6 +64,9 @@ def test_a_run_serves_a_smaller_budget_through_its_history():
     assert SU.at_budget(r, 1000, 1.0)[0] == 0.5
     assert SU.at_budget(r, 999, 1.0)[0] == 0.1
     assert SU.at_budget(r, 50, 1.0)[0] == -np.inf
+    r["task"]["budget"] = 3000
+    assert list(SU.cell_samples([r], [], 3000, 1.0)["de"]) == [0.9]
+    assert SU.cell_samples([r], [], 10_000, 1.0) == {}  # a run capped at 3,000 is no run at 10,000
 
 
 def test_the_cell_answer_names_the_family_of_the_smaller_median_gap():
@@ -101,6 +104,9 @@ def test_the_studies_split_anytime_from_budget_dependent_methods(tmp_path):
                                                                           ("native", ["pymoo:DE"])]
     assert {t.options.get("constraints") for t in native[1][1].tasks} == {"native"}
     assert {t.budget for _, s in studies[:1] for t in s.tasks} == {1000}
+    capped = SU.build_studies(tmp_path, problems=["g6"], methods=["nevergrad:NGOpt"], budgets=[1000, 3000], runs=1,
+                              native=False)
+    assert [c["budget"] for c, _ in capped] == [1000]  # NGOpt's cap (2,000): not run at 3,000
     with pytest.raises(ValueError, match="unknown problem 'g99'"):
         SU.build_studies(tmp_path, problems=["g99"], methods=["de"], budgets=[300])
     with pytest.raises(ValueError, match="every budget must be >= 100"):

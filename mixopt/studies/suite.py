@@ -203,6 +203,8 @@ def build_studies(root, *, problems: Iterable[str], methods: Iterable[str], budg
             groups: list[tuple[int | None, list[str]]] = [(None, [m for m in vms if m in ANYTIME])]
             groups += [(b, [m for m in vms if m not in ANYTIME]) for b in budgets]
             for at, group in groups:
+                if at is not None:  # a budget-dependent method capped below this budget does not run here
+                    group = [m for m in group if L.BUDGET_CAPS.get(m, at) >= at]
                 if not group:
                     continue
                 budget = budgets[-1] if at is None else at
@@ -246,7 +248,9 @@ def cell_samples(anytime: list[dict], at: list[dict], budget: int, cost_ratio: f
     (:func:`at_budget`), a run made at ``budget`` its final (exactly re-evaluated) fitness."""
     out: dict[str, list[float]] = {}
     for r in anytime:
-        if ok(r):
+        # a run serves the budgets up to its own: a run capped below ``budget`` (its library's
+        # overhead, :data:`~mixopt.studies.league.BUDGET_CAPS`) is not a run at ``budget``
+        if ok(r) and budget <= int(r["task"]["budget"]):
             out.setdefault(r["method"], []).append(at_budget(r, budget, cost_ratio)[0])
     for r in at:
         if ok(r):
@@ -337,6 +341,7 @@ def analyse(cells: list[tuple[dict, list[dict], dict]], references: dict[str, tu
             answer = cell_answer(samples, f_ref, min_champion_runs)
             per_budget[str(b)] = {
                 "answer": answer,
+                "capped": {m: c for m, c in L.BUDGET_CAPS.items() if m in d["methods"] and c < b},
                 "methods": {m: {"runs": int(len(v)), "median_gap_pct": float(np.median(_gap(v, f_ref))),
                                 "median_fitness": float(np.median(v)), "family": L.family(m)}
                             for m, v in samples.items()},
