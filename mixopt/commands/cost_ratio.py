@@ -9,8 +9,9 @@ On this machine, for the problem's CasADi model (the functions the gradient meth
 * ``t_jac``: one gradient of ``F`` with the Jacobian of ``g`` (what a gradient method pays per
   iterate).
 
-Each is the best of ``--repeats`` timings of a loop (the least disturbed measurement), in the
-same run, on the functions the solvers use (the compiled ``"tangents"`` route for the mixing
+Each is the best of ``--repeats`` timings of a loop (the least disturbed measurement), the
+loops timed in alternation (:data:`ROUNDS` rounds) so that a slow spell of a shared machine
+hits every one alike, in the same run, on the functions the solvers use (the compiled ``"tangents"`` route for the mixing
 arm; see :mod:`mixopt.optimisers.gradient_model`). ``--vm`` also times the same two functions
 on CasADi's virtual machine (``route="vm"``, the route before). Printed and
 written to ``--out`` (JSON): ``cost_ratio = t_jac / t_eval`` (one
@@ -28,9 +29,13 @@ from pathlib import Path
 
 import numpy as np
 
-from mixopt.commands.common import OneLineParser, best_time, write_json
+from mixopt.commands.common import OneLineParser, write_json
+from mixopt.commands.perf_eval import interleaved_best
 from mixopt.optimisers.gradient_model import default_route, model_functions
 from mixopt.problem import MixingArmProblem
+
+#: rounds of the interleaved timings (each a best of ``repeats``)
+ROUNDS = 3
 
 
 def vm_pair(problem, smooth: float):
@@ -64,23 +69,30 @@ def measure(problem, *, smooth: float = 100.0, batch: int = 100, repeats: int = 
     P = [problem.material_parameters(x[integ]) for x in X[:calls]]
     problem.evaluate(X)  # load the compiled library before timing
     jac(z[0], P[0])
-    t_eval = best_time(lambda: problem.evaluate(X), repeats) / batch
-    t_fg = best_time(lambda: [fn(z[i], P[i]) for i in range(calls)], repeats) / calls
-    t_jac = best_time(lambda: [jac(z[i], P[i]) for i in range(calls)], repeats) / calls
-    doc_c = {}
+    loops = {"eval": lambda: problem.evaluate(X), "fg": lambda: [fn(z[i], P[i]) for i in range(calls)],
+             "jac": lambda: [jac(z[i], P[i]) for i in range(calls)]}
     if baseline:
         bfn, bjac = baseline_pair(problem, smooth)
         bjac(z[0], P[0])
-        t_bfg = best_time(lambda: [bfn(z[i], P[i]) for i in range(calls)], repeats) / calls
-        t_bjac = best_time(lambda: [bjac(z[i], P[i]) for i in range(calls)], repeats) / calls
-        doc_c["baseline"] = {"cost_ratio": t_bjac / t_eval, "fg_ratio": t_bfg / t_eval, "t_fg_s": t_bfg, "t_jac_s": t_bjac}
+        loops.update({"baseline_fg": lambda: [bfn(z[i], P[i]) for i in range(calls)],
+                      "baseline_jac": lambda: [bjac(z[i], P[i]) for i in range(calls)]})
+    graph_s = 0.0
     if vm:
         cfn, cjac, graph_s = vm_pair(problem, smooth)
         cjac(z[0], P[0])
-        t_cfg = best_time(lambda: [cfn(z[i], P[i]) for i in range(calls)], repeats) / calls
-        t_cjac = best_time(lambda: [cjac(z[i], P[i]) for i in range(calls)], repeats) / calls
-        doc_c = {"vm": {"cost_ratio": t_cjac / t_eval, "fg_ratio": t_cfg / t_eval, "t_fg_s": t_cfg,
-                        "t_jac_s": t_cjac, "build_s": graph_s}}
+        loops.update({"vm_fg": lambda: [cfn(z[i], P[i]) for i in range(calls)],
+                      "vm_jac": lambda: [cjac(z[i], P[i]) for i in range(calls)]})
+    # in alternation, so that a slow spell of a shared machine hits every loop alike
+    best = interleaved_best(loops, repeats, ROUNDS)
+    t_eval = best["eval"] / batch
+    t_fg, t_jac = best["fg"] / calls, best["jac"] / calls
+    doc_c: dict = {}
+    for key in ("baseline", "vm"):
+        if f"{key}_jac" in best:
+            tf, tj = best[f"{key}_fg"] / calls, best[f"{key}_jac"] / calls
+            doc_c[key] = {"cost_ratio": tj / t_eval, "fg_ratio": tf / t_eval, "t_fg_s": tf, "t_jac_s": tj}
+    if vm:
+        doc_c["vm"]["build_s"] = graph_s
     return {**doc_c, "cost_ratio": t_jac / t_eval, "fg_ratio": t_fg / t_eval, "t_eval_per_design_s": t_eval,
             "t_fg_s": t_fg, "t_jac_s": t_jac, "smooth": smooth, "batch": batch, "repeats": repeats, "calls": calls,
             "model_functions_build_s": build_s, "route": default_route(problem, smooth),
