@@ -8,6 +8,15 @@
   is allowed only where ``LAZY_INTERNAL`` states why.
 * No private name (``_x``, or a private module) is borrowed from another module.
 * No module is over ``MAX_LINES`` lines unless ``LONG_MODULES`` states the reason.
+* Every study module follows the study contract (:mod:`mixopt.harness.contract`): a module of
+  the study layers (``STUDY_LAYERS``) that writes or rebuilds a study document declares
+  ``STUDY = StudyContract(...)`` with its own ``write_outputs(doc, out)`` and
+  ``figures_from_results(results_dir)``; and every study the catalogue finds keeps it.
+* No JSON writer and no study-document header outside the harness: above it, no module calls
+  ``json.dump``/``json.dumps`` (they write through ``harness.io.write_json``) or writes a
+  ``code_version``/``machine`` key by hand (the header is ``harness.io.header``). The layers
+  below the harness cannot import it, so their own JSON (a run record's round trip in
+  ``optimisers/base.py``, the normalisation cache) is theirs.
 
 The second half of the file shows that each check fails on a synthetic package that breaks it.
 """
@@ -15,6 +24,7 @@ The second half of the file shows that each check fails on a synthetic package t
 from __future__ import annotations
 
 import ast
+import inspect
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -260,6 +270,96 @@ def long_modules(root: Path, allowed=LONG_MODULES, limit: int = MAX_LINES) -> li
     return bad
 
 
+#: the layers whose modules are studies (the contract's ``STUDY``), and the layers above the
+#: harness, which write JSON and headers through it only
+STUDY_LAYERS = ("studies", "validation")
+ABOVE_HARNESS = ("validation", "studies", "", "commands", "cli")
+#: the study contract's functions and their parameters
+CONTRACT_FUNCTIONS = {"write_outputs": ["doc", "out"], "figures_from_results": ["results_dir"]}
+#: modules above the harness that may write a header key by hand, with the reason
+HAND_HEADERS: dict[str, str] = {
+    "mixopt.commands.cost_ratio": "its measurement (the league's and the suite's cached cost ratio, not a study "
+                                  "document) records the platform it timed; issue 32 item 5 moves measure() out of "
+                                  "the commands",
+}
+HEADER_KEYS = ("code_version", "machine")
+
+
+def _layer_of(module: str) -> str:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else ""
+
+
+def _top_functions(tree: ast.Module) -> dict[str, list[str]]:
+    return {n.name: [a.arg for a in n.args.posonlyargs + n.args.args] for n in tree.body
+            if isinstance(n, ast.FunctionDef)}
+
+
+def _study_call(tree: ast.Module) -> ast.Call | None:
+    for n in tree.body:
+        if (isinstance(n, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "STUDY" for t in n.targets)
+                and isinstance(n.value, ast.Call)):
+            return n.value
+    return None
+
+
+def contract_breaches(root: Path, package: str, layers=STUDY_LAYERS) -> list[str]:
+    """Study modules (in ``layers``) that break the contract: a module with ``write_outputs``,
+    ``figures_from_results`` or ``STUDY`` has all three, its functions take the contract's
+    parameters, and ``STUDY = StudyContract(...)`` names its own functions and a literal name."""
+    bad = []
+    for name, path in _modules(root, package).items():
+        if _layer_of(name) not in layers:
+            continue
+        tree = ast.parse(path.read_text(), str(path))
+        fns, call = _top_functions(tree), _study_call(tree)
+        if call is None and not set(CONTRACT_FUNCTIONS) & set(fns):
+            continue
+        for fn, params in CONTRACT_FUNCTIONS.items():
+            if fn not in fns:
+                bad.append(f"{name}: a study module defines {fn}({', '.join(params)})")
+            elif fns[fn] != params:
+                bad.append(f"{name}: {fn} takes ({', '.join(fns[fn])}), the contract's is ({', '.join(params)})")
+        if call is None or not (isinstance(call.func, ast.Name) and call.func.id == "StudyContract"):
+            bad.append(f"{name}: a study module declares STUDY = StudyContract(...)")
+            continue
+        kw = {k.arg: k.value for k in call.keywords}
+        if not (isinstance(kw.get("name"), ast.Constant) and isinstance(kw["name"].value, str)):
+            bad.append(f"{name}: STUDY's name is a literal string")
+        for fn in (*CONTRACT_FUNCTIONS, "analysis"):
+            v = kw.get(fn)
+            if v is None or (fn in CONTRACT_FUNCTIONS and not (isinstance(v, ast.Name) and v.id == fn)):
+                bad.append(f"{name}: STUDY gives {fn}" + ("" if fn == "analysis" else f"={fn} (its own)"))
+    return sorted(bad)
+
+
+def hand_written_json_and_headers(root: Path, package: str, layers=ABOVE_HARNESS,
+                                  allowed=HAND_HEADERS) -> list[str]:
+    """Above the harness: ``json.dump``/``json.dumps`` calls (or those names imported from
+    ``json``), dictionaries with a header key (:data:`HEADER_KEYS`) written by hand, and
+    imports of the harness's ``machine`` (the header's part)."""
+    bad = []
+    for name, path in _modules(root, package).items():
+        if _layer_of(name) not in layers:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+                    and isinstance(node.func.value, ast.Name) and node.func.value.id == "json"
+                    and node.func.attr in ("dump", "dumps")):
+                bad.append(f"{name} (line {node.lineno}) writes JSON with json.{node.func.attr}: use harness.io.write_json")
+            elif isinstance(node, ast.ImportFrom) and node.module == "json" and \
+                    {a.name for a in node.names} & {"dump", "dumps"}:
+                bad.append(f"{name} (line {node.lineno}) imports json's writer: use harness.io.write_json")
+            elif isinstance(node, ast.ImportFrom) and (node.module or "").endswith("harness.machine"):
+                bad.append(f"{name} (line {node.lineno}) imports the machine: the header is harness.io.header")
+            elif name not in allowed and (
+                    (isinstance(node, ast.Dict) and any(isinstance(k, ast.Constant) and k.value in HEADER_KEYS
+                                                        for k in node.keys))
+                    or (isinstance(node, ast.Call) and any(k.arg in HEADER_KEYS for k in node.keywords))):
+                bad.append(f"{name} (line {node.lineno}) writes a header by hand: use harness.io.header")
+    return bad
+
+
 # ---------------------------------------------------------------------------------------------
 # the package
 
@@ -305,6 +405,29 @@ def test_modules_stay_short_or_say_why():
     assert all(len(reason) > 20 for reason in LONG_MODULES.values())  # a reason, not a placeholder
 
 
+def test_every_study_module_follows_the_contract(tmp_path):
+    from mixopt.harness.contract import StudyContract
+    from mixopt.studies.catalogue import claim_sources, contracts
+
+    assert contract_breaches(PACKAGE_DIR, "mixopt") == []
+    declared = {name for name, path in _modules(PACKAGE_DIR, "mixopt").items()
+                if _layer_of(name) in STUDY_LAYERS and _study_call(ast.parse(path.read_text())) is not None}
+    found = contracts()
+    assert {c.write_outputs.__module__ for c in found} == declared  # the catalogue finds every one, no list by hand
+    assert len(found) >= 13
+    for c in found:
+        assert isinstance(c, StudyContract) and c.document == f"{c.name}.json"
+        for fn, params in CONTRACT_FUNCTIONS.items():
+            assert list(inspect.signature(getattr(c, fn)).parameters) == params, (c.name, fn)
+        assert c.figures_from_results(tmp_path) == [], c.name  # no document: nothing redrawn
+    assert list(claim_sources()) == [f"C{i}" for i in range(1, 20)]  # each claim judged by one study
+
+
+def test_no_json_writer_or_header_outside_the_harness():
+    assert hand_written_json_and_headers(PACKAGE_DIR, "mixopt") == []
+    assert all(len(reason) > 20 for reason in HAND_HEADERS.values())
+
+
 # ---------------------------------------------------------------------------------------------
 # the checks can fail
 
@@ -342,6 +465,37 @@ def test_the_checks_fail_on_a_package_that_breaks_them(tmp_path):
     assert long_modules(root, allowed={"spec/a.py": "r"}) == [
         f"spec/a.py: 1 lines, no longer over {MAX_LINES}: drop it from LONG_MODULES",
         f"studies/e.py: {MAX_LINES + 2} lines > {MAX_LINES} and no reason in LONG_MODULES"]
+
+
+def test_the_contract_checks_fail_on_studies_that_break_it(tmp_path):
+    good = ("from ..harness.contract import StudyContract\n"
+            "def write_outputs(doc, out):\n    return []\n"
+            "def figures_from_results(results_dir):\n    return []\n"
+            "STUDY = StudyContract(name='g', title='G', analysis=len, write_outputs=write_outputs,\n"
+            "                      figures_from_results=figures_from_results)\n")
+    root = _write(tmp_path, {
+        "studies/good.py": good,
+        "studies/old.py": "def write_outputs(out_dir, analysis, extra):\n    return []\n",    # the old signature
+        "studies/borrowed.py": good.replace("write_outputs=write_outputs", "write_outputs=print"),
+        "studies/writer.py": "import json\nfrom json import dumps\n"
+                             "from ..harness.machine import machine\n"
+                             "def f(doc):\n    return json.dumps({'code_version': 'x', 'machine': machine()})\n",
+        "commands/cmd.py": "def g():\n    return dict(code_version='x')\n",
+        "optimisers/base.py": "import json\nx = json.dumps({'machine': 1})\n",          # below the harness
+    })
+    assert contract_breaches(root, "pkg") == [
+        "pkg.studies.borrowed: STUDY gives write_outputs=write_outputs (its own)",
+        "pkg.studies.old: a study module declares STUDY = StudyContract(...)",
+        "pkg.studies.old: a study module defines figures_from_results(results_dir)",
+        "pkg.studies.old: write_outputs takes (out_dir, analysis, extra), the contract's is (doc, out)"]
+    assert hand_written_json_and_headers(root, "pkg", allowed={}) == [  # not optimisers/base.py: below the harness
+        "pkg.commands.cmd (line 2) writes a header by hand: use harness.io.header",
+        "pkg.studies.writer (line 2) imports json's writer: use harness.io.write_json",
+        "pkg.studies.writer (line 3) imports the machine: the header is harness.io.header",
+        "pkg.studies.writer (line 5) writes JSON with json.dumps: use harness.io.write_json",
+        "pkg.studies.writer (line 5) writes a header by hand: use harness.io.header"]
+    assert hand_written_json_and_headers(root, "pkg", allowed={"pkg.commands.cmd": "why"})[0].startswith(
+        "pkg.studies.writer")  # an allowed module's header is not reported
 
 
 def test_an_allowed_edge_is_not_reported_and_an_unknown_layer_is_named(tmp_path):

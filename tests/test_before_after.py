@@ -59,6 +59,7 @@ def test_quick_command(tmp_path, problem, baseline):
 
     assert main(["--quick", "--out", str(tmp_path), "--optimised", "lhs"]) == 0
     doc = json.loads((tmp_path / "before_after.json").read_text())
+    assert list(doc)[:4] == ["code_version", "machine", "settings", "quick"] and doc["quick"] is True  # the contract's header
     for name in ("before_after.md", "before_after_fig1_radar.png", "before_after_fig2_waterfall.png",
                  "before_after_fig3_circular.png"):
         assert (tmp_path / name).stat().st_size > 1000, name

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from mixopt.studies.compare import analyse, build_study, write_outputs
+from mixopt.studies.compare import analyse, build_study, document, write_outputs
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = dict(methods=("ga", "pso", "de"), runs=2, budget=300, seed=7)
@@ -28,7 +28,7 @@ def _study(tmp, **kw):
 
 
 def _compare_json(tmp, records, study):
-    write_outputs(tmp, analyse(records, study.settings), records, {"study_key": study.key})
+    write_outputs(document(analyse(records, study.settings), records, quick=True, study_key=study.key), tmp)
     return _strip(json.loads((tmp / "compare.json").read_text()))
 
 
@@ -43,7 +43,8 @@ def test_quick_command_writes_every_output(tmp_path, built_libraries):
     for claim in ("C9", "C10", "C11"):
         assert f"**{claim}**" in md
     doc = json.loads((tmp_path / "compare.json").read_text())
-    assert {"settings", "code_version", "machine", "per_method", "pairwise", "ranking", "runs"} <= set(doc)
+    assert list(doc)[:4] == ["code_version", "machine", "settings", "quick"]  # the header (harness.io.header)
+    assert {"per_method", "pairwise", "ranking", "claims", "runs"} <= set(doc)
     assert len(doc["runs"]) == 3 * 4
 
 

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from mixopt.studies.compare import analyse, gap_pct, optimality_gaps, report, write_outputs
+from mixopt.studies.compare import analyse, document, gap_pct, optimality_gaps, report, write_outputs
 
 F_REF = 0.8
 
@@ -78,7 +78,7 @@ def test_without_a_reference_nothing_changes(tmp_path):
 def test_report_has_the_gap_section(tmp_path):
     recs = _records()
     out = analyse(recs, SETTINGS, reference=REF_DOC)
-    write_outputs(tmp_path, out, recs, {"study_key": "x"})
+    write_outputs(document(out, recs, quick=True, study_key="x"), tmp_path)
     md = (tmp_path / "compare.md").read_text()
     assert "## Optimality gap to the best-known optimum" in md
     assert "F_ref = 0.800000" in md

@@ -15,7 +15,7 @@ from mixopt.harness.ranking_check import ranking_violations
 from mixopt.optimisers.testproblems import MaterialTrap, material_trap
 from mixopt.studies import league as L
 from mixopt.studies.league_figures import league_figures
-from mixopt.studies.league_report import RUN_FIELDS, write_outputs
+from mixopt.studies.league_report import RUN_FIELDS, document, write_outputs
 
 F_REF = MaterialTrap.optimum_fitness  # -0.2: a non-zero optimum, so relative gaps are defined
 REF = {"reference": {"fitness": F_REF}}
@@ -46,7 +46,7 @@ def tiny(tmp_path_factory):
     st = L.build_study(root / "runs", **TINY)
     recs = st.run(jobs=1, progress=False)
     analysis = L.analyse(recs, st.settings, REF)
-    paths = write_outputs(root / "out", analysis, recs, {"study_wall_time_s": 1.0, "jobs": 1, "quick": True})
+    paths = write_outputs(document(analysis, recs, quick=True, study_wall_time_s=1.0, jobs=1), root / "out")
     return st, recs, analysis, paths, root / "out"
 
 

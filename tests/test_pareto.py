@@ -40,9 +40,11 @@ def test_quick_command_writes_every_output_and_places_the_ga_optimum(tmp_path):
     assert g["runs"] == 1 and g["dominated_by"] == doc["baseline"]["dominated_by"]
     assert np.allclose(g["objectives"], doc["baseline"]["objectives"])
     assert "GA optimum" in (tmp_path / "pareto.md").read_text()
-    (tmp_path / "pareto_scatter.png").unlink()
-    assert [p.name for p in figures_from_results(tmp_path)] == ["pareto_scatter.png"]
-    assert (tmp_path / "pareto_scatter.png").exists()
+    md = (tmp_path / "pareto.md").read_text()
+    for name in ("pareto.md", "pareto_scatter.png"):
+        (tmp_path / name).unlink()
+    assert [p.name for p in figures_from_results(tmp_path)] == ["pareto.md", "pareto_scatter.png"]
+    assert (tmp_path / "pareto_scatter.png").exists() and (tmp_path / "pareto.md").read_text() == md
 
 
 def test_without_a_comparison_the_ga_optimum_is_left_out(tmp_path):

@@ -17,9 +17,10 @@ import pytest
 
 from mixopt.commands.report import main as report_main
 from mixopt.harness.html_page import markdown_tables, table
+from mixopt.studies.catalogue import claim_sources
 from mixopt.studies.claims import claims
 from mixopt.studies.site import index_html
-from mixopt.studies.verdicts import BEGIN, END, SOURCES, readme_with_table, verdict_markdown, verdict_rows
+from mixopt.studies.verdicts import BEGIN, END, readme_with_table, verdict_markdown, verdict_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "results"
@@ -33,21 +34,14 @@ def results(tmp_path) -> Path:
     return tmp_path
 
 
-def _claim_dict(results: Path, cid: str) -> dict:
-    name, keys, _ = SOURCES[cid]
-    d = json.loads((results / name).read_text())
-    for k in keys:
-        d = d[k]
-    return d
-
-
 def test_every_claim_has_a_row_with_the_verdict_its_json_gives(results):
     rows = verdict_rows(results)
-    assert [r.claim for r in rows] == sorted(SOURCES, key=lambda c: int(c[1:]))
+    assert [r.claim for r in rows] == list(claim_sources()) == [f"C{i}" for i in range(1, 20)]  # C1-C19, in order
     for r in rows:
         assert r.verdict in VERDICTS, r
-        raw = _claim_dict(results, r.claim)["verdict"]
-        assert r.verdict == ("partly reproduced" if raw == "partly" else raw)
+        study = claim_sources()[r.claim]
+        raw = study.read(results)["claims"][r.claim]["verdict"]  # the committed JSON, as the contract reads it
+        assert r.verdict == raw and r.source == study.document
         assert r.ours and not r.ours.startswith("(not in")
         if r.claim in claims():
             assert r.paper == claims()[r.claim]["claim"] and r.where == claims()[r.claim]["where"]

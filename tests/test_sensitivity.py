@@ -25,12 +25,13 @@ def test_quick_command_writes_every_output_and_figures_rebuild(tmp_path):
     doc = json.loads((tmp_path / "sensitivity.json").read_text())
     assert len(doc["runs"]) == 2 * 2 * 2 and doc["n_failed"] == [[0, 0], [0, 0]]
     assert np.array(doc["grid"]["mean_fitness"]).shape == (2, 2)
-    assert doc["c12"]["verdict"] in ("reproduced", "partly", "not reproduced")
+    assert doc["claims"]["C12"]["verdict"] in ("reproduced", "partly reproduced", "not reproduced")
+    assert doc["quick"] is True and list(doc)[:4] == ["code_version", "machine", "settings", "quick"]
     assert "**Verdict:" in (tmp_path / "sensitivity.md").read_text()
-    for name in names[2:]:
+    for name in names[1:]:
         (tmp_path / name).unlink()
-    assert sorted(p.name for p in figures_from_results(tmp_path)) == sorted(names[2:])
-    assert all((tmp_path / n).exists() for n in names[2:])
+    assert sorted(p.name for p in figures_from_results(tmp_path)) == sorted(names[1:])
+    assert all((tmp_path / n).exists() for n in names[1:])
 
 
 def test_every_cell_gets_the_same_seeds_and_run_files_do_not_collide(tmp_path):
@@ -81,9 +82,9 @@ def test_c12_on_a_flat_response_is_not_reproduced_in_the_directional_parts():
     c = check_c12(_cells(lambda pc, pm: 0.74, lambda pc, pm: 62.0), budget=15000)
     p = c["parts"]
     assert p["low_pm"]["verdict"] == "not reproduced" and p["high_pm"]["verdict"] == "not reproduced"
-    assert p["best"]["verdict"] in ("partly", "not reproduced")
-    assert p["recommended"]["verdict"] == "partly"  # 62 generations is within 78 +- 19, F 0.74 is not > 0.83
-    assert c["verdict"] == "partly"
+    assert p["best"]["verdict"] in ("partly reproduced", "not reproduced")
+    assert p["recommended"]["verdict"] == "partly reproduced"  # 62 generations is within 78 +- 19, F 0.74 is not > 0.83
+    assert c["verdict"] == "partly reproduced"
     assert c["kruskal_wallis"]["fitness"]["p"] > 0.05
 
 

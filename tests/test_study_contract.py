@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -130,4 +131,19 @@ def test_missing_runs_are_named_and_stop_the_analysis():
     assert e.value.missing == {"ga-001": "failed: boom", "ga-002": "not run"}
     assert require_finished(["ga-000", "ga-002"], recs, allow_missing=True) == {"ga-002": "not run"}
     assert require_finished(["ga-000"], recs) == {}
+
+
+def test_every_committed_document_keeps_its_bytes_through_the_writer():
+    """The writer and each study's layout (indent, NaN) give the committed files back byte for byte."""
+    from mixopt.studies.catalogue import contracts
+
+    results = Path(__file__).resolve().parents[1] / "results"
+    checked = 0
+    for c in contracts():
+        p = results / c.document
+        if p.exists():
+            text = p.read_text()
+            assert json.dumps(json.loads(text), indent=c.indent, allow_nan=c.allow_nan, default=jsonable) + "\n" == text
+            checked += 1
+    assert checked >= 12
 

@@ -101,6 +101,7 @@ def test_quick_command(tmp_path):
 
     assert main(["--quick", "--out", str(tmp_path), "--optimised", "lhs"]) == 0
     doc = json.loads((tmp_path / "surfaces.json").read_text())
+    assert list(doc)[:4] == ["code_version", "machine", "settings", "quick"] and doc["quick"] is True  # the contract's header
     for name in ("surfaces.md", "surfaces_fig4.png", "surfaces_fig4_map.png", "surfaces_fig5.png"):
         assert (tmp_path / name).stat().st_size > 1000, name
     assert set(doc["designs"]) == {"baseline", "optimised"}

@@ -192,6 +192,7 @@ def test_validate_quick_writes_its_outputs(tmp_path):
     assert main(["--quick", "--out", str(tmp_path), "--optimised", "lhs"]) == 0
     doc = json.loads((tmp_path / "validation.json").read_text())
     md = (tmp_path / "validation.md").read_text()
+    assert list(doc)[:4] == ["code_version", "machine", "settings", "quick"] and doc["quick"] is True  # the contract's header
     assert set(doc["claims"]) == {"C8", "C16", "C17", "C18"}
     for k, c in doc["claims"].items():
         assert c["verdict"] in ("reproduced", "partly reproduced", "not reproduced"), k

@@ -35,7 +35,7 @@ def parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     problem_path = problem_file("check_reference", args)
-    from mixopt.commands.common import output_folder, write_json
+    from mixopt.commands.common import output_folder
 
     folder = str(args.results or output_folder(None, False, problem_path))
     err = None
@@ -49,19 +49,17 @@ def main(argv=None) -> int:
         print(f"check_reference: error: {err}", file=sys.stderr)
         return 2
 
-    from mixopt.harness.io import atomic_write
     from mixopt.studies.problem_file import study_problem
     from mixopt.studies.reference import load_reference
-    from mixopt.studies.reference_check import check_reference, report
+    from mixopt.studies.reference_check import check_reference, document, write_outputs
 
     ref = load_reference(os.path.join(folder, "reference.json"))
     assert ref is not None
     say = None if args.no_progress else (lambda msg: print(msg, flush=True))
-    doc = check_reference(study_problem(problem_path), ref, results_dir=folder, assignments=args.assignments,
-                          random_starts=args.random_starts, seed=args.seed, progress=say)
+    settings = {"assignments": args.assignments, "random_starts": args.random_starts, "seed": args.seed}
+    doc = check_reference(study_problem(problem_path), ref, results_dir=folder, progress=say, **settings)
     if not args.no_write:
-        write_json(os.path.join(folder, "reference_check.json"), doc, indent=1)
-        atomic_write(os.path.join(folder, "reference_check.md"), report(doc))
+        write_outputs(document(doc, settings=settings), folder)
     ind = doc["independent"]
     if doc["holds"]:
         print(f"reference holds: F_ref = {doc['reference_fitness']:.9f}; best of {len(ind['solves'])} independent "

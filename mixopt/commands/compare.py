@@ -113,7 +113,7 @@ def main(argv=None) -> int:
         print(f"compare: error: {err}", file=sys.stderr)
         return 2
 
-    from mixopt.studies.compare import analyse, build_study, write_outputs
+    from mixopt.studies.compare import analyse, build_study, document, write_outputs
 
     study = build_study(out / "runs", methods=methods, runs=runs, budget=budget, seed=args.seed,
                         problem_file=problem)
@@ -132,15 +132,15 @@ def main(argv=None) -> int:
         print(f"compare: error: {e}", file=sys.stderr)
         return 1
     timing = timing_fields(study, wall, out / "compare.json")
-    paths = write_outputs(out, analysis, records, {"study_key": study.key, **timing,
-                                                  "jobs": args.jobs, "scheduler": args.scheduler, "quick": quick})
+    paths = write_outputs(document(analysis, records, quick=quick, study_key=study.key, **timing, jobs=args.jobs,
+                                   scheduler=args.scheduler), out)
     print(f"{len(records)} runs ({len(study.tasks)} in the study) in {wall:.1f} s; wrote:")
     for p in paths:
         print(f"  {p}")
     for i, r in enumerate(analysis["ranking"], 1):
         print(f"  {i}. {r['method']}: median fitness {r['median']:.4f}" +
               (f", beats {', '.join(r['beats'])}" if r["beats"] else ""))
-    for cid, c in analysis["paper"].items():
+    for cid, c in analysis["claims"].items():
         print(f"  {cid}: {c['verdict']}")
     return 0
 
@@ -194,7 +194,7 @@ def main_extended(args) -> int:
     if err:
         print(f"compare: error: {err}", file=sys.stderr)
         return 2
-    from mixopt.studies.league_report import write_outputs
+    from mixopt.studies.league_report import document, write_outputs
 
     ratio, ratio_doc = league_cost_ratio(out / "runs")
     print(f"cost ratio: one gradient evaluation = {ratio:.3f} evaluation-equivalents "
@@ -213,9 +213,8 @@ def main_extended(args) -> int:
         print(f"compare: error: {e}", file=sys.stderr)
         return 1
     timing = timing_fields(study, wall, out / "league.json")
-    paths = write_outputs(out, analysis, records, {"study_key": study.key, **timing,
-                                                  "jobs": args.jobs, "scheduler": args.scheduler, "quick": quick,
-                                                  "cost_ratio_measurement": ratio_doc})
+    paths = write_outputs(document(analysis, records, quick=quick, study_key=study.key, **timing, jobs=args.jobs,
+                                   scheduler=args.scheduler, cost_ratio_measurement=ratio_doc), out)
     print(f"{len(records)} runs ({len(study.tasks)} in the study) in {wall:.1f} s; wrote:")
     for p in paths:
         print(f"  {p}")

@@ -68,7 +68,7 @@ def main(argv=None) -> int:
         print(f"pareto: error: {err}", file=sys.stderr)
         return 2
 
-    from mixopt.studies.pareto import analyse, build_study, ga_optimum, write_outputs
+    from mixopt.studies.pareto import DEFAULT_SEEDS, analyse, build_study, document, ga_optimum, write_outputs
     from mixopt.studies.problem_file import study_problem
 
     if args.compare:
@@ -95,8 +95,9 @@ def main(argv=None) -> int:
     records, wall = done
     analysis = analyse(records, study.settings, problem, ga)
     timing = timing_fields(study, wall, out / "pareto.json")
-    paths = write_outputs(out, analysis, {"study_key": study.key, **timing, "jobs": args.jobs,
-                                          "scheduler": args.scheduler, "runs_reused": reused})
+    quick = bool(args.quick) or seeds < DEFAULT_SEEDS or budget < 15_000  # a smaller study than the full one
+    paths = write_outputs(document(analysis, quick=quick, study_key=study.key, **timing, jobs=args.jobs,
+                                   scheduler=args.scheduler, runs_reused=reused), out)
     m = analysis["merged"]
     print(f"{len(records)} runs in {wall:.1f} s; wrote:")
     for p in paths:

@@ -66,7 +66,7 @@ def gaps_table(compare_path: str, reference_path: str) -> str:
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     problem_path = problem_file("reference", args)  # every check of the file, before any solve
-    from mixopt.commands.common import check_out, output_folder, write_json
+    from mixopt.commands.common import check_out, output_folder
 
     out = str(output_folder(args.out, args.quick, problem_path))
     if args.gaps:
@@ -87,11 +87,8 @@ def main(argv=None) -> int:
         print(f"reference: error: {err}", file=sys.stderr)
         return 2
 
-    from mixopt.harness.io import atomic_write
-    from mixopt.harness.machine import machine
-    from mixopt.harness.runner import code_version
     from mixopt.studies.problem_file import problem_setting, study_problem
-    from mixopt.studies.reference import QUICK, best_known_optimum, quick_assignments, report
+    from mixopt.studies.reference import QUICK, best_known_optimum, document, quick_assignments, write_outputs
 
     problem = study_problem(problem_path)
     settings = {"seed": args.seed}
@@ -104,13 +101,9 @@ def main(argv=None) -> int:
     if args.no_continuation:
         settings["continuation"] = ()
     say = None if args.no_progress else (lambda msg: print(msg, flush=True))
-    doc = best_known_optimum(problem, assignments=assignments, progress=say, **settings)
-    doc = {"code_version": code_version(), "machine": machine(), "quick": bool(args.quick), **doc}
-    if problem_path is not None:
-        doc["problem_file"] = problem_setting(problem_path)
-    os.makedirs(out, exist_ok=True)
-    pj = write_json(os.path.join(out, "reference.json"), doc, indent=1)
-    pm = atomic_write(os.path.join(out, "reference.md"), report(doc))
+    doc = document(best_known_optimum(problem, assignments=assignments, progress=say, **settings), quick=args.quick,
+                   **({} if problem_path is None else {"problem_file": problem_setting(problem_path)}))
+    pj, pm = write_outputs(doc, out)
     r, p = doc["reference"], doc["provenance"]
     print(f"F_ref = {r['fitness']:.6f} ({' / '.join(p['assignment_keys'])}, start {p['start']}, {p['status']}); "
           f"{p['n_starts_within']} of {p['total_starts']} starts within {p['starts_within']:g}; "

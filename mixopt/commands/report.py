@@ -15,20 +15,21 @@ import sys
 from pathlib import Path
 
 from mixopt.commands.common import RESULTS, OneLineParser
-from mixopt.studies.site import TABLE_REPORTS, build_index
-from mixopt.studies.verdicts import SOURCES, verdict_markdown, verdict_rows, write_readme_table
+from mixopt.studies.catalogue import claim_sources
+from mixopt.studies.site import build_index, table_reports
+from mixopt.studies.verdicts import verdict_markdown, verdict_rows, write_readme_table
 
 
 def inputs_error(results: Path) -> str | None:
     """Why the report cannot be made from ``results`` (one line), or None: no study document
     there at all (the table would be "not run" throughout, over the committed one), or one
     that is damaged (truncated, not UTF-8, not JSON), named with the command that rewrites it."""
-    documents = {name: command for name, _, command in SOURCES.values()}
+    documents = {study.document: study.command for study in claim_sources().values()}
     present = [n for n in documents if (results / n).is_file()]
     if not present:
         return (f"no study document in {str(results)!r} (none of {sorted(documents)}): run the studies first, or "
                 "give --results the folder that holds them")
-    for name in [*present, *(n for n, _ in TABLE_REPORTS if (results / n).is_file())]:
+    for name in [*present, *(n for n, _ in table_reports() if (results / n).is_file())]:
         path = results / name
         try:
             text = path.read_bytes().decode("utf-8")

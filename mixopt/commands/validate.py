@@ -44,7 +44,7 @@ def cycle_convergence(mode: str, quick: bool, sampling_path: Path) -> tuple[dict
         doc = json.loads(sampling_path.read_text())
         if "convergence" in doc and doc.get("model") == model_fingerprint():
             return doc["convergence"], f"reused {sampling_path.name} (model {doc['model']})"
-    from mixopt.commands.sampling import convergence_study
+    from mixopt.studies.sampling import convergence_study
 
     if quick:
         return convergence_study(n_designs=2, resolutions=(8, 16, 32)), "run now (quick: 2 designs, 8-32 samples)"

@@ -105,16 +105,6 @@ def markdown_table(header: list[str], rows: list[list]) -> str:
     return "\n".join(lines)
 
 
-def rebuild_from_json(results_dir: str | Path, name: str, build) -> list[Path]:
-    """``build(doc, results_dir)`` on the study document ``<results_dir>/<name>`` (the
-    ``figures_from_results`` of the studies); ``[]`` when the study has not been run."""
-    d = Path(results_dir)
-    p = d / name
-    if not p.exists():
-        return []
-    return build(json.loads(p.read_text()), d)
-
-
 def timing_sentence(doc: dict, cpus: int | None = None) -> str:
     """How long a study took, from its document: the summed compute time of its runs, the wall
     time of the invocations that computed them, and this invocation's own wall time (which only

@@ -39,6 +39,8 @@ from typing import Any
 import numpy as np
 
 from ..fitness.fitness import FEASIBILITY_TOL, OBJECTIVES
+from ..harness.contract import Verdict
+from ..harness.io import header
 from ..problem import MixingArmProblem
 from ..validation.cases import DEFAULT_CYCLES, SIMULATION_NOTE, optimised_x, sized_design
 from ..validation.multibody import HighFidelityModel, simulate
@@ -73,21 +75,23 @@ def _pct(after, before):
     return 100.0 * (after / before - 1.0)
 
 
-def verdict_direction(ours: float, paper: float) -> str:
+def verdict_direction(ours: float, paper: float) -> Verdict:
     if ours is None or not np.isfinite(ours):
-        return "not measured"
+        return Verdict.NOT_MEASURED
     if ours * paper <= 0:
-        return "not reproduced"
-    return "reproduced" if 0.5 <= ours / paper <= 2.0 else "partly reproduced"
+        return Verdict.NOT_REPRODUCED
+    return Verdict.REPRODUCED if 0.5 <= ours / paper <= 2.0 else Verdict.PARTLY
 
 
-def _combine(verdicts) -> str:
+def _combine(verdicts) -> Verdict:
+    """Reproduced if every part is, partly if any part is reproduced or partly (a part not
+    measured counts as not reproduced here)."""
     v = list(verdicts)
-    if all(x == "reproduced" for x in v):
-        return "reproduced"
-    if any(x in ("reproduced", "partly reproduced") for x in v):
-        return "partly reproduced"
-    return "not reproduced"
+    if all(x == Verdict.REPRODUCED for x in v):
+        return Verdict.REPRODUCED
+    if any(x in (Verdict.REPRODUCED, Verdict.PARTLY) for x in v):
+        return Verdict.PARTLY
+    return Verdict.NOT_REPRODUCED
 
 
 # -- cycle time --------------------------------------------------------------------------------------
@@ -261,7 +265,7 @@ def table6(problem, designs, loads, angles) -> dict:
     return {"loads_n": list(map(float, loads)), "angles_deg": list(map(float, angles)), "rows": rows,
             "mixing_conditions": int(sum(mixing)), "resized_rows": resized_rows, "feasibility": feas,
             "conditions": compact,
-            "verdict": _combine(r["verdict"] for r in rows.values()) if rows else "not measured"}
+            "verdict": _combine(r["verdict"] for r in rows.values()) if rows else Verdict.NOT_MEASURED}
 
 
 def c7_stress(problem, designs, t6: dict) -> dict:
@@ -278,8 +282,8 @@ def c7_stress(problem, designs, t6: dict) -> dict:
                        "peak_stress_mpa": worst["peak_stress_mpa"][tube],
                        "yield_mpa": worst["peak_stress_mpa"][tube] / ratio}
     m = out[designs[1].name]["margin_below_yield_pct"]
-    verdict = ("reproduced" if abs(m - PAPER_C7_MARGIN_PCT) <= C7_BAND_PCT else
-               "partly reproduced" if m > 0 else "not reproduced")
+    verdict = (Verdict.REPRODUCED if abs(m - PAPER_C7_MARGIN_PCT) <= C7_BAND_PCT else
+               Verdict.PARTLY if m > 0 else Verdict.NOT_REPRODUCED)
     return {"claim": "peak stress 22 % below yield under maximum load (prototype strain gauges, 3.1.4)",
             "ours": out, "verdict": verdict,
             "criterion": f"optimised design, every tube (turret included), the {Lmax:g} N conditions of Table 6: "
@@ -356,8 +360,8 @@ def validation_energy(validation_path, x_opt) -> dict | None:
 
 def c8_claim(energy: dict, vdoc: dict | None) -> dict:
     v = energy["standard"]["high_fidelity_pct"]
-    verdict = ("reproduced" if abs(v - PAPER_C8_PCT) <= C8_BAND_PCT else "partly reproduced" if v < 0
-               else "not reproduced")
+    verdict = (Verdict.REPRODUCED if abs(v - PAPER_C8_PCT) <= C8_BAND_PCT else Verdict.PARTLY if v < 0
+               else Verdict.NOT_REPRODUCED)
     return {"claim": "energy per mixing cycle -9.8 % vs baseline (prototype, 3.1.4)",
             "ours": {c: energy[c] for c in ("design", "standard")}, "primary_cycle": "standard", "verdict": verdict,
             "criterion": f"high-fidelity energy change on the standard cycle (the baseline's 100 deg stroke, the same "
@@ -374,7 +378,7 @@ def c19_claim(problem, designs, energy: dict, times: dict) -> dict:
     t_ch = _pct(to, tb) if tb and to else None
     parts = {"energy": verdict_direction(e_model, PAPER_C19["energy_pct"]),
              "cycle_time": verdict_direction(t_ch, PAPER_C19["cycle_time_pct"]) if t_ch is not None
-             else "not measured"}
+             else Verdict.NOT_MEASURED}
     changes = {}
     for key, r in times.items():
         pb, po = r[b.name]["period_s"], r[o.name]["period_s"]
@@ -403,8 +407,8 @@ def run_before_after(settings: BeforeAfterSettings | None = None, *, progress=pr
     designs = [sized_design(problem, problem.baseline_x, "baseline", "the shipped reference arm"),
                sized_design(problem, x, "optimised", src)]
     recorded = _recorded_fitness(s.compare_path, x)
-    doc = {"settings": asdict(s), "notes": {"load": LOAD_NOTE, "as_built": AS_BUILT_NOTE, "verdict_rule": VERDICT_RULE,
-                                            "simulation": SIMULATION_NOTE},
+    notes = {"load": LOAD_NOTE, "as_built": AS_BUILT_NOTE, "verdict_rule": VERDICT_RULE, "simulation": SIMULATION_NOTE}
+    doc = {**header(asdict(s), quick=s.quick), "notes": notes,
            "designs": {d.name: {"source": d.source, "x": dict(zip(problem.var_names, map(float, d.x))),
                                 "materials": [t.material.key for t in d.mixing_arm.tubes],
                                 "metrics": {k: d.metrics[k] for k in ("mass_kg", "stiffness_n_per_mm",
@@ -489,9 +493,6 @@ def _recorded_fitness(compare_path, x) -> dict | None:
             return {"method": r["method"], "run": r.get("task", {}).get("run"), "fitness": r["fitness"],
                     "objectives": r.get("objectives")}
     return None
-
-
-# -- outputs -----------------------------------------------------------------------------------------------
 
 
 __all__ = ["BeforeAfterSettings", "cycle_time", "headline", "period_constraints", "run_before_after",

@@ -1,12 +1,15 @@
-"""Outputs of the before/after study: ``before_after.json``, ``before_after.md`` and Figures 1-3."""
+"""Outputs of the before/after study: ``before_after.json``, ``before_after.md`` and Figures 1-3.
+
+The study's contract (:data:`STUDY`) is declared here, beside its outputs."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from ..harness.io import atomic_write, markdown_table, rebuild_from_json, write_json
+from ..harness.contract import StudyContract
+from ..harness.io import atomic_write, markdown_table
 from ..harness.io import fmt as _f
-from .before_after import VERDICT_RULE
+from .before_after import VERDICT_RULE, run_before_after
 from .before_after_figures import before_after_figures
 
 INDEX_LABELS = {"mass_kg": "mass (kg)", "stiffness_n_per_mm": "stiffness (N/mm)",
@@ -14,12 +17,9 @@ INDEX_LABELS = {"mass_kg": "mass (kg)", "stiffness_n_per_mm": "stiffness (N/mm)"
                 "fitness": "comprehensive fitness F (-)"}
 
 
-def write_outputs(doc: dict, out_dir) -> list[Path]:
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = [write_json(out / "before_after.json", doc, allow_nan=False)]
-    paths += figures_from_doc(doc, out)
-    return paths
+def write_outputs(doc: dict, out) -> list[Path]:
+    """``before_after.json`` (the contract's writer), the figures and ``before_after.md``."""
+    return [STUDY.write_document(doc, out), *figures_from_doc(doc, Path(out))]
 
 
 def figures_from_doc(doc: dict, out: Path) -> list[Path]:
@@ -31,7 +31,7 @@ def figures_from_doc(doc: dict, out: Path) -> list[Path]:
 
 def figures_from_results(results_dir) -> list[Path]:
     """Rebuild the before/after figures and ``before_after.md`` from ``<results_dir>/before_after.json``."""
-    return rebuild_from_json(results_dir, "before_after.json", figures_from_doc)
+    return STUDY.rebuild(results_dir, figures_from_doc)
 
 
 def _rng(r, nd=4):
@@ -156,4 +156,48 @@ def report(doc: dict) -> str:
     return "\n".join(L)
 
 
-__all__ = ["figures_from_doc", "figures_from_results", "report", "write_outputs"]
+# -- the verdict table's reading of each claim ------------------------------------------------------
+def _pct(v: float) -> str:
+    return f"{v:+.1f} %"
+
+
+def _c6(d):
+    o, b, ch = d["ours"]["optimised"], d["ours"]["baseline"], d["changes_pct"]
+    return (f"baseline {b['mass_kg']:.0f} kg, {b['stiffness_n_per_mm']:.0f} N/mm; optimised {o['mass_kg']:.0f} kg, "
+            f"{o['stiffness_n_per_mm']:.0f} N/mm (stiffness {_pct(ch['stiffness_model'])})")
+
+
+def _c7(d):
+    o = d["ours"]["optimised"]
+    return f"peak stress {o['margin_below_yield_pct']:.0f} % below yield (optimised, {o['load_n']:.0f} N)"
+
+
+def _c8(d):
+    o = d["ours"]
+    return (f"{_pct(o['standard']['high_fidelity_pct'])} on the standard stroke, "
+            f"{_pct(o['design']['high_fidelity_pct'])} on the design cycle (high-fidelity simulation)")
+
+
+def _c13(d):
+    names = {"mass_kg": "mass", "stiffness_n_per_mm": "stiffness", "strength_margin_mpa": "strength",
+             "efficiency_pct": "efficiency", "fitness": "fitness"}
+    return ", ".join(f"{names.get(k, k)} {_pct(r['mean_improvement_pct'])}" for k, r in d["rows"].items()) + \
+        " (mean improvements)"
+
+
+def _c19(d):
+    return f"energy {_pct(d['ours']['energy_model_pct'])}, cycle time {_pct(d['ours']['cycle_time_pct'])}"
+
+
+def _headline(d):
+    return _pct(d["ours_pct"])
+
+
+STUDY = StudyContract(
+    name="before_after", title="Best GA design vs baseline (Table 6, Figures 1-3)", analysis=run_before_after,
+    write_outputs=write_outputs, figures_from_results=figures_from_results,
+    claims={**dict.fromkeys(("C1", "C2", "C3", "C4", "C5"), _headline), "C6": _c6, "C7": _c7, "C8": _c8,
+            "C13": _c13, "C19": _c19},
+    order=30, indent=2, allow_nan=False)
+
+__all__ = ["STUDY", "figures_from_doc", "figures_from_results", "report", "write_outputs"]

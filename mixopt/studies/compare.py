@@ -4,14 +4,13 @@
 baseline, the others from random starts); ``analyse`` turns the run records into the
 statistics of :mod:`mixopt.harness.statistics`, the paper's relative differences and a
 verdict per claim (C9-C11 of PAPER_FACTS.md); ``write_outputs`` writes JSON, CSV, Markdown
-and figures.
+and figures. The study's contract is :data:`STUDY`.
 """
 
 from __future__ import annotations
 
 import csv
 import io
-import json
 from pathlib import Path
 from typing import Any
 
@@ -19,14 +18,14 @@ import numpy as np
 
 from ..fitness.fitness import OBJECTIVES
 from ..harness import statistics as S
-from ..harness.io import atomic_write, markdown_table, timing_sentence
+from ..harness.contract import MissingRuns, StudyContract, Verdict, require_finished
+from ..harness.io import atomic_write, header, markdown_table, timing_sentence
 from ..harness.io import fmt as _f
-from ..harness.machine import machine
-from ..harness.records import missing, ok, run_names
-from ..harness.runner import Study, Task, code_version, task_seed
+from ..harness.records import ok, run_names
+from ..harness.runner import Study, Task, task_seed
 from ..optimisers.base import DEFAULT_BUDGET
 from .claims import claim, rules
-from .compare_ecdf import ecdf_section, ecdf_sentence
+from .compare_ecdf import ecdf_section, ecdf_sentence, refresh_ecdf
 from .compare_figures import compare_figures
 from .problem_file import problem_setting, problem_task
 from .reference import load_reference
@@ -63,16 +62,6 @@ def build_study(root: str | Path, *, methods=DEFAULT_METHODS, runs: int = 20, bu
 
 
 # -- analysis -------------------------------------------------------------------------------
-class MissingRuns(ValueError):
-    """Some runs of a study have no finished result; ``missing`` maps run name -> why."""
-
-    def __init__(self, missing: dict[str, str]):
-        self.missing = missing
-        names = ", ".join(list(missing)[:10]) + (" ..." if len(missing) > 10 else "")
-        super().__init__(f"{len(missing)} runs have no finished result ({names}): no statistic is computed "
-                         "from missing data; rerun the study to retry them")
-
-
 def analyse(records: list[dict], settings: dict, reference=None, *, allow_missing: bool = False) -> dict:
     """Statistics of the runs. ``reference``: a best-known optimum (the path of
     ``reference.json`` from ``python -m benchmarks.reference``, or its loaded document; a
@@ -82,11 +71,7 @@ def analyse(records: list[dict], settings: dict, reference=None, *, allow_missin
     Raises :class:`MissingRuns` if any run of the study failed or is absent, unless
     ``allow_missing`` (for diagnosing failures: the statistics then cover the finished runs
     only and must not be reported as the study's)."""
-
-    lacking = missing(run_names(settings["methods"], settings["runs"]), records)
-    if lacking and not allow_missing:
-        raise MissingRuns(lacking)
-
+    require_finished(run_names(settings["methods"], settings["runs"]), records, allow_missing=allow_missing)
     ref_doc = load_reference(reference)
     f_ref = float(ref_doc["reference"]["fitness"]) if ref_doc else None
     methods = settings["methods"]
@@ -133,7 +118,7 @@ def analyse(records: list[dict], settings: dict, reference=None, *, allow_missin
         out["reference"] = reference_summary(ref_doc, reference)
         for m in methods:
             per_method[m]["gap"] = optimality_gaps(finals[m], f_ref)
-    out["paper"] = paper_comparison(out, records)
+    out["claims"] = paper_comparison(out, records)
     return out
 
 
@@ -231,7 +216,7 @@ def paper_comparison(out: dict, records: list[dict]) -> dict:
                      "ga_vs_pso_mean_fitness_pct": d, "test": t, "early": early,
                      "verdict": verdict,
                      "early_verdict": None if early is None else (
-                         "reproduced" if early["pso_ahead_at_10pct_budget"] else "not reproduced")}
+                         Verdict.REPRODUCED if early["pso_ahead_at_10pct_budget"] else Verdict.NOT_REPRODUCED)}
     if {"ga", "sqp"} <= set(methods):
         ga_s, sqp_s = _mean(out, "ga", "objectives", "stiffness_n_per_mm"), _mean(out, "sqp", "objectives",
                                                                                       "stiffness_n_per_mm")
@@ -255,10 +240,9 @@ def paper_comparison(out: dict, records: list[dict]) -> dict:
         c10, similar = claim("C10"), rules("compare")["similar_mass_pct"]
         parts = [_verdict_direction(ref.get("stiffness_pct"), None, paper=c10["ga_over_sqp_stiffness_pct"]),
                  _verdict_direction(ref.get("fitness_pct"), t, paper=c10["ga_over_sqp_fitness_pct"]),
-                 "reproduced" if ref.get("mass_pct") is not None and abs(ref["mass_pct"]) < similar
-                 else "not reproduced"]
-        verdict = ("reproduced" if all(p == "reproduced" for p in parts) else
-                   "not reproduced" if all(p == "not reproduced" for p in parts) else "partly")
+                 Verdict.REPRODUCED if ref.get("mass_pct") is not None and abs(ref["mass_pct"]) < similar
+                 else Verdict.NOT_REPRODUCED]
+        verdict = Verdict.combine(parts)
         res["C10"] = {"claim": "GA vs SQP: similar mass, GA +6.3 % stiffness, +4.1 % comprehensive fitness",
                       "mean_fitness_pct": d_f, "mean_stiffness_pct": d_s, "mean_mass_pct": d_m,
                       "median_fitness_pct": _pct(_median(out, "ga", "fitness"), _median(out, "sqp", "fitness")),
@@ -274,27 +258,26 @@ def paper_comparison(out: dict, records: list[dict]) -> dict:
             s = pm[k]
             ours = s.get("mean")
             rows[k] = {"ours": s, "paper_range": [lo, hi], "paper_mean": mean,
-                       "verdict": None if ours is None else ("reproduced" if lo <= ours <= hi else "not reproduced")}
-        vs = [r["verdict"] for r in rows.values()]
+                       "verdict": None if ours is None else (Verdict.REPRODUCED if lo <= ours <= hi
+                                                             else Verdict.NOT_REPRODUCED)}
         res["C11"] = {"claim": "GA: initial fitness 0.41-0.63 (0.52), final 0.78-0.91 (0.84), convergence "
                                "generation 48-117 (82), fluctuation 9-27 %", "rows": rows,
-                      "verdict": "reproduced" if all(v == "reproduced" for v in vs) else
-                      "not reproduced" if all(v == "not reproduced" for v in vs) else "partly"}
+                      "verdict": Verdict.combine(r["verdict"] for r in rows.values())}
     return res
 
 
-def _verdict_direction(d, t, paper: float) -> str:
+def _verdict_direction(d, t, paper: float) -> Verdict:
     """reproduced: same sign as the paper, within a factor 2 of its size, and (when a test is
     given) significant at 5 % after Holm; partly: right sign but not the size or not
     significant; not reproduced: a tie or the opposite sign."""
     if d is None:
-        return "not measured"
+        return Verdict.NOT_MEASURED
     significant = t is None or t["p_holm"] < ALPHA_REPORT
     if d * paper <= 0 or (t is not None and not significant and abs(d) < 0.5):
-        return "not reproduced"
+        return Verdict.NOT_REPRODUCED
     if significant and paper / 2 <= d <= paper * 2:
-        return "reproduced"
-    return "partly"
+        return Verdict.REPRODUCED
+    return Verdict.PARTLY
 
 
 def _early(out, a, b, frac=0.1):
@@ -309,25 +292,28 @@ def _early(out, a, b, frac=0.1):
 
 
 # -- outputs -------------------------------------------------------------------------------
-def write_outputs(out_dir: str | Path, analysis: dict, records: list[dict], extra: dict) -> list[Path]:
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    doc = {"code_version": code_version(), "machine": machine(), **extra, **analysis,
-           "runs": sorted(records, key=lambda r: (r["method"], r["task"]["run"]))}
-    paths = [atomic_write(out_dir / "compare.json", json.dumps(doc, indent=1, default=_json) + "\n")]
-    paths.append(atomic_write(out_dir / "compare.csv", _csv(doc["runs"])))
-    paths.append(atomic_write(out_dir / "compare.md", report(doc)))
-
-    paths += compare_figures(doc, out_dir)
-    return paths
+def document(analysis: dict, records: list[dict], *, quick: bool, **extra) -> dict:
+    """The study document: the header, ``extra`` (the study key, the timings, the jobs), the
+    analysis and every run's record, by method and run."""
+    return {**header(analysis["settings"], quick=quick), **extra, **analysis,
+            "runs": sorted(records, key=lambda r: (r["method"], r["task"]["run"]))}
 
 
-def _json(v):
-    if isinstance(v, (np.floating, np.integer)):
-        return v.item()
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    raise TypeError(type(v).__name__)
+def write_outputs(doc: dict, out) -> list[Path]:
+    """``compare.json`` (the contract's writer), ``compare.csv``, ``compare.md`` and the figures."""
+    out = Path(out)
+    paths = [STUDY.write_document(doc, out), atomic_write(out / "compare.csv", _csv(doc["runs"])),
+             atomic_write(out / "compare.md", report(doc))]
+    return paths + compare_figures(doc, out)
+
+
+def figures_from_results(results_dir) -> list[Path]:
+    """The figures and ``compare.md`` from ``compare.json``, its ECDF under today's targets (a
+    document analysed before they changed redraws right; ``mixopt compare`` rewrites the JSON)."""
+    def build(doc: dict, out: Path) -> list[Path]:
+        doc = refresh_ecdf(doc)
+        return compare_figures(doc, out) + [atomic_write(out / "compare.md", report(doc))]
+    return STUDY.rebuild(results_dir, build)
 
 
 def _csv(runs: list[dict]) -> str:
@@ -397,7 +383,7 @@ def report(doc: dict) -> str:
     if doc.get("reference"):
         L += ["", *_gaps_md(doc)]
     L += ["", "## The paper's claims, measured", ""]
-    L += _claims_md(doc["paper"])
+    L += _claims_md(doc["claims"])
     L += ["", "## Figures", "", "- `compare_convergence.png`: median best-so-far fitness with interquartile band "
           "against evaluations.", "- `compare_boxplots.png`: final fitness and each objective per method.",
           "- `compare_ecdf.png`: fraction of (run, target) pairs reached against evaluations (COCO style).", ""]
@@ -462,8 +448,36 @@ def _claims_md(paper: dict) -> list[str]:
                      f"{_f(o.get('std'))}); paper {r['paper_range'][0]}-{r['paper_range'][1]} (mean "
                      f"{r['paper_mean']}): {r['verdict']}.")
     L += ["", "Verdict rule: *reproduced* = same direction as the paper, within a factor of two of its size and "
-          "significant (p < 0.05 after Holm) where a test applies; *partly* = right direction only; *not "
+          "significant (p < 0.05 after Holm) where a test applies; *partly reproduced* = right direction only; *not "
           "reproduced* = a tie or the opposite. For C11 a row is reproduced when our mean falls inside the paper's "
           "range."]
     return L
 
+
+# -- the verdict table's reading of each claim ----------------------------------------------------------
+def _c9(d):
+    return (f"GA {d['ga_vs_pso_mean_fitness_pct']:+.1f} % over PSO (Holm p = {d['test']['p_holm']:.1e}); PSO ahead "
+            f"at 10 % of the budget: {'yes' if d['early']['pso_ahead_at_10pct_budget'] else 'no'}")
+
+
+def _c10(d):
+    return (f"fitness {d['median_fitness_pct']:+.1f} % (median), stiffness {d['mean_stiffness_pct']:+.1f} %, "
+            f"mass {d['mean_mass_pct']:+.1f} % (means)")
+
+
+def _c11(d):
+    def span(k):
+        o = d["rows"][k]["ours"]
+        return f"{o['min']:.3g}-{o['max']:.3g} ({o['mean']:.3g})"
+    return (f"initial {span('initial_fitness')}, final {span('fitness')}, convergence generation "
+            f"{span('convergence_generation')}, fluctuation {span('fluctuation_pct')} %")
+
+
+STUDY = StudyContract(name="compare", title="Optimiser comparison (GA / PSO / DE / SQP)", analysis=analyse,
+                      runs=build_study, write_outputs=write_outputs, figures_from_results=figures_from_results,
+                      claims={"C9": _c9, "C10": _c10, "C11": _c11},
+                      legacy_claims={c: ("paper", c) for c in ("C9", "C10", "C11")}, order=10,
+                      tables="Comparison tables")
+
+__all__ = ["DEFAULT_METHODS", "GAP_TARGETS", "STUDY", "MissingRuns", "analyse", "build_study", "document", "gap_pct",
+           "optimality_gaps", "paper_comparison", "reference_summary", "report", "write_outputs"]

@@ -6,13 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..harness import statistics as S
-from ..optimisers.base import STATUS_ERROR
+from ..harness.records import ok
 
 __all__ = ["ecdf_section", "ecdf_sentence", "fitness_targets", "refresh_ecdf"]
-
-
-def _finished(rec: dict) -> bool:
-    return rec.get("status") != STATUS_ERROR and "fitness" in rec
 
 
 def ecdf_section(curves: dict[str, np.ndarray], grid: np.ndarray, finals: dict[str, np.ndarray],
@@ -32,7 +28,7 @@ def refresh_ecdf(doc: dict) -> dict:
     comparison analysed before the targets changed redraws from its JSON without a rerun."""
     f_ref = (doc.get("reference") or {}).get("fitness")
     grid = np.asarray(doc["ecdf"]["nfev"], float)
-    recs = {m: [r for r in doc["runs"] if r["method"] == m and _finished(r)] for m in doc["settings"]["methods"]}
+    recs = {m: [r for r in doc["runs"] if r["method"] == m and ok(r)] for m in doc["settings"]["methods"]}
     curves = {m: np.array([S.step_curve(r["history"]["nfev"], r["history"]["best"], grid) for r in rs])
               if rs else np.zeros((0, len(grid))) for m, rs in recs.items()}
     finals = {m: np.array([r["fitness"] for r in rs]) for m, rs in recs.items()}

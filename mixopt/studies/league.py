@@ -41,7 +41,8 @@ from typing import Any
 import numpy as np
 
 from ..harness import statistics as S
-from ..harness.records import missing, ok, run_names
+from ..harness.contract import require_finished
+from ..harness.records import ok, run_names
 from ..harness.runner import Study, Task, task_seed
 from ..optimisers.base import DEFAULT_BUDGET, PEER_METHODS
 from ..problem import MixingArmProblem
@@ -52,11 +53,7 @@ from .reference_check import check_runs
 CORE_METHODS = ("ga", "pso", "de", "sqp", "ipopt-enum", "minlp", "memetic")
 #: adapters left out of the league by default, with the reason (``--methods`` still runs them)
 LEFT_OUT = {"egobox:Egor": "a kriging refit per evaluation: 2 runs at 300 evaluations had not ended after 12 minutes "
-                           "each here (2026-12-22), so 15 runs would take hours; it belongs to a small-budget suite",
-            "nlopt:MMA": "fails on the envelope problem (ValueError: could not broadcast input array from shape (27,) "
-                         "into shape (15,): its exact-derivative constraints are per condition, the adapter sizes them "
-                         "per constraint name); a bug to fix, not a verdict",
-            "nlopt:SLSQP": "fails on the envelope problem, as nlopt:MMA"}
+                           "each here (2026-12-22), so 15 runs would take hours; it belongs to a small-budget suite"}
 EXTENDED_METHODS = CORE_METHODS + tuple(m for m in PEER_METHODS if m not in LEFT_OUT)
 #: methods that take ``cost_ratio`` (gradient evaluations converted to evaluation-equivalents);
 #: NLopt's gradient algorithms call the same counted CasADi model as ours
@@ -216,10 +213,7 @@ def _gap(f, f_ref: float) -> np.ndarray:
 def analyse(records: list[dict], settings: dict, reference, *, allow_missing: bool = False) -> dict:
     """Statistics of the league (module docstring). ``reference``: the path of
     ``reference.json`` or its loaded document (required: every measure is a gap to F_ref)."""
-    lacking = missing(run_names(settings["methods"], settings["runs"]), records)
-    if lacking and not allow_missing:
-        raise ValueError(f"{len(lacking)} runs have no finished result ({', '.join(list(lacking)[:10])}); rerun "
-                         "the study to retry them")
+    require_finished(run_names(settings["methods"], settings["runs"]), records, allow_missing=allow_missing)
     doc = load_reference(reference)
     if not doc:
         raise ValueError(f"league: no reference optimum at {reference!r}: run python -m benchmarks.reference first")

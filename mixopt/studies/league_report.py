@@ -1,21 +1,20 @@
 """Outputs of the league (:mod:`.league`): ``league.json`` (one record per run) and ``league.md``.
 
 ``league.md`` opens with the answer in plain words, every number and the winner taken from
-the analysis (:func:`mixopt.studies.league.family_answer`).
+the analysis (:func:`mixopt.studies.league.family_answer`). The study's contract
+(:data:`STUDY`) is declared here, beside its outputs.
 """
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
-from ..harness.io import atomic_write, markdown_table, rebuild_from_json, timing_sentence
+from ..harness.contract import StudyContract
+from ..harness.io import atomic_write, header, markdown_table, timing_sentence
 from ..harness.io import fmt as _f
-from ..harness.machine import machine
-from ..harness.runner import code_version
-from .league import ERT_GAPS, LEFT_OUT, MIN_CHAMPION_RUNS, WALL_REFERENCE, family, library_of
+from .league import ERT_GAPS, LEFT_OUT, MIN_CHAMPION_RUNS, WALL_REFERENCE, analyse, build_study, family, library_of
 from .league_figures import league_figures
 
 #: the per-run fields of league.json (besides the run's whole record under "record")
@@ -42,34 +41,26 @@ def run_row(rec: dict, f_ref: float, cost_ratio: float) -> dict:
             "history": rec.get("history"), "x": rec.get("x"), "options": rec.get("options")}
 
 
-def write_outputs(out_dir, analysis: dict, records: list[dict], extra: dict) -> list[Path]:
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+def document(analysis: dict, records: list[dict], *, quick: bool, **extra) -> dict:
+    """The study document: the header, ``extra`` (the study key, the timings, the jobs, the
+    cost-ratio measurement), the analysis and one row per run (:func:`run_row`)."""
     f_ref, ratio = analysis["reference_fitness"], analysis["cost_ratio"]
     runs = [run_row(r, f_ref, ratio) for r in sorted(records, key=lambda r: (r["method"], r["task"]["run"]))]
-    doc = {"code_version": code_version(), "machine": machine(), **extra, **analysis, "runs": runs}
-    paths = [atomic_write(out_dir / "league.json", json.dumps(doc, indent=1, default=_json) + "\n")]
-    paths.append(atomic_write(out_dir / "league.md", report(doc)))
-    paths += league_figures(doc, out_dir)
-    return paths
+    return {**header(analysis["settings"], quick=quick), **extra, **analysis, "runs": runs}
+
+
+def write_outputs(doc: dict, out) -> list[Path]:
+    """``league.json`` (the contract's writer), ``league.md`` and the figures."""
+    out = Path(out)
+    return [STUDY.write_document(doc, out), atomic_write(out / "league.md", report(doc)), *league_figures(doc, out)]
 
 
 def figures_from_results(results_dir) -> list[Path]:
     """``league.md`` and the league's figures redrawn from ``league.json`` (no run); ``[]``
-    when the league has not been run (the ``mixopt figures`` contract)."""
+    when the league has not been run."""
     def build(doc, out):
         return [atomic_write(out / "league.md", report(doc)), *league_figures(doc, out)]
-    return rebuild_from_json(results_dir, "league.json", build)
-
-
-def _json(v):
-    if isinstance(v, (np.floating, np.integer)):
-        return v.item()
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, np.bool_):
-        return bool(v)
-    raise TypeError(type(v).__name__)
+    return STUDY.rebuild(results_dir, build)
 
 
 def _champ(c: dict) -> str:
@@ -199,3 +190,8 @@ def time_to_target_table(doc: dict) -> str:
 
 def _ert(v, nd: int = 4) -> str:
     return "-" if v is None else ("inf" if not np.isfinite(v) else _f(float(v), nd))
+
+
+STUDY = StudyContract(name="league", title="League: every method at equal evaluation-equivalents", analysis=analyse,
+                      runs=build_study, write_outputs=write_outputs, figures_from_results=figures_from_results,
+                      command="python3 tasks.py run compare --suite extended", order=20, tables="League tables")

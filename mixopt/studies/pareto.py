@@ -8,7 +8,7 @@ against the same fixed reference point as :mod:`mixopt.optimisers.nsga2` (``1 - 
 score`` per objective, reference 1.1), scores every front design with the AHP weights, and
 places the GA's weighted-sum optimum (the best GA run of ``compare.json``) and the baseline
 against the front: how many front designs dominate each, and how the best front design
-under the AHP weights compares with the GA's.
+under the AHP weights compares with the GA's. The study's contract is :data:`STUDY`.
 """
 
 from __future__ import annotations
@@ -21,12 +21,13 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from ..fitness.fitness import OBJECTIVES, SENSES
-from ..harness.io import atomic_write, markdown_table, rebuild_from_json, timing_sentence
+from ..harness.contract import StudyContract
+from ..harness.io import atomic_write, header, markdown_table, timing_sentence
 from ..harness.io import fmt as _fmt
-from ..harness.machine import machine
 from ..harness.plotting import DPI, LABELS, pyplot
-from ..harness.runner import Study, Task, code_version, task_seed
-from ..optimisers.base import DEFAULT_BUDGET, STATUS_ERROR
+from ..harness.records import ok
+from ..harness.runner import Study, Task, task_seed
+from ..optimisers.base import DEFAULT_BUDGET
 from ..optimisers.nsga2 import NORMALISED_REFERENCE, hypervolume, nondominated
 from ..problem import MixingArmProblem
 from .problem_file import problem_setting, problem_task
@@ -97,8 +98,7 @@ def ga_optimum(compare_path: str | Path, objectives=OBJECTIVES) -> dict | None:
     if not p.exists():
         return None
     doc = json.loads(p.read_text())
-    ga = [r for r in doc.get("runs", []) if r.get("method") == "ga" and r.get("status") != STATUS_ERROR
-          and "fitness" in r]
+    ga = [r for r in doc.get("runs", []) if r.get("method") == "ga" and ok(r)]
     if not ga:
         return None
     r = max(ga, key=lambda r: r["fitness"])
@@ -117,10 +117,9 @@ def _point(problem, x) -> dict:
 def analyse(records: list[dict], settings: dict, problem: MixingArmProblem, ga: dict | None) -> dict:
     norm, w = problem.normalisation, problem.weights
     names, senses = problem.objective_names, problem.objective_senses
-    ok = sorted((r for r in records if r.get("status") != STATUS_ERROR and "extra" in r),
-                key=lambda r: r["task"]["run"])
+    finished = sorted((r for r in records if ok(r) and "extra" in r), key=lambda r: r["task"]["run"])
     per_seed, fronts = [], []
-    for r in ok:
+    for r in finished:
         X = np.asarray(r["extra"]["front_X"], float)
         O = np.asarray(r["extra"]["front_objectives"], float)
         fronts.append((X, O))
@@ -130,7 +129,7 @@ def analyse(records: list[dict], settings: dict, problem: MixingArmProblem, ga: 
                          "nfev": r["nfev"], "wall_time_s": r["wall_time_s"]})
     X, O, origin = merge_fronts(fronts, senses)
     F = norm.scores(O) @ w if len(O) else np.zeros(0)
-    runs = [r["task"]["run"] for r in ok]
+    runs = [r["task"]["run"] for r in finished]
     merged = {"size": len(O), "hypervolume": front_hypervolume(O, norm), "X": X.tolist(), "objectives": O.tolist(),
               "scores": norm.scores(O).tolist() if len(O) else [], "fitness": F.tolist(),
               "origin_run": [int(runs[k]) for k in origin],
@@ -159,7 +158,7 @@ def analyse(records: list[dict], settings: dict, problem: MixingArmProblem, ga: 
            "weights": [float(v) for v in w],
            "normalisation": {"min": norm.minimum.tolist(), "max": norm.maximum.tolist()},
            "hv": {"space": "1 - normalised score", "reference": [NORMALISED_REFERENCE] * len(names)},
-           "per_seed": per_seed, "failed": len(records) - len(ok), "merged": merged, "baseline": base,
+           "per_seed": per_seed, "failed": len(records) - len(finished), "merged": merged, "baseline": base,
            "ga_optimum": ga_doc,
            "best_on_front": None if best is None else {"index": best, "objectives": O[best].tolist(),
                                                         "fitness": float(F[best]), "x": X[best].tolist(),
@@ -171,17 +170,23 @@ def analyse(records: list[dict], settings: dict, problem: MixingArmProblem, ga: 
 
 
 # -- outputs ------------------------------------------------------------------------------------
-def write_outputs(out_dir: str | Path, analysis: dict, extra: dict) -> list[Path]:
-    out_dir = Path(out_dir)
-    doc = {"code_version": code_version(), "machine": machine(), **extra, **analysis}
-    paths = [atomic_write(out_dir / "pareto.json", json.dumps(doc, indent=1) + "\n"),
-             atomic_write(out_dir / "pareto.md", report(doc))]
-    return paths + figures(doc, out_dir)
+def document(analysis: dict, *, quick: bool, **extra) -> dict:
+    """The study document: the header, ``extra`` (the study key, the timings, the jobs) and the analysis."""
+    return {**header(analysis["settings"], quick=quick), **extra, **analysis}
+
+
+def write_outputs(doc: dict, out) -> list[Path]:
+    """``pareto.json`` (the contract's writer), ``pareto.md`` and the figure."""
+    return [STUDY.write_document(doc, out), *_report_and_figures(doc, Path(out))]
+
+
+def _report_and_figures(doc: dict, out: Path) -> list[Path]:
+    return [atomic_write(out / "pareto.md", report(doc)), *figures(doc, out)]
 
 
 def figures_from_results(results_dir: str | Path) -> list[Path]:
-    """Rebuild the figures from ``results_dir/pareto.json`` (no new runs)."""
-    return rebuild_from_json(results_dir, "pareto.json", figures)
+    """Rebuild ``pareto.md`` and the figure from ``results_dir/pareto.json`` (no new runs)."""
+    return STUDY.rebuild(results_dir, _report_and_figures)
 
 
 def figures(doc: dict, out_dir: Path) -> list[Path]:
@@ -345,3 +350,7 @@ def report(doc: dict) -> str:
           "- `pareto_scatter.png`: the merged front in every pair of objectives (colour: F under the AHP weights), "
           "histograms on the diagonal; baseline, GA optimum and the front's best AHP design marked.", ""]
     return "\n".join(L)
+
+
+STUDY = StudyContract(name="pareto", title="Pareto front (NSGA-II)", analysis=analyse, runs=build_study,
+                      write_outputs=write_outputs, figures_from_results=figures_from_results, order=60)

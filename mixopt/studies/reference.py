@@ -39,7 +39,8 @@ starts:
 
 The reference is the best of all of them, with its provenance; the number of starts that
 reach within ``within`` (1e-4) of it, the per-assignment bests and a local sampling check
-around it (random designs in a small box, exact model) document how settled it is.
+around it (random designs in a small box, exact model) document how settled it is. The
+study's contract is :data:`STUDY`.
 """
 
 from __future__ import annotations
@@ -53,7 +54,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..harness.io import atomic_write
+from ..harness.contract import StudyContract
+from ..harness.io import atomic_write, header
 from ..optimisers.gradient_model import CountedModel, model_functions, scaled_graph
 from ..problem import MixingArmProblem
 from .certificate import kkt_certificate, summary
@@ -347,14 +349,25 @@ def load_reference(reference) -> dict | None:
     return json.loads(p.read_text())
 
 
-__all__ = ["DEFAULTS", "ParametricSolver", "QUICK", "QUICK_ASSIGNMENTS", "best_known_optimum", "load_reference",
-           "local_check", "quick_assignments", "report"]
+def document(result: dict, *, quick: bool, **extra) -> dict:
+    """The study document: the header (the solver settings of :func:`best_known_optimum`'s
+    ``result``), the result, then ``extra`` (the problem file of another problem)."""
+    return {**header(result["settings"], quick=quick), **result, **extra}
 
 
-def figures_from_results(results_dir) -> list:
-    """Rebuild ``reference.md`` from ``<results_dir>/reference.json`` (the study has no figure)."""
-    d = Path(results_dir)
-    src = d / "reference.json"
-    if not src.exists():
-        return []
-    return [atomic_write(d / "reference.md", report(json.loads(src.read_text())))]
+def write_outputs(doc: dict, out) -> list[Path]:
+    """``reference.json`` (the contract's writer) and ``reference.md`` (the study has no figure)."""
+    return [STUDY.write_document(doc, out), atomic_write(Path(out) / "reference.md", report(doc))]
+
+
+def figures_from_results(results_dir) -> list[Path]:
+    """Rebuild ``reference.md`` from ``<results_dir>/reference.json``."""
+    return STUDY.rebuild(results_dir, lambda doc, out: [atomic_write(out / "reference.md", report(doc))])
+
+
+STUDY = StudyContract(name="reference", title="Best-known optimum (every material assignment, multi-start IPOPT)",
+                      analysis=best_known_optimum, write_outputs=write_outputs, figures_from_results=figures_from_results,
+                      order=12)
+
+__all__ = ["DEFAULTS", "STUDY", "ParametricSolver", "QUICK", "QUICK_ASSIGNMENTS", "best_known_optimum", "document",
+           "figures_from_results", "load_reference", "local_check", "quick_assignments", "report", "write_outputs"]

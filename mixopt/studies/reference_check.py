@@ -11,7 +11,8 @@ A best-known optimum holds only while nothing beats it. :func:`check_reference` 
   folder (its final fitness, penalised, so an infeasible run cannot count).
 
 Anything above ``F_ref (1 + tolerance)`` (:data:`TOLERANCE`, 1e-6 relative) beats the
-reference: the check fails and says what, where and by how much.
+reference: the check fails and says what, where and by how much. The study's contract is
+:data:`STUDY`.
 """
 
 from __future__ import annotations
@@ -24,8 +25,11 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize
 
-__all__ = ["FD_STEP", "TOLERANCE", "ReferenceBeaten", "beaten_by", "check_reference", "check_runs", "committed_runs",
-           "slsqp_exact"]
+from ..harness.contract import StudyContract
+from ..harness.io import atomic_write, header
+
+__all__ = ["FD_STEP", "STUDY", "TOLERANCE", "ReferenceBeaten", "beaten_by", "check_reference", "check_runs",
+           "committed_runs", "document", "slsqp_exact", "write_outputs"]
 
 #: how far (relative) a solve or a run may exceed F_ref before the reference is beaten: the
 #: solvers' own stopping tolerances are about 1e-8 in F, and a real better optimum is found by
@@ -182,3 +186,24 @@ def report(doc: dict) -> str:
     L += [f"| {'-'.join(map(str, s['assignment']))} | {s['start']} | {s['fitness']:.9f} | {s['feasible']} | "
           f"{s['iterations']} | {s['evaluations']} |" for s in ind["solves"]]
     return "\n".join(L) + "\n"
+
+
+def document(result: dict, *, settings: dict) -> dict:
+    """The study document: the header (``settings``: the options :func:`check_reference` was
+    given) and ``result``."""
+    return {**header(settings, quick=False), **result}
+
+
+def write_outputs(doc: dict, out) -> list[Path]:
+    """``reference_check.json`` (the contract's writer) and ``reference_check.md``."""
+    return [STUDY.write_document(doc, out), atomic_write(Path(out) / "reference_check.md", report(doc))]
+
+
+def figures_from_results(results_dir) -> list[Path]:
+    """Rebuild ``reference_check.md`` from ``reference_check.json`` (the check has no figure)."""
+    return STUDY.rebuild(results_dir, lambda doc, out: [atomic_write(out / "reference_check.md", report(doc))])
+
+
+STUDY = StudyContract(name="reference_check", title="Does the reference hold? (independent solves, committed runs)",
+                      analysis=check_reference, write_outputs=write_outputs, figures_from_results=figures_from_results,
+                      command="python3 tasks.py run check_reference", order=13)

@@ -10,13 +10,13 @@ from the same initial populations and differ only through their operators (commo
 numbers). ``analyse`` summarises each cell (mean final fitness, mean convergence generation:
 the first generation within 1 % of the run's final fitness) and ``check_c12`` turns the cells
 into a verdict per part of the claim, with two-sided Mann-Whitney U tests, Vargha-Delaney A12
-and Holm's correction over the family of tests (:mod:`mixopt.harness.statistics`).
+and Holm's correction over the family of tests (:mod:`mixopt.harness.statistics`). The
+study's contract is :data:`STUDY`.
 """
 
 from __future__ import annotations
 
 import itertools
-import json
 from pathlib import Path
 from typing import Any
 
@@ -24,11 +24,11 @@ import numpy as np
 from scipy.stats import kruskal, mannwhitneyu
 
 from ..harness import statistics as S
-from ..harness.io import atomic_write, markdown_table, rebuild_from_json, timing_sentence
+from ..harness.contract import StudyContract, Verdict
+from ..harness.io import atomic_write, header, markdown_table, timing_sentence
 from ..harness.io import fmt as _fmt
-from ..harness.machine import machine
 from ..harness.records import ok
-from ..harness.runner import Study, Task, code_version, task_seed
+from ..harness.runner import Study, Task, task_seed
 from ..optimisers.base import DEFAULT_BUDGET
 from .claims import claim, rules
 from .problem_file import problem_setting, problem_task
@@ -131,7 +131,8 @@ def analyse(records: list[dict], settings: dict) -> dict:
             curves[f"{i},{j}"] = np.mean([np.maximum.accumulate(h[:n]) for h in hist], axis=0).tolist()
     return {"settings": settings, "runs": runs, "n_runs": n_ok.tolist(), "n_failed": n_failed.tolist(),
             "grid": {k: _nan_to_none(v) for k, v in grid.items()}, "curves": curves,
-            "c12": check_c12(cells, budget=settings["budget"], population=settings["options"].get("population", 100))}
+            "claims": {"C12": check_c12(cells, budget=settings["budget"],
+                                        population=settings["options"].get("population", 100))}}
 
 
 def _nan_to_none(a: np.ndarray) -> list:
@@ -154,28 +155,22 @@ def _test(x, y) -> dict:
             "mean_x": float(np.mean(x)), "mean_y": float(np.mean(y))}
 
 
-def _direction(t: dict | None, larger: bool) -> str:
+def _direction(t: dict | None, larger: bool) -> Verdict:
     """reproduced: significant (Holm) in the claimed direction; partly: the claimed direction
     with at least a small effect but not significant; not reproduced: otherwise."""
     if t is None or t.get("A12") is None:
-        return "not measured"
+        return Verdict.NOT_MEASURED
     d = t["A12"] - 0.5 if larger else 0.5 - t["A12"]
     if d > 0 and t["p_holm"] < ALPHA:
-        return "reproduced"
+        return Verdict.REPRODUCED
     if d >= SMALL_EFFECT:
-        return "partly"
-    return "not reproduced"
+        return Verdict.PARTLY
+    return Verdict.NOT_REPRODUCED
 
 
-def _combine(parts: list[str]) -> str:
-    parts = [p for p in parts if p != "not measured"]
-    if not parts:
-        return "not measured"
-    if all(p == "reproduced" for p in parts):
-        return "reproduced"
-    if all(p == "not reproduced" for p in parts):
-        return "not reproduced"
-    return "partly"
+def _combine(parts: list[Verdict]) -> Verdict:
+    """:meth:`~mixopt.harness.contract.Verdict.combine` of the parts that were measured."""
+    return Verdict.combine(p for p in parts if p != Verdict.NOT_MEASURED)
 
 
 def _in(v: float, lo_hi) -> bool:
@@ -213,7 +208,7 @@ def check_c12(cells: list[dict], *, budget: int | None = None, population: int =
     """
     cells = [c for c in cells if len(c["fitness"])]
     if not cells:
-        return {"verdict": "not measured", "parts": {}}
+        return {"verdict": Verdict.NOT_MEASURED, "parts": {}}
     means = np.array([np.mean(c["fitness"]) for c in cells])
     conv_means = np.array([np.mean(c["convergence_generation"]) if len(c["convergence_generation"]) else np.nan
                            for c in cells])
@@ -279,11 +274,11 @@ def check_c12(cells: list[dict], *, budget: int | None = None, population: int =
     region_beats_rest = t_rvr is not None and t_rvr["A12"] > 0.5 and t_rvr["p_holm"] < ALPHA
     region_below_rest = t_rvr is not None and t_rvr["A12"] <= 0.5 - SMALL_EFFECT
     if not region_not_worse or region_below_rest:
-        v_best = "not reproduced"
+        v_best = Verdict.NOT_REPRODUCED
     elif region_beats_rest or (t_rvr is None and best_in_region):
-        v_best = "reproduced"
+        v_best = Verdict.REPRODUCED
     else:  # not worse than the best cell, not better than the rest: a flat response
-        v_best = "partly"
+        v_best = Verdict.PARTLY
     # part "low_pm"
     v_low_fit = _direction(tests.get("low_vs_other_pm_fitness"), larger=False)
     v_low_conv = _direction(tests.get("low_vs_other_pm_convergence"), larger=False)
@@ -297,7 +292,8 @@ def check_c12(cells: list[dict], *, budget: int | None = None, population: int =
     m_fit = float(np.mean(reg_fit)) if reg_fit else None
     ok_conv = m_conv is not None and abs(m_conv - PAPER_CONVERGENCE_GENERATION) <= PAPER_CONVERGENCE_TOLERANCE
     ok_fit = m_fit is not None and m_fit > PAPER_FITNESS
-    v_rec = "reproduced" if ok_conv and ok_fit else "partly" if ok_conv or ok_fit else "not reproduced"
+    v_rec = (Verdict.REPRODUCED if ok_conv and ok_fit else Verdict.PARTLY if ok_conv or ok_fit
+             else Verdict.NOT_REPRODUCED)
 
     parts = {
         "best": {"claim": "pc 0.80-0.85 and pm 0.07-0.08 best", "verdict": v_best,
@@ -334,17 +330,23 @@ def _f(v):
 
 
 # -- outputs --------------------------------------------------------------------------------------
-def write_outputs(out_dir: str | Path, analysis: dict, extra: dict) -> list[Path]:
-    out_dir = Path(out_dir)
-    doc = {"code_version": code_version(), "machine": machine(), **extra, **analysis}
-    paths = [atomic_write(out_dir / "sensitivity.json", json.dumps(doc, indent=1) + "\n"),
-             atomic_write(out_dir / "sensitivity.md", report(doc))]
-    return paths + figures(doc, out_dir)
+def document(analysis: dict, *, quick: bool, **extra) -> dict:
+    """The study document: the header, ``extra`` (the study key, the timings, the jobs) and the analysis."""
+    return {**header(analysis["settings"], quick=quick), **extra, **analysis}
+
+
+def write_outputs(doc: dict, out) -> list[Path]:
+    """``sensitivity.json`` (the contract's writer), ``sensitivity.md`` and the figures."""
+    return [STUDY.write_document(doc, out), *_report_and_figures(doc, Path(out))]
+
+
+def _report_and_figures(doc: dict, out: Path) -> list[Path]:
+    return [atomic_write(out / "sensitivity.md", report(doc)), *figures(doc, out)]
 
 
 def figures_from_results(results_dir: str | Path) -> list[Path]:
-    """Rebuild the figures from ``results_dir/sensitivity.json`` (no new runs)."""
-    return rebuild_from_json(results_dir, "sensitivity.json", figures)
+    """Rebuild ``sensitivity.md`` and the figures from ``results_dir/sensitivity.json`` (no new runs)."""
+    return STUDY.rebuild(results_dir, _report_and_figures)
 
 
 def _grid_table(doc, key, nd=4) -> str:
@@ -367,7 +369,7 @@ def _reused(doc: dict) -> str:
 
 
 def report(doc: dict) -> str:
-    st, c = doc["settings"], doc["c12"]
+    st, c = doc["settings"], doc["claims"]["C12"]
     pop = st["options"].get("population", 100)
     P = c["parts"]
     L = ["# GA operator sensitivity (claim C12)", "",
@@ -428,7 +430,7 @@ def report(doc: dict) -> str:
           f"{_fmt(kw['fitness']['H'])}, p = {_fmt(kw['fitness']['p'], 3)}; convergence generation H = "
           f"{_fmt(kw['convergence_generation']['H'])}, p = {_fmt(kw['convergence_generation']['p'], 3)}.", "",
           "Verdict rules: a directional part is *reproduced* when the test is significant (Holm p < 0.05) in the "
-          "claimed direction, *partly* when the direction is right with at least a small effect (|A12 - 0.5| >= 0.06) "
+          "claimed direction, *partly reproduced* when the direction is right with at least a small effect (|A12 - 0.5| >= 0.06) "
           "but not significant, *not reproduced* otherwise; 'best settings' is reproduced when no cell is "
           "significantly better than the recommended ones and they beat the rest, not reproduced when a cell is "
           "significantly better or they fall below the rest (A12 <= 0.44), partly otherwise (a flat response); "
@@ -439,3 +441,14 @@ def report(doc: dict) -> str:
           "- `sensitivity_heatmaps.png`: mean final fitness and mean convergence generation per cell.",
           "- `sensitivity_convergence.png`: mean best-so-far fitness per generation for each pm.", ""]
     return "\n".join(L)
+
+
+def _c12(d):
+    best = d["parts"]["best"]["best_cell"]
+    return (f"best cell pc {best['pc']:g}, pm {best['pm']:g}; final fitness flat over the grid "
+            f"(Kruskal-Wallis p = {d['kruskal_wallis']['fitness']['p']:.2f})")
+
+
+STUDY = StudyContract(name="sensitivity", title="GA rate sensitivity (C12)", analysis=analyse, runs=build_study,
+                      write_outputs=write_outputs, figures_from_results=figures_from_results, claims={"C12": _c12},
+                      legacy_claims={"C12": ("c12",)}, order=50)

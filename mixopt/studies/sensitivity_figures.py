@@ -16,7 +16,7 @@ def figures(doc: dict, out_dir: Path) -> list[Path]:
 
     st, g = doc["settings"], doc["grid"]
     pcs, pms = st["pc"], st["pm"]
-    best = doc["c12"]["parts"].get("best", {})
+    best = doc["claims"]["C12"]["parts"].get("best", {})
     region = {(c["pc"], c["pm"]) for c in best.get("region_cells", [])}
     bc = best.get("best_cell")
     paths = []

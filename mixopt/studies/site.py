@@ -1,10 +1,11 @@
 """The study report in the browser: one self-contained ``results/index.html``.
 
 It holds, from the results folder alone (no run, no server, nothing from the network): the
-verdict table (:mod:`mixopt.studies.verdicts`); the comparison's and the league's tables, read
-back from ``compare.md`` and ``league.md`` and sortable by a click on a column header; every
-PNG of the folder, inlined as a data URI and grouped by study; and relative links to every
-JSON and Markdown file beside it.
+verdict table (:mod:`mixopt.studies.verdicts`); the tables of the studies whose contract asks for
+them (:attr:`~mixopt.harness.contract.StudyContract.tables`: the comparison's and the league's),
+read back from their Markdown reports and sortable by a click on a column header; every PNG of
+the folder, inlined as a data URI and grouped by study (the study whose name starts its file
+name, in the studies' order); and relative links to every JSON and Markdown file beside it.
 """
 
 from __future__ import annotations
@@ -14,23 +15,20 @@ from pathlib import Path
 
 from mixopt.harness.html_page import figure, markdown_tables, page, table
 from mixopt.harness.io import atomic_write
+from mixopt.studies.catalogue import contracts
 from mixopt.studies.verdicts import verdict_rows
 
-__all__ = ["STUDIES", "TABLE_REPORTS", "build_index", "index_html"]
+__all__ = ["build_index", "figure_groups", "index_html", "table_reports"]
 
-#: figure-name prefix -> study heading, in the order the page shows them
-STUDIES = {
-    "compare": "Optimiser comparison (GA / PSO / DE / SQP)",
-    "league": "League: every method at equal evaluation-equivalents",
-    "before_after": "Best GA design vs baseline (Table 6, Figures 1-3)",
-    "surfaces": "Working-condition surfaces (Figures 4-5)",
-    "sensitivity": "GA rate sensitivity (C12)",
-    "pareto": "Pareto front (NSGA-II)",
-    "sizing_front": "Certified sizing front (geometric programming)",
-    "validation": "Model validation",
-}
-#: reports whose Markdown tables the page shows, sortable
-TABLE_REPORTS = (("compare.md", "Comparison tables"), ("league.md", "League tables"))
+
+def figure_groups() -> dict[str, str]:
+    """Figure-name prefix (a study's name) -> the study's heading, in the order the page shows them."""
+    return {c.name: c.title for c in contracts()}
+
+
+def table_reports() -> tuple[tuple[str, str], ...]:
+    """``(report, heading)`` of each study whose report's tables the page shows, sortable."""
+    return tuple((c.report, c.tables) for c in contracts() if c.tables)
 
 
 def _slug(text: str) -> str:
@@ -51,7 +49,7 @@ def _verdict_section(results: Path) -> str:
 
 def _tables_section(results: Path) -> str:
     parts = []
-    for name, title in TABLE_REPORTS:
+    for name, title in table_reports():
         p = results / name
         if not p.exists():
             parts.append(f"<h3>{html.escape(title)}</h3><p>{html.escape(name)} is missing: run the study.</p>")
@@ -62,19 +60,20 @@ def _tables_section(results: Path) -> str:
     return '<section id="tables"><h2>Tables</h2>' + "".join(parts) + "</section>"
 
 
-def _study_of(png: Path) -> str:
-    return next((k for k in sorted(STUDIES, key=len, reverse=True) if png.stem.startswith(k)), "other")
+def _study_of(png: Path, studies: dict[str, str]) -> str:
+    return next((k for k in sorted(studies, key=len, reverse=True) if png.stem.startswith(k)), "other")
 
 
 def _figures_section(results: Path) -> str:
+    studies = figure_groups()
     groups: dict[str, list[Path]] = {}
     for png in sorted(results.glob("*.png")):
-        groups.setdefault(_study_of(png), []).append(png)
+        groups.setdefault(_study_of(png, studies), []).append(png)
     parts = []
-    for key in [*STUDIES, "other"]:
+    for key in [*studies, "other"]:
         if key not in groups:
             continue
-        title = STUDIES.get(key, "Other figures")
+        title = studies.get(key, "Other figures")
         parts.append(f'<h3 id="fig-{_slug(key)}">{html.escape(title)}</h3>')
         parts += [figure(p, p.name) for p in groups[key]]
     return '<section id="figures"><h2>Figures</h2>' + "".join(parts) + "</section>"

@@ -1,52 +1,45 @@
 """Outputs of the suite (:mod:`.suite`): ``suite.json``, ``suite.md``, the winner map and the ECDF.
 
 ``suite.md`` opens with the answer as sentences (:func:`mixopt.studies.suite.summary_sentences`)
-and the winner map, every cell taken from the analysis; the per-cell tables follow.
+and the winner map, every cell taken from the analysis; the per-cell tables follow. The
+study's contract (:data:`STUDY`) is declared here, beside its outputs.
 """
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
-from ..harness.io import atomic_write, markdown_table, rebuild_from_json
+from ..harness.contract import StudyContract
+from ..harness.io import atomic_write, header, markdown_table
 from ..harness.io import fmt as _f
-from ..harness.machine import machine
 from ..harness.plotting import DPI, pyplot
-from ..harness.runner import code_version
 from .league_figures import STYLES
+from .suite import analyse, build_studies
 
 #: colours of the winner map (a family's cells; "-" where no family has the runs, or one only)
 FAMILY_COLOURS = {"gradient": "#3b75af", "evolutionary": "#e1812c", "hybrid": "#3a923a", "tie": "#999999"}
 
 
-def write_outputs(out_dir, analysis: dict, extra: dict) -> list[Path]:
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    doc = {"code_version": code_version(), "machine": machine(), **extra, **analysis}
-    paths = [atomic_write(out_dir / "suite.json", json.dumps(doc, indent=1, default=_json) + "\n")]
-    paths.append(atomic_write(out_dir / "suite.md", report(doc)))
-    paths += suite_figures(doc, out_dir)
-    return paths
+def document(analysis: dict, *, settings: dict, quick: bool, **extra) -> dict:
+    """The study document: the header (``settings``: the suite's problems, methods, budgets,
+    runs and seed), ``extra`` (the timings, the jobs, the cells' study keys) and the analysis."""
+    return {**header(settings, quick=quick), **extra, **analysis}
+
+
+def write_outputs(doc: dict, out) -> list[Path]:
+    """``suite.json`` (the contract's writer), ``suite.md`` and the figures."""
+    return [STUDY.write_document(doc, out), *_report_and_figures(doc, Path(out))]
+
+
+def _report_and_figures(doc: dict, out: Path) -> list[Path]:
+    return [atomic_write(out / "suite.md", report(doc)), *suite_figures(doc, out)]
 
 
 def figures_from_results(results_dir) -> list[Path]:
     """``suite.md`` and the suite's figures redrawn from ``suite.json`` (``[]`` if absent)."""
-    def build(doc, out):
-        return [atomic_write(out / "suite.md", report(doc)), *suite_figures(doc, out)]
-    return rebuild_from_json(results_dir, "suite.json", build)
-
-
-def _json(v):
-    if isinstance(v, (np.floating, np.integer)):
-        return v.item()
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, np.bool_):
-        return bool(v)
-    raise TypeError(type(v).__name__)
+    return STUDY.rebuild(results_dir, _report_and_figures)
 
 
 def cell_text(answer: dict) -> str:
@@ -154,3 +147,7 @@ def suite_figures(doc: dict, out_dir: Path) -> list[Path]:
     fig.savefig(paths[-1], dpi=DPI)
     plt.close(fig)
     return paths
+
+
+STUDY = StudyContract(name="suite", title="Benchmark suite: problems x budgets", analysis=analyse, runs=build_studies,
+                      write_outputs=write_outputs, figures_from_results=figures_from_results, order=22)

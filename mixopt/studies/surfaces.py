@@ -49,6 +49,8 @@ import numpy as np
 
 from ..evaluation.envelope import Envelope
 from ..fitness.fitness import FEASIBILITY_TOL, OBJECTIVES
+from ..harness.contract import Verdict
+from ..harness.io import header
 from ..problem import MixingArmProblem
 from ..validation.cases import CycleCase, DesignCase, nominal_pose, optimised_x, sized_design
 from ..validation.multibody import HighFidelityModel, simulate
@@ -375,7 +377,7 @@ def _c14_analysis(grid: dict, loads, angles) -> dict:
 def c14_claim(analysis: dict) -> dict:
     parts = analysis["parts"]
     ok = list(parts.values())
-    verdict = "reproduced" if all(ok) else "partly reproduced" if any(ok) else "not reproduced"
+    verdict = Verdict.REPRODUCED if all(ok) else Verdict.PARTLY if any(ok) else Verdict.NOT_REPRODUCED
     return {"claim": "fitness about 0.9 at low load and moderate joint angle; below 0.7 once load > 400 N; attenuation "
                      "outside about 60-120 deg (3.1.3, Fig. 4)",
             "parts": parts, "verdict": verdict,
@@ -392,13 +394,13 @@ def c15_claim(stats: dict) -> dict:
     s = stats.get("samples_vs_surface") or {}
     mx, mean = s.get("max_rel_pct"), s.get("mean_rel_pct")
     if mx is None:
-        verdict = "not measured"
+        verdict = Verdict.NOT_MEASURED
     elif mx <= PAPER_C15_ERROR_PCT:
-        verdict = "reproduced"
+        verdict = Verdict.REPRODUCED
     elif mean <= PAPER_C15_ERROR_PCT:
-        verdict = "partly reproduced"
+        verdict = Verdict.PARTLY
     else:
-        verdict = "not reproduced"
+        verdict = Verdict.NOT_REPRODUCED
     return {"claim": "sampled points vs fitted surface: error within 5 % (3.1.3, Fig. 5)",
             "ours": {"max_rel_pct": mx, "mean_rel_pct": mean, "n": s.get("n")}, "verdict": verdict,
             "criterion": "the optimised design's simulated points (MuJoCo high fidelity) against the response surface "
@@ -461,7 +463,7 @@ def run_surfaces(settings: SurfaceSettings | None = None, *, progress=print) -> 
     problem = MixingArmProblem()
     designs = designs_for(problem, s)
     dt, dt_src = simulation_timestep(s)
-    doc: dict[str, Any] = {"settings": {k: v for k, v in asdict(s).items() if k != "notes"},
+    doc: dict[str, Any] = {**header({k: v for k, v in asdict(s).items() if k != "notes"}, quick=s.quick),
            "notes": {"load": LOAD_NOTE, "angle": ANGLE_NOTE, "workspace": WORKSPACE_NOTE, "as_built": AS_BUILT_NOTE,
                      "sample_fitness": "fitness of a simulated point: AHP weights and normalisation of the evaluation, "
                                        "with the simulation's energy efficiency and our model's mass, stiffness and "

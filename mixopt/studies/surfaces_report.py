@@ -1,4 +1,6 @@
-"""Outputs of the working-condition study: ``surfaces.json``, ``surfaces.md`` and the Figure 4/5 PNGs."""
+"""Outputs of the working-condition study: ``surfaces.json``, ``surfaces.md`` and the Figure 4/5 PNGs.
+
+The study's contract (:data:`STUDY`) is declared here, beside its outputs."""
 
 from __future__ import annotations
 
@@ -6,18 +8,16 @@ from pathlib import Path
 
 import numpy as np
 
-from ..harness.io import atomic_write, markdown_table, rebuild_from_json, write_json
+from ..harness.contract import StudyContract
+from ..harness.io import atomic_write, markdown_table
 from ..harness.io import fmt as _f
-from .surfaces import LOW_LOAD_N
+from .surfaces import LOW_LOAD_N, run_surfaces
 from .surfaces_figures import surface_figures
 
 
-def write_outputs(doc: dict, out_dir) -> list[Path]:
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = [write_json(out / "surfaces.json", doc, allow_nan=False)]
-    paths += figures_from_doc(doc, out)
-    return paths
+def write_outputs(doc: dict, out) -> list[Path]:
+    """``surfaces.json`` (the contract's writer), the figures and ``surfaces.md``."""
+    return [STUDY.write_document(doc, out), *figures_from_doc(doc, Path(out))]
 
 
 def figures_from_doc(doc: dict, out: Path) -> list[Path]:
@@ -28,7 +28,7 @@ def figures_from_doc(doc: dict, out: Path) -> list[Path]:
 
 def figures_from_results(results_dir) -> list[Path]:
     """Rebuild the surface figures and ``surfaces.md`` from ``<results_dir>/surfaces.json``."""
-    return rebuild_from_json(results_dir, "surfaces.json", figures_from_doc)
+    return STUDY.rebuild(results_dir, figures_from_doc)
 
 
 def report(doc: dict) -> str:
@@ -152,4 +152,18 @@ def _c15_text(r: dict) -> str:
             f"{m.get('max_rel_pct', float('nan')):.2f} % (independent simulation, not a test)")
 
 
-__all__ = ["figures_from_doc", "figures_from_results", "report", "write_outputs"]
+def _c14(d):
+    o = d["ours"]
+    return (f"max fitness {o['max_fitness']:.2f} at {o['argmax']['load_n']:.0f} N, boom {o['argmax']['boom_deg']:.0f} deg; "
+            f"{100 * o['fraction_below_0.7']:.0f} % of the grid below 0.7")
+
+
+def _c15(d):
+    return f"max error {d['ours']['max_rel_pct']:.1f} %, mean {d['ours']['mean_rel_pct']:.1f} % ({d['ours']['n']} points)"
+
+
+STUDY = StudyContract(name="surfaces", title="Working-condition surfaces (Figures 4-5)", analysis=run_surfaces,
+                      write_outputs=write_outputs, figures_from_results=figures_from_results,
+                      claims={"C14": _c14, "C15": _c15}, order=40, indent=2, allow_nan=False)
+
+__all__ = ["STUDY", "figures_from_doc", "figures_from_results", "report", "write_outputs"]

@@ -1,39 +1,48 @@
-"""Outputs of the validation study: ``validation.json``, ``validation.md`` and ``validation_*.png``."""
+"""Outputs of the validation study: ``validation.json``, ``validation.md`` and ``validation_*.png``.
+
+The study's contract (:data:`STUDY`) is declared here, beside its outputs."""
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
-from ..harness.io import atomic_write, markdown_table
+from ..harness.contract import StudyContract
+from ..harness.io import atomic_write, header, markdown_table
 from ..harness.io import fmt as _f
 from .cases import SIMULATION_NOTE
 from .report_figures import figures
+from .suite import run_validation
 
 
-def write_outputs(doc: dict, out_dir: str | Path) -> list[Path]:
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+def document(doc: dict) -> tuple[dict, dict]:
+    """``(the study document, the tracking time series)`` of :func:`~mixopt.validation.suite.run_validation`'s
+    result: the header (:func:`~mixopt.harness.io.header`, from its settings) and then its body,
+    without the time series under ``multibody._series`` (drawn, not stored). A document that
+    has its header already keeps it."""
     series = doc["multibody"].get("_series", {})
-    clean = {k: v for k, v in doc.items()}
+    clean = {**header(doc["settings"], quick=bool(doc["settings"].get("quick"))), **doc}
     clean["multibody"] = {k: v for k, v in doc["multibody"].items() if k != "_series"}
-    paths = [atomic_write(out / "validation.json", json.dumps(clean, indent=1, default=_json, allow_nan=False) + "\n")]
-    paths += figures(clean, series, out)
-    paths.append(atomic_write(out / "validation.md", report(clean)))
+    return clean, series
+
+
+def write_outputs(doc: dict, out) -> list[Path]:
+    """``validation.json`` (the contract's writer, :func:`document`), the figures and ``validation.md``."""
+    clean, series = document(doc)
+    paths = [STUDY.write_document(clean, out)]
+    paths += figures(clean, series, Path(out))
+    paths.append(atomic_write(Path(out) / "validation.md", report(clean)))
     return paths
 
 
-def _json(v):
-    if isinstance(v, (np.floating, np.integer)):
-        return v.item()
-    if isinstance(v, np.bool_):
-        return bool(v)
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    raise TypeError(f"not JSON serialisable: {type(v).__name__}")
+def figures_from_results(results_dir) -> list[Path]:
+    """Every validation figure but the tracking time series (``validation.json`` does not store
+    them; ``python -m benchmarks.validate`` redraws that one), and ``validation.md``."""
+    def build(doc: dict, out: Path) -> list[Path]:
+        return figures(doc, {}, out) + [atomic_write(out / "validation.md", report(doc))]
+    return STUDY.rebuild(results_dir, build)
 
 
 # -- Markdown ------------------------------------------------------------------------------------
@@ -346,3 +355,30 @@ def _fatigue_md(doc) -> list[str]:
           "Verdicts (paper 3.2.4: ranges below the endurance limits): " + "; ".join(
               f"{a['design']} ({a['cycle']}): {a['verdict']}" for a in fa["assessments"]) + ".", ""]
     return L
+
+
+# -- the verdict table's reading of each claim ------------------------------------------------------
+def _c16(d):
+    o = d["ours"]
+    return (f"torque RMSE {o['worst_overall_torque_rmse_pct']:.1f} % overall, {o['worst_single_joint_torque_rmse_pct']:.1f} % "
+            f"worst joint; peak position error {o['worst_peak_position_error_mm']:.1f} mm")
+
+
+def _c17(d):
+    o = d["ours"]
+    return (f"converged at dt = {o['simulation_metrics_converged_at_s']:g} s (used {o['simulation_timestep_used_s']:g} s); "
+            f"{o['cycle_samples_converged']} cycle samples")
+
+
+def _c18(d):
+    o = d["ours"]
+    worst = max(o[k]["max_real_part"] for k in o)
+    return f"largest real part {worst:.2f} 1/s (baseline and optimised)"
+
+
+#: C8 is in the document too (the prototype stand-in's energy); the verdict table reads the
+#: before/after study's, whose optimised design is the comparison's
+STUDY = StudyContract(name="validation", title="Model validation", analysis=run_validation,
+                      write_outputs=write_outputs, figures_from_results=figures_from_results,
+                      claims={"C16": _c16, "C17": _c17, "C18": _c18}, command="python3 tasks.py run validate",
+                      order=80, allow_nan=False)
