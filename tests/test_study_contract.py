@@ -4,7 +4,10 @@ the contract's document checks, the reading of documents written before it, and 
 from __future__ import annotations
 
 import json
+import re
 import sys
+import tomllib
+import types
 from pathlib import Path
 
 import numpy as np
@@ -147,3 +150,50 @@ def test_every_committed_document_keeps_its_bytes_through_the_writer():
             checked += 1
     assert checked >= 12
 
+
+def _worked_example() -> tuple[str, str, str]:
+    """The TOML, the study module and the command of CONTRIBUTING's worked example, as written there."""
+    text = (Path(__file__).resolve().parents[1] / "CONTRIBUTING.md").read_text()
+    part = text.split("#### Worked example", 1)[1].split("\n## ", 1)[0]
+    (toml_text,), (study, command) = re.findall(r"```toml\n(.*?)```", part, re.S), re.findall(r"```python\n(.*?)```",
+                                                                                            part, re.S)
+    return toml_text, study, command
+
+
+def test_the_worked_example_of_contributing_follows_the_contract(tmp_path, monkeypatch):
+    """CONTRIBUTING's three files of a new study, as they stand there: the study module passes the
+    architecture test's contract check and is discovered; its command runs it (2 GA runs),
+    writes a document the contract accepts, and its report is redrawn from it; its claim gets
+    our figure and the analysis refuses missing runs."""
+    from test_architecture import contract_breaches
+
+    from mixopt.studies import claims as C
+
+    toml_text, study_src, command_src = _worked_example()
+    table = {**C.claims(), **tomllib.loads(toml_text)}
+    monkeypatch.setattr(C, "claims", lambda: table)  # claims.toml with the example's C20
+    pkg = tmp_path / "examplepkg"
+    (pkg / "studies").mkdir(parents=True)
+    for init in (pkg / "__init__.py", pkg / "studies" / "__init__.py"):
+        init.write_text("")
+    (pkg / "studies" / "ga_spread.py").write_text(study_src)
+    assert contract_breaches(pkg, "examplepkg") == []
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import examplepkg.studies
+
+    (study,) = discover(examplepkg.studies)
+    mod = sys.modules["examplepkg.studies.ga_spread"]
+    monkeypatch.setitem(sys.modules, "mixopt.studies.ga_spread", mod)  # where the command imports it from
+    command = types.ModuleType("ga_spread_command")
+    exec(compile(command_src, "commands/ga_spread.py", "exec"), command.__dict__)  # the example as written
+    out = tmp_path / "out"
+    assert command.main(["--runs", "2", "--jobs", "1", "--no-progress", "--out", str(out)]) == 0
+    doc = json.loads((out / "ga_spread.json").read_text())
+    assert study.problems(doc) == [] and doc["quick"] is True and len(doc["fitness"]) == 2
+    assert doc["claims"]["C20"]["verdict"] in ("reproduced", "not reproduced")
+    md = (out / "ga_spread.md").read_text()
+    (out / "ga_spread.md").unlink()
+    assert study.figures_from_results(out) == [out / "ga_spread.md"] and (out / "ga_spread.md").read_text() == md
+    assert re.fullmatch(r"spread \d+\.\d % over seeds", study.claims["C20"](doc["claims"]["C20"]))
+    with pytest.raises(MissingRuns, match="ga-000"):
+        mod.analyse([], doc["settings"])
