@@ -1,1 +1,1 @@
-"""The reusable benchmark harness: resumable runner, records and atomic io, statistics, ranking check, plotting."""
+"""Layer 7: the reusable benchmark harness: resumable runner, records and atomic io, statistics, ranking check, plotting."""

@@ -1,1 +1,1 @@
-"""Layer 7: studies (comparison harness, sweeps, validation) writing data and figures to results/."""
+"""Layer 9: studies (the paper's studies and the benchmark suite) writing data and figures to results/."""
