@@ -41,24 +41,7 @@ import numpy as np
 from scipy.optimize import differential_evolution
 from scipy.stats import qmc
 
-from .base import (
-    STATUS_ERROR,
-    STATUS_STOPPED,
-    STATUS_SUCCESS,
-    History,
-    Stopwatch,
-    best_record,
-    bounds,
-    check_positive_int,
-    check_probability,
-    evaluate_population,
-    generators,
-    jsonable_options,
-    register,
-    repair,
-    resolve_options,
-    seed_of,
-)
+from . import base
 
 DEFAULTS = dict(population=100, strategy="best1bin", mutation=(0.5, 1.0), recombination=0.7, tol=0.0, atol=0.0,
                 init="latinhypercube")
@@ -67,7 +50,7 @@ DEFAULTS = dict(population=100, strategy="best1bin", mutation=(0.5, 1.0), recomb
 def initial_population(problem, n: int, gen: np.random.Generator, kind: str = "latinhypercube") -> np.ndarray:
     """``n`` starting members: a Latin hypercube or uniform sample; integer genes by rounding
     over ``[xl - 0.5, xu + 0.5]`` (scipy's own widened limits), so every value is equally likely."""
-    xl, xu, integ = bounds(problem)
+    xl, xu, integ = base.bounds(problem)
     if kind == "latinhypercube":
         u = qmc.LatinHypercube(d=len(xl), rng=gen).random(n)
     elif kind == "random":
@@ -75,29 +58,29 @@ def initial_population(problem, n: int, gen: np.random.Generator, kind: str = "l
     else:
         raise ValueError(f"de: option 'init' must be 'latinhypercube' or 'random', got {kind!r}")
     lo, hi = xl - 0.5 * integ, xu + 0.5 * integ
-    return repair(problem, lo + u * (hi - lo))
+    return base.repair(problem, lo + u * (hi - lo))
 
 
-@register("de")
+@base.register("de")
 def run_de(problem, *, budget: int, rng=None, callback=None, **options):
     """Run scipy's differential evolution (see the module docstring); options: ``DEFAULTS``."""
-    clock = Stopwatch()
-    opts = resolve_options("de", DEFAULTS, options)
-    S = opts["population"] = check_positive_int("de", "population", opts["population"], 5)
+    clock = base.Stopwatch()
+    opts = base.resolve_options("de", DEFAULTS, options)
+    S = opts["population"] = base.check_positive_int("de", "population", opts["population"], 5)
     if budget < S:
         raise ValueError(f"de: the budget {budget} is smaller than one population of {S}")
-    check_probability("de", "recombination", opts["recombination"])
+    base.check_probability("de", "recombination", opts["recombination"])
     maxiter = budget // S - 1
-    gen, _ = generators(rng)
-    xl, xu, integ = bounds(problem)
-    hist = History()
+    gen, _ = base.generators(rng)
+    xl, xu, integ = base.bounds(problem)
+    hist = base.History()
     state = {"nfev": 0, "stopped": False}
 
     def objective(xT):
         X = np.atleast_2d(np.asarray(xT, float).T)
         if state["stopped"]:  # the callback stopped the run at generation 0: spend nothing more
             return np.full(len(X), np.inf)
-        fit = evaluate_population(problem, repair(problem, X)).fitness
+        fit = base.evaluate_population(problem, base.repair(problem, X)).fitness
         state["nfev"] += len(X)
         if not hist.gen:  # the initial population, generation 0
             hist.record(0, state["nfev"], fit.max(), fit.mean())
@@ -119,14 +102,14 @@ def run_de(problem, *, budget: int, rng=None, callback=None, **options):
                                      mutation=opts["mutation"], recombination=opts["recombination"], tol=opts["tol"],
                                      atol=opts["atol"], init=init, polish=False, rng=gen, integrality=integ,
                                      vectorized=True, updating="deferred", callback=on_generation)
-        x_best, nit = repair(problem, res.x), len(hist.gen)
+        x_best, nit = base.repair(problem, res.x), len(hist.gen)
         if state["stopped"]:
-            status, message = STATUS_STOPPED, f"stopped by the callback after generation {nit - 1}"
+            status, message = base.STATUS_STOPPED, f"stopped by the callback after generation {nit - 1}"
         else:
-            status, message = STATUS_SUCCESS, f"completed {nit} generations (scipy: {res.message})"
+            status, message = base.STATUS_SUCCESS, f"completed {nit} generations (scipy: {res.message})"
     except Exception as e:  # noqa: BLE001 - a run record, never an exception
-        x_best, nit, message, status = init[0], len(hist.gen), f"{type(e).__name__}: {e}", STATUS_ERROR
-    used = {**jsonable_options(opts), "budget": budget, "maxiter": maxiter, "updating": "deferred",
+        x_best, nit, message, status = init[0], len(hist.gen), f"{type(e).__name__}: {e}", base.STATUS_ERROR
+    used = {**base.jsonable_options(opts), "budget": budget, "maxiter": maxiter, "updating": "deferred",
             "vectorized": True, "polish": False}
-    return best_record(problem, "de", seed_of(rng), x_best, hist, nfev=state["nfev"], njev=0, nit=nit,
-                       wall=clock.elapsed, status=status, message=message, options=used)
+    return base.best_record(problem, "de", base.seed_of(rng), x_best, hist, nfev=state["nfev"], njev=0, nit=nit,
+                            wall=clock.elapsed, status=status, message=message, options=used)

@@ -75,24 +75,7 @@ import numpy as np
 from deap import base as deap_base
 from deap import creator, tools
 
-from .base import (
-    STATUS_STOPPED,
-    STATUS_SUCCESS,
-    History,
-    Stopwatch,
-    best_record,
-    bounds,
-    check_positive_int,
-    check_probability,
-    evaluate_population,
-    generators,
-    jsonable_options,
-    register,
-    resolve_options,
-    seed_of,
-    uniform_population,
-    with_random,
-)
+from . import base
 
 DEFAULTS = dict(population=100, generations=None, exact_budget=False, elite=2, selection_rate=0.74, roulette_share=0.5, pc=0.82,
                 cx_uniform_share=0.5, cx_indpb=0.5, pm=0.08, pm_max=0.14, pm_factor=1.5, b=5.0,
@@ -153,9 +136,9 @@ def cx_hybrid(ind1, ind2, rnd: random.Random, *, uniform_share: float = 0.5, ind
     """Mate two individuals in place: DEAP ``cxUniform`` (gene-wise swap with ``indpb``) with
     probability ``uniform_share``, else ``cxOnePoint``; both fitnesses are invalidated."""
     if rnd.random() < uniform_share:
-        with_random(tools.cxUniform, rnd)(ind1, ind2, indpb)
+        base.with_random(tools.cxUniform, rnd)(ind1, ind2, indpb)
     else:
-        with_random(tools.cxOnePoint, rnd)(ind1, ind2)
+        base.with_random(tools.cxOnePoint, rnd)(ind1, ind2)
     for ind in (ind1, ind2):
         if hasattr(ind, "fitness"):
             del ind.fitness.values
@@ -207,6 +190,14 @@ def adapt_rate(pm: float, variance: float, stall: int, *, pm_base: float, pm_max
     return pm, stall
 
 
+
+def adapt_rate_with(opts: dict, pm: float, variance: float, stall: int) -> tuple[float, int]:
+    """:func:`adapt_rate` with its settings read from a run's options (``pm``, ``pm_max``,
+    ``variance_threshold``, ``stall_generations``, ``pm_factor``), as the GA and the memetic GA use it."""
+    return adapt_rate(pm, variance, stall, pm_base=opts["pm"], pm_max=opts["pm_max"], threshold=opts["variance_threshold"],
+                      stall_generations=opts["stall_generations"], factor=opts["pm_factor"])
+
+
 # -- the run --------------------------------------------------------------------------------------
 def fit(ind) -> float:
     """An individual's (single) fitness value."""
@@ -224,7 +215,7 @@ def clone(cls, ind):
 
 def check_options(opts: dict, budget: int) -> dict:
     m = "ga"
-    opts["population"] = check_positive_int(m, "population", opts["population"], 2)
+    opts["population"] = base.check_positive_int(m, "population", opts["population"], 2)
     if not isinstance(opts["exact_budget"], bool):
         raise ValueError(f"ga: option 'exact_budget' must be True or False, got {opts['exact_budget']!r}")
     if opts["exact_budget"] and opts["generations"] is not None:
@@ -236,32 +227,32 @@ def check_options(opts: dict, budget: int) -> dict:
     elif opts["generations"] is None:
         opts["generations"] = budget // opts["population"]
     if not opts["exact_budget"]:
-        opts["generations"] = check_positive_int(m, "generations", opts["generations"])
+        opts["generations"] = base.check_positive_int(m, "generations", opts["generations"])
     if not opts["exact_budget"] and opts["population"] * opts["generations"] > budget:
         raise ValueError(f"ga: population x generations = {opts['population'] * opts['generations']} exceeds the "
                          f"budget {budget}")
-    opts["elite"] = check_positive_int(m, "elite", opts["elite"], 0)
+    opts["elite"] = base.check_positive_int(m, "elite", opts["elite"], 0)
     if opts["elite"] >= opts["population"]:
         raise ValueError(f"ga: option 'elite' must be below the population {opts['population']}, got {opts['elite']}")
     for k in ("selection_rate", "roulette_share", "pc", "cx_uniform_share", "cx_indpb", "pm", "pm_max"):
-        opts[k] = check_probability(m, k, opts[k])
+        opts[k] = base.check_probability(m, k, opts[k])
     if opts["pm_max"] < opts["pm"]:
         raise ValueError(f"ga: pm_max ({opts['pm_max']}) must be >= pm ({opts['pm']})")
     if opts["pm_factor"] < 1 or opts["b"] <= 0 or opts["variance_threshold"] < 0:
         raise ValueError("ga: options need pm_factor >= 1, b > 0 and variance_threshold >= 0, got "
                          f"{opts['pm_factor']}, {opts['b']}, {opts['variance_threshold']}")
-    opts["stall_generations"] = check_positive_int(m, "stall_generations", opts["stall_generations"])
-    opts["chunks"] = check_positive_int(m, "chunks", opts["chunks"])
+    opts["stall_generations"] = base.check_positive_int(m, "stall_generations", opts["stall_generations"])
+    opts["chunks"] = base.check_positive_int(m, "chunks", opts["chunks"])
     return opts
 
 
-@register("ga")
+@base.register("ga")
 def run_ga(problem, *, budget: int, rng=None, callback=None, **options):
     """Run the paper's GA (see the module docstring); options: ``DEFAULTS``."""
-    clock = Stopwatch()
-    opts = check_options(resolve_options("ga", DEFAULTS, options), budget)
-    gen, rnd = generators(rng)
-    xl, xu, integ = bounds(problem)
+    clock = base.Stopwatch()
+    opts = check_options(base.resolve_options("ga", DEFAULTS, options), budget)
+    gen, rnd = base.generators(rng)
+    xl, xu, integ = base.bounds(problem)
     N, G, E = opts["population"], opts["generations"], opts["elite"]
     Individual = individual_class()
 
@@ -275,22 +266,22 @@ def run_ga(problem, *, budget: int, rng=None, callback=None, **options):
 
     def evaluate(inds):
         if inds:
-            ev = evaluate_population(problem, np.array(inds, float), opts["map"] and tb.map, opts["chunks"])
+            ev = base.evaluate_population(problem, np.array(inds, float), opts["map"] and tb.map, opts["chunks"])
             for ind, f, ok in zip(inds, ev.fitness, ev.feasible):
                 ind.fitness.values = (float(f),)
                 ind.feasible = bool(ok)
         return len(inds)
 
-    pop = [Individual(row) for row in uniform_population(problem, N, gen).tolist()]
+    pop = [Individual(row) for row in base.uniform_population(problem, N, gen).tolist()]
     nfev = evaluate(pop)
-    hist = History()
+    hist = base.History()
     pm, stall = opts["pm"], 0
     best = tb.clone(max(pop, key=fit))
     exact = opts["exact_budget"]
     # exact budget: generations until it is spent (at most one per evaluation, so that a run
     # whose variation changes nothing still ends)
     n_gen = budget if exact else G
-    status, message, t = STATUS_SUCCESS, f"completed {G} generations", 0
+    status, message, t = base.STATUS_SUCCESS, f"completed {G} generations", 0
     for t in range(n_gen):
         if t > 0:
             chosen = tb.select(pop, N)
@@ -320,11 +311,9 @@ def run_ga(problem, *, budget: int, rng=None, callback=None, **options):
         var = float(f[ok].var()) if ok.sum() >= 2 else float(f.var())
         hist.record(t, nfev, fit(best), f.mean(), pm=pm, variance=var, feasible_share=float(ok.mean()),
                     mean_feasible=float(f[ok].mean()) if ok.any() else float("nan"))
-        pm, stall = adapt_rate(pm, var, stall, pm_base=opts["pm"], pm_max=opts["pm_max"],
-                               threshold=opts["variance_threshold"], stall_generations=opts["stall_generations"],
-                               factor=opts["pm_factor"])
+        pm, stall = adapt_rate_with(opts, pm, var, stall)
         if callback is not None and callback(hist):
-            status, message = STATUS_STOPPED, f"stopped by the callback after generation {t}"
+            status, message = base.STATUS_STOPPED, f"stopped by the callback after generation {t}"
             break
         if exact and nfev >= budget:
             message = f"spent the budget of {budget} evaluations in {t + 1} generations"
@@ -332,6 +321,6 @@ def run_ga(problem, *, budget: int, rng=None, callback=None, **options):
     else:
         if exact:
             message = f"stopped after {n_gen} generations with {nfev} of {budget} evaluations (variation changed too few designs)"
-    used = {**jsonable_options(opts), "budget": budget}
-    return best_record(problem, "ga", seed_of(rng), np.array(best, float), hist, nfev=nfev, njev=0, nit=t + 1,
-                       wall=clock.elapsed, status=status, message=message, options=used)
+    used = {**base.jsonable_options(opts), "budget": budget}
+    return base.best_record(problem, "ga", base.seed_of(rng), np.array(best, float), hist, nfev=nfev, njev=0, nit=t + 1,
+                            wall=clock.elapsed, status=status, message=message, options=used)

@@ -61,24 +61,7 @@ import itertools
 import casadi as ca
 import numpy as np
 
-from .base import (
-    STATUS_ERROR,
-    STATUS_FAILED,
-    STATUS_MAX_ITER,
-    STATUS_STOPPED,
-    STATUS_SUCCESS,
-    History,
-    ProblemCache,
-    Stopwatch,
-    best_record,
-    bounds,
-    check_positive_int,
-    generators,
-    jsonable_options,
-    register,
-    resolve_options,
-    seed_of,
-)
+from . import base
 from .gradient_model import CountedModel, Ledger, continuous_bounds, model_functions
 from .sqp import IterationCallback, solver_status
 
@@ -86,7 +69,7 @@ DEFAULTS = dict(starts=1, start="baseline", smooth=100.0, continuation=(1e3, 1e4
                 constraint_margin=1e-6, cost_ratio=None, prune=False, order="model")
 ORDERS = ("model", "lexicographic")
 CACHE_SIZE = 8
-_CACHE = ProblemCache(CACHE_SIZE)
+_CACHE = base.ProblemCache(CACHE_SIZE)
 
 
 def solver_cache(problem, key, build):
@@ -123,7 +106,7 @@ def parametric_solver(problem, smooth, *, max_iter: int, tol: float):
 # -- one solve ---------------------------------------------------------------------------------------
 def assemble(problem, x_cont, materials) -> np.ndarray:
     """A full gene vector from continuous genes and integer (material) genes, clipped to the bounds."""
-    xl, xu, integ = bounds(problem)
+    xl, xu, integ = base.bounds(problem)
     x = np.empty(len(integ))
     x[~integ] = x_cont
     x[integ] = materials
@@ -141,7 +124,7 @@ def solve(problem, materials, z0, *, smooth, max_iter: int, tol: float, margin: 
         return None
     lo, hi = continuous_bounds(problem)
     out = {"materials": [float(m) for m in materials], "smooth": smooth, "z": np.asarray(z0, float), "nit": 0,
-           "nfev": ledger.nfev, "njev": ledger.njev, "status": STATUS_ERROR, "return_status": "",
+           "nfev": ledger.nfev, "njev": ledger.njev, "status": base.STATUS_ERROR, "return_status": "",
            "fitness_model": None, "budget_stop": False}
     stopped = [False]
     try:
@@ -167,7 +150,7 @@ def solve(problem, materials, z0, *, smooth, max_iter: int, tol: float, margin: 
         out["nit"] = int(st.get("iter_count", 0))
         out["return_status"] = str(st.get("return_status", ""))
         out["budget_stop"] = model.refused or not ledger.affords(1, 1, 1)
-        out["status"] = STATUS_STOPPED if stopped[0] else STATUS_MAX_ITER if out["budget_stop"] and not st.get(
+        out["status"] = base.STATUS_STOPPED if stopped[0] else base.STATUS_MAX_ITER if out["budget_stop"] and not st.get(
             "success") else solver_status(st, False)
         if out["budget_stop"] and not st.get("success"):
             out["return_status"] += " (budget exhausted)"
@@ -185,7 +168,7 @@ def solve(problem, materials, z0, *, smooth, max_iter: int, tol: float, margin: 
 # -- the run -----------------------------------------------------------------------------------------
 def assignments(problem) -> list[tuple]:
     """Every material assignment (the integer genes' values), in lexicographic order."""
-    xl, xu, integ = bounds(problem)
+    xl, xu, integ = base.bounds(problem)
     return [tuple(float(v) for v in c) for c in
             itertools.product(*[range(int(a), int(b) + 1) for a, b in zip(xl[integ], xu[integ])])]
 
@@ -195,7 +178,7 @@ def check_common(method: str, problem, opts: dict) -> dict:
     if not hasattr(problem, "casadi_model_parametric") or not hasattr(problem, "material_parameters"):
         raise TypeError(f"{method}: the problem {type(problem).__name__} needs casadi_model_parametric(smooth=...) "
                         "and material_parameters(materials)")
-    opts["max_iter"] = check_positive_int(method, "max_iter", opts["max_iter"])
+    opts["max_iter"] = base.check_positive_int(method, "max_iter", opts["max_iter"])
     for k in ("tol", "constraint_margin"):
         if not float(opts[k]) >= 0:
             raise ValueError(f"{method}: option {k!r} must be >= 0, got {opts[k]!r}")
@@ -239,18 +222,18 @@ def entry(r: dict, keys=("materials", "smooth", "fitness", "feasible", "fitness_
     return {k: r[k] for k in keys}
 
 
-@register("ipopt-enum")
+@base.register("ipopt-enum")
 def run_ipopt_enum(problem, *, budget: int, rng=None, callback=None, **options):
     """Run IPOPT over every material assignment (see the module docstring); options: ``DEFAULTS``."""
-    clock = Stopwatch()
-    opts = check_common("ipopt-enum", problem, resolve_options("ipopt-enum", DEFAULTS, options))
-    opts["starts"] = check_positive_int("ipopt-enum", "starts", opts["starts"])
-    opts["refine"] = check_positive_int("ipopt-enum", "refine", opts["refine"], 0)
+    clock = base.Stopwatch()
+    opts = check_common("ipopt-enum", problem, base.resolve_options("ipopt-enum", DEFAULTS, options))
+    opts["starts"] = base.check_positive_int("ipopt-enum", "starts", opts["starts"])
+    opts["refine"] = base.check_positive_int("ipopt-enum", "refine", opts["refine"], 0)
     if opts["order"] not in ORDERS:
         raise ValueError(f"ipopt-enum: option 'order' must be one of {ORDERS}, got {opts['order']!r}")
-    gen, _ = generators(rng)
+    gen, _ = base.generators(rng)
     ledger = Ledger(budget, opts["cost_ratio"], getattr(problem, "deadline", None))
-    hist = History()
+    hist = base.History()
     stop_flag = [False]
     todo = assignments(problem)
     bound = {}
@@ -317,7 +300,7 @@ def run_ipopt_enum(problem, *, budget: int, rng=None, callback=None, **options):
         x0, ledger.nfev = assemble(problem, lo + z0s[0] * (hi - lo), todo[0]), ledger.nfev + 1
         ev = problem.evaluate(x0[None, :])
         results.append({"materials": list(todo[0]), "smooth": opts["smooth"], "x": x0, "fitness": float(ev.fitness[0]),
-                        "feasible": bool(ev.feasible[0]), "fitness_model": None, "status": STATUS_MAX_ITER, "nit": 0,
+                        "feasible": bool(ev.feasible[0]), "fitness_model": None, "status": base.STATUS_MAX_ITER, "nit": 0,
                         "return_status": "wall budget spent before the first solve", "nfev": 1, "njev": 0, "stage": 0})
     if not results:
         raise ValueError(f"ipopt-enum: budget {budget} cannot pay one solve (an evaluation, a gradient and the exact "
@@ -325,14 +308,14 @@ def run_ipopt_enum(problem, *, budget: int, rng=None, callback=None, **options):
     feas = [r for r in results if r["feasible"]]
     b = max(feas or results, key=lambda r: r["fitness"])
     status = b["status"]
-    if not b["feasible"] and status == STATUS_SUCCESS:
-        status = STATUS_FAILED
+    if not b["feasible"] and status == base.STATUS_SUCCESS:
+        status = base.STATUS_FAILED
     if stop_flag[0]:
-        status = STATUS_STOPPED
+        status = base.STATUS_STOPPED
     n_assign = len({tuple(r["materials"]) for r in results})
     tally = {k: sum(r["status"] == s for r in results) for s, k in
-             ((STATUS_SUCCESS, "converged"), (STATUS_MAX_ITER, "iteration or budget limit"),
-              (STATUS_FAILED, "failed"), (STATUS_ERROR, "error"), (STATUS_STOPPED, "stopped"))}
+             ((base.STATUS_SUCCESS, "converged"), (base.STATUS_MAX_ITER, "iteration or budget limit"),
+              (base.STATUS_FAILED, "failed"), (base.STATUS_ERROR, "error"), (base.STATUS_STOPPED, "stopped"))}
     message = (f"ipopt: best design from {'-'.join(f'{m:g}' for m in b['materials'])} at KS rho {b['smooth']:g} "
                f"({b['return_status'] or 'no solve'}); exact model: {'feasible' if b['feasible'] else 'INFEASIBLE'}, "
                f"fitness {b['fitness']:.6g}; {len(results)} solves over {n_assign} assignments ("
@@ -343,7 +326,7 @@ def run_ipopt_enum(problem, *, budget: int, rng=None, callback=None, **options):
              "evaluation_equivalents": ledger.equivalents, "budget_exhausted": exhausted, "pruned": pruned,
              "order": [list(a) for a in todo], "screened": {"-".join(f"{m:g}" for m in a): v for a, v in screened.items()},
              "solves": [entry(r) | {"stage": r["stage"]} for r in results]}
-    used = {**jsonable_options(opts), "budget": budget}
-    return best_record(problem, "ipopt-enum", seed_of(rng), b["x"], hist, nfev=ledger.nfev, njev=ledger.njev,
-                       nit=sum(r["nit"] for r in results), wall=clock.elapsed, status=status, message=message,
-                       options=used, extra=extra)
+    used = {**base.jsonable_options(opts), "budget": budget}
+    return base.best_record(problem, "ipopt-enum", base.seed_of(rng), b["x"], hist, nfev=ledger.nfev, njev=ledger.njev,
+                            nit=sum(r["nit"] for r in results), wall=clock.elapsed, status=status, message=message,
+                            options=used, extra=extra)

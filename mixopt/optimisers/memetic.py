@@ -43,24 +43,8 @@ from __future__ import annotations
 import numpy as np
 from deap import base as deap_base
 
-from . import ga
-from .base import (
-    STATUS_STOPPED,
-    STATUS_SUCCESS,
-    History,
-    Stopwatch,
-    best_record,
-    bounds,
-    check_positive_int,
-    evaluate_population,
-    generators,
-    jsonable_options,
-    register,
-    resolve_options,
-    seed_of,
-    uniform_population,
-)
-from .ga import adapt_rate, clone, cx_hybrid, fit, individual_class, mut_nonuniform_reset, sel_hybrid
+from . import base, ga
+from .ga import adapt_rate_with, clone, cx_hybrid, fit, individual_class, mut_nonuniform_reset, sel_hybrid
 from .gradient_model import Ledger, continuous_bounds
 from .ipopt_enum import check_common, solve
 
@@ -75,9 +59,9 @@ def _check(problem, opts: dict, budget: int) -> dict:
     opts["max_iter"] = opts["polish_iter"]
     check_common("memetic", problem, opts)
     del opts["max_iter"]
-    opts["polish_every"] = check_positive_int("memetic", "polish_every", opts["polish_every"])
-    opts["polish_elites"] = check_positive_int("memetic", "polish_elites", opts["polish_elites"], 0)
-    opts["polish_iter"] = check_positive_int("memetic", "polish_iter", opts["polish_iter"])
+    opts["polish_every"] = base.check_positive_int("memetic", "polish_every", opts["polish_every"])
+    opts["polish_elites"] = base.check_positive_int("memetic", "polish_elites", opts["polish_elites"], 0)
+    opts["polish_iter"] = base.check_positive_int("memetic", "polish_iter", opts["polish_iter"])
     share = opts["polish_share"]
     if isinstance(share, bool) or not isinstance(share, (int, float)) or not 0 < share <= 1:
         raise ValueError(f"memetic: option 'polish_share' must be a number in (0, 1], got {share!r}")
@@ -85,13 +69,13 @@ def _check(problem, opts: dict, budget: int) -> dict:
     return opts
 
 
-@register("memetic")
+@base.register("memetic")
 def run_memetic(problem, *, budget: int, rng=None, callback=None, **options):
     """Run the memetic GA (see the module docstring); options: ``DEFAULTS``."""
-    clock = Stopwatch()
-    opts = _check(problem, resolve_options("memetic", DEFAULTS, options), budget)
-    gen, rnd = generators(rng)
-    xl, xu, integ = bounds(problem)
+    clock = base.Stopwatch()
+    opts = _check(problem, base.resolve_options("memetic", DEFAULTS, options), budget)
+    gen, rnd = base.generators(rng)
+    xl, xu, integ = base.bounds(problem)
     lo, hi = continuous_bounds(problem)
     N, G, E = opts["population"], opts["generations"], opts["elite"]
     Individual = individual_class()
@@ -108,7 +92,7 @@ def run_memetic(problem, *, budget: int, rng=None, callback=None, **options):
     def evaluate(inds):
         if inds:
             ledger.take(n_f=len(inds))
-            ev = evaluate_population(problem, np.array(inds, float), opts["map"] and tb.map, opts["chunks"])
+            ev = base.evaluate_population(problem, np.array(inds, float), opts["map"] and tb.map, opts["chunks"])
             for ind, f, ok in zip(inds, ev.fitness, ev.feasible):
                 ind.fitness.values = (float(f),)
                 ind.feasible = bool(ok)
@@ -158,15 +142,15 @@ def run_memetic(problem, *, budget: int, rng=None, callback=None, **options):
                 ind[:] = [float(v) for v in r["x"]]
                 ind.fitness.values = (r["fitness"],)
                 ind.feasible = True
-            if r["status"] == STATUS_SUCCESS:
+            if r["status"] == base.STATUS_SUCCESS:
                 converged.add(tuple(ind))
 
-    pop = [Individual(row) for row in uniform_population(problem, N, gen).tolist()]
+    pop = [Individual(row) for row in base.uniform_population(problem, N, gen).tolist()]
     evaluate(pop)
-    hist = History()
+    hist = base.History()
     pm, stall = opts["pm"], 0
     best = tb.clone(max(pop, key=fit))
-    status, message, t, last = STATUS_SUCCESS, f"completed {G} generations", 0, 0
+    status, message, t, last = base.STATUS_SUCCESS, f"completed {G} generations", 0, 0
     for t in range(G):
         if t > 0:
             if not ledger.affords(N - E):
@@ -192,18 +176,16 @@ def run_memetic(problem, *, budget: int, rng=None, callback=None, **options):
         var = float(f[ok].var()) if ok.sum() >= 2 else float(f.var())
         hist.record(t, ledger.nfev, fit(best), f.mean(), njev=ledger.njev, wall_s=clock.elapsed,
                     equivalents=np.nan if ledger.equivalents is None else ledger.equivalents, pm=pm, variance=var)
-        pm, stall = adapt_rate(pm, var, stall, pm_base=opts["pm"], pm_max=opts["pm_max"],
-                               threshold=opts["variance_threshold"], stall_generations=opts["stall_generations"],
-                               factor=opts["pm_factor"])
+        pm, stall = adapt_rate_with(opts, pm, var, stall)
         if callback is not None and callback(hist):
-            status, message = STATUS_STOPPED, f"stopped by the callback after generation {t}"
+            status, message = base.STATUS_STOPPED, f"stopped by the callback after generation {t}"
             break
     accepted = sum(p["accepted"] for p in polish_log)
     message += f"; {len(polish_log)} polishing solves, {accepted} written back"
     extra = {"polishing": polish_log, "cost_ratio": ledger.ratio, "evaluation_equivalents": ledger.equivalents,
              "polishing_equivalents": spent[0],
              "materials": [float(v) for v in np.asarray(best, float)[integ]]}
-    used = {**jsonable_options(opts), "budget": budget}
-    return best_record(problem, "memetic", seed_of(rng), np.array(best, float), hist, nfev=ledger.nfev,
-                       njev=ledger.njev, nit=last + 1, wall=clock.elapsed, status=status, message=message,
-                       options=used, extra=extra)
+    used = {**base.jsonable_options(opts), "budget": budget}
+    return base.best_record(problem, "memetic", base.seed_of(rng), np.array(best, float), hist, nfev=ledger.nfev,
+                            njev=ledger.njev, nit=last + 1, wall=clock.elapsed, status=status, message=message,
+                            options=used, extra=extra)

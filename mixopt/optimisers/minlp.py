@@ -62,23 +62,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .base import (
-    STATUS_ERROR,
-    STATUS_FAILED,
-    STATUS_MAX_ITER,
-    STATUS_STOPPED,
-    STATUS_SUCCESS,
-    History,
-    Stopwatch,
-    best_record,
-    bounds,
-    check_positive_int,
-    generators,
-    jsonable_options,
-    register,
-    resolve_options,
-    seed_of,
-)
+from . import base
 from .gradient_model import CountedModel, Ledger, continuous_bounds, model_functions, parameter_jacobian
 from .ipopt_enum import assemble, check_common, entry, ipopt_options, solve, solver_cache, starts
 from .sqp import c_flush
@@ -105,7 +89,7 @@ def one_hot_encoding(problem) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]
     an entry of several genes keeps the offset form. Raises ValueError naming an assignment
     where the form is not exact.
     """
-    xl, xu, integ = bounds(problem)
+    xl, xu, integ = base.bounds(problem)
     values = [np.arange(int(a), int(b) + 1, dtype=float) for a, b in zip(xl[integ], xu[integ])]
     m0 = np.array([v[0] for v in values])
     p0 = np.asarray(problem.material_parameters(m0), float)
@@ -277,23 +261,23 @@ def parse_log(text: str) -> dict:
 
 
 # -- the run -------------------------------------------------------------------------------------------
-@register("minlp")
+@base.register("minlp")
 def run_minlp(problem, *, budget: int, rng=None, callback=None, **options):
     """Run Bonmin on the one-hot MINLP (see the module docstring); options: ``DEFAULTS``."""
-    clock = Stopwatch()
-    opts = check_common("minlp", problem, resolve_options("minlp", DEFAULTS, options))
+    clock = base.Stopwatch()
+    opts = check_common("minlp", problem, base.resolve_options("minlp", DEFAULTS, options))
     if opts["algorithm"] not in ALGORITHMS:
         raise ValueError(f"minlp: option 'algorithm' must be one of {list(ALGORITHMS)}, got {opts['algorithm']!r}")
-    opts["node_limit"] = check_positive_int("minlp", "node_limit", opts["node_limit"])
+    opts["node_limit"] = base.check_positive_int("minlp", "node_limit", opts["node_limit"])
     if not ca.has_nlpsol("bonmin"):
         raise RuntimeError("minlp: this CasADi build has no Bonmin plugin (casadi.has_nlpsol('bonmin') is False)")
-    xl, _, integ = bounds(problem)
+    xl, _, integ = base.bounds(problem)
     ledger = Ledger(budget, opts["cost_ratio"], getattr(problem, "deadline", None))
-    hist = History()
-    z0 = starts(problem, 1, opts["start"], generators(rng)[0])[0]
+    hist = base.History()
+    z0 = starts(problem, 1, opts["start"], base.generators(rng)[0])[0]
     m_start = np.asarray(problem.baseline_x, float)[integ] if opts["start"] == "baseline" else xl[integ]
     log: list[str] = []
-    bon: dict[str, Any] = {"status": STATUS_ERROR, "return_status": "", "materials": [float(v) for v in m_start], "z": z0,
+    bon: dict[str, Any] = {"status": base.STATUS_ERROR, "return_status": "", "materials": [float(v) for v in m_start], "z": z0,
            "fitness_model": None}
     n0f, n0j = ledger.nfev, ledger.njev
     model = None
@@ -337,15 +321,15 @@ def run_minlp(problem, *, budget: int, rng=None, callback=None, **options):
             offsets = np.cumsum([nz] + [len(v) for v in values])
             bon["materials"] = [float(values[s][int(np.argmax(w[offsets[s]:offsets[s + 1]]))])
                                 for s in range(len(values))]
-            bon["z"], bon["fitness_model"], bon["status"] = np.clip(w[:nz], 0, 1), -out["f"], STATUS_SUCCESS
+            bon["z"], bon["fitness_model"], bon["status"] = np.clip(w[:nz], 0, 1), -out["f"], base.STATUS_SUCCESS
         else:
-            bon["status"] = STATUS_MAX_ITER if model.refused else STATUS_FAILED
+            bon["status"] = base.STATUS_MAX_ITER if model.refused else base.STATUS_FAILED
             if model.refused:
                 bon["return_status"] += " (budget exhausted)"
     except Exception as e:  # noqa: BLE001 - a failing Bonmin run is a record, never an exception
         bon["return_status"] = f"{type(e).__name__}: {e}"
         if model is not None and model.refused:  # Bonmin gives up on the refused (NaN) evaluations
-            bon["status"], bon["return_status"] = STATUS_MAX_ITER, "budget exhausted: " + bon["return_status"]
+            bon["status"], bon["return_status"] = base.STATUS_MAX_ITER, "budget exhausted: " + bon["return_status"]
     parsed = parse_log("".join(log))
     # Bonmin's own point, exactly re-evaluated (the slot held back above)
     ledger.take(n_f=1)
@@ -361,7 +345,7 @@ def run_minlp(problem, *, budget: int, rng=None, callback=None, **options):
     if callback is not None and callback(hist):
         stopped = True
     r = first
-    if bon["status"] == STATUS_SUCCESS:
+    if bon["status"] == base.STATUS_SUCCESS:
         for i, level in enumerate(opts["continuation"]):
             if stopped:
                 break
@@ -379,9 +363,9 @@ def run_minlp(problem, *, budget: int, rng=None, callback=None, **options):
                 stopped = True
     feas = [q for q in results if q["feasible"]]
     b = max(feas or results, key=lambda q: q["fitness"])
-    status = STATUS_STOPPED if stopped else bon["status"]
-    if status == STATUS_SUCCESS and (not b["feasible"] or b["status"] not in (STATUS_SUCCESS, STATUS_MAX_ITER)):
-        status = STATUS_FAILED if not b["feasible"] else b["status"]
+    status = base.STATUS_STOPPED if stopped else bon["status"]
+    if status == base.STATUS_SUCCESS and (not b["feasible"] or b["status"] not in (base.STATUS_SUCCESS, base.STATUS_MAX_ITER)):
+        status = base.STATUS_FAILED if not b["feasible"] else b["status"]
     message = (f"bonmin {opts['algorithm']}: {bon['return_status'] or 'no solve'}; materials "
                f"{'-'.join(f'{m:g}' for m in bon['materials'])}, {parsed['nodes']} nodes, {parsed['nlp_solves']} NLP "
                f"solves; best design at KS rho {b['smooth']:g}, exact model: "
@@ -390,7 +374,7 @@ def run_minlp(problem, *, budget: int, rng=None, callback=None, **options):
              "bonmin_status": bon["return_status"], "bonmin_fitness_model": bon["fitness_model"], **parsed,
              "cost_ratio": ledger.ratio, "evaluation_equivalents": ledger.equivalents,
              "stages": [entry(q) | {"stage": q["stage"]} for q in results]}
-    used = {**jsonable_options(opts), "budget": budget}
-    return best_record(problem, "minlp", seed_of(rng), b["x"], hist, nfev=ledger.nfev, njev=ledger.njev,
-                       nit=sum(q["nit"] for q in results), wall=clock.elapsed, status=status, message=message,
-                       options=used, extra=extra)
+    used = {**base.jsonable_options(opts), "budget": budget}
+    return base.best_record(problem, "minlp", base.seed_of(rng), b["x"], hist, nfev=ledger.nfev, njev=ledger.njev,
+                            nit=sum(q["nit"] for q in results), wall=clock.elapsed, status=status, message=message,
+                            options=used, extra=extra)

@@ -54,24 +54,7 @@ import numpy as np
 from deap import base as deap_base
 from deap import creator, tools
 
-from .base import (
-    STATUS_STOPPED,
-    STATUS_SUCCESS,
-    History,
-    Stopwatch,
-    best_record,
-    bounds,
-    check_positive_int,
-    check_probability,
-    evaluate_population,
-    generators,
-    jsonable_options,
-    register,
-    resolve_options,
-    seed_of,
-    uniform_population,
-    with_random,
-)
+from . import base
 
 DEFAULTS = dict(population=100, generations=None, pc=0.9, eta_c=20.0, eta_m=20.0, pm=None, hv_reference=None,
                 map=None, chunks=1)
@@ -141,26 +124,26 @@ def _hv_space(problem, opts, senses):
     return (lambda O: -senses * O), ref, "raw objectives, minimised"
 
 
-@register("nsga2")
+@base.register("nsga2")
 def run_nsga2(problem, *, budget: int, rng=None, callback=None, **options):
     """Run NSGA-II (see the module docstring); options: ``DEFAULTS``."""
-    clock = Stopwatch()
-    opts = resolve_options("nsga2", DEFAULTS, options)
-    N = opts["population"] = check_positive_int("nsga2", "population", opts["population"], 4)
+    clock = base.Stopwatch()
+    opts = base.resolve_options("nsga2", DEFAULTS, options)
+    N = opts["population"] = base.check_positive_int("nsga2", "population", opts["population"], 4)
     if N % 4:
         raise ValueError(f"nsga2: option 'population' must be a multiple of 4 (selTournamentDCD), got {N}")
     if opts["generations"] is None:
         opts["generations"] = budget // N
-    G = opts["generations"] = check_positive_int("nsga2", "generations", opts["generations"])
+    G = opts["generations"] = base.check_positive_int("nsga2", "generations", opts["generations"])
     if N * G > budget:
         raise ValueError(f"nsga2: population x generations = {N * G} exceeds the budget {budget}")
-    xl, xu, integ = bounds(problem)
+    xl, xu, integ = base.bounds(problem)
     if opts["pm"] is None:
         opts["pm"] = 1.0 / len(xl)
     for k in ("pc", "pm"):
-        opts[k] = check_probability("nsga2", k, opts[k])
-    opts["chunks"] = check_positive_int("nsga2", "chunks", opts["chunks"])
-    gen, rnd = generators(rng)
+        opts[k] = base.check_probability("nsga2", k, opts[k])
+    opts["chunks"] = base.check_positive_int("nsga2", "chunks", opts["chunks"])
+    gen, rnd = base.generators(rng)
     cont = np.flatnonzero(~integ)
     cat = np.flatnonzero(integ)
     lo, hi = xl[cont].tolist(), xu[cont].tolist()
@@ -169,17 +152,17 @@ def run_nsga2(problem, *, budget: int, rng=None, callback=None, **options):
     senses = senses_of(problem, n_obj)
     to_hv, hv_ref, hv_space = _hv_space(problem, opts, senses)
     Individual = individual_class(n_obj)
-    sbx = with_random(tools.cxSimulatedBinaryBounded, rnd)
-    poly = with_random(tools.mutPolynomialBounded, rnd)
+    sbx = base.with_random(tools.cxSimulatedBinaryBounded, rnd)
+    poly = base.with_random(tools.mutPolynomialBounded, rnd)
     tb = deap_base.Toolbox()
     tb.register("map", opts["map"] or map)
     # the log-time sort (Fortin et al. 2013) is ~5x faster from 2 objectives; DEAP's version
     # fails for a single objective, which gets the standard sort
     tb.register("select", tools.selNSGA2, nd="log" if n_obj >= 2 else "standard")
-    tb.register("select_parents", with_random(tools.selTournamentDCD, rnd))
+    tb.register("select_parents", base.with_random(tools.selTournamentDCD, rnd))
 
     def evaluate(inds):
-        ev = evaluate_population(problem, np.array(inds, float), opts["map"] and tb.map, opts["chunks"])
+        ev = base.evaluate_population(problem, np.array(inds, float), opts["map"] and tb.map, opts["chunks"])
         for i, ind in enumerate(inds):
             ind.objectives = np.asarray(ev.objectives[i], float)
             ind.feasible, ind.violation = bool(ev.feasible[i]), float(ev.violation[i])
@@ -236,13 +219,13 @@ def run_nsga2(problem, *, budget: int, rng=None, callback=None, **options):
             return 0.0 if to_hv is not None else float("nan")
         return hypervolume(to_hv(np.array([ind.objectives for ind in front])), hv_ref)
 
-    pop = [Individual(row) for row in uniform_population(problem, N, gen).tolist()]
+    pop = [Individual(row) for row in base.uniform_population(problem, N, gen).tolist()]
     nfev = evaluate(pop)
     assign(pop)
     pop = tb.select(pop, N)
-    hist = History()
+    hist = base.History()
     best_pen = -np.inf
-    status, message, t = STATUS_SUCCESS, f"completed {G} generations", 0
+    status, message, t = base.STATUS_SUCCESS, f"completed {G} generations", 0
     for t in range(G):
         if t > 0:
             offspring = [clone(ind) for ind in tb.select_parents(pop, N)]
@@ -257,7 +240,7 @@ def run_nsga2(problem, *, budget: int, rng=None, callback=None, **options):
         front = front_of(pop)
         hist.record(t, nfev, best_pen, pen.mean(), hypervolume=front_hv(front), front_size=len(front))
         if callback is not None and callback(hist):
-            status, message = STATUS_STOPPED, f"stopped by the callback after generation {t}"
+            status, message = base.STATUS_STOPPED, f"stopped by the callback after generation {t}"
             break
 
     front = front_of(pop)
@@ -270,6 +253,6 @@ def run_nsga2(problem, *, budget: int, rng=None, callback=None, **options):
              "objective_senses": [int(s) for s in senses]}
     if not front:
         message += "; no feasible design in the final population (front empty)"
-    used = {**jsonable_options(opts), "budget": budget}
-    return best_record(problem, "nsga2", seed_of(rng), np.array(chosen, float), hist, nfev=nfev, njev=0, nit=t + 1,
-                       wall=clock.elapsed, status=status, message=message, options=used, extra=extra)
+    used = {**base.jsonable_options(opts), "budget": budget}
+    return base.best_record(problem, "nsga2", base.seed_of(rng), np.array(chosen, float), hist, nfev=nfev, njev=0, nit=t + 1,
+                            wall=clock.elapsed, status=status, message=message, options=used, extra=extra)

@@ -44,22 +44,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import (
-    STATUS_STOPPED,
-    STATUS_SUCCESS,
-    History,
-    Stopwatch,
-    best_record,
-    bounds,
-    check_positive_int,
-    evaluate_population,
-    generators,
-    jsonable_options,
-    register,
-    repair,
-    resolve_options,
-    seed_of,
-)
+from . import base
 
 DEFAULTS = dict(swarm=100, iterations=None, w=0.7298, c1=1.49618, c2=1.49618, vmax_fraction=0.2, map=None,
                 chunks=1)
@@ -86,36 +71,36 @@ def pso_step(x, v, pbest, gbest, rng: np.random.Generator, *, lo, hi, vmax, w, c
     return np.clip(x, lo, hi), np.where(out, 0.0, v)
 
 
-@register("pso")
+@base.register("pso")
 def run_pso(problem, *, budget: int, rng=None, callback=None, **options):
     """Run the standard PSO (see the module docstring); options: ``DEFAULTS``."""
-    clock = Stopwatch()
-    opts = resolve_options("pso", DEFAULTS, options)
-    n = opts["swarm"] = check_positive_int("pso", "swarm", opts["swarm"], 2)
+    clock = base.Stopwatch()
+    opts = base.resolve_options("pso", DEFAULTS, options)
+    n = opts["swarm"] = base.check_positive_int("pso", "swarm", opts["swarm"], 2)
     if opts["iterations"] is None:
         opts["iterations"] = budget // n
-    T = opts["iterations"] = check_positive_int("pso", "iterations", opts["iterations"])
+    T = opts["iterations"] = base.check_positive_int("pso", "iterations", opts["iterations"])
     if n * T > budget:
         raise ValueError(f"pso: swarm x iterations = {n * T} exceeds the budget {budget}")
     if not 0 < opts["vmax_fraction"] <= 1:
         raise ValueError(f"pso: option 'vmax_fraction' must be in (0, 1], got {opts['vmax_fraction']!r}")
-    opts["chunks"] = check_positive_int("pso", "chunks", opts["chunks"])
-    gen, _ = generators(rng)
-    xl, xu, integ = bounds(problem)
+    opts["chunks"] = base.check_positive_int("pso", "chunks", opts["chunks"])
+    gen, _ = base.generators(rng)
+    xl, xu, integ = base.bounds(problem)
     lo, hi = flight_bounds(xl, xu, integ)
     vmax = opts["vmax_fraction"] * (hi - lo)
     coef = dict(lo=lo, hi=hi, vmax=vmax, w=opts["w"], c1=opts["c1"], c2=opts["c2"])
 
     def evaluate(x):
-        return evaluate_population(problem, repair(problem, x), opts["map"], opts["chunks"]).fitness
+        return base.evaluate_population(problem, base.repair(problem, x), opts["map"], opts["chunks"]).fitness
 
     x = lo + gen.random((n, len(lo))) * (hi - lo)
     v = gen.uniform(-vmax, vmax, size=x.shape)
     f = evaluate(x)
     nfev = n
     pbest, pfit = x.copy(), f.copy()
-    hist = History()
-    status, message, t = STATUS_SUCCESS, f"completed {T} iterations", 0
+    hist = base.History()
+    status, message, t = base.STATUS_SUCCESS, f"completed {T} iterations", 0
     for t in range(T):
         if t > 0:
             x, v = pso_step(x, v, pbest, pbest[np.argmax(pfit)], gen, **coef)
@@ -125,8 +110,8 @@ def run_pso(problem, *, budget: int, rng=None, callback=None, **options):
             pbest[better], pfit[better] = x[better], f[better]
         hist.record(t, nfev, pfit.max(), f.mean(), speed=float(np.mean(np.abs(v) / np.where(vmax > 0, vmax, 1))))
         if callback is not None and callback(hist):
-            status, message = STATUS_STOPPED, f"stopped by the callback after iteration {t}"
+            status, message = base.STATUS_STOPPED, f"stopped by the callback after iteration {t}"
             break
-    used = {**jsonable_options(opts), "budget": budget}
-    return best_record(problem, "pso", seed_of(rng), repair(problem, pbest[np.argmax(pfit)]), hist, nfev=nfev, njev=0,
-                       nit=t + 1, wall=clock.elapsed, status=status, message=message, options=used)
+    used = {**base.jsonable_options(opts), "budget": budget}
+    return base.best_record(problem, "pso", base.seed_of(rng), base.repair(problem, pbest[np.argmax(pfit)]), hist,
+                            nfev=nfev, njev=0, nit=t + 1, wall=clock.elapsed, status=status, message=message, options=used)

@@ -65,25 +65,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .base import (
-    STATUS_ERROR,
-    STATUS_FAILED,
-    STATUS_MAX_ITER,
-    STATUS_STOPPED,
-    STATUS_SUCCESS,
-    History,
-    ProblemCache,
-    Stopwatch,
-    best_record,
-    bounds,
-    check_positive_int,
-    generators,
-    jsonable_options,
-    register,
-    repair,
-    resolve_options,
-    seed_of,
-)
+from . import base
 from .gradient_model import CountedModel, continuous_bounds, model_functions
 from .protocol import BudgetedProblem, GradientProblem
 
@@ -94,7 +76,7 @@ SOLVERS = ("sqpmethod", "ipopt")
 HESSIANS = ("limited-memory", "exact")
 CACHE_SIZE = 6
 
-_CACHE = ProblemCache(CACHE_SIZE)
+_CACHE = base.ProblemCache(CACHE_SIZE)
 
 
 # -- building (cached) --------------------------------------------------------------------------
@@ -180,7 +162,7 @@ def _model(problem, materials: tuple, smooth, qrqp_guard: bool):
     """The scaled NLP ``(z, F(z), g(z), lo, hi)`` for one materials assignment (cached)."""
 
     def build():
-        xl, xu, integ = bounds(problem)
+        xl, xu, integ = base.bounds(problem)
         lo, hi = xl[~integ], xu[~integ]
         x, F, g = problem.casadi_model(list(materials), smooth=smooth)
         z = ca.SX.sym("z", x.shape[0])
@@ -253,13 +235,13 @@ def _bundle(problem, materials: tuple, smooth, opts: dict):
 # -- one solve ------------------------------------------------------------------------------------
 def solver_status(stats: dict, stopped: bool) -> int:
     if stopped:
-        return STATUS_STOPPED
+        return base.STATUS_STOPPED
     if stats.get("success"):
-        return STATUS_SUCCESS
+        return base.STATUS_SUCCESS
     if stats.get("unified_return_status") == "SOLVER_RET_LIMITED" or "Maximum_Iterations" in str(
             stats.get("return_status", "")):
-        return STATUS_MAX_ITER
-    return STATUS_FAILED
+        return base.STATUS_MAX_ITER
+    return base.STATUS_FAILED
 
 
 def _assemble(integ: np.ndarray, x_cont: np.ndarray, materials: tuple) -> np.ndarray:
@@ -269,18 +251,18 @@ def _assemble(integ: np.ndarray, x_cont: np.ndarray, materials: tuple) -> np.nda
     return x
 
 
-def _solve(problem, materials: tuple, x0_cont: np.ndarray, opts: dict, hist: History, callback, offset: int):
+def _solve(problem, materials: tuple, x0_cont: np.ndarray, opts: dict, hist: base.History, callback, offset: int):
     """Solve for one materials assignment; returns a dict describing the outcome."""
-    xl, xu, integ = bounds(problem)
+    xl, xu, integ = base.bounds(problem)
     out: dict[str, Any] = {"materials": list(materials), "x": _assemble(integ, x0_cont, materials), "nfev": 0,
-                           "njev": 0, "nit": 0, "status": STATUS_ERROR, "return_status": "", "calls": {},
+                           "njev": 0, "nit": 0, "status": base.STATUS_ERROR, "return_status": "", "calls": {},
                            "fitness_model": None, "entries": 0}
     stopped = [False]
     start_len = len(hist.gen)
 
     def sink(z):
         xc = np.clip(lo + z * (hi - lo), xl[~integ], xu[~integ])
-        ev = problem.evaluate(repair(problem, _assemble(integ, xc, materials))[None, :])
+        ev = problem.evaluate(base.repair(problem, _assemble(integ, xc, materials))[None, :])
         f = float(ev.fitness[0])
         best = max(f, hist.best[-1]) if hist.best else f
         hist.record(offset + len(hist.gen) - start_len, 0, best, f)
@@ -300,7 +282,7 @@ def _solve(problem, materials: tuple, x0_cont: np.ndarray, opts: dict, hist: His
             cb.sink = None
         stats = solver.stats()
         z = np.array(res["x"], float).ravel()
-        out["x"] = repair(problem, _assemble(integ, lo + z * (hi - lo), materials))
+        out["x"] = base.repair(problem, _assemble(integ, lo + z * (hi - lo), materials))
         out["fitness_model"] = -float(res["f"])
         out["calls"] = {k: int(v) for k, v in stats.items() if k.startswith("n_call_")}
         out["nfev"] = int(stats.get("n_call_nlp_f", stats.get("n_call_nlp_fg", 0)))
@@ -310,16 +292,16 @@ def _solve(problem, materials: tuple, x0_cont: np.ndarray, opts: dict, hist: His
         out["status"] = solver_status(stats, stopped[0])
     except Exception as e:  # noqa: BLE001 - a failing solver yields a record, never an exception
         out["return_status"] = f"{type(e).__name__}: {e}"
-        out["status"] = STATUS_ERROR
+        out["status"] = base.STATUS_ERROR
     # the solver goes first: a tuple releases its items last to first, the callbacks after it
     bundle = solver = None
     out["stopped"] = stopped[0]
     out["entries"] = len(hist.gen) - start_len
     # the solver reports call counts only at the end: spread them over this solve's entries
-    base = hist.nfev[start_len - 1] if start_len else 0
+    nfev_before = hist.nfev[start_len - 1] if start_len else 0
     k = out["entries"]
     for i in range(k):
-        hist.nfev[start_len + i] = base + int(round(out["nfev"] * (i + 1) / k))
+        hist.nfev[start_len + i] = nfev_before + int(round(out["nfev"] * (i + 1) / k))
     return out
 
 
@@ -332,14 +314,14 @@ def _check(problem, opts: dict) -> dict:
         raise ValueError(f"sqp: option 'solver' must be one of {list(SOLVERS)}, got {opts['solver']!r}")
     if opts["hessian"] not in HESSIANS:
         raise ValueError(f"sqp: option 'hessian' must be one of {list(HESSIANS)}, got {opts['hessian']!r}")
-    opts["max_iter"] = check_positive_int("sqp", "max_iter", opts["max_iter"])
+    opts["max_iter"] = base.check_positive_int("sqp", "max_iter", opts["max_iter"])
     if not float(opts["constraint_margin"]) >= 0:
         raise ValueError(f"sqp: option 'constraint_margin' must be >= 0, got {opts['constraint_margin']!r}")
     return opts
 
 
 def _assignments(problem, materials) -> list[tuple]:
-    xl, xu, integ = bounds(problem)
+    xl, xu, integ = base.bounds(problem)
     if isinstance(materials, str):
         if materials == "baseline":
             return [tuple(float(v) for v in np.asarray(problem.baseline_x, float)[integ])]
@@ -355,7 +337,7 @@ def _assignments(problem, materials) -> list[tuple]:
 
 
 def _start(problem, start, gen: np.random.Generator) -> np.ndarray:
-    xl, xu, integ = bounds(problem)
+    xl, xu, integ = base.bounds(problem)
     if isinstance(start, str):
         if start == "baseline":
             return np.asarray(problem.baseline_x, float)[~integ]
@@ -371,19 +353,19 @@ def _start(problem, start, gen: np.random.Generator) -> np.ndarray:
     return np.clip(s, xl[~integ], xu[~integ])
 
 
-_STATUS_WORDS = {STATUS_SUCCESS: "converged", STATUS_MAX_ITER: "iteration limit", STATUS_FAILED: "solver failed",
-                 STATUS_ERROR: "error", STATUS_STOPPED: "stopped by the callback"}
+_STATUS_WORDS = {base.STATUS_SUCCESS: "converged", base.STATUS_MAX_ITER: "iteration limit", base.STATUS_FAILED: "solver failed",
+                 base.STATUS_ERROR: "error", base.STATUS_STOPPED: "stopped by the callback"}
 
 
-@register("sqp")
+@base.register("sqp")
 def run_sqp(problem, *, budget: int, rng=None, callback=None, **options):
     """Run the gradient baseline (see the module docstring); options: ``DEFAULTS``."""
-    clock = Stopwatch()
-    opts = _check(problem, resolve_options("sqp", DEFAULTS, options))
-    gen, _ = generators(rng)
+    clock = base.Stopwatch()
+    opts = _check(problem, base.resolve_options("sqp", DEFAULTS, options))
+    gen, _ = base.generators(rng)
     assignments = _assignments(problem, opts["materials"])
     x0 = _start(problem, opts["start"], gen)
-    hist = History()
+    hist = base.History()
     results = []
     for mats in assignments:
         r = _solve(problem, mats, x0, opts, hist, callback, len(hist.gen))
@@ -409,10 +391,10 @@ def run_sqp(problem, *, budget: int, rng=None, callback=None, **options):
                               "status": r["status"], "return_status": r["return_status"], "nfev": r["nfev"],
                               "njev": r["njev"], "nit": r["nit"]}
                              for r, f, ok in zip(results, exact.fitness, exact.feasible)]}
-    used = {**jsonable_options(opts), "budget": budget, "start": opts["start"] if isinstance(opts["start"], str)
+    used = {**base.jsonable_options(opts), "budget": budget, "start": opts["start"] if isinstance(opts["start"], str)
             else [float(v) for v in np.ravel(opts["start"])],
             "materials": opts["materials"] if isinstance(opts["materials"], str)
             else [float(v) for v in np.ravel(opts["materials"])]}
-    return best_record(problem, "sqp", seed_of(rng), b["x"], hist, nfev=sum(r["nfev"] for r in results),
-                       njev=sum(r["njev"] for r in results), nit=sum(r["nit"] for r in results),
-                       wall=clock.elapsed, status=b["status"], message=message, options=used, extra=extra)
+    return base.best_record(problem, "sqp", base.seed_of(rng), b["x"], hist, nfev=sum(r["nfev"] for r in results),
+                            njev=sum(r["njev"] for r in results), nit=sum(r["nit"] for r in results),
+                            wall=clock.elapsed, status=b["status"], message=message, options=used, extra=extra)
