@@ -9,9 +9,10 @@
 * No private name (``_x``, or a private module) is borrowed from another module.
 * No module is over ``MAX_LINES`` lines unless ``LONG_MODULES`` states the reason.
 * Every study module follows the study contract (:mod:`mixopt.harness.contract`): a module of
-  the study layers (``STUDY_LAYERS``) that writes or rebuilds a study document declares
-  ``STUDY = StudyContract(...)`` with its own ``write_outputs(doc, out)`` and
-  ``figures_from_results(results_dir)``; and every study the catalogue finds keeps it.
+  the study layers (``STUDY_LAYERS``) declares ``STUDY = StudyContract(name=..., analysis=...,
+  report=...)`` if it writes or redraws a study document, and writes none itself: its
+  ``write_outputs`` and ``figures_from_results`` are the contract's; and every study the
+  catalogue finds keeps it.
 * No JSON writer and no study-document header outside the harness: above it, no module calls
   ``json.dump``/``json.dumps`` (they write through ``harness.io.write_json``) or writes a
   ``code_version``/``machine`` key by hand (the header is ``harness.io.header``). The layers
@@ -24,6 +25,7 @@ The second half of the file shows that each check fails on a synthetic package t
 from __future__ import annotations
 
 import ast
+import importlib
 import inspect
 from dataclasses import dataclass
 from pathlib import Path
@@ -274,8 +276,10 @@ def long_modules(root: Path, allowed=LONG_MODULES, limit: int = MAX_LINES) -> li
 #: harness, which write JSON and headers through it only
 STUDY_LAYERS = ("studies", "validation")
 ABOVE_HARNESS = ("validation", "studies", "", "commands", "cli")
-#: the study contract's functions and their parameters
-CONTRACT_FUNCTIONS = {"write_outputs": ["doc", "out"], "figures_from_results": ["results_dir"]}
+#: what writes or redraws a study document: the contract's alone (``STUDY.write_outputs``, ...)
+CONTRACT_FUNCTIONS = ("write_outputs", "figures_from_results")
+#: what every ``StudyContract(...)`` is given by keyword
+CONTRACT_KEYWORDS = ("name", "title", "analysis", "report")
 #: modules above the harness that may write a header key by hand, with the reason
 HAND_HEADERS: dict[str, str] = {
     "mixopt.commands.cost_ratio": "its measurement (the league's and the suite's cached cost ratio, not a study "
@@ -290,11 +294,6 @@ def _layer_of(module: str) -> str:
     return parts[1] if len(parts) > 1 else ""
 
 
-def _top_functions(tree: ast.Module) -> dict[str, list[str]]:
-    return {n.name: [a.arg for a in n.args.posonlyargs + n.args.args] for n in tree.body
-            if isinstance(n, ast.FunctionDef)}
-
-
 def _study_call(tree: ast.Module) -> ast.Call | None:
     for n in tree.body:
         if (isinstance(n, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "STUDY" for t in n.targets)
@@ -303,33 +302,44 @@ def _study_call(tree: ast.Module) -> ast.Call | None:
     return None
 
 
+def _bound_names(tree: ast.Module) -> dict[str, ast.AST]:
+    """Module-level names -> what binds them (a function definition, or an assignment's value)."""
+    out: dict[str, ast.AST] = {}
+    for n in tree.body:
+        if isinstance(n, ast.FunctionDef):
+            out[n.name] = n
+        elif isinstance(n, ast.Assign):
+            out.update({t.id: n.value for t in n.targets if isinstance(t, ast.Name)})
+    return out
+
+
 def contract_breaches(root: Path, package: str, layers=STUDY_LAYERS) -> list[str]:
-    """Study modules (in ``layers``) that break the contract: a module with ``write_outputs``,
-    ``figures_from_results`` or ``STUDY`` has all three, its functions take the contract's
-    parameters, and ``STUDY = StudyContract(...)`` names its own functions and a literal name."""
+    """Study modules (in ``layers``) that break the contract: ``STUDY = StudyContract(...)`` with
+    :data:`CONTRACT_KEYWORDS` (a literal name), and :data:`CONTRACT_FUNCTIONS`, where a module
+    has them, bound to ``STUDY``'s own (a module that writes its document itself bypasses the
+    one writer and the header check)."""
     bad = []
     for name, path in _modules(root, package).items():
         if _layer_of(name) not in layers:
             continue
         tree = ast.parse(path.read_text(), str(path))
-        fns, call = _top_functions(tree), _study_call(tree)
-        if call is None and not set(CONTRACT_FUNCTIONS) & set(fns):
+        bound, call = _bound_names(tree), _study_call(tree)
+        for fn in CONTRACT_FUNCTIONS:
+            v = bound.get(fn)
+            if v is not None and not (isinstance(v, ast.Attribute) and isinstance(v.value, ast.Name)
+                                      and v.value.id == "STUDY" and v.attr == fn):
+                bad.append(f"{name}: {fn} is the contract's (= STUDY.{fn}), not the module's own")
+        if call is None:
+            if any(fn in bound for fn in CONTRACT_FUNCTIONS):
+                bad.append(f"{name}: a study module declares STUDY = StudyContract(...)")
             continue
-        for fn, params in CONTRACT_FUNCTIONS.items():
-            if fn not in fns:
-                bad.append(f"{name}: a study module defines {fn}({', '.join(params)})")
-            elif fns[fn] != params:
-                bad.append(f"{name}: {fn} takes ({', '.join(fns[fn])}), the contract's is ({', '.join(params)})")
-        if call is None or not (isinstance(call.func, ast.Name) and call.func.id == "StudyContract"):
-            bad.append(f"{name}: a study module declares STUDY = StudyContract(...)")
+        if not (isinstance(call.func, ast.Name) and call.func.id == "StudyContract"):
+            bad.append(f"{name}: STUDY is a StudyContract(...)")
             continue
         kw = {k.arg: k.value for k in call.keywords}
-        if not (isinstance(kw.get("name"), ast.Constant) and isinstance(kw["name"].value, str)):
+        bad += [f"{name}: STUDY gives {k}=" for k in CONTRACT_KEYWORDS if k not in kw]
+        if "name" in kw and not (isinstance(kw["name"], ast.Constant) and isinstance(kw["name"].value, str)):
             bad.append(f"{name}: STUDY's name is a literal string")
-        for fn in (*CONTRACT_FUNCTIONS, "analysis"):
-            v = kw.get(fn)
-            if v is None or (fn in CONTRACT_FUNCTIONS and not (isinstance(v, ast.Name) and v.id == fn)):
-                bad.append(f"{name}: STUDY gives {fn}" + ("" if fn == "analysis" else f"={fn} (its own)"))
     return sorted(bad)
 
 
@@ -410,15 +420,15 @@ def test_every_study_module_follows_the_contract(tmp_path):
     from mixopt.studies.catalogue import claim_sources, contracts
 
     assert contract_breaches(PACKAGE_DIR, "mixopt") == []
-    declared = {name for name, path in _modules(PACKAGE_DIR, "mixopt").items()
-                if _layer_of(name) in STUDY_LAYERS and _study_call(ast.parse(path.read_text())) is not None}
+    declared = [importlib.import_module(name).STUDY for name, path in _modules(PACKAGE_DIR, "mixopt").items()
+                if _layer_of(name) in STUDY_LAYERS and _study_call(ast.parse(path.read_text())) is not None]
     found = contracts()
-    assert {c.write_outputs.__module__ for c in found} == declared  # the catalogue finds every one, no list by hand
+    assert {id(c) for c in found} == {id(c) for c in declared}  # the catalogue finds every one, no list by hand
     assert len(found) >= 13
     for c in found:
         assert isinstance(c, StudyContract) and c.document == f"{c.name}.json"
-        for fn, params in CONTRACT_FUNCTIONS.items():
-            assert list(inspect.signature(getattr(c, fn)).parameters) == params, (c.name, fn)
+        assert len(inspect.signature(c.report).parameters) == 1, c.name
+        assert c.outputs is None or len(inspect.signature(c.outputs).parameters) == 2, c.name
         assert c.figures_from_results(tmp_path) == [], c.name  # no document: nothing redrawn
     assert list(claim_sources()) == [f"C{i}" for i in range(1, 20)]  # each claim judged by one study
 
@@ -469,14 +479,14 @@ def test_the_checks_fail_on_a_package_that_breaks_them(tmp_path):
 
 def test_the_contract_checks_fail_on_studies_that_break_it(tmp_path):
     good = ("from ..harness.contract import StudyContract\n"
-            "def write_outputs(doc, out):\n    return []\n"
-            "def figures_from_results(results_dir):\n    return []\n"
-            "STUDY = StudyContract(name='g', title='G', analysis=len, write_outputs=write_outputs,\n"
-            "                      figures_from_results=figures_from_results)\n")
+            "def report(doc):\n    return ''\n"
+            "STUDY = StudyContract(name='g', title='G', analysis=len, report=report)\n"
+            "write_outputs = STUDY.write_outputs\n")
     root = _write(tmp_path, {
         "studies/good.py": good,
-        "studies/old.py": "def write_outputs(out_dir, analysis, extra):\n    return []\n",    # the old signature
-        "studies/borrowed.py": good.replace("write_outputs=write_outputs", "write_outputs=print"),
+        "studies/old.py": "def write_outputs(out_dir, analysis, extra):\n    return []\n",    # writes by itself
+        "studies/own.py": good + "def figures_from_results(results_dir):\n    return []\n",
+        "studies/short.py": good.replace(", report=report", "").replace("name='g'", "name=NAME"),
         "studies/writer.py": "import json\nfrom json import dumps\n"
                              "from ..harness.machine import machine\n"
                              "def f(doc):\n    return json.dumps({'code_version': 'x', 'machine': machine()})\n",
@@ -484,10 +494,11 @@ def test_the_contract_checks_fail_on_studies_that_break_it(tmp_path):
         "optimisers/base.py": "import json\nx = json.dumps({'machine': 1})\n",          # below the harness
     })
     assert contract_breaches(root, "pkg") == [
-        "pkg.studies.borrowed: STUDY gives write_outputs=write_outputs (its own)",
         "pkg.studies.old: a study module declares STUDY = StudyContract(...)",
-        "pkg.studies.old: a study module defines figures_from_results(results_dir)",
-        "pkg.studies.old: write_outputs takes (out_dir, analysis, extra), the contract's is (doc, out)"]
+        "pkg.studies.old: write_outputs is the contract's (= STUDY.write_outputs), not the module's own",
+        "pkg.studies.own: figures_from_results is the contract's (= STUDY.figures_from_results), not the module's own",
+        "pkg.studies.short: STUDY gives report=",
+        "pkg.studies.short: STUDY's name is a literal string"]
     assert hand_written_json_and_headers(root, "pkg", allowed={}) == [  # not optimisers/base.py: below the harness
         "pkg.commands.cmd (line 2) writes a header by hand: use harness.io.header",
         "pkg.studies.writer (line 2) imports json's writer: use harness.io.write_json",

@@ -18,8 +18,8 @@ from mixopt.harness.io import HEADER, header, jsonable, write_json
 
 
 def _study(**kw) -> StudyContract:
-    return StudyContract(**{"name": "demo", "title": "Demo", "analysis": len, "write_outputs": lambda doc, out: [],
-                            "figures_from_results": lambda results_dir: [], **kw})
+    return StudyContract(**{"name": "demo", "title": "Demo", "analysis": len, "report": lambda doc: "# Demo\n",
+                            "outputs": lambda doc, out: [out / "demo.png"], **kw})
 
 
 def test_the_writer_takes_numpy_values_and_names_what_it_cannot(tmp_path):
@@ -57,23 +57,30 @@ def test_one_verdict_vocabulary():
 
 def test_a_contract_names_its_files_and_refuses_what_it_cannot_be():
     s = _study(claims={"C3": str})
-    assert (s.document, s.report, s.command) == ("demo.json", "demo.md", "python3 tasks.py run demo")
+    assert (s.document, s.report_file, s.command) == ("demo.json", "demo.md", "python3 tasks.py run demo")
     with pytest.raises(ValueError, match="lower-case identifier"):
         _study(name="Demo Study")
     with pytest.raises(ValueError, match="claim ids are C<number>"):
         _study(claims={"claim 3": str})
     with pytest.raises(ValueError, match="names claims it does not judge"):
         _study(legacy_claims={"C1": ("paper", "C1")})
-    with pytest.raises(ValueError, match="write_outputs must be a function"):
-        _study(write_outputs=None)
+    with pytest.raises(ValueError, match="report must be a function"):
+        _study(report=None)
 
 
 def test_the_writer_of_a_study_refuses_a_document_without_the_header_or_with_an_old_verdict(tmp_path):
     s = _study(claims={"C3": str}, indent=2)
     good = {**header({"x": 1}, quick=True), "claims": {"C3": {"verdict": Verdict.PARTLY}}, "v": np.float32(1.5)}
-    assert s.problems(good) == []
-    p = s.write_document(good, tmp_path)
-    assert p == tmp_path / "demo.json" and p.read_bytes() == write_json(tmp_path / "b.json", good).read_bytes()
+    assert s.problems(good) == [] and s.with_header({"settings": {"x": 1}, "b": 2}, quick=True, e=3) == {
+        **header({"x": 1}, quick=True), "e": 3, "b": 2}
+    # the document, then the report, then the outputs
+    assert s.write_outputs(good, tmp_path) == [tmp_path / "demo.json", tmp_path / "demo.md", tmp_path / "demo.png"]
+    p = tmp_path / "demo.json"
+    assert (tmp_path / "demo.md").read_text() == "# Demo\n"
+    assert p.read_bytes() == write_json(tmp_path / "b.json", good).read_bytes()
+    stored = _study(store=lambda doc: {**doc, "v": 0})
+    stored.write_outputs(good, tmp_path / "s")
+    assert json.loads((tmp_path / "s" / "demo.json").read_text())["v"] == 0
     bad = [({"settings": {}, **good}, "opens with the header"),
            ({**good, "claims": {"C3": {"verdict": "partly"}}}, "claims.C3.verdict must be one of"),
            ({k: v for k, v in good.items() if k != "claims"}, "holds them under 'claims'"),
@@ -100,9 +107,10 @@ def test_a_document_written_before_the_contract_reads_as_today(tmp_path):
     assert s.upgrade({"x": 1}) == {"x": 1}
     (tmp_path / "demo.json").write_text(json.dumps(old))
     assert s.read(tmp_path)["claims"]["C9"]["verdict"] == "partly reproduced"
-    assert s.rebuild(tmp_path, lambda doc, out: [out / doc["claims"]["C12"]["verdict"]]) == [
-        tmp_path / "not reproduced"]
-    assert s.rebuild(tmp_path / "empty", lambda doc, out: [out]) == []
+    drawn = _study(claims=s.claims, legacy_claims=s.legacy_claims, view=lambda doc: {**doc, "seen": 1},
+                   outputs=lambda doc, out: [out / doc["claims"]["C12"]["verdict"], doc["seen"]])  # read upgraded
+    assert drawn.figures_from_results(tmp_path) == [tmp_path / "demo.md", tmp_path / "not reproduced", 1]
+    assert drawn.figures_from_results(tmp_path / "empty") == []
 
 
 def test_discovery_finds_each_study_once(tmp_path, monkeypatch):
@@ -110,8 +118,7 @@ def test_discovery_finds_each_study_once(tmp_path, monkeypatch):
     pkg.mkdir()
     (pkg / "__init__.py").write_text("")
     make = ("from mixopt.harness.contract import StudyContract\n"
-            "STUDY = StudyContract(name={!r}, title='T', analysis=len, write_outputs=print, "
-            "figures_from_results=print, order={})\n")
+            "STUDY = StudyContract(name={!r}, title='T', analysis=len, report=str, order={})\n")
     (pkg / "b.py").write_text(make.format("second", 1))
     (pkg / "a.py").write_text(make.format("first", 2))
     (pkg / "helper.py").write_text("STUDY = 'not a contract'\n")

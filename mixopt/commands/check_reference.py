@@ -51,7 +51,7 @@ def main(argv=None) -> int:
 
     from mixopt.studies.problem_file import study_problem
     from mixopt.studies.reference import load_reference
-    from mixopt.studies.reference_check import check_reference, document, write_outputs
+    from mixopt.studies.reference_check import STUDY, check_reference
 
     ref = load_reference(os.path.join(folder, "reference.json"))
     assert ref is not None
@@ -59,7 +59,7 @@ def main(argv=None) -> int:
     settings = {"assignments": args.assignments, "random_starts": args.random_starts, "seed": args.seed}
     doc = check_reference(study_problem(problem_path), ref, results_dir=folder, progress=say, **settings)
     if not args.no_write:
-        write_outputs(document(doc, settings=settings), folder)
+        STUDY.write_outputs(STUDY.with_header(doc, settings=settings, quick=False), folder)
     ind = doc["independent"]
     if doc["holds"]:
         print(f"reference holds: F_ref = {doc['reference_fitness']:.9f}; best of {len(ind['solves'])} independent "

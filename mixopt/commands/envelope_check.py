@@ -50,12 +50,13 @@ def main(argv=None) -> int:
     if err:
         print(f"envelope_check: error: {err}", file=sys.stderr)
         return 2
-    from mixopt.studies.envelope_check import check_envelope, document, report, write_outputs
+    from mixopt.studies.envelope_check import STUDY, check_envelope, report
 
     problem = study_problem(problem_path)
     extra = {} if problem_path is None else {"problem_file": problem_setting(problem_path)}
-    doc = document(check_envelope(problem, results, density=args.density), **extra)
-    write_outputs(doc, out)
+    body = check_envelope(problem, results, density=args.density)
+    doc = STUDY.with_header({**body, **extra}, settings={"density": args.density}, quick=False)
+    STUDY.write_outputs(doc, out)
     print(report(doc))
     return 0 if all(d["feasible"] for d in doc["designs"]) else 1
 

@@ -68,7 +68,7 @@ def main(argv=None) -> int:
         print(f"pareto: error: {err}", file=sys.stderr)
         return 2
 
-    from mixopt.studies.pareto import DEFAULT_SEEDS, analyse, build_study, document, ga_optimum, write_outputs
+    from mixopt.studies.pareto import DEFAULT_SEEDS, STUDY, analyse, build_study, ga_optimum
     from mixopt.studies.problem_file import study_problem
 
     if args.compare:
@@ -96,8 +96,8 @@ def main(argv=None) -> int:
     analysis = analyse(records, study.settings, problem, ga)
     timing = timing_fields(study, wall, out / "pareto.json")
     quick = bool(args.quick) or seeds < DEFAULT_SEEDS or budget < 15_000  # a smaller study than the full one
-    paths = write_outputs(document(analysis, quick=quick, study_key=study.key, **timing, jobs=args.jobs,
-                                   scheduler=args.scheduler, runs_reused=reused), out)
+    paths = STUDY.write_outputs(STUDY.with_header(analysis, quick=quick, study_key=study.key, **timing,
+                                                  jobs=args.jobs, scheduler=args.scheduler, runs_reused=reused), out)
     m = analysis["merged"]
     print(f"{len(records)} runs in {wall:.1f} s; wrote:")
     for p in paths:

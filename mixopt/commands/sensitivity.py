@@ -80,7 +80,7 @@ def main(argv=None) -> int:
         print(f"sensitivity: error: {err}", file=sys.stderr)
         return 2
 
-    from mixopt.studies.sensitivity import DEFAULT_SEEDS, analyse, build_study, document, write_outputs
+    from mixopt.studies.sensitivity import DEFAULT_SEEDS, STUDY, analyse, build_study
 
     study = build_study(out / "runs", pc=sorted(pc), pm=sorted(pm), seeds=seeds, budget=budget,
                         seed=args.seed, options=options, problem_file=problem_path)
@@ -92,9 +92,10 @@ def main(argv=None) -> int:
     analysis = analyse(records, study.settings)
     timing = timing_fields(study, wall, out / "sensitivity.json")
     quick = bool(args.quick) or seeds < DEFAULT_SEEDS or budget < 15_000  # a smaller study than the full one
-    paths = write_outputs(document(analysis, quick=quick, study_key=study.key, **timing, jobs=args.jobs,
-                                   scheduler=args.scheduler, runs_reused=reused,
-                                   run_wall_time_s_sum=sum(r.get("wall_time_s", 0.0) for r in records)), out)
+    paths = STUDY.write_outputs(STUDY.with_header(analysis, quick=quick, study_key=study.key, **timing,
+                                                  jobs=args.jobs, scheduler=args.scheduler, runs_reused=reused,
+                                                  run_wall_time_s_sum=sum(r.get("wall_time_s", 0.0) for r in records)),
+                                out)
     c = analysis["claims"]["C12"]
     print(f"{len(records)} runs ({len(study.tasks)} in the study) in {wall:.1f} s; wrote:")
     for p in paths:

@@ -139,7 +139,7 @@ def main(argv=None) -> int:
         wall += w
         cells.append((cell, records, study.settings))
     from mixopt.studies.reference_check import ReferenceBeaten
-    from mixopt.studies.suite_report import document, write_outputs
+    from mixopt.studies.suite_report import STUDY
 
     try:
         analysis = SU.analyse(cells, references, budgets, methods=methods)
@@ -148,8 +148,9 @@ def main(argv=None) -> int:
         return 1
     quick = args.quick or runs is not None or set(problems) != set(SU.PROBLEMS) or budgets != list(SU.BUDGETS)
     settings = {"problems": problems, "methods": methods, "budgets": budgets, "runs": runs, "seed": args.seed}
-    paths = write_outputs(document(analysis, settings=settings, quick=quick, study_wall_time_s=wall, jobs=args.jobs,
-                                   scheduler=args.scheduler, methods=methods, studies=[s.key for _, s in studies]), out)
+    paths = STUDY.write_outputs(STUDY.with_header(analysis, settings=settings, quick=quick, study_wall_time_s=wall,
+                                                  jobs=args.jobs, scheduler=args.scheduler, methods=methods,
+                                                  studies=[s.key for _, s in studies]), out)
     print(f"{sum(len(c[1]) for c in cells)} runs in {wall:.1f} s; wrote:")
     for p in paths:
         print(f"  {p}")

@@ -9,11 +9,13 @@ document defines one module attribute, ``STUDY``, a :class:`StudyContract`:
   :class:`~mixopt.harness.runner.Study` (resumable, parallel); an analysis reads the runs with
   :func:`~mixopt.harness.records.ok` and refuses missing ones with :func:`require_finished`;
 * its **analysis**: the function that turns runs (or a simulation) into the document's body;
-* its one ``write_outputs(doc, out)``: the document through :meth:`StudyContract.write_document`
-  (the one JSON writer, :func:`~mixopt.harness.io.write_json`, after a check that the document
-  opens with the one header, :func:`~mixopt.harness.io.header`), then its report and figures;
-  and ``figures_from_results(results_dir)``, which redraws the report and figures from the
-  committed document (:meth:`StudyContract.rebuild`);
+* its **report** and **outputs**: ``report(doc)``, the Markdown text of a document, and
+  ``outputs(doc, out)``, its figures (and any other file). The contract writes them:
+  :meth:`StudyContract.write_outputs` writes the document with the one JSON writer
+  (:func:`~mixopt.harness.io.write_json`), after a check that it opens with the one header
+  (:func:`~mixopt.harness.io.header`), then ``<name>.md`` and the outputs;
+  :meth:`StudyContract.figures_from_results` redraws the report and outputs from the committed
+  document. A module binds them as its own (``write_outputs = STUDY.write_outputs``);
 * its **claims**: ``doc["claims"][id]`` with a ``verdict`` of the one vocabulary
   (:class:`Verdict`), and for each claim a one-line reading of our figure for the verdict table.
 
@@ -35,7 +37,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from .io import HEADER, write_json
+from .io import HEADER, atomic_write, header, write_json
 from .records import missing
 
 
@@ -120,15 +122,20 @@ class StudyContract:
         Its heading in the report page (``index.html``).
     analysis
         The function that makes the document's body (from runs, or from a simulation).
-    write_outputs
-        ``write_outputs(doc, out) -> [paths]``: the document through :meth:`write_document`,
-        its report and its figures, into the folder ``out``.
-    figures_from_results
-        ``figures_from_results(results_dir) -> [paths]``: the report and the figures redrawn
-        from the committed document (:meth:`rebuild`); ``[]`` when it is absent.
+    report
+        ``report(doc) -> str``: the Markdown report of a document, written as ``<name>.md``.
+    outputs
+        ``outputs(doc, out) -> [paths]``: the figures (and any other file) of a document, written
+        into the folder ``out`` after the report; None for a study with none.
     runs
         The function that builds the study's :class:`~mixopt.harness.runner.Study` (or its
         studies), or None for a study without optimiser runs.
+    store
+        ``store(doc) -> doc``: what of a document is written (default: all of it); the
+        validation study keeps its time series out of its JSON, and adds its header here.
+    view
+        ``view(doc) -> doc``: the document as the report and outputs read it (default: as it
+        is); the comparison redraws its ECDF under today's targets.
     claims
         The claims it judges for the verdict table: claim id -> our figure in one line, read
         from ``doc["claims"][id]``. Each claim is judged by one study.
@@ -150,9 +157,11 @@ class StudyContract:
     name: str
     title: str
     analysis: Callable[..., Any]
-    write_outputs: Callable[[dict, Path], list]
-    figures_from_results: Callable[[Path], list]
+    report: Callable[[dict], str]
+    outputs: Callable[[dict, Path], list] | None = None
     runs: Callable[..., Any] | None = None
+    store: Callable[[dict], dict] | None = None
+    view: Callable[[dict], dict] | None = None
     claims: Mapping[str, Callable[[Mapping[str, Any]], str]] = field(default_factory=dict)
     command: str = ""
     legacy_claims: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
@@ -166,7 +175,7 @@ class StudyContract:
             raise ValueError(f"a study's name is a lower-case identifier (its file names), got {self.name!r}")
         if not self.title:
             raise ValueError(f"study {self.name!r}: give it a title (its heading in the report page)")
-        for what in ("analysis", "write_outputs", "figures_from_results"):
+        for what in ("analysis", "report"):
             if not callable(getattr(self, what)):
                 raise ValueError(f"study {self.name!r}: {what} must be a function, got {getattr(self, what)!r}")
         bad = [c for c in (*self.claims, *self.legacy_claims) if not _CLAIM.fullmatch(c)]
@@ -184,11 +193,35 @@ class StudyContract:
         return f"{self.name}.json"
 
     @property
-    def report(self) -> str:
+    def report_file(self) -> str:
         """The report's file name, ``<name>.md``."""
         return f"{self.name}.md"
 
     # -- documents ---------------------------------------------------------------------------
+    def with_header(self, body: Mapping[str, Any], *, quick: bool, settings: Mapping[str, Any] | None = None,
+                    **extra: Any) -> dict[str, Any]:
+        """A study document: the header (:func:`~mixopt.harness.io.header`, of ``settings``,
+        default the body's own), ``extra`` (timings, jobs, study keys), then the body."""
+        return {**header(body["settings"] if settings is None else settings, quick=quick), **extra, **body}
+
+    def write_outputs(self, doc: dict[str, Any], out: str | Path) -> list:
+        """The study's one writer: ``<out>/<name>.json`` (:meth:`write_document`, of what
+        :attr:`store` keeps), then its report and outputs (:meth:`draw`). Returns the paths."""
+        stored = doc if self.store is None else self.store(doc)
+        return [self.write_document(stored, out), *self.draw(doc, out)]
+
+    def figures_from_results(self, results_dir: str | Path) -> list:
+        """The report and outputs redrawn from the committed ``<results_dir>/<name>.json`` (no
+        run; :meth:`read`), into ``results_dir``; ``[]`` when the study has not been run."""
+        doc = self.read(results_dir)
+        return [] if doc is None else self.draw(doc, results_dir)
+
+    def draw(self, doc: dict[str, Any], out: str | Path) -> list:
+        """``<out>/<name>.md`` (:attr:`report`) and the outputs of ``doc`` (through :attr:`view`)."""
+        doc = doc if self.view is None else self.view(doc)
+        md = atomic_write(Path(out) / self.report_file, self.report(doc))
+        return [md, *(self.outputs(doc, Path(out)) if self.outputs is not None else ())]
+
     def problems(self, doc: Mapping[str, Any]) -> list[str]:
         """Why ``doc`` breaks the contract, one line each (none: it follows it): it must open
         with the header (:data:`~mixopt.harness.io.HEADER`), and, for a study that judges
@@ -236,12 +269,6 @@ class StudyContract:
         if not p.exists():
             return None
         return self.upgrade(json.loads(p.read_text()))
-
-    def rebuild(self, results_dir: str | Path, build: Callable[[dict, Path], list]) -> list:
-        """``build(doc, results_dir)`` on the committed document (:meth:`read`): a study's
-        ``figures_from_results``; ``[]`` when the study has not been run."""
-        doc = self.read(results_dir)
-        return [] if doc is None else build(doc, Path(results_dir))
 
 
 def _at(doc: Mapping[str, Any], keys: tuple[str, ...]) -> Any:

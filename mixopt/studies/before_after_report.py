@@ -4,34 +4,15 @@ The study's contract (:data:`STUDY`) is declared here, beside its outputs."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from ..harness.contract import StudyContract
-from ..harness.io import atomic_write, markdown_table
 from ..harness.io import fmt as _f
+from ..harness.io import markdown_table
 from .before_after import VERDICT_RULE, run_before_after
 from .before_after_figures import before_after_figures
 
 INDEX_LABELS = {"mass_kg": "mass (kg)", "stiffness_n_per_mm": "stiffness (N/mm)",
                 "strength_margin_mpa": "strength margin (MPa)", "efficiency_pct": "energy efficiency (%)",
                 "fitness": "comprehensive fitness F (-)"}
-
-
-def write_outputs(doc: dict, out) -> list[Path]:
-    """``before_after.json`` (the contract's writer), the figures and ``before_after.md``."""
-    return [STUDY.write_document(doc, out), *figures_from_doc(doc, Path(out))]
-
-
-def figures_from_doc(doc: dict, out: Path) -> list[Path]:
-
-    paths = before_after_figures(doc, Path(out))
-    paths.append(atomic_write(Path(out) / "before_after.md", report(doc)))
-    return paths
-
-
-def figures_from_results(results_dir) -> list[Path]:
-    """Rebuild the before/after figures and ``before_after.md`` from ``<results_dir>/before_after.json``."""
-    return STUDY.rebuild(results_dir, figures_from_doc)
 
 
 def _rng(r, nd=4):
@@ -195,9 +176,13 @@ def _headline(d):
 
 STUDY = StudyContract(
     name="before_after", title="Best GA design vs baseline (Table 6, Figures 1-3)", analysis=run_before_after,
-    write_outputs=write_outputs, figures_from_results=figures_from_results,
+    report=report, outputs=before_after_figures,
     claims={**dict.fromkeys(("C1", "C2", "C3", "C4", "C5"), _headline), "C6": _c6, "C7": _c7, "C8": _c8,
             "C13": _c13, "C19": _c19},
     order=30, indent=2, allow_nan=False)
 
-__all__ = ["STUDY", "figures_from_doc", "figures_from_results", "report", "write_outputs"]
+#: the study's one writer and its redrawing, the contract's (:class:`~mixopt.harness.contract.StudyContract`)
+write_outputs = STUDY.write_outputs
+figures_from_results = STUDY.figures_from_results
+
+__all__ = ["STUDY", "figures_from_results", "report", "write_outputs"]

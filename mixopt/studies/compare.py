@@ -19,7 +19,7 @@ import numpy as np
 from ..fitness.fitness import OBJECTIVES
 from ..harness import statistics as S
 from ..harness.contract import MissingRuns, StudyContract, Verdict, require_finished
-from ..harness.io import atomic_write, header, markdown_table, timing_sentence
+from ..harness.io import atomic_write, markdown_table, timing_sentence
 from ..harness.io import fmt as _f
 from ..harness.records import ok, run_names
 from ..harness.runner import Study, Task, task_seed
@@ -295,25 +295,13 @@ def _early(out, a, b, frac=0.1):
 def document(analysis: dict, records: list[dict], *, quick: bool, **extra) -> dict:
     """The study document: the header, ``extra`` (the study key, the timings, the jobs), the
     analysis and every run's record, by method and run."""
-    return {**header(analysis["settings"], quick=quick), **extra, **analysis,
-            "runs": sorted(records, key=lambda r: (r["method"], r["task"]["run"]))}
+    runs = sorted(records, key=lambda r: (r["method"], r["task"]["run"]))
+    return STUDY.with_header({**analysis, "runs": runs}, quick=quick, **extra)
 
 
-def write_outputs(doc: dict, out) -> list[Path]:
-    """``compare.json`` (the contract's writer), ``compare.csv``, ``compare.md`` and the figures."""
-    out = Path(out)
-    paths = [STUDY.write_document(doc, out), atomic_write(out / "compare.csv", _csv(doc["runs"])),
-             atomic_write(out / "compare.md", report(doc))]
-    return paths + compare_figures(doc, out)
-
-
-def figures_from_results(results_dir) -> list[Path]:
-    """The figures and ``compare.md`` from ``compare.json``, its ECDF under today's targets (a
-    document analysed before they changed redraws right; ``mixopt compare`` rewrites the JSON)."""
-    def build(doc: dict, out: Path) -> list[Path]:
-        doc = refresh_ecdf(doc)
-        return compare_figures(doc, out) + [atomic_write(out / "compare.md", report(doc))]
-    return STUDY.rebuild(results_dir, build)
+def outputs(doc: dict, out: Path) -> list[Path]:
+    """``compare.csv`` and the figures."""
+    return [atomic_write(out / "compare.csv", _csv(doc["runs"])), *compare_figures(doc, out)]
 
 
 def _csv(runs: list[dict]) -> str:
@@ -473,11 +461,18 @@ def _c11(d):
             f"{span('convergence_generation')}, fluctuation {span('fluctuation_pct')} %")
 
 
+#: the report and figures read the ECDF under today's targets (refresh_ecdf): a document analysed
+#: before they changed redraws right (``mixopt compare`` rewrites the JSON)
 STUDY = StudyContract(name="compare", title="Optimiser comparison (GA / PSO / DE / SQP)", analysis=analyse,
-                      runs=build_study, write_outputs=write_outputs, figures_from_results=figures_from_results,
+                      report=report, outputs=outputs, runs=build_study, view=refresh_ecdf,
                       claims={"C9": _c9, "C10": _c10, "C11": _c11},
                       legacy_claims={c: ("paper", c) for c in ("C9", "C10", "C11")}, order=10,
                       tables="Comparison tables")
 
+#: the study's one writer and its redrawing, the contract's (:class:`~mixopt.harness.contract.StudyContract`)
+write_outputs = STUDY.write_outputs
+figures_from_results = STUDY.figures_from_results
+
 __all__ = ["DEFAULT_METHODS", "GAP_TARGETS", "STUDY", "MissingRuns", "analyse", "build_study", "document", "gap_pct",
-           "optimality_gaps", "paper_comparison", "reference_summary", "report", "write_outputs"]
+           "figures_from_results", "optimality_gaps", "outputs", "paper_comparison", "reference_summary", "report",
+           "write_outputs"]

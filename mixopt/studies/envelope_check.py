@@ -16,10 +16,10 @@ from typing import Any
 import numpy as np
 
 from ..harness.contract import StudyContract
-from ..harness.io import atomic_write, header, markdown_table
+from ..harness.io import markdown_table
 from ..spec.problem import default_problem_path
 
-__all__ = ["STUDY", "check_envelope", "designs", "document", "figures_from_results", "report", "write_outputs"]
+__all__ = ["STUDY", "check_envelope", "designs", "figures_from_results", "report", "write_outputs"]
 
 
 def designs(results: Path, problem) -> list[tuple[str, str, np.ndarray]]:
@@ -55,12 +55,6 @@ def check_envelope(problem, results: Path, *, density: int) -> dict[str, Any]:
                         zip(cases, checks)]}
 
 
-def document(body: dict, **extra) -> dict:
-    """The study document: the header (its setting is the grid density), the body
-    (:func:`check_envelope`), then ``extra`` (the problem file of another problem)."""
-    return {**header({"density": body["density"]}, quick=False), **body, **extra}
-
-
 def report(doc: dict) -> str:
     """``envelope_check.md``."""
     rows = [[d["name"], "yes" if d["feasible"] else "NO", d["conditions"], len(d["failing"]), d["worst_constraint"],
@@ -82,16 +76,9 @@ def report(doc: dict) -> str:
     return "\n".join(md)
 
 
-def write_outputs(doc: dict, out) -> list[Path]:
-    """``envelope_check.json`` (the contract's writer) and ``envelope_check.md``."""
-    return [STUDY.write_document(doc, out), atomic_write(Path(out) / "envelope_check.md", report(doc))]
-
-
-def figures_from_results(results_dir) -> list[Path]:
-    """Rebuild ``envelope_check.md`` from ``envelope_check.json`` (the check has no figure)."""
-    return STUDY.rebuild(results_dir, lambda doc, out: [atomic_write(out / "envelope_check.md", report(doc))])
-
-
 STUDY = StudyContract(name="envelope_check", title="Every design against the whole working envelope",
-                      analysis=check_envelope, write_outputs=write_outputs, figures_from_results=figures_from_results,
-                      order=14, indent=2)
+                      analysis=check_envelope, report=report, order=14, indent=2)
+
+#: the study's one writer and its redrawing, the contract's (:class:`~mixopt.harness.contract.StudyContract`)
+write_outputs = STUDY.write_outputs
+figures_from_results = STUDY.figures_from_results

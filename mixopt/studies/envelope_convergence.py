@@ -6,14 +6,12 @@ and writes ``envelope_convergence.json`` and ``.md``. The study's contract is :d
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from ..evaluation import Evaluator, default_config
 from ..fitness.fitness import Normalisation
 from ..harness.contract import StudyContract
-from ..harness.io import atomic_write, header, markdown_table
+from ..harness.io import markdown_table
 from ..problem import MixingArmProblem
 from .sampling import CONVERGENCE_METRICS
 
@@ -55,7 +53,7 @@ def envelope_convergence_study(n_designs: int = 12, seed: int = 7, points=(2, 3,
 
 def document(body: dict) -> dict:
     """The study document: the header (designs and grids) and the body (:func:`envelope_convergence_study`)."""
-    return {**header({"designs": body["designs"], "points": body["points"]}, quick=False), **body}
+    return STUDY.with_header(body, settings={"designs": body["designs"], "points": body["points"]}, quick=False)
 
 
 def report(doc: dict) -> str:
@@ -75,17 +73,10 @@ def report(doc: dict) -> str:
     return "\n".join(emd)
 
 
-def write_outputs(doc: dict, out) -> list[Path]:
-    """``envelope_convergence.json`` (the contract's writer) and ``envelope_convergence.md``."""
-    return [STUDY.write_document(doc, out), atomic_write(Path(out) / "envelope_convergence.md", report(doc))]
-
-
-def figures_from_results(results_dir) -> list[Path]:
-    """Rebuild ``envelope_convergence.md`` from ``envelope_convergence.json`` (the study has no figure)."""
-    return STUDY.rebuild(results_dir, lambda doc, out: [atomic_write(out / "envelope_convergence.md", report(doc))])
-
-
 STUDY = StudyContract(name="envelope_convergence", title="Envelope-grid convergence",
-                      analysis=envelope_convergence_study, write_outputs=write_outputs,
-                      figures_from_results=figures_from_results,
+                      analysis=envelope_convergence_study, report=report,
                       command="python3 tasks.py run sampling --envelope-convergence", order=75, indent=2)
+
+#: the study's one writer and its redrawing, the contract's (:class:`~mixopt.harness.contract.StudyContract`)
+write_outputs = STUDY.write_outputs
+figures_from_results = STUDY.figures_from_results

@@ -7,13 +7,11 @@ the analysis (:func:`mixopt.studies.league.family_answer`). The study's contract
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from ..harness.contract import StudyContract
-from ..harness.io import atomic_write, header, markdown_table, timing_sentence
 from ..harness.io import fmt as _f
+from ..harness.io import markdown_table, timing_sentence
 from .league import ERT_GAPS, LEFT_OUT, MIN_CHAMPION_RUNS, WALL_REFERENCE, analyse, build_study, family, library_of
 from .league_figures import league_figures
 
@@ -46,21 +44,7 @@ def document(analysis: dict, records: list[dict], *, quick: bool, **extra) -> di
     cost-ratio measurement), the analysis and one row per run (:func:`run_row`)."""
     f_ref, ratio = analysis["reference_fitness"], analysis["cost_ratio"]
     runs = [run_row(r, f_ref, ratio) for r in sorted(records, key=lambda r: (r["method"], r["task"]["run"]))]
-    return {**header(analysis["settings"], quick=quick), **extra, **analysis, "runs": runs}
-
-
-def write_outputs(doc: dict, out) -> list[Path]:
-    """``league.json`` (the contract's writer), ``league.md`` and the figures."""
-    out = Path(out)
-    return [STUDY.write_document(doc, out), atomic_write(out / "league.md", report(doc)), *league_figures(doc, out)]
-
-
-def figures_from_results(results_dir) -> list[Path]:
-    """``league.md`` and the league's figures redrawn from ``league.json`` (no run); ``[]``
-    when the league has not been run."""
-    def build(doc, out):
-        return [atomic_write(out / "league.md", report(doc)), *league_figures(doc, out)]
-    return STUDY.rebuild(results_dir, build)
+    return STUDY.with_header({**analysis, "runs": runs}, quick=quick, **extra)
 
 
 def _champ(c: dict) -> str:
@@ -193,5 +177,9 @@ def _ert(v, nd: int = 4) -> str:
 
 
 STUDY = StudyContract(name="league", title="League: every method at equal evaluation-equivalents", analysis=analyse,
-                      runs=build_study, write_outputs=write_outputs, figures_from_results=figures_from_results,
+                      report=report, outputs=league_figures, runs=build_study,
                       command="python3 tasks.py run compare --suite extended", order=20, tables="League tables")
+
+#: the study's one writer and its redrawing, the contract's (:class:`~mixopt.harness.contract.StudyContract`)
+write_outputs = STUDY.write_outputs
+figures_from_results = STUDY.figures_from_results

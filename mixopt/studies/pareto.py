@@ -22,8 +22,8 @@ from scipy.stats import spearmanr
 
 from ..fitness.fitness import OBJECTIVES, SENSES
 from ..harness.contract import StudyContract
-from ..harness.io import atomic_write, header, markdown_table, timing_sentence
 from ..harness.io import fmt as _fmt
+from ..harness.io import markdown_table, timing_sentence
 from ..harness.plotting import DPI, LABELS, pyplot
 from ..harness.records import ok
 from ..harness.runner import Study, Task, task_seed
@@ -170,25 +170,6 @@ def analyse(records: list[dict], settings: dict, problem: MixingArmProblem, ga: 
 
 
 # -- outputs ------------------------------------------------------------------------------------
-def document(analysis: dict, *, quick: bool, **extra) -> dict:
-    """The study document: the header, ``extra`` (the study key, the timings, the jobs) and the analysis."""
-    return {**header(analysis["settings"], quick=quick), **extra, **analysis}
-
-
-def write_outputs(doc: dict, out) -> list[Path]:
-    """``pareto.json`` (the contract's writer), ``pareto.md`` and the figure."""
-    return [STUDY.write_document(doc, out), *_report_and_figures(doc, Path(out))]
-
-
-def _report_and_figures(doc: dict, out: Path) -> list[Path]:
-    return [atomic_write(out / "pareto.md", report(doc)), *figures(doc, out)]
-
-
-def figures_from_results(results_dir: str | Path) -> list[Path]:
-    """Rebuild ``pareto.md`` and the figure from ``results_dir/pareto.json`` (no new runs)."""
-    return STUDY.rebuild(results_dir, _report_and_figures)
-
-
 def figures(doc: dict, out_dir: Path) -> list[Path]:
     plt = pyplot()
     from matplotlib.ticker import MaxNLocator  # lazy with pyplot (start-up cost)
@@ -352,5 +333,9 @@ def report(doc: dict) -> str:
     return "\n".join(L)
 
 
-STUDY = StudyContract(name="pareto", title="Pareto front (NSGA-II)", analysis=analyse, runs=build_study,
-                      write_outputs=write_outputs, figures_from_results=figures_from_results, order=60)
+STUDY = StudyContract(name="pareto", title="Pareto front (NSGA-II)", analysis=analyse, report=report, outputs=figures,
+                      runs=build_study, order=60)
+
+#: the study's one writer and its redrawing, the contract's (:class:`~mixopt.harness.contract.StudyContract`)
+write_outputs = STUDY.write_outputs
+figures_from_results = STUDY.figures_from_results

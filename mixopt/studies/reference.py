@@ -55,7 +55,6 @@ import casadi as ca
 import numpy as np
 
 from ..harness.contract import StudyContract
-from ..harness.io import atomic_write, header
 from ..optimisers.gradient_model import CountedModel, model_functions, scaled_graph
 from ..problem import MixingArmProblem
 from .certificate import kkt_certificate, summary
@@ -352,22 +351,15 @@ def load_reference(reference) -> dict | None:
 def document(result: dict, *, quick: bool, **extra) -> dict:
     """The study document: the header (the solver settings of :func:`best_known_optimum`'s
     ``result``), the result, then ``extra`` (the problem file of another problem)."""
-    return {**header(result["settings"], quick=quick), **result, **extra}
-
-
-def write_outputs(doc: dict, out) -> list[Path]:
-    """``reference.json`` (the contract's writer) and ``reference.md`` (the study has no figure)."""
-    return [STUDY.write_document(doc, out), atomic_write(Path(out) / "reference.md", report(doc))]
-
-
-def figures_from_results(results_dir) -> list[Path]:
-    """Rebuild ``reference.md`` from ``<results_dir>/reference.json``."""
-    return STUDY.rebuild(results_dir, lambda doc, out: [atomic_write(out / "reference.md", report(doc))])
+    return {**STUDY.with_header(result, quick=quick), **extra}
 
 
 STUDY = StudyContract(name="reference", title="Best-known optimum (every material assignment, multi-start IPOPT)",
-                      analysis=best_known_optimum, write_outputs=write_outputs, figures_from_results=figures_from_results,
-                      order=12)
+                      analysis=best_known_optimum, report=report, order=12)
+
+#: the study's one writer and its redrawing, the contract's (:class:`~mixopt.harness.contract.StudyContract`)
+write_outputs = STUDY.write_outputs
+figures_from_results = STUDY.figures_from_results
 
 __all__ = ["DEFAULTS", "STUDY", "ParametricSolver", "QUICK", "QUICK_ASSIGNMENTS", "best_known_optimum", "document",
            "figures_from_results", "load_reference", "local_check", "quick_assignments", "report", "write_outputs"]

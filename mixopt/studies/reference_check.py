@@ -26,10 +26,9 @@ import numpy as np
 from scipy.optimize import minimize
 
 from ..harness.contract import StudyContract
-from ..harness.io import atomic_write, header
 
 __all__ = ["FD_STEP", "STUDY", "TOLERANCE", "ReferenceBeaten", "beaten_by", "check_reference", "check_runs",
-           "committed_runs", "document", "slsqp_exact", "write_outputs"]
+           "committed_runs", "figures_from_results", "slsqp_exact", "write_outputs"]
 
 #: how far (relative) a solve or a run may exceed F_ref before the reference is beaten: the
 #: solvers' own stopping tolerances are about 1e-8 in F, and a real better optimum is found by
@@ -188,22 +187,10 @@ def report(doc: dict) -> str:
     return "\n".join(L) + "\n"
 
 
-def document(result: dict, *, settings: dict) -> dict:
-    """The study document: the header (``settings``: the options :func:`check_reference` was
-    given) and ``result``."""
-    return {**header(settings, quick=False), **result}
-
-
-def write_outputs(doc: dict, out) -> list[Path]:
-    """``reference_check.json`` (the contract's writer) and ``reference_check.md``."""
-    return [STUDY.write_document(doc, out), atomic_write(Path(out) / "reference_check.md", report(doc))]
-
-
-def figures_from_results(results_dir) -> list[Path]:
-    """Rebuild ``reference_check.md`` from ``reference_check.json`` (the check has no figure)."""
-    return STUDY.rebuild(results_dir, lambda doc, out: [atomic_write(out / "reference_check.md", report(doc))])
-
-
 STUDY = StudyContract(name="reference_check", title="Does the reference hold? (independent solves, committed runs)",
-                      analysis=check_reference, write_outputs=write_outputs, figures_from_results=figures_from_results,
+                      analysis=check_reference, report=report,
                       command="python3 tasks.py run check_reference", order=13)
+
+#: the study's one writer and its redrawing, the contract's (:class:`~mixopt.harness.contract.StudyContract`)
+write_outputs = STUDY.write_outputs
+figures_from_results = STUDY.figures_from_results

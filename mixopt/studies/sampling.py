@@ -10,7 +10,6 @@ runs them. The study's contract is :data:`STUDY`.
 from __future__ import annotations
 
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -19,7 +18,7 @@ from ..evaluation import Evaluator, default_config
 from ..fitness.fitness import OBJECTIVES, Normalisation, default_settings
 from ..fitness.provenance import model_fingerprint
 from ..harness.contract import StudyContract
-from ..harness.io import atomic_write, header, markdown_table
+from ..harness.io import markdown_table
 from ..problem import MixingArmProblem
 from ..problem.normalisation import problem_fingerprint
 
@@ -105,7 +104,7 @@ def document(body: dict) -> dict:
     """The study document: the header (sample size and seed; a quick study is a smaller sample
     than the problem file's) and the body (:func:`sampling_study`)."""
     settings = {"samples": body["samples"], "seed": body["seed"], "convergence": "convergence" in body}
-    return {**header(settings, quick=body["samples"] < default_settings().samples), **body}
+    return STUDY.with_header(body, settings=settings, quick=body["samples"] < default_settings().samples)
 
 
 def report(doc: dict) -> str:
@@ -136,16 +135,9 @@ def report(doc: dict) -> str:
     return "\n".join(md)
 
 
-def write_outputs(doc: dict, out) -> list[Path]:
-    """``sampling.json`` (the contract's writer) and ``sampling.md``."""
-    return [STUDY.write_document(doc, out), atomic_write(Path(out) / "sampling.md", report(doc))]
-
-
-def figures_from_results(results_dir) -> list[Path]:
-    """Rebuild ``sampling.md`` from ``sampling.json`` (the study has no figure)."""
-    return STUDY.rebuild(results_dir, lambda doc, out: [atomic_write(out / "sampling.md", report(doc))])
-
-
 STUDY = StudyContract(name="sampling", title="Latin hypercube sample of the design space (Tables 2-3)",
-                      analysis=sampling_study, write_outputs=write_outputs, figures_from_results=figures_from_results,
-                      order=74, indent=2)
+                      analysis=sampling_study, report=report, order=74, indent=2)
+
+#: the study's one writer and its redrawing, the contract's (:class:`~mixopt.harness.contract.StudyContract`)
+write_outputs = STUDY.write_outputs
+figures_from_results = STUDY.figures_from_results

@@ -25,8 +25,8 @@ from scipy.stats import kruskal, mannwhitneyu
 
 from ..harness import statistics as S
 from ..harness.contract import StudyContract, Verdict
-from ..harness.io import atomic_write, header, markdown_table, timing_sentence
 from ..harness.io import fmt as _fmt
+from ..harness.io import markdown_table, timing_sentence
 from ..harness.records import ok
 from ..harness.runner import Study, Task, task_seed
 from ..optimisers.base import DEFAULT_BUDGET
@@ -330,25 +330,6 @@ def _f(v):
 
 
 # -- outputs --------------------------------------------------------------------------------------
-def document(analysis: dict, *, quick: bool, **extra) -> dict:
-    """The study document: the header, ``extra`` (the study key, the timings, the jobs) and the analysis."""
-    return {**header(analysis["settings"], quick=quick), **extra, **analysis}
-
-
-def write_outputs(doc: dict, out) -> list[Path]:
-    """``sensitivity.json`` (the contract's writer), ``sensitivity.md`` and the figures."""
-    return [STUDY.write_document(doc, out), *_report_and_figures(doc, Path(out))]
-
-
-def _report_and_figures(doc: dict, out: Path) -> list[Path]:
-    return [atomic_write(out / "sensitivity.md", report(doc)), *figures(doc, out)]
-
-
-def figures_from_results(results_dir: str | Path) -> list[Path]:
-    """Rebuild ``sensitivity.md`` and the figures from ``results_dir/sensitivity.json`` (no new runs)."""
-    return STUDY.rebuild(results_dir, _report_and_figures)
-
-
 def _grid_table(doc, key, nd=4) -> str:
     st = doc["settings"]
     rows = [[f"{pc:g}", *[_fmt(v, nd) for v in doc["grid"][key][i]]] for i, pc in enumerate(st["pc"])]
@@ -449,6 +430,9 @@ def _c12(d):
             f"(Kruskal-Wallis p = {d['kruskal_wallis']['fitness']['p']:.2f})")
 
 
-STUDY = StudyContract(name="sensitivity", title="GA rate sensitivity (C12)", analysis=analyse, runs=build_study,
-                      write_outputs=write_outputs, figures_from_results=figures_from_results, claims={"C12": _c12},
-                      legacy_claims={"C12": ("c12",)}, order=50)
+STUDY = StudyContract(name="sensitivity", title="GA rate sensitivity (C12)", analysis=analyse, report=report, outputs=figures,
+                      runs=build_study, claims={"C12": _c12}, legacy_claims={"C12": ("c12",)}, order=50)
+
+#: the study's one writer and its redrawing, the contract's (:class:`~mixopt.harness.contract.StudyContract`)
+write_outputs = STUDY.write_outputs
+figures_from_results = STUDY.figures_from_results

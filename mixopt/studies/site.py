@@ -28,7 +28,7 @@ def figure_groups() -> dict[str, str]:
 
 def table_reports() -> tuple[tuple[str, str], ...]:
     """``(report, heading)`` of each study whose report's tables the page shows, sortable."""
-    return tuple((c.report, c.tables) for c in contracts() if c.tables)
+    return tuple((c.report_file, c.tables) for c in contracts() if c.tables)
 
 
 def _slug(text: str) -> str:

@@ -6,17 +6,16 @@ The study's contract (:data:`STUDY`) is declared here, beside its outputs.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from ..harness.contract import StudyContract
-from ..harness.io import atomic_write, header, markdown_table
 from ..harness.io import fmt as _f
+from ..harness.io import markdown_table
 from ..harness.plotting import COLORS, DPI, pyplot
 from .sizing_front import STUDY_DEFAULTS, run_study
 
-__all__ = ["STUDY", "document", "figure", "figures_from_results", "report", "write_outputs"]
+__all__ = ["STUDY", "document", "figure", "figures_from_results", "outputs", "report", "write_outputs"]
 
 
 def document(spec: dict, parts: dict[str, dict], *, settings: dict, quick: bool, **extra) -> dict:
@@ -25,22 +24,12 @@ def document(spec: dict, parts: dict[str, dict], *, settings: dict, quick: bool,
     (the sub-problem, ``SizingSpec.to_json``), ``extra`` (the problem file of another problem)
     and the parts (``mixed``, ``baseline_materials``: :func:`~mixopt.studies.sizing_front.run_study`)."""
     chosen = {k: v for k, v in {**STUDY_DEFAULTS, **settings}.items() if k != "materials"}
-    doc: dict[str, Any] = {**header(chosen, quick=quick), "spec": spec, **extra}
-    return {**doc, **parts}
+    return STUDY.with_header({"spec": spec, **extra, **parts}, settings=chosen, quick=quick)
 
 
-def write_outputs(doc: dict, out) -> list[Path]:
-    """``sizing_front.json`` (the contract's writer), ``sizing_front.md`` and ``sizing_front.png``."""
-    return [STUDY.write_document(doc, out), *_report_and_figure(doc, Path(out))]
-
-
-def _report_and_figure(doc: dict, out: Path) -> list[Path]:
-    return [atomic_write(out / "sizing_front.md", report(doc)), figure(doc, out / "sizing_front.png")]
-
-
-def figures_from_results(results_dir) -> list[Path]:
-    """``sizing_front.md`` and ``sizing_front.png`` from ``sizing_front.json`` (no solve, no run)."""
-    return STUDY.rebuild(results_dir, _report_and_figure)
+def outputs(doc: dict, out: Path) -> list[Path]:
+    """``sizing_front.png``."""
+    return [figure(doc, out / "sizing_front.png")]
 
 
 def report(doc: dict) -> str:
@@ -183,4 +172,8 @@ def figure(doc: dict, path) -> Path:
 
 
 STUDY = StudyContract(name="sizing_front", title="Certified sizing front (geometric programming)", analysis=run_study,
-                      write_outputs=write_outputs, figures_from_results=figures_from_results, order=70)
+                      report=report, outputs=outputs, order=70)
+
+#: the study's one writer and its redrawing, the contract's (:class:`~mixopt.harness.contract.StudyContract`)
+write_outputs = STUDY.write_outputs
+figures_from_results = STUDY.figures_from_results

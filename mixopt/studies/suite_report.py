@@ -12,34 +12,14 @@ from pathlib import Path
 import numpy as np
 
 from ..harness.contract import StudyContract
-from ..harness.io import atomic_write, header, markdown_table
 from ..harness.io import fmt as _f
+from ..harness.io import markdown_table
 from ..harness.plotting import DPI, pyplot
 from .league_figures import STYLES
 from .suite import analyse, build_studies
 
 #: colours of the winner map (a family's cells; "-" where no family has the runs, or one only)
 FAMILY_COLOURS = {"gradient": "#3b75af", "evolutionary": "#e1812c", "hybrid": "#3a923a", "tie": "#999999"}
-
-
-def document(analysis: dict, *, settings: dict, quick: bool, **extra) -> dict:
-    """The study document: the header (``settings``: the suite's problems, methods, budgets,
-    runs and seed), ``extra`` (the timings, the jobs, the cells' study keys) and the analysis."""
-    return {**header(settings, quick=quick), **extra, **analysis}
-
-
-def write_outputs(doc: dict, out) -> list[Path]:
-    """``suite.json`` (the contract's writer), ``suite.md`` and the figures."""
-    return [STUDY.write_document(doc, out), *_report_and_figures(doc, Path(out))]
-
-
-def _report_and_figures(doc: dict, out: Path) -> list[Path]:
-    return [atomic_write(out / "suite.md", report(doc)), *suite_figures(doc, out)]
-
-
-def figures_from_results(results_dir) -> list[Path]:
-    """``suite.md`` and the suite's figures redrawn from ``suite.json`` (``[]`` if absent)."""
-    return STUDY.rebuild(results_dir, _report_and_figures)
 
 
 def cell_text(answer: dict) -> str:
@@ -149,5 +129,9 @@ def suite_figures(doc: dict, out_dir: Path) -> list[Path]:
     return paths
 
 
-STUDY = StudyContract(name="suite", title="Benchmark suite: problems x budgets", analysis=analyse, runs=build_studies,
-                      write_outputs=write_outputs, figures_from_results=figures_from_results, order=22)
+STUDY = StudyContract(name="suite", title="Benchmark suite: problems x budgets", analysis=analyse, report=report,
+                      outputs=suite_figures, runs=build_studies, order=22)
+
+#: the study's one writer and its redrawing, the contract's (:class:`~mixopt.harness.contract.StudyContract`)
+write_outputs = STUDY.write_outputs
+figures_from_results = STUDY.figures_from_results

@@ -4,31 +4,13 @@ The study's contract (:data:`STUDY`) is declared here, beside its outputs."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from ..harness.contract import StudyContract
-from ..harness.io import atomic_write, markdown_table
 from ..harness.io import fmt as _f
+from ..harness.io import markdown_table
 from .surfaces import LOW_LOAD_N, run_surfaces
 from .surfaces_figures import surface_figures
-
-
-def write_outputs(doc: dict, out) -> list[Path]:
-    """``surfaces.json`` (the contract's writer), the figures and ``surfaces.md``."""
-    return [STUDY.write_document(doc, out), *figures_from_doc(doc, Path(out))]
-
-
-def figures_from_doc(doc: dict, out: Path) -> list[Path]:
-    paths = surface_figures(doc, Path(out))
-    paths.append(atomic_write(Path(out) / "surfaces.md", report(doc)))
-    return paths
-
-
-def figures_from_results(results_dir) -> list[Path]:
-    """Rebuild the surface figures and ``surfaces.md`` from ``<results_dir>/surfaces.json``."""
-    return STUDY.rebuild(results_dir, figures_from_doc)
 
 
 def report(doc: dict) -> str:
@@ -163,7 +145,11 @@ def _c15(d):
 
 
 STUDY = StudyContract(name="surfaces", title="Working-condition surfaces (Figures 4-5)", analysis=run_surfaces,
-                      write_outputs=write_outputs, figures_from_results=figures_from_results,
-                      claims={"C14": _c14, "C15": _c15}, order=40, indent=2, allow_nan=False)
+                      report=report, outputs=surface_figures, claims={"C14": _c14, "C15": _c15}, order=40,
+                      indent=2, allow_nan=False)
 
-__all__ = ["STUDY", "figures_from_doc", "figures_from_results", "report", "write_outputs"]
+#: the study's one writer and its redrawing, the contract's (:class:`~mixopt.harness.contract.StudyContract`)
+write_outputs = STUDY.write_outputs
+figures_from_results = STUDY.figures_from_results
+
+__all__ = ["STUDY", "figures_from_results", "report", "write_outputs"]

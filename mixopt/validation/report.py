@@ -10,39 +10,29 @@ from pathlib import Path
 import numpy as np
 
 from ..harness.contract import StudyContract
-from ..harness.io import atomic_write, header, markdown_table
 from ..harness.io import fmt as _f
+from ..harness.io import header, markdown_table
 from .cases import SIMULATION_NOTE
 from .report_figures import figures
 from .suite import run_validation
 
 
-def document(doc: dict) -> tuple[dict, dict]:
-    """``(the study document, the tracking time series)`` of :func:`~mixopt.validation.suite.run_validation`'s
-    result: the header (:func:`~mixopt.harness.io.header`, from its settings) and then its body,
-    without the time series under ``multibody._series`` (drawn, not stored). A document that
-    has its header already keeps it."""
-    series = doc["multibody"].get("_series", {})
-    clean = {**header(doc["settings"], quick=bool(doc["settings"].get("quick"))), **doc}
-    clean["multibody"] = {k: v for k, v in doc["multibody"].items() if k != "_series"}
-    return clean, series
+def document(doc: dict) -> dict:
+    """The study document of :func:`~mixopt.validation.suite.run_validation`'s result, what
+    ``validation.json`` stores: the header (:func:`~mixopt.harness.io.header`, from its
+    settings; a document that has one keeps it), then its body without the tracking time
+    series under ``multibody._series`` (drawn, not stored)."""
+    return {**header(doc["settings"], quick=bool(doc["settings"].get("quick"))), **_stored(doc)}
 
 
-def write_outputs(doc: dict, out) -> list[Path]:
-    """``validation.json`` (the contract's writer, :func:`document`), the figures and ``validation.md``."""
-    clean, series = document(doc)
-    paths = [STUDY.write_document(clean, out)]
-    paths += figures(clean, series, Path(out))
-    paths.append(atomic_write(Path(out) / "validation.md", report(clean)))
-    return paths
+def _stored(doc: dict) -> dict:
+    return {**doc, "multibody": {k: v for k, v in doc["multibody"].items() if k != "_series"}}
 
 
-def figures_from_results(results_dir) -> list[Path]:
-    """Every validation figure but the tracking time series (``validation.json`` does not store
-    them; ``python -m benchmarks.validate`` redraws that one), and ``validation.md``."""
-    def build(doc: dict, out: Path) -> list[Path]:
-        return figures(doc, {}, out) + [atomic_write(out / "validation.md", report(doc))]
-    return STUDY.rebuild(results_dir, build)
+def _figures(doc: dict, out: Path) -> list[Path]:
+    """The figures: of a committed document every one but the tracking time series, which
+    ``validation.json`` does not store (``python -m benchmarks.validate`` draws it)."""
+    return figures(_stored(doc), doc["multibody"].get("_series", {}), out)
 
 
 # -- Markdown ------------------------------------------------------------------------------------
@@ -378,7 +368,10 @@ def _c18(d):
 
 #: C8 is in the document too (the prototype stand-in's energy); the verdict table reads the
 #: before/after study's, whose optimised design is the comparison's
-STUDY = StudyContract(name="validation", title="Model validation", analysis=run_validation,
-                      write_outputs=write_outputs, figures_from_results=figures_from_results,
-                      claims={"C16": _c16, "C17": _c17, "C18": _c18}, command="python3 tasks.py run validate",
-                      order=80, allow_nan=False)
+STUDY = StudyContract(name="validation", title="Model validation", analysis=run_validation, report=report,
+                      outputs=_figures, store=document, claims={"C16": _c16, "C17": _c17, "C18": _c18},
+                      command="python3 tasks.py run validate", order=80, allow_nan=False)
+
+#: the study's one writer and its redrawing, the contract's (:class:`~mixopt.harness.contract.StudyContract`)
+write_outputs = STUDY.write_outputs
+figures_from_results = STUDY.figures_from_results
