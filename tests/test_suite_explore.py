@@ -32,7 +32,7 @@ def _record(method: str, run: int, nfev: list[int], gaps: list[float], f_ref: fl
     best = list(np.maximum.accumulate([f_ref * (1 - g / 100) for g in gaps]))
     return {"method": method, "fitness": best[-1], "nfev": nfev[-1], "njev": 0, "wall_time_s": 0.01 * nfev[-1],
             "status": "success", "feasible": True, "history": {"nfev": nfev, "best": best, "extra": {}},
-            "task": {"run": run}}
+            "task": {"run": run, "budget": int(max(nfev))}}  # a run serves budgets up to its own
 
 
 def _cells(seed: int = 0) -> tuple[list, dict]:
