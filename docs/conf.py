@@ -42,7 +42,7 @@ nitpicky = True
 # other libraries' classes (autodoc's "Bases:" lines): no inventory of theirs is fetched (the
 # build runs offline), so they cannot resolve
 nitpick_ignore = [("py:class", "collections.abc.Mapping"), ("py:class", "casadi.casadi.Function"),
-                  ("py:class", "casadi.casadi.Callback")]
+                  ("py:class", "casadi.casadi.Callback"), ("py:class", "enum.StrEnum")]
 
 # headings of the included README sections start below level 1, by design
 suppress_warnings = ["myst.header"]

@@ -20,7 +20,7 @@ document defines one module attribute, ``STUDY``, a :class:`StudyContract`:
   (:class:`Verdict`), and for each claim a one-line reading of our figure for the verdict table.
 
 :func:`discover` finds every ``STUDY`` of the packages it is given; ``mixopt figures``,
-``mixopt report`` and the verdict table use it (:mod:`mixopt.studies.catalogue`), so a new
+``mixopt report`` and the verdict table use it (``mixopt.studies.catalogue``), so a new
 study appears in all three by defining ``STUDY``.
 """
 

@@ -4,7 +4,7 @@ The facts live in ``data/metrics.toml``, one ``[[metric]]`` per metric of the ev
 its reason beside it (see that file's header for the fields). Everything that needs one of
 them asks here:
 
-* the problem file (:mod:`mixopt.spec.problem`): an objective's sense, and its AHP criterion
+* the problem file (``mixopt.spec.problem``): an objective's sense, and its AHP criterion
   by default;
 * the envelope (:mod:`mixopt.evaluation.envelope`) and the gradient model
   (:mod:`mixopt.problem.graph`): how a metric aggregates over the working conditions;
