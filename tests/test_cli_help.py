@@ -78,7 +78,7 @@ def test_every_option_has_help_and_progress_has_one_spelling(name, monkeypatch):
 
 
 def test_the_check_finds_a_wrong_name_a_missing_help_and_a_second_progress_spelling():
-    p = argparse.ArgumentParser(prog="python -m benchmarks.thing")
+    p = argparse.ArgumentParser(prog="python3 tasks.py run thing")
     p.add_argument("--seed", type=int)
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     problems = parser_problems(p, "thing")

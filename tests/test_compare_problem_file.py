@@ -1,4 +1,4 @@
-"""``python -m benchmarks.compare --problem FILE``: the paper suite on another machine's problem file."""
+"""``python3 tasks.py run compare --problem FILE``: the paper suite on another machine's problem file."""
 
 from __future__ import annotations
 

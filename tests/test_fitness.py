@@ -87,7 +87,7 @@ def test_stored_normalisation_belongs_to_this_model():
     """Fails when the model changed without regenerating the stored sample (benchmarks.sampling)."""
     n = load_normalisation()
     assert n.provenance["model"] == model_fingerprint(), (
-        "stored normalisation is stale: run `python -m benchmarks.sampling --write-normalisation`")
+        "stored normalisation is stale: run `python3 tasks.py run sampling --write-normalisation`")
     assert np.all(n.maximum > n.minimum)
 
 

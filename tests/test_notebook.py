@@ -193,13 +193,13 @@ def test_the_league_notebook_names_a_missing_document_and_stops(tmp_path, monkey
     assert failed == [1]
     (err,) = [o for o in code[1].outputs if o.output_type == "error"]
     assert err["traceback"] == [f"No suite document at {missing} (named by {SUITE_ENV}): make one with "
-                                f"`python -m benchmarks.suite --out {missing.parent}`, or unset {SUITE_ENV} to read "
+                                f"`python3 tasks.py run suite --out {missing.parent}`, or unset {SUITE_ENV} to read "
                                 f"{ROOT / 'results' / 'suite.json'}."]  # the sentence alone, no traceback
     assert all(c.execution_count is None and not c.outputs for c in code[2:])
 
 
 @pytest.mark.skipif(not (ROOT / "results" / "suite.json").exists(),
-                    reason="results/suite.json is not committed yet (python -m benchmarks.suite)")
+                    reason="results/suite.json is not committed yet (python3 tasks.py run suite)")
 def test_the_league_notebook_runs_on_the_committed_suite(tmp_path, monkeypatch):
     nb, error = _run_league(tmp_path, monkeypatch, None)
     assert error is None, error

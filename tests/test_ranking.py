@@ -52,7 +52,7 @@ LEAGUE = COMMITTED.with_name("league.json")
 @pytest.fixture(scope="module")
 def committed_league():
     if not LEAGUE.is_file():  # the lead commits it with the full extended study
-        pytest.skip(f"{LEAGUE} is not committed yet: run python -m benchmarks.compare --suite extended")
+        pytest.skip(f"{LEAGUE} is not committed yet: run python3 tasks.py run compare --suite extended")
     doc = json.loads(LEAGUE.read_text())
     # the pairs among the quick variant's methods, Holm-corrected within that family (the
     # league's own table corrects over every pair of its 18 methods)

@@ -195,8 +195,8 @@ def test_the_suite_document_is_found_or_named_with_its_command(tmp_path):
     with pytest.raises(SX.SuiteMissing) as e:
         SX.suite_path({}, committed)
     msg = str(e.value)
-    assert msg.startswith(f"No suite document at {committed}: make it with `python -m benchmarks.suite`")
-    assert "`python -m benchmarks.suite --quick`" in msg and f"{SX.ENV}=" in msg
+    assert msg.startswith(f"No suite document at {committed}: make it with `python3 tasks.py run suite`")
+    assert "`python3 tasks.py run suite --quick`" in msg and f"{SX.ENV}=" in msg
     assert e.value._render_traceback_() == [msg]  # a notebook shows the sentence, no traceback
     committed.parent.mkdir()
     committed.write_text("{}")

@@ -1,4 +1,4 @@
-"""Before / after: ``python -m benchmarks.before_after [--quick] [--out results]``.
+"""Before / after: ``python3 tasks.py run before_after [--quick] [--out results]``.
 
 The best GA design of ``compare.json`` against the baseline: the headline changes (C1-C5), a
 table in the form of the paper's Table 6 over working conditions (C13), the prototype rows

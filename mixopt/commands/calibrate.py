@@ -1,4 +1,4 @@
-"""Re-solve the baseline calibration: ``python -m benchmarks.calibrate``.
+"""Re-solve the baseline calibration: ``python3 tasks.py run calibrate``.
 
 Prints the two constants that put the baseline on the paper's 726 kg and 960 N/mm, beside
 the values frozen in ``mixopt/evaluation/data/model.toml``. ``--write`` replaces the frozen

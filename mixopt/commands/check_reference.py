@@ -1,6 +1,6 @@
 """Check that the reference optimum holds: independent SLSQP solves on the exact model and every committed run.
 
-``python -m benchmarks.check_reference`` reads ``reference.json`` of the results folder, runs
+``python3 tasks.py run check_reference`` reads ``reference.json`` of the results folder, runs
 scipy's SLSQP (forward differences on ``problem.evaluate``) from the baseline's geometry, the
 reference design and random points in the best material assignments, and reads every run of
 ``compare.json`` and ``league.json`` there. Anything that beats F_ref by more than 1e-6
@@ -44,7 +44,7 @@ def main(argv=None) -> int:
     elif args.random_starts < 0:
         err = f"--random-starts must be >= 0, got {args.random_starts}"
     elif not os.path.isfile(os.path.join(folder, "reference.json")):
-        err = f"no reference.json in {folder!r}; run python -m benchmarks.reference first"
+        err = f"no reference.json in {folder!r}; run python3 tasks.py run reference first"
     if err:
         print(f"check_reference: error: {err}", file=sys.stderr)
         return 2

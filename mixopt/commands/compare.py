@@ -1,4 +1,4 @@
-"""The paper's optimiser comparison: ``python -m benchmarks.compare``.
+"""The paper's optimiser comparison: ``python3 tasks.py run compare``.
 
 ``--suite extended`` runs the league instead (:mod:`mixopt.studies.league`: the project's
 gradient, hybrid and evolutionary methods and the library adapters, ``--runs`` each for the

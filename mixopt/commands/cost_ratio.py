@@ -1,4 +1,4 @@
-"""Cost of one gradient evaluation in evaluation-equivalents: ``python -m benchmarks.cost_ratio``.
+"""Cost of one gradient evaluation in evaluation-equivalents: ``python3 tasks.py run cost_ratio``.
 
 On this machine, for the problem's CasADi model (the functions the gradient methods call,
 :func:`mixopt.optimisers.gradient_model.model_functions`, at KS ``--smooth``):

@@ -1,4 +1,4 @@
-"""Do the optimised designs serve the whole working envelope? ``python -m benchmarks.envelope_check``.
+"""Do the optimised designs serve the whole working envelope? ``python3 tasks.py run envelope_check``.
 
 Reads the committed comparison (``compare.json``: the best run of every method), the extended
 league (``league.json``, if present) and the best-known optimum (``reference.json``: the F_ref

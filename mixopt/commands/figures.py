@@ -1,4 +1,4 @@
-"""Rebuild every figure and report table from the committed data: ``python -m benchmarks.figures``.
+"""Rebuild every figure and report table from the committed data: ``python3 tasks.py run figures``.
 
 No optimiser run, no simulation: every study redraws its figures and Markdown report from its
 JSON in the results folder (default ``results/``), in well under two minutes. The studies are

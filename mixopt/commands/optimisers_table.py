@@ -1,4 +1,4 @@
-"""Every optimiser once on the default problem: ``python -m benchmarks.optimisers_table``.
+"""Every optimiser once on the default problem: ``python3 tasks.py run optimisers_table``.
 
 One seed, the full default budget (15,000 evaluations = population 100 x 150 generations for
 the stochastic methods; SQP stops by its iteration limit and reports its evaluations beside

@@ -1,4 +1,4 @@
-"""Pareto trade-offs of the four objectives: ``python -m benchmarks.pareto``.
+"""Pareto trade-offs of the four objectives: ``python3 tasks.py run pareto``.
 
 Runs NSGA-II a few times (default 4 seeds, population 100 x 150 generations) in a process
 pool (default) or on a Dask cluster, merges the fronts into one non-dominated set, places

@@ -1,4 +1,4 @@
-"""Dynamics speed and size: ``python -m benchmarks.perf_dynamics``.
+"""Dynamics speed and size: ``python3 tasks.py run perf_dynamics``.
 
 Prints, for the reference arm: the expression size (``n_instructions``) of M, C, G and the
 inverse dynamics; the per-sample time of inverse dynamics batched over N samples, for the

@@ -1,4 +1,4 @@
-"""Design-evaluation throughput: ``python -m benchmarks.perf_eval``.
+"""Design-evaluation throughput: ``python3 tasks.py run perf_eval``.
 
 Prints, all measured in this run on one core (the batch loop runs in one thread):
 

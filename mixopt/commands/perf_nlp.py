@@ -1,4 +1,4 @@
-"""Gradient solvers on compiled C vs on CasADi's virtual machine: ``python -m benchmarks.perf_nlp``.
+"""Gradient solvers on compiled C vs on CasADi's virtual machine: ``python3 tasks.py run perf_nlp``.
 
 IPOPT (L-BFGS Hessian) on the scaled parametric model of
 ``MixingArmProblem.casadi_model_parametric`` (continuous genes scaled to [0, 1], material

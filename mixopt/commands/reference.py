@@ -1,10 +1,10 @@
-"""Best-known optimum of the full design problem: ``python -m benchmarks.reference``.
+"""Best-known optimum of the full design problem: ``python3 tasks.py run reference``.
 
 Enumerates every material assignment (4^3 = 64) and runs IPOPT on the continuous genes from
 the baseline and random starts (one parametric CasADi solver per smoothing level, built once),
 re-evaluates every local optimum with the exact model and writes the best feasible design
 with its provenance to ``reference.json`` and ``reference.md`` (default folder: results/).
-``python -m benchmarks.compare`` measures each method's optimality gap against it.
+``python3 tasks.py run compare`` measures each method's optimality gap against it.
 ``--gaps results/compare.json`` prints the gaps of an existing comparison instead.
 """
 
@@ -45,7 +45,7 @@ def gaps_table(compare_path: str, reference_path: str) -> str:
 
     ref = load_reference(reference_path)
     if ref is None:
-        raise FileNotFoundError(f"no reference at {reference_path}; run python -m benchmarks.reference first")
+        raise FileNotFoundError(f"no reference at {reference_path}; run python3 tasks.py run reference first")
     f_ref = ref["reference"]["fitness"]
     with open(compare_path) as fh:
         doc = json.load(fh)

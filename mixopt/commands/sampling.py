@@ -1,4 +1,4 @@
-"""Latin hypercube sample of the design space: ``python -m benchmarks.sampling``.
+"""Latin hypercube sample of the design space: ``python3 tasks.py run sampling``.
 
 Writes ``results/sampling.{json,md}`` in the form of the paper's Tables 2 and 3 (min, max,
 mean, std of every gene and metric, beside the paper's values), and with

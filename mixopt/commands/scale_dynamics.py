@@ -1,4 +1,4 @@
-"""Cost of deriving and compiling a long arm's dynamics: ``python -m benchmarks.scale_dynamics``.
+"""Cost of deriving and compiling a long arm's dynamics: ``python3 tasks.py run scale_dynamics``.
 
 For each number of joints asked for (default 6 and 12), a fresh Python process builds a
 random serial arm, calls ``arm.dynamics()`` and then every public function of it once (so

@@ -1,4 +1,4 @@
-"""GA operator sensitivity (claim C12): ``python -m benchmarks.sensitivity``.
+"""GA operator sensitivity (claim C12): ``python3 tasks.py run sensitivity``.
 
 Runs the paper's GA on a grid of crossover rates pc x mutation rates pm (default 5 x 5:
 pc 0.70-0.90, pm 0.02-0.10, 10 seeds per cell, population 100 x 150 generations), in a

@@ -1,4 +1,4 @@
-"""Certified mass-stiffness front of the sizing sub-problem: ``python -m benchmarks.sizing_front``.
+"""Certified mass-stiffness front of the sizing sub-problem: ``python3 tasks.py run sizing_front``.
 
 Solves the static sizing sub-problem (segment sections for minimum tube mass at a stiffness
 target, lengths / materials / pose fixed; see ``mixopt/studies/sizing_gp.py`` for its

@@ -1,4 +1,4 @@
-"""The benchmark suite: every method on several problems at log-spaced budgets: ``python -m benchmarks.suite``.
+"""The benchmark suite: every method on several problems at log-spaced budgets: ``python3 tasks.py run suite``.
 
 Runs the league's methods on the suite's problems (:mod:`mixopt.studies.suite`: the mixing arm,
 its variants, the pump boom and outside instances with published optima) at budgets from 300

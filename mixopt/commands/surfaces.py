@@ -1,4 +1,4 @@
-"""Working-condition surfaces: ``python -m benchmarks.surfaces [--quick] [--out results]``.
+"""Working-condition surfaces: ``python3 tasks.py run surfaces [--quick] [--out results]``.
 
 Fitness of the baseline and the optimised design (best GA run of ``compare.json``), as built,
 over a grid of tool load (0-600 N, the mean mixing resistance) x joint angle (boom angle 0-180

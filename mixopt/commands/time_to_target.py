@@ -1,6 +1,6 @@
-"""Time to optimum per method: ``python -m benchmarks.time_to_target``.
+"""Time to optimum per method: ``python3 tasks.py run time_to_target``.
 
-Reads the extended league (``league.json``, written by ``python -m benchmarks.compare --suite
+Reads the extended league (``league.json``, written by ``python3 tasks.py run compare --suite
 extended``, whose analysis computes these figures from its run records) and reports, per
 method, the median over its runs of the wall seconds (one core: every run is one process) and
 of the evaluation-equivalents at which a run first came within 1 % and within 0.1 % of F_ref,
@@ -35,7 +35,7 @@ def main(argv=None) -> int:
     args = parser().parse_args(argv)
     path = Path(args.league)
     if not path.is_file():
-        print(f"time_to_target: error: no league at {path}; run `python -m benchmarks.compare --suite extended` "
+        print(f"time_to_target: error: no league at {path}; run `python3 tasks.py run compare --suite extended` "
               "first", file=sys.stderr)
         return 2
     try:
@@ -48,7 +48,7 @@ def main(argv=None) -> int:
                 raise ValueError(f"{key} must be a number, got {doc[key]!r}")
     except (ValueError, KeyError, TypeError, AttributeError) as e:
         print(f"time_to_target: error: {path} is not a league document with time-to-target figures "
-              f"({type(e).__name__}: {e}); regenerate it with `python -m benchmarks.compare --suite extended`",
+              f"({type(e).__name__}: {e}); regenerate it with `python3 tasks.py run compare --suite extended`",
               file=sys.stderr)
         return 2
     print(f"F_ref = {doc['reference_fitness']:.6f}; league code {doc.get('code_version')}; "

@@ -1,4 +1,4 @@
-"""Model-validation study: ``python -m benchmarks.validate [--quick] [--out results]``.
+"""Model-validation study: ``python3 tasks.py run validate [--quick] [--out results]``.
 
 Checks the design model against independent models - MuJoCo (the same ideal rigid model, then
 one with joint friction, rotor inertia and different drive losses standing in for the paper's

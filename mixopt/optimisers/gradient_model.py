@@ -19,7 +19,7 @@ mixing arm: the graph, then its Jacobian); every problem that has a
 ``casadi_model_parametric`` but no compiled evaluator gets it. ``route="split"``: the whole
 SX graph's C, split and compiled at ``-O0`` by :mod:`mixopt.model.compiled_nlp`, for a
 problem that names its graph (``problem.casadi_model_key(smooth)``); kept for measurement,
-as it is slower than either (see that module). ``python -m benchmarks.perf_nlp`` times the
+as it is slower than either (see that module). ``python3 tasks.py run perf_nlp`` times the
 routes against each other.
 
 **Counted.** Solvers call the functions through :class:`CountedModel`, a CasADi callback that

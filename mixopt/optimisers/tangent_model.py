@@ -21,7 +21,7 @@ library of :mod:`mixopt.evaluation.tangents` instead of CasADi's virtual machine
 **Cost.** A Jacobian in ``k`` directions costs, per condition column, ``ceil(k / width)``
 passes of the tangent body (about twice a value pass: forward mode carries a value and a
 derivative per operation), plus the sizing's; the value ``(F, g)`` costs one pass of each
-graph. ``python -m benchmarks.cost_ratio`` measures both against the batched evaluation.
+graph. ``python3 tasks.py run cost_ratio`` measures both against the batched evaluation.
 Reverse mode would not be cheaper here: a column feeds ``F`` and up to 13 constraint rows,
 so it needs as many adjoint sweeps as the 10 forward directions, each dearer.
 
@@ -155,7 +155,7 @@ class TangentModel:
 
     ``baseline=True`` builds it as it was before issue 29 (directions padded to
     :data:`~mixopt.model.lanes.MAX_WIDTH` whatever the build's width, CasADi functions called
-    through the Python API): ``python -m benchmarks.cost_ratio --baseline`` times both in one
+    through the Python API): ``python3 tasks.py run cost_ratio --baseline`` times both in one
     run."""
 
     def __init__(self, problem, smooth: float, lo: np.ndarray, hi: np.ndarray, *, baseline: bool = False):

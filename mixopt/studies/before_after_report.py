@@ -23,7 +23,7 @@ def report(doc: dict) -> str:
     st, c = doc["settings"], doc["claims"]
     o = doc["designs"]["optimised"]
     L = ["# Before / after: the best GA design against the baseline", "",
-         f"Produced by `python -m benchmarks.before_after{' --quick' if st['quick'] else ''}` "
+         f"Produced by `python3 tasks.py run before_after{' --quick' if st['quick'] else ''}` "
          f"({doc['timings_s']['total']:.0f} s); logic in `mixopt/studies/before_after.py`.", "",
          f"Optimised design: {o['source']}; materials {', '.join(o['materials'])} (turret, boom, stick, tool arm); "
          f"joint range {o['x']['joint_range_deg']:.1f} deg. "
@@ -101,7 +101,7 @@ def report(doc: dict) -> str:
         L += [f"`{v['file']}` " + ("holds the same optimised design; its C8 verdict: "
                                    f"{v['C8']['verdict']}." if v.get("same_optimised_design") else
                                    f"was made with another optimised design ({v.get('source', '?')}); its C8 row is "
-                                   "not this design's (rerun `python -m benchmarks.validate` after the comparison)."),
+                                   "not this design's (rerun `python3 tasks.py run validate` after the comparison)."),
               ""]
     L += ["## Energy and cycle time (C19)", ""]
     e = doc["energy"]

@@ -64,7 +64,7 @@ def build_study(root: str | Path, *, methods=DEFAULT_METHODS, runs: int = 20, bu
 # -- analysis -------------------------------------------------------------------------------
 def analyse(records: list[dict], settings: dict, reference=None, *, allow_missing: bool = False) -> dict:
     """Statistics of the runs. ``reference``: a best-known optimum (the path of
-    ``reference.json`` from ``python -m benchmarks.reference``, or its loaded document; a
+    ``reference.json`` from ``python3 tasks.py run reference``, or its loaded document; a
     path that does not exist counts as none): with one, every method's optimality gaps are
     reported and the ECDF targets are fitness levels relative to it.
 
@@ -385,7 +385,7 @@ def _gaps_md(doc: dict) -> list[str]:
     n = ref.get("assignments")
     searched = "every material assignment" if n in (None, 64) else f"{n} material assignments only"
     L = ["## Optimality gap to the best-known optimum", "",
-         f"Reference F_ref = {ref['fitness']:.6f} (materials {mats}; `python -m benchmarks.reference`"
+         f"Reference F_ref = {ref['fitness']:.6f} (materials {mats}; `python3 tasks.py run reference`"
          f"{' --quick' if ref.get('quick') else ''}: {searched}, multi-start IPOPT, exact re-evaluation; "
          f"{_f(ref.get('total_starts'))} starts, "
          f"{_f(ref.get('n_starts_within'))} within 1e-4 of it). Gap = (F_ref - F_run) / |F_ref| in %; a negative "

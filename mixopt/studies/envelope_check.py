@@ -1,4 +1,4 @@
-"""Do the optimised designs serve the whole working envelope? ``python -m benchmarks.envelope_check``.
+"""Do the optimised designs serve the whole working envelope? ``python3 tasks.py run envelope_check``.
 
 The baseline, the best run of every method in the committed comparison (``compare.json``) and
 league (``league.json``) and the best-known optimum (``reference.json``), each evaluated as
@@ -66,7 +66,7 @@ def report(doc: dict) -> str:
           f"optimisation grid per axis: {len(fine['angles_deg'])} boom angles "
           f"{fine['angles_deg'][0]:.2f}-{fine['angles_deg'][-1]:.2f} deg x {len(fine['loads_n'])} mean mixing "
           f"resistances {fine['loads_n'][0]:.0f}-{fine['loads_n'][-1]:.0f} N = {fine['conditions']} conditions; "
-          "every constraint at every condition (`<= 0` met). Made by `python -m benchmarks.envelope_check` from "
+          "every constraint at every condition (`<= 0` met). Made by `python3 tasks.py run envelope_check` from "
           "the committed compare.json, league.json and reference.json.", "",
           markdown_table(["design", "serves the envelope", "conditions", "failing", "worst constraint", "value",
                           "at"], rows), ""]

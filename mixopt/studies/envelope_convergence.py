@@ -1,6 +1,6 @@
 """Envelope-grid convergence: how the envelope metrics change as the condition grid doubles.
 
-``python -m benchmarks.sampling --envelope-convergence`` runs :func:`envelope_convergence_study`
+``python3 tasks.py run sampling --envelope-convergence`` runs :func:`envelope_convergence_study`
 and writes ``envelope_convergence.json`` and ``.md``. The study's contract is :data:`STUDY`.
 """
 

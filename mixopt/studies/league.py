@@ -1,6 +1,6 @@
 """The extended suite: every method family and the outside libraries on one problem (the league).
 
-``python -m benchmarks.compare --suite extended`` runs, through the resumable runner of
+``python3 tasks.py run compare --suite extended`` runs, through the resumable runner of
 :mod:`mixopt.harness.runner`, the project's methods (``ga`` with ``exact_budget=True`` so that
 it spends the whole budget, ``pso``, ``de``, ``sqp``, ``ipopt-enum``, ``minlp``, ``memetic``)
 and the library adapters of :data:`mixopt.optimisers.PEER_METHODS`, each at the same budget of
@@ -22,15 +22,9 @@ time is interpolated linearly in ``nfev`` from 0 to the run's wall time (evaluat
 dominates and is the same per design all run long; a library's start-up cost is spread
 over the run).
 
-Default runs: the full study must finish within 15 minutes on the 2-core machine. Measured
-on 2026-12-16 (the defaults below, 101 runs, 2 jobs, code ``6f7b5d03ad4a1737``, one core shared
-with a test run for part of it): **498 s**. Median seconds per run: ga 5.4, pso 4.8, de 5.7,
-sqp 6.9, ipopt-enum 6.7, minlp 8.3, memetic 6.1, the pymoo / pygmo / cma adapters 5.3-12.8,
-nevergrad:NGOpt 270 (its own overhead; now capped, :data:`BUDGET_CAPS`). Every method's solvers are built
-once per worker (:class:`~mixopt.optimisers.base.ProblemCache`), about 15 s each for the gradient
-methods; before that cache was keyed right, every gradient run rebuilt them and the same study
-took 2,440 s on a loaded machine. ``ipopt-enum`` has 20 runs (:data:`RUN_FLOORS`): issue 11's
-"within 0.1 % of F_ref in 19 of 20 runs" is checked on it.
+Runs: 15 per method (:data:`DEFAULT_RUNS`, :data:`DEFAULT_PEER_RUNS`; fewer cannot name a
+champion, :data:`MIN_CHAMPION_RUNS`), 20 for ``ipopt-enum`` (:data:`RUN_FLOORS`: issue 11's
+"within 0.1 % of F_ref in 19 of 20 runs" is checked on it).
 """
 
 from __future__ import annotations
@@ -69,13 +63,11 @@ DEFAULT_PEER_RUNS = 15
 MIN_CHAMPION_RUNS = 15
 #: budgets (evaluations) that an adapter's own cost per evaluation caps, with the reason: each
 #: such run ends there, and the report says so. optuna's TPE refits its Parzen estimators on
-#: every past trial at each new one (29 s for 500 trials and 158 s for 2,000 here, so hours at
-#: 15,000); egobox caps itself at its MAX_BUDGET (a kriging refit per evaluation); nevergrad's
-#: NGOpt asks and tells one design at a time (242 s for one run of 15,000 on the AVX-512
-#: machine; at 2,000 it picks another optimiser and takes about 190 s here, AVX2); optuna's
-#: CMA-ES sampler rereads every past trial at each new one (10 ms a trial at 1,000-2,000
-#: trials, 24.5 ms at 4,000: about 25 minutes a run at 15,000) and its NSGA-II costs about
-#: 10 ms a trial (150 s a run at 15,000), measured here on 2026-12-22
+#: every past trial at each new one (hours a run at 15,000); egobox caps itself at its
+#: MAX_BUDGET (a kriging refit per evaluation); nevergrad's NGOpt asks and tells one design at
+#: a time (minutes a run); optuna's CMA-ES sampler rereads every past trial at each new one (its
+#: cost per trial grows with the trials: about 25 minutes a run at 15,000) and its NSGA-II costs
+#: about 10 ms a trial. The measurements are in the commit that set each cap.
 BUDGET_CAPS = {"optuna:TPE": 1000, "egobox:Egor": 300, "nevergrad:NGOpt": 2000, "optuna:CmaEs": 2000,
                "optuna:NSGAII": 2000}
 #: the league's settings that say which runs it holds, not how one is computed: a league with
@@ -216,7 +208,7 @@ def analyse(records: list[dict], settings: dict, reference, *, allow_missing: bo
     require_finished(run_names(settings["methods"], settings["runs"]), records, allow_missing=allow_missing)
     doc = load_reference(reference)
     if not doc:
-        raise ValueError(f"league: no reference optimum at {reference!r}: run python -m benchmarks.reference first")
+        raise ValueError(f"league: no reference optimum at {reference!r}: run python3 tasks.py run reference first")
     f_ref = float(doc["reference"]["fitness"])
     if f_ref == 0 or not np.isfinite(f_ref):
         raise ValueError(f"league: the reference fitness must be finite and non-zero (gaps are relative), got {f_ref}")

@@ -144,7 +144,7 @@ def report(doc: dict) -> str:
           "Median over runs of the wall seconds (and evaluation-equivalents) at which a run first came within the "
           "gap of F_ref; `inf` when half the runs or more never did. Each run is one process on one core; a "
           "gradient method's first run in a worker includes building its CasADi functions. "
-          "`python -m benchmarks.time_to_target` prints this table from `league.json`.", "",
+          "`python3 tasks.py run time_to_target` prints this table from `league.json`.", "",
           "## Figures", "",
           f"- `league_ecdf.png`: fraction of (run, target) pairs reached, {len(doc['ecdf']['targets'])} gap targets "
           f"log-spaced {doc['ecdf']['target_gaps_pct'][0]:g} % -> {doc['ecdf']['target_gaps_pct'][-1]:g} %, against "

@@ -3,7 +3,7 @@
 :func:`sampling_study` draws the sample (min, max, mean, std of every gene and metric beside the
 paper's values) and the min-max normalisation the fitness uses; :func:`convergence_study` is the
 time-sampling convergence study (metrics at 8..128 samples per cycle; the model uses the smallest
-resolution whose metrics change by < 0.5 % when it is doubled). ``python -m benchmarks.sampling``
+resolution whose metrics change by < 0.5 % when it is doubled). ``python3 tasks.py run sampling``
 runs them. The study's contract is :data:`STUDY`.
 """
 

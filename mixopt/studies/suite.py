@@ -152,7 +152,7 @@ def reference_fitness(name: str, results: Path) -> tuple[float, str]:
     doc = load_reference(path)
     if not doc:
         hint = "" if PROBLEMS[name].kind == "default" else f" --problem {PROBLEMS[name].source}"
-        raise ValueError(f"suite: no reference for {name} at {path}: run python -m benchmarks.reference{hint}")
+        raise ValueError(f"suite: no reference for {name} at {path}: run python3 tasks.py run reference{hint}")
     return float(doc["reference"]["fitness"]), str(path)
 
 

@@ -69,11 +69,11 @@ def suite_path(environ: Mapping[str, str] | None = None, committed: Path = COMMI
         path = path / "suite.json" if path.is_dir() else path
         if not path.is_file():
             raise SuiteMissing(f"No suite document at {path} (named by {ENV}): make one with "
-                               f"`python -m benchmarks.suite --out {path.parent}`, or unset {ENV} to read {committed}.")
+                               f"`python3 tasks.py run suite --out {path.parent}`, or unset {ENV} to read {committed}.")
         return path
     if not committed.is_file():
-        raise SuiteMissing(f"No suite document at {committed}: make it with `python -m benchmarks.suite` (hours on "
-                           f"2 cores, resumable), or run `python -m benchmarks.suite --quick` for a smoke test "
+        raise SuiteMissing(f"No suite document at {committed}: make it with `python3 tasks.py run suite` (hours on "
+                           f"2 cores, resumable), or run `python3 tasks.py run suite --quick` for a smoke test "
                            f"into {committed.parent / 'quick'} and set {ENV}={committed.parent / 'quick' / 'suite.json'}.")
     return committed
 

@@ -17,7 +17,7 @@ def report(doc: dict) -> str:
     st = doc["settings"]
     c14, c15 = doc["claims"]["C14"], doc["claims"]["C15"]
     L = ["# Working-condition surfaces (paper 3.1.3, Figures 4-5)", "",
-         f"Produced by `python -m benchmarks.surfaces{' --quick' if st['quick'] else ''}` "
+         f"Produced by `python3 tasks.py run surfaces{' --quick' if st['quick'] else ''}` "
          f"({doc['timings_s']['total']:.0f} s); logic in `mixopt/studies/surfaces.py`.", "",
          f"- Grid: tool load {min(doc['loads_n']):g}-{max(doc['loads_n']):g} N ({len(doc['loads_n'])} values) x "
          f"joint angle {min(doc['angles_deg']):g}-{max(doc['angles_deg']):g} deg ({len(doc['angles_deg'])} values).",

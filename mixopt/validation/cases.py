@@ -124,7 +124,7 @@ def optimised_x(problem, source: object = "auto", *, compare_path: str | Path | 
         if source == "compare":
             raise ValueError(f"{path} holds no feasible GA run with an 'x'")
     elif source == "compare":
-        raise FileNotFoundError(f"no compare results at {path} (run python -m benchmarks.compare first)")
+        raise FileNotFoundError(f"no compare results at {path} (run python3 tasks.py run compare first)")
     X = problem.space.latin_hypercube(lhs_samples, seed)
     ev = problem.evaluate(X)
     if not ev.feasible.any():

@@ -31,7 +31,7 @@ def _stored(doc: dict) -> dict:
 
 def _figures(doc: dict, out: Path) -> list[Path]:
     """The figures: of a committed document every one but the tracking time series, which
-    ``validation.json`` does not store (``python -m benchmarks.validate`` draws it)."""
+    ``validation.json`` does not store (``python3 tasks.py run validate`` draws it)."""
     return figures(_stored(doc), doc["multibody"].get("_series", {}), out)
 
 
@@ -45,7 +45,7 @@ def report(doc: dict) -> str:
          "drive-loss model unlike ours). Every row labelled *high fidelity* or *prototype stand-in* below is that "
          "simulation, **not a physical test**.", "",
          f"Run: {'quick (smoke-test size)' if st['quick'] else 'full'}; total {doc['timings_s']['total']:.0f} s. "
-         f"Produced by `python -m benchmarks.validate`; the logic is in `mixopt/validation/`.", ""]
+         f"Produced by `python3 tasks.py run validate`; the logic is in `mixopt/validation/`.", ""]
     L += ["## Claims", "", markdown_table(["claim", "paper", "ours", "verdict"], [
         ["C8", "energy per mixing cycle -9.8 % vs baseline (prototype)",
          _c8_text(c["C8"]) + " (prototype stand-in: an independent simulation, not a physical test)",
@@ -69,7 +69,7 @@ def report(doc: dict) -> str:
     if "Latin hypercube" in doc["designs"].get("optimised", {}).get("source", ""):
         L += ["**No GA result (`results/compare.json`) was available**, so the 'optimised' design is a stand-in: the "
               "fittest feasible design of a Latin hypercube sample. The energy comparison (C8) is about that design, "
-              "not about the GA's optimum; rerun `python -m benchmarks.validate` after `python -m benchmarks.compare`.",
+              "not about the GA's optimum; rerun `python3 tasks.py run validate` after `python3 tasks.py run compare`.",
               ""]
     L += _multibody_md(doc) + _fe_md(doc) + _stability_md(doc) + _convergence_md(doc) + _calibration_md(doc) \
         + _fatigue_md(doc)
