@@ -153,6 +153,9 @@ def league_cost_ratio(folder: Path, remeasure: bool = False) -> tuple[float, dic
     Kept, not re-measured on every call: the ratio is one of the study's settings, and a
     timing that moves by a per cent would otherwise give a new study key, and a rerun would
     start the study again instead of resuming it."""
+    # a command's measurement, imported by another command on purpose (issue 32 item 5): the
+    # cost ratio is a timing of this machine, not a study's analysis, and the league (like the
+    # suite) stores it in its settings; the studies layer receives the number, never the timer
     from mixopt.commands.cost_ratio import measure
     from mixopt.harness.runner import code_version
     from mixopt.problem import MixingArmProblem
