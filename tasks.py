@@ -2,7 +2,8 @@
 """Bootstrap and run everything from the project's venv.
 
 - ``python3 tasks.py compare [args]``: the main job (``mixopt compare``);
-- ``python3 tasks.py test [args]``: the test suite;
+- ``python3 tasks.py test [args]``: the test suite without the checks marked slow
+  (``python3 tasks.py test -m slow`` runs those; CI runs both);
 - ``python3 tasks.py docs``: the documentation site (Sphinx, ``docs/``) into ``docs/_build/html``;
 - ``python3 tasks.py run <command> [args]``: any command of ``mixopt/commands/`` (``run`` alone
   lists them), exactly what ``mixopt <command>`` runs in the activated venv;
@@ -43,7 +44,9 @@ NOTEBOOK = ROOT / "notebooks" / "tradeoffs.ipynb"
 #: task -> the venv python's arguments before the user's; ``run`` and ``notebook`` are built in
 COMMANDS = {
     "compare": ["-m", "mixopt.cli", "compare"],
-    "test": ["-m", "pytest", "-n", "auto"],
+    # the default run leaves out the checks marked slow (it must stay under 10 minutes on 2 cores);
+    # CI runs them after it (.ci/run: `tasks.py test -m slow`, the later -m wins)
+    "test": ["-m", "pytest", "-n", "auto", "-m", "not slow"],
     # the documentation site (Sphinx, docs/) into docs/_build/html; a warning fails the build
     "docs": ["-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html", "docs", "docs/_build/html"],
     "run": ["-m", "mixopt.cli"],

@@ -12,6 +12,8 @@ from mixopt.studies import suite as SU
 
 COMMITTED = Path(__file__).resolve().parents[1] / "results" / "suite.json"
 
+pytestmark = pytest.mark.slow  # three small suites, about 3 minutes of one core: CI runs it
+
 
 def _suite(root, **over) -> dict:
     kw = {k: v for k, v in SU.CI_CHECK.items()}
