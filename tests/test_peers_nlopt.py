@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_peers_seeding import _comparable, _global_state  # one copy of the seeding helpers
 
 from mixopt.optimisers import run
 from mixopt.optimisers.base import STATUS_SUCCESS
@@ -29,17 +30,6 @@ F_REF = json.loads((Path(__file__).resolve().parents[1] / "results" / "reference
     "fitness"]
 #: the largest gap to F_REF accepted at BUDGET (measured with seed 3: MMA 0.42 %, SLSQP 0.056 %)
 MAX_GAP = 1e-2
-
-
-def _global_state():
-    return random.getstate(), np.random.get_state()[1].tobytes(), np.random.get_state()[2]  # noqa: NPY002 - the global stream under test
-
-
-def _comparable(rec) -> str:
-    d = rec.to_json()
-    for k in rec.TIMING_FIELDS:
-        d.pop(k)
-    return json.dumps(d, sort_keys=True)
 
 
 @pytest.fixture(scope="module")
