@@ -198,7 +198,8 @@ def _summary(v) -> dict:
             "worst": float(v.min())}
 
 
-def _gap(f, f_ref: float) -> np.ndarray:
+def gap_pct(f, f_ref: float) -> np.ndarray:
+    """The gap to ``f_ref`` in percent of it (positive: short of the reference)."""
     return 100 * (f_ref - np.asarray(f, float)) / abs(f_ref)
 
 
@@ -226,7 +227,7 @@ def analyse(records: list[dict], settings: dict, reference, *, allow_missing: bo
     for m, rs in by_m.items():
         fit = np.array([r["fitness"] for r in rs], float)
         finals[m] = fit
-        g = _gap(fit, f_ref)
+        g = gap_pct(fit, f_ref)
         totals_eq = np.array([a[0][-1] for a in axes[m]])
         totals_wall = np.array([a[1][-1] for a in axes[m]])
         at_t = np.array([best_within(a[1], a[2], t_equal) for a in axes[m]])
@@ -250,7 +251,7 @@ def analyse(records: list[dict], settings: dict, reference, *, allow_missing: bo
                   "ert": ert, "time_to_target": ttt, "wall_s": _summary(wall), "eval_time_s": _summary(evt),
                   "evaluation_equivalents": _summary(totals_eq),
                   "overhead_per_eval_s": _med((wall - evt) / np.maximum(nfev, 1)),
-                  "at_equal_wall": {"fitness": _summary(at_t), "gap_pct_median": _med(_gap(at_t, f_ref))}}
+                  "at_equal_wall": {"fitness": _summary(at_t), "gap_pct_median": _med(gap_pct(at_t, f_ref))}}
         ecdf_eq[m] = S.ecdf_runtimes([(a[0], a[2]) for a in axes[m]], targets, eq_grid).tolist()
         ecdf_wall[m] = S.ecdf_runtimes([(a[1], a[2]) for a in axes[m]], targets, wall_grid).tolist()
     check_runs(finals, f_ref, "league")
@@ -297,12 +298,67 @@ def _max(v):
     return float(np.max(v)) if len(v) else None
 
 
+#: what a family's champion carries from its method's summary (:func:`method_summary`)
+CHAMPION_FIELDS = ("median_gap_pct", "within_0.1", "runs")
+
+
+def method_summary(method: str, fitness: np.ndarray, f_ref: float) -> dict:
+    """One method's runs in a contest: its family, median gap to ``f_ref`` (percent; a failed
+    run's non-finite fitness is left out of it), the share of runs within 0.1 %, the runs."""
+    gap = gap_pct(fitness, f_ref)
+    return {"family": family(method), "median_gap_pct": _med(gap), "within_0.1": float(np.mean(gap <= 0.1)),
+            "runs": int(len(fitness))}
+
+
+def family_contest(rows: dict[str, dict], test, min_runs: int) -> dict:
+    """The family contest of the league and of every suite cell, from per-method summaries:
+    each family's champion is its method with at least ``min_runs`` runs and the smallest median
+    gap (ties: the first in ``rows``' order); the gradient and evolutionary champions are
+    compared by median gap (percentage points) and by ``test(gradient, evolutionary)``, which
+    gives the two-sided Mann-Whitney ``p`` and ``A12`` of the gradient champion's runs against
+    the other's. ``rows``: method -> ``{"family", "median_gap_pct", "runs"}`` and any further
+    fields (a champion carries those of :data:`CHAMPION_FIELDS`). Where one family runs alone (no CasADi model:
+    no gradient method), there is no contest and ``only_family`` names it."""
+    champs: dict[str, dict[str, Any]] = {}
+    for fam in ("gradient", "evolutionary", "hybrid"):
+        ms = [m for m, r in rows.items() if r["family"] == fam and r["runs"] >= min_runs
+              and r["median_gap_pct"] is not None]
+        if ms:
+            c = min(ms, key=lambda m: rows[m]["median_gap_pct"])
+            champs[fam] = {"method": c, **{k: rows[c][k] for k in CHAMPION_FIELDS if k in rows[c]}}
+    res: dict[str, Any] = {"champions": champs, "winner": None, "margin_pct_points": None, "p": None,
+                           "min_runs": int(min_runs),
+                           "not_eligible": sorted(m for m, r in rows.items() if r["runs"] < min_runs)}
+    if "gradient" in champs and "evolutionary" in champs:
+        g, e = champs["gradient"], champs["evolutionary"]
+        d = e["median_gap_pct"] - g["median_gap_pct"]
+        t = test(g["method"], e["method"])
+        res.update(winner="tie" if d == 0 else ("gradient" if d > 0 else "evolutionary"), margin_pct_points=abs(d),
+                   p=t["p"], a12_gradient=t["A12"])
+    elif len(champs) == 1:
+        (fam, _), = champs.items()
+        res.update(only_family=fam)
+    return res
+
+
+def contest_of_samples(samples: dict[str, np.ndarray], f_ref: float, min_runs: int) -> dict:
+    """:func:`family_contest` on the final (or best-by-a-time) fitness of every run of each
+    method (``samples``: method -> fitness per run; a failed run's non-finite fitness ranks
+    last in the test and is left out of the median gap)."""
+    rows = {m: method_summary(m, v, f_ref) for m, v in samples.items() if len(v)}
+
+    def test(g: str, e: str) -> dict:
+        x, y = samples[g], samples[e]
+        p = S.pairwise({"g": np.where(np.isfinite(x), x, -1e300), "e": np.where(np.isfinite(y), y, -1e300)})[0]
+        return {"p": p["p"], "A12": p["A12"] if p["a"] == "g" else 1 - p["A12"]}
+    return family_contest(rows, test, min_runs)
+
+
 def family_answer(out: dict, by_m: dict, axes: dict, f_ref: float, t_equal: float,
                   min_runs: int = MIN_CHAMPION_RUNS) -> dict:
     """Which family wins, at equal evaluation-equivalents (final fitness: every run spends at
-    most the budget) and at equal wall time (best fitness reached by ``t_equal``): each
-    family's champion is its method with the smallest median gap; the champions are compared
-    by median gap (percentage points) and a two-sided Mann-Whitney U test on the runs."""
+    most the budget) and at equal wall time (best fitness reached by ``t_equal``)
+    (:func:`contest_of_samples` on each axis)."""
     res = {}
     for axis in ("equal_evaluations", "equal_wall_time"):
         samples = {}
@@ -313,21 +369,5 @@ def family_answer(out: dict, by_m: dict, axes: dict, f_ref: float, t_equal: floa
                 samples[m] = np.array([r["fitness"] for r in rs], float)
             else:
                 samples[m] = np.array([best_within(a[1], a[2], t_equal) for a in axes[m]], float)
-        champs = {}
-        for fam in ("gradient", "evolutionary", "hybrid"):
-            ms = [m for m in samples if family(m) == fam and len(samples[m]) >= min_runs]
-            if ms:
-                champ = min(ms, key=lambda m: _med(_gap(samples[m], f_ref)))
-                champs[fam] = {"method": champ, "median_gap_pct": _med(_gap(samples[champ], f_ref)),
-                               "within_0.1": float(np.mean(_gap(samples[champ], f_ref) <= 0.1))}
-        r: dict[str, Any] = {"champions": champs, "winner": None, "margin_pct_points": None, "p": None,
-                             "min_runs": int(min_runs), "not_eligible": sorted(m for m in samples if len(samples[m]) < min_runs)}
-        if "gradient" in champs and "evolutionary" in champs:
-            g, e = champs["gradient"], champs["evolutionary"]
-            d = e["median_gap_pct"] - g["median_gap_pct"]
-            x, y = samples[g["method"]], samples[e["method"]]
-            p = S.pairwise({"g": np.where(np.isfinite(x), x, -1e300), "e": np.where(np.isfinite(y), y, -1e300)})[0]
-            r.update(winner="tie" if d == 0 else ("gradient" if d > 0 else "evolutionary"), margin_pct_points=abs(d),
-                     p=p["p"], a12_gradient=p["A12"] if p["a"] == "g" else 1 - p["A12"])
-        res[axis] = r
+        res[axis] = contest_of_samples(samples, f_ref, min_runs)
     return res

@@ -279,34 +279,13 @@ def handling_differences(samples: dict[str, np.ndarray], f_ref: float) -> dict[s
     return out
 
 
-def _gap(f, f_ref: float) -> np.ndarray:
-    return 100 * (f_ref - np.asarray(f, float)) / abs(f_ref)
+_gap = L.gap_pct
 
 
 def cell_answer(samples: dict[str, np.ndarray], f_ref: float, min_runs: int) -> dict:
-    """The winning family of one (problem, budget) cell: each family's champion is its method
-    (with at least ``min_runs`` runs) of the smallest median gap; the gradient and evolutionary
-    champions are compared by median gap and a two-sided Mann-Whitney U test."""
-    champs: dict[str, dict[str, Any]] = {}
-    for fam in ("gradient", "evolutionary", "hybrid"):
-        ms = [m for m, v in samples.items() if L.family(m) == fam and len(v) >= min_runs]
-        if ms:
-            c = min(ms, key=lambda m: float(np.median(_gap(samples[m], f_ref))))
-            champs[fam] = {"method": c, "median_gap_pct": float(np.median(_gap(samples[c], f_ref))),
-                           "runs": int(len(samples[c]))}
-    res: dict[str, Any] = {"champions": champs, "winner": None, "margin_pct_points": None, "p": None,
-                           "not_eligible": sorted(m for m, v in samples.items() if len(v) < min_runs)}
-    if "gradient" in champs and "evolutionary" in champs:
-        g, e = champs["gradient"], champs["evolutionary"]
-        d = e["median_gap_pct"] - g["median_gap_pct"]
-        x, y = samples[g["method"]], samples[e["method"]]
-        row = S.pairwise({"g": np.where(np.isfinite(x), x, -1e300), "e": np.where(np.isfinite(y), y, -1e300)})[0]
-        res.update(winner="tie" if d == 0 else ("gradient" if d > 0 else "evolutionary"), margin_pct_points=abs(d),
-                   p=row["p"])
-    elif len(champs) == 1:  # one family runs here (no CasADi model: no gradient method): no contest
-        (fam, _), = champs.items()
-        res.update(only_family=fam)
-    return res
+    """The winning family of one (problem, budget) cell: the league's contest
+    (:func:`~mixopt.studies.league.contest_of_samples`) on the cell's runs."""
+    return L.contest_of_samples(samples, f_ref, min_runs)
 
 
 def analyse(cells: list[tuple[dict, list[dict], dict]], references: dict[str, tuple[float, str]],
@@ -342,8 +321,7 @@ def analyse(cells: list[tuple[dict, list[dict], dict]], references: dict[str, tu
             per_budget[str(b)] = {
                 "answer": answer,
                 "capped": {m: c for m, c in L.BUDGET_CAPS.items() if m in d["methods"] and c < b},
-                "methods": {m: {"runs": int(len(v)), "median_gap_pct": float(np.median(_gap(v, f_ref))),
-                                "median_fitness": float(np.median(v)), "family": L.family(m)}
+                "methods": {m: {**L.method_summary(m, v, f_ref), "median_fitness": float(np.median(v))}
                             for m, v in samples.items()},
                 "constraint_handling": handling_differences(samples, f_ref),
                 # every pair of methods in the cell: Mann-Whitney with Holm over the cell's pairs

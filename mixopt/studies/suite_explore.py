@@ -35,6 +35,7 @@ import numpy as np
 
 from ..harness.io import markdown_table
 from ..harness.plotting import DPI, pyplot
+from . import league as L
 from .league_figures import STYLES
 from .suite import ANYTIME, summary_sentences
 from .suite_report import cell_text, suite_figures
@@ -132,27 +133,13 @@ def answer_from_document(cell: dict, methods: Iterable[str], min_runs: int) -> d
     (the raw two-sided Mann-Whitney p, which does not depend on the other methods)."""
     keep = set(methods)
     rows = {m: r for m, r in cell["methods"].items() if m in keep}  # the document's order: ties go as cell_answer's
-    champs: dict[str, dict[str, Any]] = {}
-    for fam in ("gradient", "evolutionary", "hybrid"):
-        ms = [m for m, r in rows.items() if r["family"] == fam and r["runs"] >= min_runs]
-        if ms:
-            c = min(ms, key=lambda m: rows[m]["median_gap_pct"])
-            champs[fam] = {"method": c, "median_gap_pct": rows[c]["median_gap_pct"], "runs": rows[c]["runs"]}
-    res: dict[str, Any] = {"champions": champs, "winner": None, "margin_pct_points": None, "p": None,
-                           "not_eligible": sorted(m for m, r in rows.items() if r["runs"] < min_runs)}
-    if "gradient" in champs and "evolutionary" in champs:
-        g, e = champs["gradient"], champs["evolutionary"]
-        d = e["median_gap_pct"] - g["median_gap_pct"]
-        pair = {g["method"], e["method"]}
-        row = next((r for r in cell["pairwise"] if {r["a"], r["b"]} == pair), None)
+
+    def test(g: str, e: str) -> dict:
+        row = next((r for r in cell["pairwise"] if {r["a"], r["b"]} == {g, e}), None)
         if row is None:
-            raise ValueError(f"suite document: the cell has no pairwise test of {sorted(pair)}")
-        res.update(winner="tie" if d == 0 else ("gradient" if d > 0 else "evolutionary"), margin_pct_points=abs(d),
-                   p=row["p"])
-    elif len(champs) == 1:
-        (fam, _), = champs.items()
-        res.update(only_family=fam)
-    return res
+            raise ValueError(f"suite document: the cell has no pairwise test of {sorted({g, e})}")
+        return {"p": row["p"], "A12": row["A12"] if row["a"] == g else 1 - row["A12"]}
+    return L.family_contest(rows, test, min_runs)
 
 
 def _cell_view(cell: dict, methods: tuple[str, ...], min_runs: int) -> dict:
