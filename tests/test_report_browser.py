@@ -146,3 +146,65 @@ def test_the_check_fails_on_a_script_error(driver, tmp_path, report):
     bad.write_text(page("throws", f'<img src="{ok_img.name}" alt="fine"><script>undefined_function();</script>'))
     problems = page_problems(driver, bad.as_uri())
     assert len(problems) == 1 and problems[0].startswith("console:") and "undefined_function" in problems[0]
+
+
+def first_screen_problems(drv, url: str, figures: list[str]) -> list[str]:
+    """Load ``url`` in a 1400 x 1000 window and list which of the answer's ``figures`` is not
+    wholly in the first screen (above the fold, before any scrolling), or did not render."""
+    drv.set_window_size(1400, 1000)
+    drv.get(url)
+    rows = drv.execute_script(
+        "return Array.from(document.querySelectorAll('#answer img')).map(i => {const r = i.getBoundingClientRect();"
+        " return [i.alt, r.top, r.bottom, i.naturalWidth, window.innerHeight];});")
+    seen = {alt: (top, bottom, w, h) for alt, top, bottom, w, h in rows}
+    out = [f"{f} is not in the answer" for f in figures if f not in seen]
+    out += [f"{f} did not render" for f in figures if f in seen and seen[f][2] == 0]
+    out += [f"{f} is below the first screen (bottom {seen[f][1]:.0f} px of {seen[f][3]} px)" for f in figures
+            if f in seen and not (0 <= seen[f][0] and seen[f][1] <= seen[f][3])]
+    return out
+
+
+@pytest.fixture(scope="module")
+def suite_report(tmp_path_factory) -> Path:
+    """index.html of the committed results with a suite: the committed ``suite.json`` and its
+    figures if there is one; until then a small suite computed here (one outside problem, two
+    methods, two budgets, 2 runs), its ``quick`` flag cleared in the copy so that the page shows
+    it as the answer (this test checks where the answer sits on the page, not its numbers)."""
+    import json
+
+    from mixopt.commands import suite as suite_command
+
+    folder = tmp_path_factory.mktemp("with_suite")
+    for p in [*RESULTS.glob("*.json"), *RESULTS.glob("*.md"), *RESULTS.glob("*.png")]:
+        shutil.copy2(p, folder / p.name)
+    if not (RESULTS / "suite.json").is_file():
+        small = tmp_path_factory.mktemp("small_suite")
+        assert suite_command.main(["--problems", "g6", "--methods", "de,ga", "--budgets", "300,1000", "--runs", "2",
+                                   "--out", str(small), "--no-progress", "--jobs", "1"]) == 0
+        doc = json.loads((small / "suite.json").read_text())
+        doc["quick"] = False
+        (folder / "suite.json").write_text(json.dumps(doc))
+        for png in small.glob("suite_*.png"):
+            shutil.copy2(png, folder / png.name)
+    return build_index(folder)
+
+
+def test_the_answer_and_its_figures_fill_the_first_screen(driver, suite_report):
+    from mixopt.studies.answer import ANSWER_FIGURES
+
+    assert first_screen_problems(driver, suite_report.as_uri(), list(ANSWER_FIGURES)) == []
+    assert page_problems(driver, suite_report.as_uri()) == []
+    order = driver.execute_script("return Array.from(document.querySelectorAll('section')).map(s => s.id);")
+    assert order[:2] == ["answer", "verdicts"]  # the answer first, the paper's claims after it
+    # every PNG once: the answer's figures are not repeated in the figure section
+    assert driver.execute_script("return document.images.length;") == len(list(suite_report.parent.glob("*.png")))
+
+
+def test_the_first_screen_check_fails_on_a_figure_below_the_fold(driver, tmp_path, suite_report):
+    png = next(suite_report.parent.glob("suite_*.png"))
+    shutil.copy2(png, tmp_path / png.name)
+    low = tmp_path / "low.html"
+    low.write_text(page("low", f'<div style="height: 3000px"></div><section id="answer"><img src="{png.name}" '
+                               f'alt="{png.name}"></section>'))
+    problems = first_screen_problems(driver, low.as_uri(), [png.name])
+    assert len(problems) == 1 and "below the first screen" in problems[0]

@@ -1,8 +1,10 @@
-"""The study report: the verdict table into ``results/README.md`` and one self-contained ``results/index.html``.
+"""The study report: the answer and the verdict table into ``results/README.md``, and one self-contained ``results/index.html``.
 
-Reads only the committed files of the results folder (no run): the verdict table, claim by
-claim, is generated from the study JSON and ``mixopt/studies/data/claims.toml`` and written at
-the top of ``README.md`` there (between two marker comments, replacing the previous table);
+Reads only the committed files of the results folder (no run). The benchmark's answer
+(:mod:`mixopt.studies.answer`: the suite's, or the league's until the suite is computed) opens
+``README.md`` and ``index.html``; the verdict table, claim by claim, is generated from the
+study JSON and ``mixopt/studies/data/claims.toml`` and written below the answer in
+``README.md`` there (between two marker comments, replacing the previous table);
 ``index.html`` shows the same table, the comparison's and the league's tables (sortable), every
 figure (inlined) and links to the JSON. Open it straight from disk: it needs no server and
 loads nothing from the network. ``mixopt figures`` redraws the figures first, if wanted.
@@ -15,6 +17,7 @@ import sys
 from pathlib import Path
 
 from mixopt.commands.common import RESULTS, OneLineParser
+from mixopt.studies.answer import write_readme_answer
 from mixopt.studies.catalogue import claim_sources
 from mixopt.studies.site import build_index, table_reports
 from mixopt.studies.verdicts import verdict_markdown, verdict_rows, write_readme_table
@@ -60,7 +63,8 @@ def main(argv=None) -> int:
     rows = verdict_rows(results)
     written = [build_index(results)]
     if not args.no_readme:
-        written.append(write_readme_table(results))
+        write_readme_table(results)
+        written.append(write_readme_answer(results))  # the answer above the verdict table
     if args.print_table:
         print(verdict_markdown(rows))
     counts: dict[str, int] = {}

@@ -48,6 +48,8 @@ table.sortable th[data-order="asc"]::after { content: " \\25B2"; }
 table.sortable th[data-order="desc"]::after { content: " \\25BC"; }
 figure { display: inline-block; margin: 0.5em 1em 1em 0; max-width: 100%; vertical-align: top; }
 figure img { max-width: 100%; height: auto; border: 1px solid #ddd; }
+.answer-figures figure { max-width: 48%; }
+.answer-figures img { max-height: 55vh; width: auto; }
 figcaption { font-size: 0.85em; color: #555; }
 .verdict-reproduced { background: #e3f4e3; }
 .verdict-partly { background: #fff4d6; }

@@ -98,6 +98,19 @@ def fmt(v, nd: int = 4, *, truth: tuple[str, str] = ("yes", "no")) -> str:
     return str(v)
 
 
+def with_marked_block(text: str, begin: str, end: str, block: str) -> str:
+    """``text`` with ``block`` between the marker lines ``begin`` and ``end``: replacing what is
+    between them if both are there, else inserted after the first Markdown heading (at the top
+    if there is none). The generated parts of ``results/README.md`` are written so."""
+    block = f"{begin}\n{block.rstrip()}\n{end}\n"
+    if begin in text and end in text:
+        head, rest = text.split(begin, 1)
+        return head + block + "\n" + rest.split(end, 1)[1].lstrip("\n")
+    lines = text.splitlines(keepends=True)
+    at = next((i + 1 for i, line in enumerate(lines) if line.startswith("# ")), 0)
+    return "".join(lines[:at]) + ("\n" if at else "") + block + "\n" + "".join(lines[at:]).lstrip("\n")
+
+
 def markdown_table(header: list[str], rows: list[list]) -> str:
     """A Markdown table; each cell through :func:`fmt` (truth values as ``True``/``False``)."""
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]

@@ -1,6 +1,8 @@
 """The study report in the browser: one self-contained ``results/index.html``.
 
-It holds, from the results folder alone (no run, no server, nothing from the network): the
+It holds, from the results folder alone (no run, no server, nothing from the network): first
+the benchmark's answer, gradient or evolutionary, with the suite's winner map and runtime ECDF
+(:mod:`mixopt.studies.answer`); then the paper's claims: the
 verdict table (:mod:`mixopt.studies.verdicts`); the tables of the studies whose contract asks for
 them (:attr:`~mixopt.harness.contract.StudyContract.tables`: the comparison's and the league's),
 read back from their Markdown reports and sortable by a click on a column header; every PNG of
@@ -15,6 +17,7 @@ from pathlib import Path
 
 from mixopt.harness.html_page import figure, markdown_tables, page, table
 from mixopt.harness.io import atomic_write
+from mixopt.studies.answer import answer_html
 from mixopt.studies.catalogue import contracts
 from mixopt.studies.verdicts import verdict_rows
 
@@ -64,10 +67,11 @@ def _study_of(png: Path, studies: dict[str, str]) -> str:
     return next((k for k in sorted(studies, key=len, reverse=True) if png.stem.startswith(k)), "other")
 
 
-def _figures_section(results: Path) -> str:
+def _figures_section(results: Path, shown: frozenset[str] = frozenset()) -> str:
+    """Every PNG of ``results`` but those already ``shown`` (by the answer), grouped by study."""
     studies = figure_groups()
     groups: dict[str, list[Path]] = {}
-    for png in sorted(results.glob("*.png")):
+    for png in sorted(p for p in results.glob("*.png") if p.name not in shown):
         groups.setdefault(_study_of(png, studies), []).append(png)
     parts = []
     for key in [*studies, "other"]:
@@ -91,14 +95,15 @@ def _files_section(results: Path) -> str:
 def index_html(results: str | Path) -> str:
     """The whole page for the results folder ``results``."""
     results = Path(results)
-    nav = ('<nav><a href="#verdicts">verdicts</a><a href="#tables">tables</a><a href="#figures">figures</a>'
-           '<a href="#files">data</a></nav>')
+    nav = ('<nav><a href="#answer">the answer</a><a href="#verdicts">verdicts</a><a href="#tables">tables</a>'
+           '<a href="#figures">figures</a><a href="#files">data</a></nav>')
     intro = ("<p>Every number here is measured on <strong>our</strong> model of the arm, not the paper's "
              '(see <a href="README.md">README.md</a>). Regenerate this page with <code>mixopt report</code> '
              "(<code>python3 tasks.py run report</code>): it reads the committed files only.</p>")
-    body = nav + intro + _verdict_section(results) + _tables_section(results) + _figures_section(results) + \
-        _files_section(results)
-    return page("mixopt: the paper's claims on our model", body)
+    answer, shown = answer_html(results)
+    body = nav + intro + answer + _verdict_section(results) + _tables_section(results) + \
+        _figures_section(results, frozenset(shown)) + _files_section(results)
+    return page("mixopt: gradient or evolutionary, and the paper's claims on our model", body)
 
 
 def build_index(results: str | Path, out: str | Path | None = None) -> Path:

@@ -153,7 +153,8 @@ def reference_fitness(name: str, results: Path) -> tuple[float, str]:
     if not doc:
         hint = "" if PROBLEMS[name].kind == "default" else f" --problem {PROBLEMS[name].source}"
         raise ValueError(f"suite: no reference for {name} at {path}: run python3 tasks.py run reference{hint}")
-    return float(doc["reference"]["fitness"]), str(path)
+    # named from the results folder's parent (results/reference.json), not by this machine's path
+    return float(doc["reference"]["fitness"]), str(path.relative_to(results.parent))
 
 
 def applicable(method: str, problem: str) -> bool:

@@ -90,7 +90,8 @@ def suite_figures(doc: dict, out_dir: Path) -> list[Path]:
             colour = FAMILY_COLOURS.get(w or "", "#ffffff")
             ax.add_patch(plt.Rectangle((j, i), 1, 1, facecolor=colour, edgecolor="black", linewidth=0.5,
                                        alpha=0.85 if w else 1.0, hatch=None if w or not a.get("only_family") else "//"))
-            text = "" if not w else ("tie" if w == "tie" else f"+{a['margin_pct_points']:.1f}")
+            text = ("n/a" if a.get("only_family") else "-") if not w else (
+                "tie" if w == "tie" else f"+{a['margin_pct_points']:.1f}")  # "-": too few runs to name a family
             ax.text(j + 0.5, i + 0.5, text, ha="center", va="center", fontsize=8)
     ax.set_xlim(0, len(budgets))
     ax.set_ylim(0, len(problems))
@@ -98,7 +99,8 @@ def suite_figures(doc: dict, out_dir: Path) -> list[Path]:
     ax.set_yticks(np.arange(len(problems)) + 0.5, problems)
     ax.invert_yaxis()
     ax.set_xlabel("budget (evaluation-equivalents)")
-    ax.set_title("winning family (margin in points of median gap); hatched: one family only")
+    ax.set_title("winning family per problem and budget\n(+margin in points of median gap; hatched, n/a: one family "
+                 "only; -: too few runs)", fontsize=9)
     ax.legend(handles=[Patch(facecolor=c, label=k) for k, c in FAMILY_COLOURS.items()], loc="upper left",
               bbox_to_anchor=(1.01, 1.0), fontsize=8)
     fig.tight_layout()

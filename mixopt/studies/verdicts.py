@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from mixopt.harness.contract import Verdict
-from mixopt.harness.io import atomic_write, markdown_table
+from mixopt.harness.io import atomic_write, markdown_table, with_marked_block
 from mixopt.studies.catalogue import claim_sources
 from mixopt.studies.claims import claims
 
@@ -81,13 +81,7 @@ def verdict_markdown(rows: list[VerdictRow]) -> str:
 def readme_with_table(readme: str, table_md: str) -> str:
     """``readme`` with the verdict table between :data:`BEGIN` and :data:`END`: replaced if the
     markers are there, else inserted after the first heading (at the top if there is none)."""
-    block = f"{BEGIN}\n## Verdicts, claim by claim\n\n{table_md.rstrip()}\n{END}\n"
-    if BEGIN in readme and END in readme:
-        head, rest = readme.split(BEGIN, 1)
-        return head + block + "\n" + rest.split(END, 1)[1].lstrip("\n")
-    lines = readme.splitlines(keepends=True)
-    at = next((i + 1 for i, line in enumerate(lines) if line.startswith("# ")), 0)
-    return "".join(lines[:at]) + ("\n" if at else "") + block + "\n" + "".join(lines[at:]).lstrip("\n")
+    return with_marked_block(readme, BEGIN, END, f"## Verdicts, claim by claim\n\n{table_md.rstrip()}")
 
 
 def write_readme_table(results: str | Path) -> Path:
