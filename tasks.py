@@ -46,7 +46,7 @@ COMMANDS = {
     "compare": ["-m", "mixopt.cli", "compare"],
     # the default run leaves out the checks marked slow (it must stay under 10 minutes on 2 cores);
     # CI runs them after it (.ci/run: `tasks.py test -m slow`, the later -m wins)
-    "test": ["-m", "pytest", "-n", "auto", "-m", "not slow"],
+    "test": ["-m", "pytest", "-n", "auto", "--dist", "worksteal", "-m", "not slow"],
     # the documentation site (Sphinx, docs/) into docs/_build/html; a warning fails the build
     "docs": ["-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html", "docs", "docs/_build/html"],
     "run": ["-m", "mixopt.cli"],

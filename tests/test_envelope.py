@@ -139,6 +139,7 @@ def test_empty_population_gives_an_empty_record(problem):
     assert e.fitness.shape == (0,) and e.constraints.shape == (0, problem.n_constr)
 
 
+@pytest.mark.slow  # the interpreted model over the whole envelope (about 45 s): in CI's second command
 def test_compiled_and_interpreted_agree_on_the_envelope(problem):
     X = np.vstack([problem.baseline_x, problem.space.latin_hypercube(2, seed=11)])
     D = problem.space.to_evaluation(X)

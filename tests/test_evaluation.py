@@ -114,6 +114,7 @@ def test_compiled_and_interpreted_agree(problem):
     assert np.allclose(m1, m2, rtol=1e-10, atol=1e-12) and np.allclose(g1, g2, rtol=1e-10, atol=1e-12)
 
 
+@pytest.mark.slow  # the symbolic smooth model of the whole envelope (about 40 s): in CI's second command
 def test_smooth_model_is_close_to_the_exact_one(problem):
     import casadi as ca
 

@@ -75,6 +75,7 @@ def test_the_evaluation_sees_the_fixed_genes_at_the_base_arms_values(default, fi
     np.testing.assert_array_equal(fixed.encode(arm), x)
 
 
+@pytest.mark.slow  # two symbolic models of the whole envelope (about 50 s): in CI's second command
 def test_the_gradient_model_takes_the_free_genes_only(default, fixed):
     keep = [i for i, k in enumerate(default.var_names) if k not in FIXED]
     mats = [0, 0, 0]

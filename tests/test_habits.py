@@ -16,6 +16,7 @@ import sys
 import tomllib
 from pathlib import Path
 
+import pytest
 import yaml
 
 import mixopt
@@ -125,6 +126,7 @@ def _sphinx(src: Path, out: Path) -> subprocess.CompletedProcess:
                  str(out / "html"))
 
 
+@pytest.mark.slow  # a full Sphinx build (about 35 s): in CI's second command
 def test_the_docs_build_without_warnings(tmp_path):
     res = _sphinx(ROOT / "docs", tmp_path)
     assert res.returncode == 0, res.stderr[-6000:]
