@@ -248,3 +248,22 @@ def test_a_folder_of_the_older_runner_supplies_its_runs_while_its_code_version_i
     recs = new.run(progress=False)
     assert computed == ([] if same_code else ["ga-000", "ga-001"])
     assert all(r[CODE_VERSION] == new.version("ga") for r in recs) and len(recs) == 2
+
+
+def test_a_suite_run_keeps_its_version_through_an_edit_to_the_suite_or_the_league(pkg):
+    """The suite's runs are computed across sessions: their version covers the problem factory's
+    module (mixopt.studies.suite_problems) and the problems, not the suite's analysis."""
+    from mixopt.studies.suite_problems import suite_problem
+
+    methods = ("de", "ga", "ipopt-enum")
+
+    def suite_versions() -> dict[str, str]:
+        return {m: method_version(m, suite_problem, root=pkg) for m in methods}
+
+    before = suite_versions()
+    assert before != versions(pkg, methods)  # the factory's module is part of it
+    for f in ("suite.py", "league.py", "suite_report.py", "answer.py"):
+        append(pkg / "studies" / f, "\n# an edit to the suite's analysis or report\n")
+    assert changed(before, suite_versions()) == set()
+    append(pkg / "studies" / "suite_problems.py", "\n# an edit to the suite's problems\n")
+    assert changed(before, suite_versions()) == set(methods)

@@ -7,10 +7,11 @@ and writes ``suite.json``, ``suite.md``, ``suite_winner_map.png`` and ``suite_ec
 Every (problem, budget) cell is a resumable study under ``<out>/runs/``: an interrupted suite
 keeps every finished run, and a rerun computes only what is missing. ``--quick``: a smoke
 test under 10 minutes on 2 cores (4 problems, budgets 300-3,000, 5 methods, 3 runs), into
-``results/quick/``. The references of the problem files come from ``benchmarks.reference
---problem FILE`` (``<out>/problems/<file>/reference.json``); an outside instance's is its
-published optimum. Exit status: 0 done; 1 runs failed or a reference is missing; 2 bad
-arguments; 130 interrupted.
+``results/quick/``. The references of the problem files come from ``python3 tasks.py run
+reference --problem FILE`` (``<out>/problems/<file>/reference.json``); an outside instance's is its
+published optimum. ``--status`` runs nothing: it prints how many runs are finished and an
+estimate of what the rest costs (:mod:`mixopt.studies.suite_status`). Exit status: 0 done;
+1 runs failed or a reference is missing; 2 bad arguments; 130 interrupted.
 """
 
 from __future__ import annotations
@@ -44,6 +45,8 @@ def parser():
     p.add_argument("--jobs", type=int, default=default_jobs(), help="worker processes (default: the CPUs available)")
     p.add_argument("--scheduler", default=None, help="address of a running Dask scheduler to run on instead")
     p.add_argument("--quick", action="store_true", help="a smoke test: 4 problems, budgets 300-3000, 3 runs")
+    p.add_argument("--status", action="store_true",
+                   help="run nothing: print the finished runs per problem and an estimate of the rest's compute")
     add_no_progress(p)
     return p
 
@@ -128,6 +131,11 @@ def main(argv=None) -> int:
     ratios = cost_ratios(problems, methods, out / "runs")
     studies = SU.build_studies(out / "runs", problems=problems, methods=methods, budgets=budgets, runs=runs,
                                seed=args.seed, cost_ratios=ratios)
+    if args.status:
+        from mixopt.studies.suite_status import status_lines, suite_status
+
+        print("\n".join(status_lines(suite_status(studies), args.jobs)))
+        return 0
     cells, wall = [], 0.0
     for k, (cell, study) in enumerate(studies, 1):
         at = "anytime methods" if cell["budget"] is None else f"budget {cell['budget']:,}"

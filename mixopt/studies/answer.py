@@ -20,6 +20,7 @@ from pathlib import Path
 
 from mixopt.harness.html_page import figure
 from mixopt.harness.io import atomic_write, with_marked_block
+from mixopt.studies.league_report import answer_sentences  # the league's own wording of its answer
 
 __all__ = ["ANSWER_FIGURES", "BEGIN", "END", "answer_html", "answer_lines", "answer_markdown", "readme_with_answer",
            "write_readme_answer"]
@@ -65,8 +66,6 @@ def answer_lines(results: str | Path) -> tuple[list[str], list[str]]:
     league = _document(results / "league.json")
     if league is None or "answer" not in league:
         return [*lines, "- The league (`league.json`) is missing too: `python3 tasks.py run compare --suite extended`."], []
-    from .league_report import answer_sentences  # the league's own wording of its answer
-
     return [*lines, *answer_sentences(league)], [f for f in ("league_ecdf.png",) if (results / f).is_file()]
 
 

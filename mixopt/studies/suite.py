@@ -4,13 +4,15 @@ The league (:mod:`.league`) answers "gradient or evolutionary?" on one problem a
 The suite asks it per problem and per budget, and aggregates over problems the way COCO does
 (runtime ECDFs over (problem, target) pairs):
 
-* **Problems** (:data:`PROBLEMS`): the mixing arm on its envelope (the default), its variants
-  whose optimum lies elsewhere (problem files in ``mixopt/studies/data/suite/``, each number
-  with its reason), the pump boom, and outside instances with published optima (pymoo's CEC
-  2006 G problems through :class:`~mixopt.problem.external.ExternalProblem`). Each has its
-  own reference: ``results/reference.json`` for the default problem,
-  ``results/problems/<file>/reference.json`` (``benchmarks.reference --problem``) for a problem
-  file, the published optimum for an outside instance.
+* **Problems** (:data:`~mixopt.studies.suite_problems.PROBLEMS`, beside the factory of the
+  suite's runs, which is part of each run's code version): the mixing arm on its envelope
+  (the default), its variants whose optimum lies elsewhere (problem files in
+  ``mixopt/studies/data/suite/``, each number with its reason), the pump boom, and outside
+  instances with published optima (pymoo's CEC 2006 G problems through
+  :class:`~mixopt.problem.external.ExternalProblem`). Each has its own reference:
+  ``results/reference.json`` for the default problem, ``results/problems/<file>/reference.json``
+  (``python3 tasks.py run reference --problem``) for a problem file, the published optimum for
+  an outside instance.
 * **Budgets** (:data:`BUDGETS`): 300 to 50,000 evaluation-equivalents. An *anytime* method
   (:data:`ANYTIME`: its run does not depend on its budget, so the first ``b`` evaluations of a
   run at the largest budget are a run at ``b``; ``tests/test_suite.py`` checks this for each)
@@ -33,7 +35,6 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Iterable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -43,42 +44,11 @@ from ..harness import statistics as S
 from ..harness.records import ok
 from ..harness.runner import Study, Task, task_seed
 from ..optimisers.peers import NATIVE_METHODS
-from ..problem import MixingArmProblem
-from ..problem.external import ExternalProblem
 from . import league as L
-from .problem_file import study_problem
 from .reference import load_reference
 from .reference_check import check_runs
+from .suite_problems import PROBLEMS, has_model, suite_problem
 
-SUITE_DATA = Path(__file__).parent / "data" / "suite"
-
-
-@dataclass(frozen=True)
-class SuiteProblem:
-    """One problem of the suite: ``kind`` ``"default"`` (the mixing arm's envelope problem),
-    ``"file"`` (a problem file, ``source`` its path) or ``"pymoo"`` (``source`` the name for
-    ``pymoo.problems.get_problem``); ``why``: what the problem adds to the suite."""
-
-    name: str
-    kind: str
-    source: str
-    why: str
-
-
-#: the suite's problems (the module docstring); the variants' numbers are in their files
-PROBLEMS: dict[str, SuiteProblem] = {p.name: p for p in (
-    SuiteProblem("mixing_arm", "default", "", "the default problem: the mixing arm on its working envelope"),
-    SuiteProblem("mixing_arm_single_condition", "file", str(SUITE_DATA / "mixing_arm_single_condition.toml"),
-                 "the paper's own problem: one design condition"),
-    SuiteProblem("mixing_arm_cost_tight", "file", str(SUITE_DATA / "mixing_arm_cost_tight.toml"),
-                 "a material budget the default optimum's carbon fibre exceeds: another assignment or active set"),
-    SuiteProblem("mixing_arm_heavy_load", "file", str(SUITE_DATA / "mixing_arm_heavy_load.toml"),
-                 "twice the mixing resistance: the drives and strength constraints weigh more"),
-    SuiteProblem("pump_boom", "file", str(Path(__file__).parents[1] / "spec" / "data" / "pump_boom_problem.toml"),
-                 "another machine: four steel sections of a pump boom"),
-    *(SuiteProblem(g, "pymoo", g, f"CEC 2006 {g.upper()} (pymoo), a published optimum nobody here computed")
-      for g in ("g1", "g4", "g6", "g7", "g9", "g10")),
-)}
 #: budgets in evaluation-equivalents, log-spaced (the issue's axis)
 BUDGETS = (300, 1000, 3000, 10_000, 30_000, 50_000)
 #: methods whose run does not depend on its budget (their operators and schedules never read
@@ -106,27 +76,11 @@ CI_CHECK: dict[str, Any] = {"problems": ("g6", "g9"), "budgets": (1000, 3000), "
                             "runs": 8, "seed": 1}
 #: options that cripple a method for the sabotage test of the CI check (the league's)
 CRIPPLED = L.CRIPPLED
-#: settings of a cell's study that say which runs it holds, not how one is computed
-COMPOSITION = ("methods", "runs", "budget_caps")
-
-
-def suite_problem(name: str):
-    """The problem object of suite problem ``name`` (the factory of the suite's studies)."""
-    if name not in PROBLEMS:
-        raise ValueError(f"suite: unknown problem {name!r}; the suite's problems: {list(PROBLEMS)}")
-    p = PROBLEMS[name]
-    if p.kind == "default":
-        return MixingArmProblem()
-    if p.kind == "file":
-        return study_problem(p.source)
-    from pymoo.problems import get_problem  # pymoo loads in a second: only where an outside instance is asked for
-
-    return ExternalProblem.from_pymoo(get_problem(p.source), name=name)
-
-
-def has_model(name: str) -> bool:
-    """Whether suite problem ``name`` has the CasADi model the gradient methods need."""
-    return PROBLEMS[name].kind in ("default", "file")
+#: settings of a cell's study that say which runs it holds, not how one is computed: a cell
+#: with other methods, runs or caps reuses every finished run of the same task; so does one with
+#: another cost ratio (measured per code version, so it moves a little with any edit), which
+#: the tasks of the methods that take one carry in their options (as the league's)
+COMPOSITION = ("methods", "runs", "budget_caps", "cost_ratio")
 
 
 def reference_path(name: str, results: Path) -> Path | None:
