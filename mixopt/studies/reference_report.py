@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from ..harness.io import markdown_table
+
+#: the checkout's root: a problem file inside it is named from there (not by this machine's path)
+ROOT = Path(__file__).resolve().parents[2]
 
 __all__ = ["certificate_section", "label", "report"]
 
@@ -10,6 +15,14 @@ __all__ = ["certificate_section", "label", "report"]
 def label(smooth: float | None) -> str:
     """A smoothing level's name: its KS rho, or ``exact``."""
     return "exact" if smooth is None else f"{smooth:g}"
+
+
+def shown_path(path: str) -> str:
+    """``path`` from the checkout's root when it lies inside it, else as given."""
+    try:
+        return Path(path).resolve().relative_to(ROOT).as_posix()
+    except ValueError:
+        return path
 
 
 def report(doc: dict) -> str:
@@ -23,7 +36,7 @@ def report(doc: dict) -> str:
     every = p["assignments"] == p.get("assignments_in_space", 4 ** 3)
     pf = doc.get("problem_file")
     L = ["# Best-known optimum of the full design problem", "",
-         *([f"**Problem file** `{pf['path']}` (sha256 `{pf['sha256'][:16]}`), not the default problem.", ""]
+         *([f"**Problem file** `{shown_path(pf['path'])}` (sha256 `{pf['sha256'][:16]}`), not the default problem.", ""]
            if pf else []),
          f"**F_ref = {r['fitness']:.6f}** (exact model, feasible: {r['feasible']}), materials "
          f"{' / '.join(p['assignment_keys'])}, from start `{p['start']}`.", "",
