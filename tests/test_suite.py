@@ -130,3 +130,16 @@ def test_a_small_suite_end_to_end(tmp_path, capsys):
     best = max(r["fitness"] for _, recs, _ in cells for r in recs)
     with pytest.raises(ReferenceBeaten, match="above"):
         SU.analyse(cells, {"g6": (best - 0.01 * abs(best), "test")}, [300, 1000])
+
+
+def test_the_pressure_vessel_reference_is_pymoos_front_and_says_why_its_design_differs(tmp_path):
+    """pymoo's pressure vessel publishes the continuous version's optimum (5885.3) beside the
+    integer version's design (f = 6059.71); the reference is the front, and its source says so."""
+    f_ref, source = SU.reference_fitness("pressure_vessel", tmp_path)
+    assert f_ref == -5885.3 and "note: f = 6059.71" in source and "pareto_front()" in source
+    # the continuous version's optimum (Coello and Montes 2002's design, to 7 digits) lies within
+    # 1e-4 of it, and just above: no run can beat the reference
+    problem = SU.suite_problem("pressure_vessel")
+    ev = problem.evaluate(np.array([[0.7781686 / 0.0625, 0.3846491 / 0.0625, 40.3196187, 200.0]]))
+    assert ev.objectives[0, 0] == pytest.approx(5885.3, rel=1e-4) and ev.objectives[0, 0] > 5885.3
+    assert ev.violation[0] < 1e-7

@@ -102,7 +102,9 @@ def reference_fitness(name: str, results: Path) -> tuple[float, str]:
         problem = suite_problem(name)
         if problem.known_optimum is None:
             raise ValueError(f"suite: {name} has no published optimum")
-        return float(problem.optimum_fitness), f"published optimum f* = {problem.known_optimum} ({problem.reference_source})"
+        notes = "".join(f"; note: {n}" for n in problem.optimum_notes)  # why the reference is what it is
+        return (float(problem.optimum_fitness),
+                f"published optimum f* = {problem.known_optimum} ({problem.reference_source}){notes}")
     doc = load_reference(path)
     if not doc:
         hint = "" if PROBLEMS[name].kind == "default" else f" --problem {PROBLEMS[name].source}"

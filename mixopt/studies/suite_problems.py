@@ -45,6 +45,10 @@ PROBLEMS: dict[str, SuiteProblem] = {p.name: p for p in (
                  "another machine: four steel sections of a pump boom"),
     *(SuiteProblem(g, "pymoo", g, f"CEC 2006 {g.upper()} (pymoo), a published optimum nobody here computed")
       for g in ("g1", "g4", "g6", "g7", "g9", "g10")),
+    SuiteProblem("pressure_vessel", "pymoo", "pressure_vessel",
+                 "pymoo's pressure vessel (an engineering design problem, 4 genes, 4 constraints); pymoo declares "
+                 "every gene continuous and publishes the continuous version's optimum, 5885.3 (its published "
+                 "design is the integer version's, f = 6059.71: the suite's table carries that note)"),
 )}
 
 
