@@ -124,6 +124,8 @@ def test_a_small_suite_end_to_end(tmp_path, capsys):
     assert sorted(g6["budgets"]["300"]["methods"]) == ["de", "ga"]
     assert doc["quick"] and (out / "suite_winner_map.png").stat().st_size > 0 and (out / "suite_ecdf.png").is_file()
     assert "| g6 | - | - |" in (out / "suite.md").read_text()
+    # a method the suite leaves out is named with its reason, never dropped silently
+    assert set(doc["left_out"]) == {"egobox:Egor"} and "`egobox:Egor`: a kriging refit" in (out / "suite.md").read_text()
     # a reference below what the runs reached is refused, by how much
     cells = [(c, s.results(), s.settings) for c, s in SU.build_studies(out / "runs", problems=["g6"], methods=["de", "ga"],
                                                                          budgets=[300, 1000], runs=2)]

@@ -251,6 +251,7 @@ def analyse(cells: list[tuple[dict, list[dict], dict]], references: dict[str, tu
     study; ``references``: per problem ``(F_ref, source)``; ``methods``: the suite's methods
     (those a problem cannot run are listed as not applicable, with the reason)."""
     budgets = sorted(int(b) for b in budgets)
+    methods = list(methods)
     by_problem: dict[str, dict] = {}
     for cell, records, settings in cells:
         p = cell["problem"]
@@ -311,7 +312,9 @@ def analyse(cells: list[tuple[dict, list[dict], dict]], references: dict[str, tu
             "ecdf": {"grid": grid.tolist(), "target_gaps_pct": gaps_grid.tolist(), "fraction": ecdf,
                      "wall": {"grid": wall_grid.tolist(), "fraction": ecdf_wall},
                      "families": {m: L.family(m) for m in ecdf}},
-            "summary": summary_sentences(winner_map, budgets), "min_champion_runs": int(min_champion_runs)}
+            "summary": summary_sentences(winner_map, budgets), "min_champion_runs": int(min_champion_runs),
+            # the league's adapters the suite leaves out too, with the reason (never dropped silently)
+            "left_out": {m: why for m, why in L.LEFT_OUT.items() if m not in methods}}
 
 
 def suite_violations(committed: dict, fresh: dict, alpha: float = 0.01, tie_alpha: float = 0.05) -> list[str]:

@@ -45,6 +45,9 @@ def report(doc: dict) -> str:
               "![winner map](suite_winner_map.png) ![ECDF](suite_ecdf.png)", ""]
     rows = [[p, *[cell_text(doc["problems"][p]["budgets"][b]["answer"]) for b in budgets]] for p in doc["problems"]]
     lines += [markdown_table(["problem", *[f"{int(b):,}" for b in budgets]], rows), ""]
+    if doc.get("left_out"):
+        lines += ["Left out (the league's `LEFT_OUT`): " + "; ".join(f"`{m}`: {why}" for m, why in doc["left_out"].items())
+                  + ".", ""]
     lines += ["## Problems and references", ""]
     rows = [[p, _f(d["reference_fitness"], 6), d["reference_source"], _f(d["cost_ratio"], 3), ", ".join(d["methods"]),
              ", ".join(d.get("not_applicable", {})) or "-"] for p, d in doc["problems"].items()]
