@@ -75,3 +75,39 @@ def test_gaps_option_reads_a_comparison(quick, tmp_path):
     cells = [c.strip() for c in line.strip("|").split("|")]
     assert cells[1] == "3" and float(cells[2]) == pytest.approx(0.5, abs=1e-3)  # median gap 0.5 %
     assert float(cells[5]) == pytest.approx(1 / 3, abs=0.01)  # within 0.1 %: the run at F_ref
+
+
+def test_the_quick_command_keeps_each_assignment_in_a_checkpoint(quick):
+    out, doc = quick
+    files = sorted((out / "runs").glob("reference-*/assignment-*.json"))
+    assert [f.name for f in files] == ["assignment-0-0-0.json", "assignment-3-3-3.json"]
+    assert doc["provenance"]["assignments_resumed"] == 0
+
+
+def test_an_interrupted_reference_resumes_from_its_checkpoint_and_rebuilds_a_damaged_one(tmp_path, monkeypatch,
+                                                                                         built_libraries):
+    from mixopt.studies import reference as R
+
+    small = dict(assignments=[(3, 3, 3), (0, 0, 0)], starts=1, continuation=(), exact_polish=False, local_samples=0)
+    first = R.best_known_optimum(MixingArmProblem(), checkpoint=tmp_path, **small)
+    assert first["provenance"]["assignments_resumed"] == 0 and len(list(tmp_path.glob("assignment-*.json"))) == 2
+    solve = R.ParametricSolver.solve
+
+    def refuse(self, *a, **k):
+        raise AssertionError("a finished assignment was solved again")
+
+    monkeypatch.setattr(R.ParametricSolver, "solve", refuse)
+    again = R.best_known_optimum(MixingArmProblem(), checkpoint=tmp_path, **small)
+    assert again["provenance"]["assignments_resumed"] == 2
+    assert again["reference"]["x"] == first["reference"]["x"] and again["solves"] == first["solves"]  # to the bit
+    # a damaged checkpoint is set aside with a warning, and its assignment solved again
+    monkeypatch.setattr(R.ParametricSolver, "solve", solve)
+    (tmp_path / "assignment-0-0-0.json").write_text('[{"assignment": [0, 0')
+    with pytest.warns(RuntimeWarning, match="damaged reference checkpoint"):
+        third = R.best_known_optimum(MixingArmProblem(), checkpoint=tmp_path, **small)
+    assert third["provenance"]["assignments_resumed"] == 1
+
+    def untimed(doc):
+        return [{k: v for k, v in s.items() if k != "time_s"} for s in doc["solves"]]
+    assert untimed(third) == untimed(first)  # the same solves, timed again
+    assert len(list(tmp_path.glob("assignment-0-0-0.json.damaged-*"))) == 1

@@ -14,6 +14,7 @@ import argparse
 import json
 import os
 import sys
+from pathlib import Path
 
 from mixopt.commands.common import OneLineParser, add_no_progress, add_problem, problem_file
 
@@ -63,6 +64,20 @@ def gaps_table(compare_path: str, reference_path: str) -> str:
                             "within 1 %", "within 5 %", "better than F_ref", "best F"], rows))
 
 
+def checkpoint_key(settings: dict, assignments, problem_file: dict | None) -> str:
+    """What the reference's solves depend on, hashed: the settings, the assignments, the problem
+    file's bytes (and of the files it names) and the code of the study, the optimisers and the
+    problem. The checkpoint of an interrupted run (``<out>/runs/reference-<key>/``) serves a
+    rerun with the same key only."""
+    from mixopt.harness.code_versions import RUN_PACKAGES
+    from mixopt.spec.provenance import digest, source_hash
+    from mixopt.studies.problem_file import inputs_of
+
+    code = source_hash(["mixopt.studies.reference"], packages=RUN_PACKAGES, with_package_data=True)
+    return digest([("settings", repr(sorted(settings.items())).encode()), ("assignments", repr(assignments).encode()),
+                   ("problem", repr(inputs_of(problem_file)).encode()), ("code", code.encode())])
+
+
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     problem_path = problem_file("reference", args)  # every check of the file, before any solve
@@ -101,8 +116,11 @@ def main(argv=None) -> int:
     if args.no_continuation:
         settings["continuation"] = ()
     say = None if args.no_progress else (lambda msg: print(msg, flush=True))
-    doc = document(best_known_optimum(problem, assignments=assignments, progress=say, **settings), quick=args.quick,
-                   **({} if problem_path is None else {"problem_file": problem_setting(problem_path)}))
+    pfile = None if problem_path is None else problem_setting(problem_path)
+    checkpoint = Path(out) / "runs" / f"reference-{checkpoint_key(settings, assignments, pfile)}"
+    doc = document(best_known_optimum(problem, assignments=assignments, progress=say, checkpoint=checkpoint,
+                                      **settings), quick=args.quick,
+                   **({} if pfile is None else {"problem_file": pfile}))
     pj, pm = write_outputs(doc, out)
     r, p = doc["reference"], doc["provenance"]
     print(f"F_ref = {r['fitness']:.6f} ({' / '.join(p['assignment_keys'])}, start {p['start']}, {p['status']}); "

@@ -48,7 +48,7 @@ def problem_task(problem_file: str | Path | None) -> tuple[dict, Callable[..., M
 RESULT_DOCUMENTS = ("pareto.json", "compare.json")
 
 
-def _inputs(setting: object) -> object:
+def inputs_of(setting: object) -> object:
     """What identifies a problem in its settings entry: the hashes, not the paths (a copy of
     the same bytes elsewhere is the same problem; the same path edited is another)."""
     if not isinstance(setting, dict):
@@ -67,7 +67,7 @@ def problem_results(problem_file: str | Path, folder: str | Path | None) -> tupl
     computes its own studies instead of reading another problem's."""
     if folder is None:
         return None, ""
-    mine = _inputs(problem_setting(problem_file))
+    mine = inputs_of(problem_setting(problem_file))
     for name in RESULT_DOCUMENTS:
         path = Path(folder) / name
         if not path.is_file():
@@ -77,7 +77,7 @@ def problem_results(problem_file: str | Path, folder: str | Path | None) -> tupl
             theirs = doc["settings"].get("problem_file")
         except (ValueError, KeyError, TypeError, AttributeError) as e:
             return None, f"{path} is not a readable study document ({type(e).__name__}: {e}); not used"
-        if _inputs(theirs) != mine:
+        if inputs_of(theirs) != mine:
             made = f"problem file {theirs['path']}" if isinstance(theirs, dict) else "the default problem"
             return None, (f"{path} is a study of {made}, not of {problem_file} as it is now (their SHA-256 "
                           "differ): not used")
@@ -90,4 +90,4 @@ def study_problem(problem_file: str | Path | None) -> MixingArmProblem:
     return factory(**kwargs)
 
 
-__all__ = ["RESULT_DOCUMENTS", "problem_results", "problem_setting", "problem_task", "study_problem"]
+__all__ = ["RESULT_DOCUMENTS", "inputs_of", "problem_results", "problem_setting", "problem_task", "study_problem"]

@@ -48,6 +48,7 @@ from __future__ import annotations
 import itertools
 import json
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -55,6 +56,7 @@ import casadi as ca
 import numpy as np
 
 from ..harness.contract import StudyContract
+from ..harness.io import write_json
 from ..optimisers.gradient_model import CountedModel, model_functions, scaled_graph
 from ..problem import MixingArmProblem
 from .certificate import kkt_certificate, summary
@@ -177,11 +179,43 @@ def _assemble(problem, x_cont, materials) -> np.ndarray:
     return np.clip(x, problem.xl, problem.xu)
 
 
-def best_known_optimum(problem=None, *, assignments=None, progress=None, **settings) -> dict:
+def _checkpoint_file(folder: Path, mats: tuple[int, ...]) -> Path:
+    return folder / f"assignment-{'-'.join(map(str, mats))}.json"
+
+
+def _load_checkpoint(folder: Path | None, mats: tuple[int, ...], n_starts: int) -> list[dict] | None:
+    """The finished starts of assignment ``mats`` from an earlier, interrupted run (None: not
+    there; a damaged or foreign file is renamed aside, with a warning, and the assignment redone)."""
+    if folder is None:
+        return None
+    path = _checkpoint_file(folder, mats)
+    try:
+        data = json.loads(path.read_bytes().decode("utf-8"))
+    except FileNotFoundError:
+        return None
+    except ValueError as e:
+        data, why = None, f"{type(e).__name__}: {e}"
+    else:
+        why = "not the starts of this assignment"
+    if (isinstance(data, list) and len(data) == n_starts
+            and all(isinstance(r, dict) and r.get("assignment") == list(mats) and "stages" in r for r in data)):
+        return data
+    aside = path.with_name(f"{path.name}.damaged-{time.strftime('%Y%m%dT%H%M%S')}")
+    path.replace(aside)
+    warnings.warn(f"damaged reference checkpoint {path} ({why}) moved to {aside.name}; the assignment is solved again",
+                  RuntimeWarning, stacklevel=2)
+    return None
+
+
+def best_known_optimum(problem=None, *, assignments=None, progress=None, checkpoint: str | Path | None = None,
+                       **settings) -> dict:
     """Run the enumeration (see the module docstring); returns the document of ``reference.json``.
 
     ``settings``: :data:`DEFAULTS`; ``assignments``: a subset of material assignments (tuples of
-    catalogue indices; default all of them).
+    catalogue indices; default all of them). ``checkpoint``: a folder that keeps each finished
+    assignment's starts (one JSON file each), so that an interrupted run resumes where it
+    stopped; the caller keys it by everything the solves depend on (the command: the settings,
+    the problem file and the code).
     """
     st = {**DEFAULTS, **settings}
     unknown = set(st) - set(DEFAULTS)
@@ -217,7 +251,15 @@ def best_known_optimum(problem=None, *, assignments=None, progress=None, **setti
 
     solves: list[dict[str, Any]] = []
     t_solve = time.perf_counter()
+    folder = None if checkpoint is None else Path(checkpoint)
+    resumed = 0
     for ai, mats in enumerate(assignments):
+        saved = _load_checkpoint(folder, mats, len(starts))
+        if saved is not None:
+            solves += saved
+            resumed += 1
+            say(f"[{ai + 1}/{len(assignments)}] {'-'.join(keys_of(mats))}: finished earlier ({folder})")
+            continue
         pv = problem.material_parameters(mats)
         for name, z0 in starts:
             z = z0
@@ -233,6 +275,8 @@ def best_known_optimum(problem=None, *, assignments=None, progress=None, **setti
                            "fitness": stages[best]["fitness"] if best is not None else None,
                            "iterations": int(sum(s["iterations"] for s in stages)),
                            "time_s": float(sum(s["time_s"] for s in stages))})
+        if folder is not None:
+            write_json(_checkpoint_file(folder, mats), solves[-len(starts):])
         done = [s["fitness"] for s in solves if s["fitness"] is not None]
         say(f"[{ai + 1}/{len(assignments)}] {'-'.join(keys_of(mats))}: best "
             f"{max((s['fitness'] for s in solves[-len(starts):] if s['fitness'] is not None), default=float('nan')):.6f}"
@@ -295,7 +339,7 @@ def best_known_optimum(problem=None, *, assignments=None, progress=None, **setti
                        "assignments": len(assignments), "assignments_in_space": len(every),
                        "starts_per_assignment": len(starts),
                        "feasible_starts": len(feasible), "wall_time_s": wall, "build_time_s": build_time,
-                       "solve_time_s": solve_time},
+                       "solve_time_s": solve_time, "assignments_resumed": resumed},
         "settings": {**st, "continuation": list(st["continuation"]), "smoothing_levels": levels,
                      "random_starts": "uniform in the bounds, numpy default_rng(seed), the same points for "
                                       "every assignment"},
@@ -309,7 +353,9 @@ def best_known_optimum(problem=None, *, assignments=None, progress=None, **setti
                                         "median": float(np.median(exact_gain)) if exact_gain else None,
                                         "max": float(np.max(exact_gain)) if exact_gain else None,
                                         "min": float(np.min(exact_gain)) if exact_gain else None},
-                   "seconds_per_solve": solve_time / max(1, len(solves) * len(solvers))},
+                   # the solves' own times: a resumed run's wall time lacks the assignments it read back
+                   "seconds_per_solve": sum(t["time_s"] for r in solves for t in r["stages"][:len(solvers)])
+                   / max(1, len(solves) * len(solvers))},
         "certificate": kkt_certificate(problem, x_ref) if st["exact_polish"] else None,
         "per_assignment": per_assign,
         "local_check": local,

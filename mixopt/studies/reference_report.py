@@ -71,6 +71,8 @@ def report(doc: dict) -> str:
              ["total solves (starts x stages)", p["total_solves"]], ["feasible starts", p["feasible_starts"]],
              ["wall time s (build / solves)", f"{p['wall_time_s']:.1f} ({p['build_time_s']:.1f} / "
                                               f"{p['solve_time_s']:.1f})"],
+             *([["assignments read back from an interrupted run's checkpoint", str(p["assignments_resumed"])]]
+               if p.get("assignments_resumed") else []),
              ["s per solve", f(e["seconds_per_solve"], 3)],
          ]), "",
          "Stages of the reference's start:", "",
