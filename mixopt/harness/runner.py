@@ -54,7 +54,7 @@ from .io import atomic_write
 from .records import CODE_VERSION, failed_record, ok, record_error, run_name, with_task_identity
 from .records import missing as missing_runs
 from .siblings import Siblings
-from .study_lock import prune_damaged, remove_stale_temporaries, study_lock
+from .study_lock import remove_stale_temporaries, set_aside, study_lock
 
 
 @dataclass(frozen=True)
@@ -260,15 +260,10 @@ class Study:
         return _parse(donor, task)[0]
 
     def _set_aside(self, p: Path, data: bytes, why: str) -> None:
-        stamp = f"{time.strftime('%Y%m%dT%H%M%S')}.{time.time_ns() // 1000 % 10**6:06d}"  # two in a second differ
-        aside = p.with_name(f"{p.name}.damaged-{stamp}-{os.getpid()}")
-        try:
-            os.replace(p, aside)
-        except FileNotFoundError:  # another process moved it first
-            return
-        warnings.warn(f"damaged run file {p} ({len(data)} bytes; {why}) moved to {aside.name}; the run will be redone",
-                      RuntimeWarning, stacklevel=3)
-        prune_damaged(p)
+        aside = set_aside(p)
+        if aside is not None:  # None: another process moved it first
+            warnings.warn(f"damaged run file {p} ({len(data)} bytes; {why}) moved to {aside.name}; the run will be "
+                          "redone", RuntimeWarning, stacklevel=3)
 
     def pending(self) -> list[Task]:
         """Tasks without a finished run of today's code: no run file, a damaged one, one of other

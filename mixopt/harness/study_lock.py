@@ -99,6 +99,20 @@ def remove_stale_temporaries(folder: Path) -> list[Path]:
 KEEP_DAMAGED = 5
 
 
+def set_aside(path: Path) -> Path | None:
+    """Rename the damaged file ``path`` to ``<name>.damaged-<time>-<pid>`` (kept for inspection,
+    never read again; the newest :data:`KEEP_DAMAGED` copies of it stay) and return the new
+    path; None if another process moved it first."""
+    stamp = f"{time.strftime('%Y%m%dT%H%M%S')}.{time.time_ns() // 1000 % 10**6:06d}"  # two in a second differ
+    aside = path.with_name(f"{path.name}.damaged-{stamp}-{os.getpid()}")
+    try:
+        os.replace(path, aside)
+    except FileNotFoundError:
+        return None
+    prune_damaged(path)
+    return aside
+
+
 def prune_damaged(run_file: Path, keep: int = KEEP_DAMAGED) -> int:
     """Delete all but the newest ``keep`` set-aside copies ``<run file>.damaged-<time>-<pid>``
     of ``run_file``; how many were deleted. Newest by the time in the name (when the copy was

@@ -57,6 +57,7 @@ import numpy as np
 
 from ..harness.contract import StudyContract
 from ..harness.io import write_json
+from ..harness.study_lock import set_aside
 from ..optimisers.gradient_model import CountedModel, model_functions, scaled_graph
 from ..problem import MixingArmProblem
 from .certificate import kkt_certificate, summary
@@ -200,10 +201,10 @@ def _load_checkpoint(folder: Path | None, mats: tuple[int, ...], n_starts: int) 
     if (isinstance(data, list) and len(data) == n_starts
             and all(isinstance(r, dict) and r.get("assignment") == list(mats) and "stages" in r for r in data)):
         return data
-    aside = path.with_name(f"{path.name}.damaged-{time.strftime('%Y%m%dT%H%M%S')}")
-    path.replace(aside)
-    warnings.warn(f"damaged reference checkpoint {path} ({why}) moved to {aside.name}; the assignment is solved again",
-                  RuntimeWarning, stacklevel=2)
+    aside = set_aside(path)
+    if aside is not None:
+        warnings.warn(f"damaged reference checkpoint {path} ({why}) moved to {aside.name}; the assignment is solved "
+                      "again", RuntimeWarning, stacklevel=2)
     return None
 
 

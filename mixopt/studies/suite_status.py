@@ -35,20 +35,22 @@ def _per_evaluation(rec: dict) -> float | None:
 
 def suite_status(studies: Iterable[tuple[dict, Study]]) -> dict[str, Any]:
     """Finished and pending runs per (problem, cell) and the estimated compute of the pending
-    ones (the module docstring): ``{"cells": [...], "finished", "pending", "estimated_core_s",
-    "unestimated": {method: pending runs}}``."""
+    ones (the module docstring): ``{"cells": [...], "finished", "runs", "estimated_core_s",
+    "estimated_core_s_per_problem", "unestimated": {method: pending runs}}``."""
     cells, pending_tasks = [], []
     own: dict[tuple[str, str], list[float]] = defaultdict(list)
     for cell, study in studies:
-        pending = study.pending()
-        names = {t.name for t in pending}
-        for rec in study.results():
-            c = _per_evaluation(rec) if ok(rec) else None
-            if c is not None:
-                own[(cell["problem"], rec["task"]["method"])].append(c)
+        finished = 0
+        for t in study.tasks:  # each run file read once: a finished run is counted and costed, else pending
+            rec = study.load(t)
+            if rec is None or not ok(rec):
+                pending_tasks.append((cell["problem"], t))
+                continue
+            finished += 1
+            if (c := _per_evaluation(rec)) is not None:
+                own[(cell["problem"], t.method)].append(c)
         cells.append({"problem": cell["problem"], "budget": cell["budget"], "variant": cell.get("variant"),
-                      "runs": len(study.tasks), "finished": len(study.tasks) - len(pending)})
-        pending_tasks += [(cell["problem"], t) for t in study.tasks if t.name in names]
+                      "runs": len(study.tasks), "finished": finished})
     by_kind: dict[tuple[bool, str], list[float]] = defaultdict(list)
     for (p, m), v in own.items():
         by_kind[(has_model(p), m)] += v
